@@ -1,0 +1,274 @@
+"""TOML input: arm files and scenarios (CONTRACT.md) -> parameter objects.
+
+Strict: an unknown key, a wrong type or an invalid value is a ``ValueError``
+whose message names it.  Paths inside a scenario are relative to its file.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+from .params import ArmParams, LinkParams, PayloadParams
+from .torques import CoggingParams, Disturbances, FrictionParams
+
+_LINK_KEYS = {
+    "length",
+    "segments",
+    "mass",
+    "EI",
+    "youngs_modulus",
+    "second_moment",
+    "damping",
+    "viscous_modulus",
+    "hub_mass",
+    "hub_inertia",
+    "width",
+    "thickness",
+    "discretization",
+}
+_PAYLOAD_KEYS = {"mass", "inertia"}
+
+
+def read_toml(path: str | Path) -> dict:
+    path = Path(path)
+    try:
+        with path.open("rb") as f:
+            return tomllib.load(f)
+    except FileNotFoundError as e:
+        raise ValueError(f"file not found: {path}") from e
+    except tomllib.TOMLDecodeError as e:
+        raise ValueError(f"malformed TOML in {path}: {e}") from e
+    except OSError as e:
+        raise ValueError(f"cannot read {path}: {e.strerror}") from e
+
+
+def _check_keys(table: Any, allowed: set[str], where: str) -> dict:
+    if not isinstance(table, dict):
+        raise ValueError(f"{where} must be a table")
+    unknown = sorted(set(table) - allowed)
+    if unknown:
+        raise ValueError(f"unknown key {where}.{unknown[0]} (allowed: {', '.join(sorted(allowed))})")
+    return table
+
+
+def _number(table: dict, key: str, where: str) -> float:
+    x = table[key]
+    if isinstance(x, bool) or not isinstance(x, (int, float)):
+        raise ValueError(f"{where}.{key} must be a number, got {x!r}")
+    return float(x)
+
+
+def link_from_table(table: dict, where: str) -> LinkParams:
+    """One ``[[links]]`` table -> LinkParams (paper defaults for missing keys)."""
+    _check_keys(table, _LINK_KEYS, where)
+    kw: dict[str, Any] = {}
+    for key in ("length", "mass", "EI", "damping", "hub_mass", "hub_inertia", "width", "thickness"):
+        if key in table:
+            kw[key] = _number(table, key, where)
+    if "segments" in table:
+        n = table["segments"]
+        if isinstance(n, bool) or not isinstance(n, int):
+            raise ValueError(f"{where}.segments must be an integer, got {n!r}")
+        kw["segments"] = n
+    if "discretization" in table:
+        if not isinstance(table["discretization"], str):
+            raise ValueError(f"{where}.discretization must be a string")
+        kw["discretization"] = table["discretization"]
+    material = {"youngs_modulus", "second_moment"} & table.keys()
+    if material:
+        if "EI" in table:
+            raise ValueError(f"{where}: give EI or youngs_modulus and second_moment, not both")
+        if material != {"youngs_modulus", "second_moment"}:
+            raise ValueError(f"{where}: youngs_modulus and second_moment go together")
+        kw["EI"] = _number(table, "youngs_modulus", where) * _number(table, "second_moment", where)
+    if "viscous_modulus" in table:
+        # material damping C_v (Pa s): c = C_v J_l / eta (paper, after eq. 10)
+        if "damping" in table:
+            raise ValueError(f"{where}: give damping or viscous_modulus, not both")
+        if "second_moment" not in table:
+            raise ValueError(f"{where}.viscous_modulus needs second_moment")
+        eta = kw.get("length", LinkParams.length) / kw.get("segments", LinkParams.segments)
+        kw["damping"] = _number(table, "viscous_modulus", where) * _number(table, "second_moment", where) / eta
+    try:
+        return LinkParams(**kw)
+    except ValueError as e:
+        raise ValueError(str(e).replace("link.", f"{where}.", 1)) from e
+
+
+def arm_from_dict(d: dict, where: str = "arm") -> ArmParams:
+    """An arm-file dict (``links``, ``payload``) -> ArmParams; empty means the paper's arm."""
+    _check_keys(d, {"links", "payload"}, where)
+    links = d.get("links")
+    if links is None:
+        link_params = ArmParams().links
+    else:
+        if not isinstance(links, list) or not links:
+            raise ValueError(f"{where}.links must be a non-empty array of tables ([[links]])")
+        link_params = tuple(link_from_table(t, f"{where}.links[{i}]") for i, t in enumerate(links, start=1))
+    payload = PayloadParams()
+    if "payload" in d:
+        p = _check_keys(d["payload"], _PAYLOAD_KEYS, f"{where}.payload")
+        try:
+            payload = PayloadParams(**{k: _number(p, k, f"{where}.payload") for k in p})
+        except ValueError as e:
+            raise ValueError(str(e).replace("payload.", f"{where}.payload.", 1)) from e
+    return ArmParams(links=link_params, payload=payload)
+
+
+def load_arm(path: str | Path | None) -> ArmParams:
+    """Read an arm TOML; None means the paper's arm."""
+    return ArmParams() if path is None else arm_from_dict(read_toml(path), where=Path(path).name)
+
+
+def with_segments(arm: ArmParams, *, links: int | None = None, segments: list[int] | None = None) -> ArmParams:
+    """Override the link count (repeating the last link) and rods per link (one value or one per link)."""
+    ls = list(arm.links)
+    if links is not None:
+        if links < 1:
+            raise ValueError(f"--links must be at least 1, got {links}")
+        ls = (ls + [ls[-1]] * links)[:links]
+    if segments is not None:
+        if len(segments) == 1:
+            segments = segments * len(ls)
+        if len(segments) != len(ls):
+            raise ValueError(f"--segments gives {len(segments)} values for {len(ls)} links")
+        ls = [_replace(l, segments=n) for l, n in zip(ls, segments)]
+    return ArmParams(links=tuple(ls), payload=arm.payload)
+
+
+def _replace(link: LinkParams, **kw) -> LinkParams:
+    from dataclasses import replace
+
+    try:
+        return replace(link, **kw)
+    except ValueError as e:
+        raise ValueError(str(e).replace("link.", "--", 1)) from e
+
+
+_FRICTION_KEYS = {
+    "friction_stiffness": "stiffness",
+    "static_torque": "static_torque",
+    "coulomb_torque": "coulomb_torque",
+    "stribeck_velocity": "stribeck_velocity",
+}
+_COGGING_KEYS = {"cogging_amplitude": "amplitude", "cogging_poles": "poles", "cogging_coefficients": "coefficients"}
+
+
+def disturbances_from_dict(d: dict, where: str = "disturbances") -> Disturbances:
+    _check_keys(d, {"friction", "cogging"} | set(_FRICTION_KEYS) | set(_COGGING_KEYS), where)
+    for flag in ("friction", "cogging"):
+        if flag in d and not isinstance(d[flag], bool):
+            raise ValueError(f"{where}.{flag} must be true or false")
+    fkw = {}
+    for key, name in _FRICTION_KEYS.items():
+        if key in d:
+            fkw[name] = _number(d, key, where)
+    ckw: dict[str, Any] = {}
+    if "cogging_amplitude" in d:
+        ckw["amplitude"] = _number(d, "cogging_amplitude", where)
+    if "cogging_poles" in d:
+        p = d["cogging_poles"]
+        if isinstance(p, bool) or not isinstance(p, int):
+            raise ValueError(f"{where}.cogging_poles must be an integer")
+        ckw["poles"] = p
+    if "cogging_coefficients" in d:
+        c = d["cogging_coefficients"]
+        if not isinstance(c, list) or not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in c):
+            raise ValueError(f"{where}.cogging_coefficients must be an array of numbers")
+        ckw["coefficients"] = tuple(float(x) for x in c)
+    try:
+        friction = FrictionParams(**fkw) if d.get("friction", False) else None
+        cogging = CoggingParams(**ckw) if d.get("cogging", False) else None
+    except ValueError as e:
+        raise ValueError(f"{where}: {e}") from e
+    return Disturbances(friction=friction, cogging=cogging)
+
+
+@dataclass(frozen=True)
+class SimulationSettings:
+    duration: float = 1.5  # s
+    output_dt: float = 1e-3  # s
+    dt: float | None = None  # s, integration step; None: the integrator's default
+    order: int = 2  # BDF order of the fast integrator
+
+    def __post_init__(self) -> None:
+        for name in ("duration", "output_dt"):
+            x = getattr(self, name)
+            if not (math.isfinite(x) and x > 0):
+                raise ValueError(f"simulation.{name} must be positive and finite, got {x!r}")
+        if self.dt is not None and not (math.isfinite(self.dt) and self.dt > 0):
+            raise ValueError(f"simulation.dt must be positive and finite, got {self.dt!r}")
+        if self.order not in (1, 2):
+            raise ValueError(f"simulation.order must be 1 or 2, got {self.order!r}")
+
+
+@dataclass(frozen=True)
+class TrajectorySettings:
+    """Desired tip path of a scenario (eqs. 20-22)."""
+
+    kind: str  # "linear" | "parabolic"
+    t_f: float | None = None  # s; None: the paper's
+    extension: float = 0.5  # s
+    elbow: int = 1
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A scenario file, resolved: arm (parameters or URDF text), settings, input, disturbances."""
+
+    arm: ArmParams | None
+    urdf: str | None
+    simulation: SimulationSettings = field(default_factory=SimulationSettings)
+    torque_table: Path | None = None
+    disturbances: Disturbances = field(default_factory=Disturbances)
+    trajectory: TrajectorySettings | None = None
+    extra: dict = field(default_factory=dict)  # further sections, validated by their owners
+
+
+SCENARIO_SECTIONS = {"arm", "simulation", "input", "disturbances", "trajectory"}
+
+
+def scenario_from_dict(d: dict, base: Path, *, extra_sections: frozenset[str] = frozenset()) -> Scenario:
+    _check_keys(d, SCENARIO_SECTIONS | set(extra_sections), "scenario")
+    arm_d = d.get("arm", {})
+    urdf = None
+    arm = None
+    if isinstance(arm_d, dict) and "urdf" in arm_d:
+        _check_keys(arm_d, {"urdf"}, "arm")
+        upath = base / str(arm_d["urdf"])
+        try:
+            urdf = upath.read_text()
+        except OSError as e:
+            raise ValueError(f"arm.urdf: cannot read {upath}: {e.strerror}") from e
+    else:
+        arm = arm_from_dict(arm_d, "arm")
+    sim_d = _check_keys(d.get("simulation", {}), {f.name for f in fields(SimulationSettings)}, "simulation")
+    sim_kw = {k: _number(sim_d, k, "simulation") for k in sim_d if k != "order"}
+    if "order" in sim_d:
+        sim_kw["order"] = sim_d["order"]
+    sim = SimulationSettings(**sim_kw)
+    inp = _check_keys(d.get("input", {}), {"torque_table"}, "input")
+    table = base / str(inp["torque_table"]) if "torque_table" in inp else None
+    dist = disturbances_from_dict(d.get("disturbances", {}))
+    traj = None
+    if "trajectory" in d:
+        t = _check_keys(d["trajectory"], {"kind", "t_f", "extension", "elbow"}, "trajectory")
+        if t.get("kind") not in ("linear", "parabolic"):
+            raise ValueError(f"trajectory.kind must be 'linear' or 'parabolic', got {t.get('kind')!r}")
+        traj = TrajectorySettings(
+            kind=t["kind"],
+            t_f=_number(t, "t_f", "trajectory") if "t_f" in t else None,
+            extension=_number(t, "extension", "trajectory") if "extension" in t else 0.5,
+            elbow=int(t.get("elbow", 1)),
+        )
+    extra = {k: d[k] for k in extra_sections if k in d}
+    return Scenario(arm, urdf, sim, table, dist, traj, extra)
+
+
+def load_scenario(path: str | Path, *, extra_sections: frozenset[str] = frozenset()) -> Scenario:
+    path = Path(path)
+    return scenario_from_dict(read_toml(path), path.parent, extra_sections=extra_sections)

@@ -1,0 +1,56 @@
+"""Forward dynamics of the plant: joint torques -> accelerations through Pinocchio's ABA.
+
+The plant is  M(q) a + nle(q, v) = B (u + tau_cg(theta) - tau_f) + tau_spring(q) + tau_damper(v)
+(eqs. 11-15 in the relative coordinates of the URDF), with the friction states
+tau_f following eq. 14.  This module is the plain, obvious evaluation used by the
+reference integrator and the tests; the fast stepper in ``integrate`` solves the
+same equations with the stiff terms implicit.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from .model import ArmModel
+from .torques import Disturbances, cogging_torque, damper_torque, friction_rate, spring_energy, spring_torque
+
+
+def motor_disturbance(dist: Disturbances, theta: np.ndarray, z: np.ndarray) -> np.ndarray:
+    """Torque added to each motor by cogging (eq. 15) minus friction (eq. 14), (N,), N m."""
+    out = np.zeros_like(theta)
+    if dist.cogging is not None:
+        out += cogging_torque(dist.cogging, theta)
+    if dist.friction is not None:
+        out -= z
+    return out
+
+
+def joint_torque(arm: ArmModel, q, v, u, z, dist: Disturbances) -> np.ndarray:
+    """All generalized forces except inertia: B (u + disturbance) + spring + damper, (nv,), N m."""
+    theta = q[arm.motor_v]
+    return arm.B @ (u + motor_disturbance(dist, theta, z)) + spring_torque(arm.stiffness, q) + damper_torque(arm.damping, v)
+
+
+def friction_state_rate(arm: ArmModel, v, z, dist: Disturbances) -> np.ndarray:
+    """dtau_f/dt of eq. 14 for every motor, (N,), N m/s; zero when friction is off."""
+    if dist.friction is None:
+        return np.zeros_like(z)
+    return friction_rate(dist.friction, v[arm.motor_v], z)
+
+
+def forward_dynamics(arm: ArmModel, q, v, u, z, dist: Disturbances, data: pin.Data | None = None) -> np.ndarray:
+    """Joint accelerations a (nv,), rad/s^2, from ABA with every torque injected."""
+    data = arm.data if data is None else data
+    return pin.aba(arm.model, data, q, v, joint_torque(arm, q, v, u, z, dist)).copy()
+
+
+def kinetic_energy(arm: ArmModel, q, v, data: pin.Data | None = None) -> float:
+    """Kinetic energy (eqs. 6-8), J."""
+    data = arm.data if data is None else data
+    return float(pin.computeKineticEnergy(arm.model, data, q, v))
+
+
+def elastic_energy(arm: ArmModel, q) -> np.ndarray:
+    """Elastic energy of the springs (eq. 9), J; q (..., nv)."""
+    return spring_energy(arm.stiffness, q)

@@ -1,0 +1,161 @@
+"""The arm model: URDF text -> Pinocchio model plus what the URDF declares (third stage).
+
+The URDF is the single source of truth: springs (``<flexarm:spring>``) and
+dampers (``<dynamics damping>``) are read back from it here, once.  Motors are
+the joints named ``link{i}_motor``; a URDF without them (any serial robot, e.g.
+example-robot-data's double pendulum) gets every joint as a motor.
+"""
+
+from __future__ import annotations
+
+import re
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass
+from functools import cached_property
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from .params import ArmParams
+from .urdf import FLEXARM_NAMESPACE, arm_to_urdf
+
+_MOTOR = re.compile(r"link(\d+)_motor$")
+
+
+def _read_springs(urdf: str) -> dict[str, float]:
+    """Joint name -> spring stiffness (N m/rad) from the ``flexarm:spring`` elements."""
+    try:
+        root = ET.fromstring(urdf.encode() if isinstance(urdf, str) else urdf)
+    except ET.ParseError as e:
+        raise ValueError(f"malformed URDF: {e}") from e
+    springs = {}
+    for joint in root.iter("joint"):
+        spring = joint.find(f"{{{FLEXARM_NAMESPACE}}}spring")
+        if spring is not None:
+            try:
+                k = float(spring.attrib["stiffness"])
+            except (KeyError, ValueError) as e:
+                raise ValueError(f"joint {joint.get('name')!r}: bad flexarm:spring stiffness") from e
+            if not np.isfinite(k) or k < 0:
+                raise ValueError(f"joint {joint.get('name')!r}: spring stiffness must be finite and >= 0, got {k}")
+            springs[joint.get("name")] = k
+    return springs
+
+
+@dataclass(frozen=True, eq=False)
+class ArmModel:
+    """Immutable arm: Pinocchio model, actuation and internal-torque constants.
+
+    Attributes
+    ----------
+    model : pinocchio.Model
+        Serial chain of revolute-z joints, nq = nv.
+    urdf : str
+        The URDF text the model was built from.
+    motor_v : ndarray, (N,)
+        Velocity indices of the motor joints, base to tip.
+    B : ndarray, (nv, N)
+        Actuation matrix: joint torques = B @ u (eq. 13 in relative coordinates).
+    stiffness : ndarray, (nv,)
+        Spring constants kappa (N m/rad), zero where there is no spring.
+    damping : ndarray, (nv,)
+        Viscous constants c (N m s) from ``<dynamics damping>``.
+    end_frames : tuple[int, ...]
+        Frame ids of ``link{i}_end`` (N of them; empty for a foreign URDF).
+    """
+
+    model: pin.Model
+    urdf: str
+    motor_v: np.ndarray
+    B: np.ndarray
+    stiffness: np.ndarray
+    damping: np.ndarray
+    end_frames: tuple[int, ...]
+
+    @classmethod
+    def from_urdf(cls, urdf: str) -> "ArmModel":
+        """Build from URDF text (not a path)."""
+        springs = _read_springs(urdf)
+        try:
+            model = pin.buildModelFromXML(urdf)
+        except (RuntimeError, ValueError) as e:
+            raise ValueError(f"URDF rejected by Pinocchio: {e}") from e
+        if model.nq != model.nv:
+            raise ValueError("only revolute/prismatic one-dof joints are supported (nq must equal nv)")
+        names = list(model.names)[1:]
+        motors = sorted(
+            ((int(m.group(1)), j) for j, n in enumerate(names, start=1) if (m := _MOTOR.match(n))),
+        )
+        if motors:
+            if [i for i, _ in motors] != list(range(1, len(motors) + 1)):
+                raise ValueError("motor joints must be named link1_motor .. linkN_motor")
+            motor_joints = [j for _, j in motors]
+        else:
+            motor_joints = list(range(1, model.njoints))
+        motor_v = np.array([model.joints[j].idx_v for j in motor_joints], dtype=int)
+        B = np.zeros((model.nv, len(motor_v)))
+        B[motor_v, np.arange(len(motor_v))] = 1.0
+        stiffness = np.zeros(model.nv)
+        for name, k in springs.items():
+            if not model.existJointName(name):
+                raise ValueError(f"flexarm:spring on unknown joint {name!r}")
+            stiffness[model.joints[model.getJointId(name)].idx_v] = k
+        end_frames = []
+        i = 1
+        while model.existFrame(f"link{i}_end"):
+            end_frames.append(model.getFrameId(f"link{i}_end"))
+            i += 1
+        for arr in (motor_v, B, stiffness):
+            arr.setflags(write=False)
+        damping = np.array(model.damping, dtype=float)
+        damping.setflags(write=False)
+        return cls(model, urdf, motor_v, B, stiffness, damping, tuple(end_frames))
+
+    @classmethod
+    def from_params(cls, arm: ArmParams) -> "ArmModel":
+        return cls.from_urdf(arm_to_urdf(arm))
+
+    @classmethod
+    def from_file(cls, path: str | Path) -> "ArmModel":
+        path = Path(path)
+        try:
+            text = path.read_text()
+        except OSError as e:
+            raise ValueError(f"cannot read URDF {path}: {e.strerror}") from e
+        return cls.from_urdf(text)
+
+    @property
+    def nv(self) -> int:
+        return self.model.nv
+
+    @property
+    def n_motors(self) -> int:
+        return len(self.motor_v)
+
+    @cached_property
+    def data(self) -> pin.Data:
+        """The process's one scratch ``pin.Data`` for this model (about 64 nv^3 bytes: create it once)."""
+        return self.model.createData()
+
+    @cached_property
+    def spring_v(self) -> np.ndarray:
+        """Velocity indices of the joints that carry a spring."""
+        return np.flatnonzero(self.stiffness)
+
+    def neutral(self) -> np.ndarray:
+        """The straight configuration along +x, (nv,)."""
+        return np.zeros(self.nv)
+
+    def ends(self, q: np.ndarray, data: pin.Data | None = None) -> np.ndarray:
+        """(x, y) of every link end, (N, 2), m."""
+        data = self.data if data is None else data
+        pin.forwardKinematics(self.model, data, q)
+        out = np.empty((len(self.end_frames), 2))
+        for k, f in enumerate(self.end_frames):
+            out[k] = pin.updateFramePlacement(self.model, data, f).translation[:2]
+        return out
+
+    def ends_trajectory(self, q: np.ndarray) -> np.ndarray:
+        """Link ends along a trajectory: q (K, nv) -> (K, N, 2), m."""
+        return np.stack([self.ends(qk) for qk in np.atleast_2d(q)])

@@ -1,0 +1,145 @@
+"""Physical parameters of the arm: the first stage of the data flow.
+
+parameters -> URDF -> Pinocchio model -> torques -> integrator -> results
+
+Frozen dataclasses validated on construction.  Every derived quantity of the
+lumped model (rod length, spring and damper constants, node masses; paper
+eqs. 6-10 and MODEL.md) is computed here and nowhere else.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+DISCRETIZATIONS = ("paper", "second_order")
+
+
+def _check_real(owner: str, name: str, value, *, positive: bool | None) -> None:
+    """Raise a ValueError naming ``owner.name`` unless value is a finite real number,
+    positive (``positive=True``), non-negative (``False``) or of any sign (``None``)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ValueError(f"{owner}.{name} must be a number, got {value!r}")
+    if not math.isfinite(value):
+        raise ValueError(f"{owner}.{name} must be finite, got {value!r}")
+    if positive and value <= 0:
+        raise ValueError(f"{owner}.{name} must be positive, got {value!r}")
+    if positive is False and value < 0:
+        raise ValueError(f"{owner}.{name} must be non-negative, got {value!r}")
+
+
+@dataclass(frozen=True)
+class LinkParams:
+    """One flexible link, discretized as a Hencky bar chain (paper section 2).
+
+    ``discretization`` is ``"paper"`` (the first rod rides rigidly on the hub,
+    eqs. 1-2 and 9: first-order convergence) or ``"second_order"`` (a clamp
+    spring of 2 EI / eta, damper 2 c, between the hub and the first rod: the
+    classical Hencky chain, second-order convergence; see docs/model.md).
+    """
+
+    length: float = 0.5  # m
+    segments: int = 99  # rigid rods
+    mass: float = 0.3925  # kg, whole link
+    EI: float = 200e9 * 3.33e-11  # N m^2, Y J_l
+    damping: float = 0.15  # N m s, lumped per pseudo-joint (c_b of eq. 10)
+    hub_mass: float = 1.0  # kg, at the start node of the link
+    hub_inertia: float = 0.1  # kg m^2, turns with the first rod
+    width: float = 0.05  # m, cross-section (visual only)
+    thickness: float = 0.002  # m, cross-section (visual only)
+    discretization: str = "paper"
+
+    def __post_init__(self) -> None:
+        owner = "link"
+        if isinstance(self.segments, bool) or not isinstance(self.segments, (int, np.integer)):
+            raise ValueError(f"{owner}.segments must be an integer, got {self.segments!r}")
+        if self.segments < 1:
+            raise ValueError(f"{owner}.segments must be at least 1, got {self.segments!r}")
+        for name in ("length", "mass", "EI", "width", "thickness"):
+            _check_real(owner, name, getattr(self, name), positive=True)
+        for name in ("damping", "hub_mass", "hub_inertia"):
+            _check_real(owner, name, getattr(self, name), positive=False)
+        if self.discretization not in DISCRETIZATIONS:
+            raise ValueError(
+                f"{owner}.discretization must be one of {DISCRETIZATIONS}, got {self.discretization!r}"
+            )
+
+    @property
+    def rod_length(self) -> float:
+        """eta = l / n, m."""
+        return self.length / self.segments
+
+    @property
+    def spring_stiffness(self) -> float:
+        """kappa = EI / eta of every pseudo-joint spring (eq. 9), N m/rad."""
+        return self.EI / self.rod_length
+
+    @property
+    def clamp_stiffness(self) -> float:
+        """Hub-to-first-rod spring of the second-order chain, 2 EI / eta, N m/rad."""
+        return 2.0 * self.spring_stiffness
+
+    @property
+    def clamp_damping(self) -> float:
+        """Hub-to-first-rod damper of the second-order chain, 2 c, N m s."""
+        return 2.0 * self.damping
+
+    @property
+    def node_masses(self) -> np.ndarray:
+        """Lumped link masses at the n + 1 nodes (eq. 6), kg: m/(2n) at both ends, m/n inside."""
+        m = np.full(self.segments + 1, self.mass / self.segments)
+        m[[0, -1]] *= 0.5
+        return m
+
+
+@dataclass(frozen=True)
+class PayloadParams:
+    """Tip payload (eq. 8); zero mass and inertia means none."""
+
+    mass: float = 0.1  # kg, at the tip node
+    inertia: float = 0.005  # kg m^2, turns with the last rod
+
+    def __post_init__(self) -> None:
+        for name in ("mass", "inertia"):
+            _check_real("payload", name, getattr(self, name), positive=False)
+
+
+@dataclass(frozen=True)
+class ArmParams:
+    """A planar arm of N flexible links, base to tip, with a tip payload."""
+
+    links: tuple[LinkParams, ...] = field(default_factory=lambda: (LinkParams(), LinkParams()))
+    payload: PayloadParams = field(default_factory=PayloadParams)
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.links, tuple):
+            object.__setattr__(self, "links", tuple(self.links))
+        if len(self.links) < 1:
+            raise ValueError("arm.links must hold at least one link")
+        for i, link in enumerate(self.links, start=1):
+            if not isinstance(link, LinkParams):
+                raise ValueError(f"arm.links[{i}] must be a LinkParams, got {type(link).__name__}")
+        if not isinstance(self.payload, PayloadParams):
+            raise ValueError(f"arm.payload must be a PayloadParams, got {type(self.payload).__name__}")
+
+    @property
+    def n_links(self) -> int:
+        return len(self.links)
+
+    @property
+    def total_mass(self) -> float:
+        """Links, hubs and payload, kg."""
+        return sum(l.mass + l.hub_mass for l in self.links) + self.payload.mass
+
+    @property
+    def reach(self) -> float:
+        """Sum of link lengths, m (the straight arm's tip distance)."""
+        return sum(l.length for l in self.links)
+
+
+def paper_arm(**link_overrides) -> ArmParams:
+    """The paper's two-link arm (section 3), optionally with every link's fields overridden."""
+    link = LinkParams(**link_overrides)
+    return ArmParams(links=(link, link), payload=PayloadParams())
