@@ -31,7 +31,7 @@ from scipy.special import ellipeinc, ellipj, ellipkinc, ellipkm1
 ELASTICA_METHODS = ("elliptic", "shooting")
 
 # Grid of the root scan of the frequency equation, in beta L: geometric below 1 (the
-# lowest roots of a heavily loaded beam crowd towards 0), uniform above.
+# lowest roots crowd towards 0 under a heavy tip body), uniform above.
 _SCAN_RATIO = 1.002
 _SCAN_STEP = 0.002
 _SCAN_CHUNK = 4.0  # extent of beta L scanned at a time while roots are missing
@@ -85,11 +85,12 @@ class CantileverModes:
 
 
 def _frequency_equation(b: np.ndarray, alpha: float, j: float) -> np.ndarray:
-    """Characteristic function of `cantilever_modes` divided by 2 cosh(b), for b = beta L.
+    """Left side of the frequency equation of `cantilever_modes` over cosh b, b = beta L.
 
     The division keeps it of order one for large b without moving its roots.
     """
-    sech = 1.0 / np.cosh(b)
+    decay = np.exp(-b)
+    sech = 2.0 * decay / (1.0 + decay**2)  # no overflow, unlike 1 / cosh(b)
     tanh, c, s = np.tanh(b), np.cos(b), np.sin(b)
     return (
         sech
@@ -109,7 +110,7 @@ def cantilever_modes(
     tip_inertia: float = 0.0,
     count: int = 3,
 ) -> CantileverModes:
-    r"""Natural modes of a uniform clamped-free Euler-Bernoulli beam with a tip body.
+    """Natural modes of a uniform clamped-free Euler-Bernoulli beam with a tip body.
 
     Derivation. With mu = m / L the mass per length, harmonic motion
     w(x) cos(omega t) obeys EI w'''' = mu omega^2 w, so w is a combination of
@@ -169,24 +170,23 @@ def cantilever_modes(
 
     alpha = tip_mass / mass
     j = tip_inertia / (mass * length**2)
-    low = 0.5 * (1.0 / 12.0 + alpha / 3.0 + j) ** -0.25
-    geometric = low * _SCAN_RATIO ** np.arange(math.ceil(math.log(1.0 / low) / math.log(_SCAN_RATIO)))
-    grid = geometric[geometric < 1.0]
 
     def residual(b: float) -> float:
         return float(_frequency_equation(np.asarray(b), alpha, j))
 
+    low = 0.5 * (1.0 / 12.0 + alpha / 3.0 + j) ** -0.25  # < 0.94
+    n_geometric = math.ceil(math.log(1.0 / low) / math.log(_SCAN_RATIO))
+    segment = np.append(low * _SCAN_RATIO ** np.arange(n_geometric), 1.0)
     roots: list[float] = []
-    start = 1.0
     while len(roots) < count:
-        chunk = start + _SCAN_STEP * np.arange(round(_SCAN_CHUNK / _SCAN_STEP) + 1)
-        grid = np.concatenate((grid, chunk))
-        values = _frequency_equation(grid, alpha, j)
-        roots = [
-            brentq(residual, grid[i], grid[i + 1], xtol=1e-14, rtol=4 * np.finfo(float).eps)
-            for i in np.flatnonzero(np.sign(values[:-1]) * np.sign(values[1:]) <= 0)
+        values = _frequency_equation(segment, alpha, j)
+        # A root on a grid point is kept once: as the left end of its interval.
+        brackets = np.flatnonzero((values[:-1] == 0.0) | (values[:-1] * values[1:] < 0.0))
+        roots += [
+            brentq(residual, segment[i], segment[i + 1], xtol=1e-14, rtol=4 * np.finfo(float).eps)
+            for i in brackets
         ]
-        grid, start = grid[:-1], chunk[-1]
+        segment = segment[-1] + _SCAN_STEP * np.arange(round(_SCAN_CHUNK / _SCAN_STEP) + 1)
 
     beta_L = np.array(roots[:count])
     frequencies_hz = beta_L**2 * math.sqrt(EI / (mass * length**3)) / (2.0 * math.pi)
@@ -308,7 +308,10 @@ def _elastica_shooting(load: float, angle: float, s: np.ndarray):
     whereas kappa(1) alone also vanishes on looped (non-principal) equilibria.
     """
 
-    def rhs(_s, z):
+    def bending(_s, z):  # z = (theta, kappa)
+        return (z[1], load * np.sin(z[0] - angle))
+
+    def shape(_s, z):  # z = (theta, kappa, x, y)
         return (z[1], load * np.sin(z[0] - angle), np.cos(z[0]), np.sin(z[0]))
 
     def straightened(_s, z):
@@ -318,9 +321,7 @@ def _elastica_shooting(load: float, angle: float, s: np.ndarray):
     straightened.direction = 1.0
 
     def residual(kappa0: float) -> float:
-        sol = solve_ivp(
-            lambda s_, z: rhs(s_, z)[:2], (0.0, 1.0), (0.0, kappa0), events=straightened, **_ODE_TOLERANCES
-        )
+        sol = solve_ivp(bending, (0.0, 1.0), (0.0, kappa0), events=straightened, **_ODE_TOLERANCES)
         if sol.status == 1:  # kappa reached zero before the tip: clamp curvature too small
             return load * (1.0 - float(sol.t_events[0][0]))
         return float(sol.y[1, -1])
@@ -329,7 +330,7 @@ def _elastica_shooting(load: float, angle: float, s: np.ndarray):
     # and rises), so the residual there is +load.
     separatrix = -2.0 * math.sqrt(load) * math.sin(-0.5 * angle)
     kappa0 = brentq(residual, separatrix, 0.0, xtol=1e-14, rtol=4 * np.finfo(float).eps)
-    sol = solve_ivp(rhs, (0.0, 1.0), (0.0, kappa0, 0.0, 0.0), t_eval=s, **_ODE_TOLERANCES)
+    sol = solve_ivp(shape, (0.0, 1.0), (0.0, kappa0, 0.0, 0.0), t_eval=s, **_ODE_TOLERANCES)
     return sol.y[2:].T, sol.y[0]
 
 
@@ -342,7 +343,7 @@ def elastica_tip_force(
     method: str = "elliptic",
     samples: int = 101,
 ) -> ElasticaResult:
-    r"""Large deflection of a cantilever under a dead tip force (inextensible elastica).
+    """Large deflection of a cantilever under a dead tip force (inextensible elastica).
 
     The beam is clamped at the origin along +x.  A force of magnitude P and fixed
     direction (cos a, sin a) acts at the tip.  The bending moment at s is
@@ -374,7 +375,10 @@ def elastica_tip_force(
         from `brentq`).  ``"shooting"``: `solve_ivp` (DOP853, rtol 1e-12) on the ODE
         above with `brentq` on theta'(0); intended for P L^2 / EI up to a few tens
         (the principal solution nears a separatrix, where shooting loses digits as
-        exp(sqrt(P L^2 / EI))).  The two agree to about 1e-10 L.
+        exp(sqrt(P L^2 / EI))).  The two agree to about 1e-10 L.  The elliptic
+        form loses relative accuracy as the force nears the beam axis in tension
+        (m -> 1 as angle -> 0): about 1e-8 relative at |angle| = 1e-3 rad, growing
+        like 1 / angle^2; shooting does not.
     samples : int, optional
         Number K of arclength samples, evenly spaced from 0 to L, at least 2.
 
@@ -387,6 +391,12 @@ def elastica_tip_force(
     ------
     ValueError
         If an argument is not finite or out of range; the message names it.
+
+    References
+    ----------
+    K. E. Bisshopp and D. C. Drucker, "Large deflection of cantilever beams",
+    Quarterly of Applied Mathematics 3 (1945) 272-275: the elliptic solution for
+    a = -pi/2 and its table of tip displacements.
     """
     length = _check_real("length", length, sign="positive")
     EI = _check_real("EI", EI, sign="positive")
@@ -403,15 +413,17 @@ def elastica_tip_force(
     if load == 0.0 or angle == 0.0:  # unloaded, or pulled along its axis: stays straight
         xy, theta = np.column_stack((s, np.zeros_like(s))), np.zeros_like(s)
     else:
-        # Solve with the force pointing below the axis; mirror in x for a > 0.
+        # Solve with the force pointing below the beam; mirror about the x axis for a > 0.
         mirror = 1.0 if angle < 0.0 else -1.0
         solver = _elastica_elliptic if method == "elliptic" else _elastica_shooting
         xy, theta = solver(load, mirror * angle, s)
         xy, theta = xy * (1.0, mirror), theta * mirror
-    return ElasticaResult(s=length * s, xy=length * np.ascontiguousarray(xy), theta=np.asarray(theta))
+    return ElasticaResult(s=length * s, xy=length * xy, theta=theta)
 
 
-def elastica_end_moment(*, length: float, EI: float, moment: float, samples: int = 101) -> ElasticaResult:
+def elastica_end_moment(
+    *, length: float, EI: float, moment: float, samples: int = 101
+) -> ElasticaResult:
     """Large deflection of a cantilever under an end couple: a circular arc.
 
     The bending moment is M everywhere, so the curvature is M / EI and

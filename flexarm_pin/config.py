@@ -192,8 +192,9 @@ def disturbances_from_dict(d: dict, where: str = "disturbances") -> Disturbances
 class SimulationSettings:
     duration: float = 1.5  # s
     output_dt: float = 1e-3  # s
-    dt: float | None = None  # s, integration step; None: the integrator's default
-    order: int = 2  # BDF order of the fast integrator
+    dt: float | None = None  # s, largest (or, with tol = 0, fixed) step; None: the integrator's default
+    tol: float | None = None  # m, local tip error tolerance; 0: fixed steps; None: the integrator's default
+    order: int = 2  # BDF order of fixed-step runs
 
     def __post_init__(self) -> None:
         for name in ("duration", "output_dt"):
@@ -202,6 +203,8 @@ class SimulationSettings:
                 raise ValueError(f"simulation.{name} must be positive and finite, got {x!r}")
         if self.dt is not None and not (math.isfinite(self.dt) and self.dt > 0):
             raise ValueError(f"simulation.dt must be positive and finite, got {self.dt!r}")
+        if self.tol is not None and not (math.isfinite(self.tol) and self.tol >= 0):
+            raise ValueError(f"simulation.tol must be non-negative and finite, got {self.tol!r}")
         if self.order not in (1, 2):
             raise ValueError(f"simulation.order must be 1 or 2, got {self.order!r}")
 

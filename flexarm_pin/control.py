@@ -1,15 +1,45 @@
 """Controllers: u = controller(t, q, v), commanded motor torques (fourth stage).
 
-Feedforward tables, and (control issue) PD feedback and their sums.  Each is a
-small frozen object with one call signature, returning a new array.
+Feedforward tables (``TorqueTable``), collocated PD feedback on the motor
+joints (``JointPD`` on a tabulated ``JointReference``) and their sums
+(``ControllerSum``): the closed loop of eq. 19 is
+``ControllerSum((TorqueTable(t, tau_d), JointPD(...)))``.  Each is a small
+frozen object with one call signature, returning a new array.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
+
+def _bracket(grid: np.ndarray, t: float) -> tuple[int, float]:
+    """Interval k and weight w with t = (1 - w) grid[k] + w grid[k + 1], for grid[0] <= t <= grid[-1]."""
+    k = min(int(np.searchsorted(grid, t, side="right")) - 1, len(grid) - 2)
+    return k, (t - grid[k]) / (grid[k + 1] - grid[k])
+
+
+def _check_table(t, columns: dict[str, object], owner: str) -> tuple[np.ndarray, list[np.ndarray]]:
+    """Sample times (K,) and value columns (K, N) of a table, or a ValueError naming the bad one."""
+    t = np.asarray(t, dtype=float)
+    if t.ndim != 1 or t.size < 2:
+        raise ValueError(f"{owner} needs t of shape (K,) with K >= 2, got {t.shape}")
+    if not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0):
+        raise ValueError(f"{owner} times must be finite and strictly increasing")
+    out = []
+    for name, x in columns.items():
+        x = np.asarray(x, dtype=float)
+        if x.ndim == 1:
+            x = x[:, None]
+        if x.ndim != 2 or x.shape[0] != t.shape[0] or (out and x.shape != out[0].shape):
+            raise ValueError(f"{owner} needs {name} of shape (K, N) with K = {t.size}, got {x.shape}")
+        if not np.all(np.isfinite(x)):
+            raise ValueError(f"{owner} holds non-finite {name}")
+        out.append(x)
+    return t, out
 
 
 @dataclass(frozen=True, eq=False)
@@ -20,16 +50,7 @@ class TorqueTable:
     tau: np.ndarray  # (K, N), N m
 
     def __post_init__(self) -> None:
-        t = np.asarray(self.t, dtype=float)
-        tau = np.asarray(self.tau, dtype=float)
-        if tau.ndim == 1:
-            tau = tau[:, None]
-        if t.ndim != 1 or tau.shape[0] != t.shape[0] or t.size < 2:
-            raise ValueError(f"torque table needs t (K,) and tau (K, N) with K >= 2, got {t.shape} and {tau.shape}")
-        if not (np.all(np.isfinite(t)) and np.all(np.isfinite(tau))):
-            raise ValueError("torque table holds non-finite values")
-        if np.any(np.diff(t) <= 0):
-            raise ValueError("torque table times must be strictly increasing")
+        t, (tau,) = _check_table(self.t, {"tau": self.tau}, "torque table")
         object.__setattr__(self, "t", t)
         object.__setattr__(self, "tau", tau)
 
@@ -40,8 +61,7 @@ class TorqueTable:
     def __call__(self, t: float, q=None, v=None) -> np.ndarray:
         if t < self.t[0] or t > self.t[-1]:
             return np.zeros(self.n_motors)
-        k = min(int(np.searchsorted(self.t, t, side="right")) - 1, len(self.t) - 2)
-        w = (t - self.t[k]) / (self.t[k + 1] - self.t[k])
+        k, w = _bracket(self.t, t)
         return (1.0 - w) * self.tau[k] + w * self.tau[k + 1]
 
     @classmethod
@@ -72,3 +92,73 @@ class TorqueTable:
     def to_csv(self, path: str | Path) -> None:
         header = ",".join(["t"] + [f"tau_{i}" for i in range(1, self.n_motors + 1)])
         np.savetxt(path, np.column_stack([self.t, self.tau]), delimiter=",", header=header, comments="", fmt="%.17g")
+
+
+@dataclass(frozen=True, eq=False)
+class JointReference:
+    """Desired motor angles and rates, tabulated; linear interpolation, end values held outside."""
+
+    t: np.ndarray  # (K,), s, strictly increasing
+    theta: np.ndarray  # (K, N), rad, relative motor angles (eq. 1)
+    dtheta: np.ndarray  # (K, N), rad/s
+
+    def __post_init__(self) -> None:
+        t, (theta, dtheta) = _check_table(self.t, {"theta": self.theta, "dtheta": self.dtheta}, "joint reference")
+        object.__setattr__(self, "t", t)
+        object.__setattr__(self, "theta", theta)
+        object.__setattr__(self, "dtheta", dtheta)
+
+    @property
+    def n_motors(self) -> int:
+        return self.theta.shape[1]
+
+    def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """(theta_d, dtheta_d) at time t (s), each (N,)."""
+        k, w = _bracket(self.t, min(max(t, self.t[0]), self.t[-1]))
+        return (1.0 - w) * self.theta[k] + w * self.theta[k + 1], (1.0 - w) * self.dtheta[k] + w * self.dtheta[k + 1]
+
+
+@dataclass(frozen=True, eq=False)
+class JointPD:
+    """Collocated PD on the motor joints: u = K_P (theta_d - theta) + K_D (dtheta_d - dtheta) (eq. 19).
+
+    theta = q[motor_v], dtheta = v[motor_v] are what the motor encoders measure.
+    """
+
+    reference: JointReference
+    motor_v: np.ndarray  # (N,), velocity indices of the motors (ArmModel.motor_v)
+    kp: np.ndarray  # (N,), N m/rad
+    kd: np.ndarray  # (N,), N m s/rad
+
+    def __post_init__(self) -> None:
+        n = self.reference.n_motors
+        motor_v = np.asarray(self.motor_v, dtype=int)
+        if motor_v.shape != (n,):
+            raise ValueError(f"PD motor_v must have shape ({n},) like its reference, got {motor_v.shape}")
+        object.__setattr__(self, "motor_v", motor_v)
+        for name in ("kp", "kd"):
+            gain = np.asarray(getattr(self, name), dtype=float)
+            if gain.shape != (n,):
+                raise ValueError(f"PD gain {name} must hold {n} values (one per motor), got shape {gain.shape}")
+            if not np.all(np.isfinite(gain)) or np.any(gain < 0):
+                raise ValueError(f"PD gain {name} must be finite and non-negative, got {gain.tolist()}")
+            object.__setattr__(self, name, gain)
+
+    def __call__(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        theta_d, dtheta_d = self.reference(t)
+        return self.kp * (theta_d - q[self.motor_v]) + self.kd * (dtheta_d - v[self.motor_v])
+
+
+@dataclass(frozen=True, eq=False)
+class ControllerSum:
+    """u = sum of the parts' outputs, e.g. feedforward plus feedback (eq. 19)."""
+
+    parts: tuple[Callable[[float, np.ndarray, np.ndarray], np.ndarray], ...]
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "parts", tuple(self.parts))
+        if not self.parts:
+            raise ValueError("a controller sum needs at least one part")
+
+    def __call__(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        return sum(part(t, q, v) for part in self.parts)

@@ -8,14 +8,14 @@ Saved as npz with the keys of CONTRACT.md (``t``, ``q``, ``v``, ``tau``,
 
 from __future__ import annotations
 
+import io
 import json
-import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from .fileio import write_bytes_atomic
 from .integrate import Trajectory
 from .model import ArmModel
 
@@ -74,15 +74,9 @@ class RunResult:
                 raise ValueError(f"refusing to save non-finite {name}")
         arrays["urdf"] = np.array(self.urdf)
         arrays["meta"] = np.array(json.dumps(self.meta, sort_keys=True, default=_json_default))
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".npz")
-        try:
-            with os.fdopen(fd, "wb") as f:
-                np.savez_compressed(f, **arrays)
-            os.replace(tmp, path)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
+        buf = io.BytesIO()
+        np.savez_compressed(buf, **arrays)
+        write_bytes_atomic(path, buf.getvalue())
 
     @classmethod
     def load(cls, path: str | Path) -> "RunResult":

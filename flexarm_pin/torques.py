@@ -58,6 +58,16 @@ def friction_rate(p: FrictionParams, w: np.ndarray, z: np.ndarray) -> np.ndarray
     return p.stiffness * (w - np.abs(w) * z / friction_limit(p, w))
 
 
+def friction_rate_jacobian(p: FrictionParams, w: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Partial derivatives of eq. 14's rate with respect to w and tau_f, (N,) each."""
+    lim = friction_limit(p, w)
+    e = np.exp(-((w / p.stribeck_velocity) ** 2))
+    dlim = -2.0 * (p.static_torque - p.coulomb_torque) * w / p.stribeck_velocity**2 * e
+    g_w = p.stiffness * (1.0 - np.sign(w) * z / lim + np.abs(w) * z * dlim / lim**2)
+    g_z = -p.stiffness * np.abs(w) / lim
+    return g_w, g_z
+
+
 @dataclass(frozen=True)
 class CoggingParams:
     """Cogging torque T_cg sum_k B_k sin(n_p k theta) (eq. 15)."""
@@ -86,6 +96,12 @@ def cogging_torque(p: CoggingParams, theta: np.ndarray) -> np.ndarray:
     """T_cg sum_{k} B_k sin(n_p k theta) (eq. 15), N m; theta (...) motor angles, rad."""
     k = np.arange(1, len(p.coefficients) + 1)
     return p.amplitude * (np.sin(p.poles * np.multiply.outer(theta, k)) @ np.asarray(p.coefficients))
+
+
+def cogging_slope(p: CoggingParams, theta: np.ndarray) -> np.ndarray:
+    """d tau_cg / d theta of eq. 15, N m/rad."""
+    k = np.arange(1, len(p.coefficients) + 1)
+    return p.amplitude * (np.cos(p.poles * np.multiply.outer(theta, k)) @ (p.poles * k * np.asarray(p.coefficients)))
 
 
 @dataclass(frozen=True)

@@ -64,11 +64,13 @@ class _Body:
         mass = m.sum()
         com = float(m @ x / mass)
         i_point = float(m @ (x - com) ** 2)
+        # the rotor is a thin disc about z: J/2 about x and y keeps the tensor physical (triangle rule)
         return _template("body").substitute(
             name=self.name,
             com_x=_num(com),
             mass=_num(mass),
-            iyy=_num(i_point),
+            ixx=_num(self.rotor_inertia / 2),
+            iyy=_num(i_point + self.rotor_inertia / 2),
             izz=_num(i_point + self.rotor_inertia),
             visuals=self.visuals,
         )
@@ -91,6 +93,7 @@ def _joint(name: str, parent: str, child: str, x: float, *, damping: float, stif
 
 
 def _strip(link: LinkParams) -> str:
+    """The rod as a box: thin side (thickness) in the x-y bending plane, width along z (J = w t^3 / 12)."""
     eta = link.rod_length
     return _template("visual_strip").substitute(
         half_length=_num(eta / 2), length=_num(eta), width=_num(link.width), thickness=_num(link.thickness)

@@ -2,6 +2,6 @@
     <inertial>
       <origin xyz="$com_x 0 0" rpy="0 0 0"/>
       <mass value="$mass"/>
-      <inertia ixx="0" ixy="0" ixz="0" iyy="$iyy" iyz="0" izz="$izz"/>
+      <inertia ixx="$ixx" ixy="0" ixz="0" iyy="$iyy" iyz="0" izz="$izz"/>
     </inertial>
 $visuals  </link>

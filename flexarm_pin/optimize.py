@@ -1,0 +1,518 @@
+"""Optimal pre-shaping: the cost J of eq. 16 minimized over the coefficients of eq. 17.
+
+parameters -> URDF -> model -> [rigid tau_0 + shaping] -> integrator -> results
+                                      ^                        |
+                                      +---- this module -------+  (the optimization loop)
+
+A ``ShapingProblem`` fixes everything but the coefficients a_h^(i): the arm (its
+URDF), the sample grid on [0, t_f + extension], tau_0, the desired link ends
+x_d and the weights R.  Each evaluation simulates the arm without disturbances
+under tau_0 + w(t) sum_h a_h p_h(t) and compares the link ends with x_d:
+
+    J = 1/2 int_0^{t_f + ext} e^T R e dt,  e = x - x_d = (elbow, tip) actual minus desired   (eq. 16)
+
+discretized by the trapezoidal rule on the samples, so that J = sum r^2 with
+residuals r_k = sqrt(R w_k / 2) e_k (w_k the trapezoid weights, dt inside, dt/2 at the ends).
+
+Optimizers, behind ``optimize_shaping(problem, method=...)``:
+
+* ``"least_squares"``: scipy ``least_squares`` (trust-region reflective) on r,
+  with a forward-difference Jacobian whose columns (one simulation each) run
+  in up to two worker processes.  A Pinocchio Data for the 2 x 99 arm holds
+  about 0.5 GB, so each worker builds its model and Data once, at start.
+* ``"nelder_mead"``: scipy Nelder-Mead on J, like the paper's MATLAB fminsearch.
+
+Both report every iteration to a progress callback, write a JSON checkpoint
+after every iteration (a rerun with the same checkpoint path resumes from its
+best point; Nelder-Mead restarts its simplex there) and return a
+``ShapingResult``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import multiprocessing
+import os
+import signal
+import tempfile
+import time
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+from scipy.optimize import OptimizeResult, least_squares, minimize
+
+from .control import TorqueTable
+from .integrate import DEFAULT_DT, SimulationDiverged, Trajectory, simulate
+from .model import ArmModel
+from .rigid import rigid_torques
+from .shaping import Basis
+from .trajectories import TipPath, ends_desired
+
+PAPER_WEIGHTS = (10.0, 10.0, 100.0, 100.0)  # R = diag(R11, R22, R33, R44), 1/(m^2 s): elbow x, y; tip x, y
+METHODS = ("least_squares", "nelder_mead")
+FD_TORQUE_STEP = 1e-6  # N m: peak torque change of a finite-difference step, ~sqrt(eps) of the torques
+SIMPLEX_TORQUE_STEP = 0.5  # N m: peak torque change of an initial Nelder-Mead simplex edge
+MAX_WORKERS = 2  # a 2 x 99 arm's Pinocchio Data is ~0.5 GB per process
+
+
+@dataclass(frozen=True, eq=False)
+class ShapingProblem:
+    """The optimal control problem of eqs. 16-17 with everything fixed but the coefficients.
+
+    Build it with ``ShapingProblem.from_path``.  Coefficient vectors x are flat,
+    motor-major: ``x.reshape(N, n_d + 1)[i]`` are the a_h^(i) of motor i.
+    """
+
+    urdf: str  # the arm, rebuilt from it in worker processes
+    t: np.ndarray  # (K,), s, uniform samples on [0, t_f + extension]
+    tau_rigid: np.ndarray  # (K, N), N m, tau_0 of eq. 17
+    ends_desired: np.ndarray  # (K, N, 2), m, x_d of eq. 16
+    basis: Basis
+    weights: np.ndarray  # (2N,), R diagonal for (x, y) of every link end, base to tip
+    dt: float = DEFAULT_DT  # s, integration step
+
+    @classmethod
+    def from_path(
+        cls,
+        arm: ArmModel,
+        path: TipPath,
+        basis: Basis,
+        *,
+        weights=PAPER_WEIGHTS,
+        output_dt: float = 1e-3,
+        dt: float = DEFAULT_DT,
+    ) -> "ShapingProblem":
+        """The problem for ``arm`` following ``path`` (eqs. 20-22), corrections in ``basis``.
+
+        Parameters
+        ----------
+        arm : ArmModel
+            A two-link arm.
+        path : TipPath
+            Desired tip path; J is integrated over [0, path.duration].
+        basis : Basis
+            Interpolation functions of eq. 17; its t_f must be the path's.
+        weights : array_like, shape (4,)
+            Diagonal of R, 1/(m^2 s) (the paper: 10, 10, 100, 100).
+        output_dt : float
+            Sampling of the link ends in J, s.
+        dt : float
+            Integration step, s.
+        """
+        if not np.isclose(basis.t_f, path.t_f, rtol=1e-12, atol=0.0):
+            raise ValueError(f"basis t_f = {basis.t_f} s differs from the path's t_f = {path.t_f} s")
+        weights = np.asarray(weights, dtype=float)
+        if weights.shape != (2 * arm.n_motors,) or not np.all(np.isfinite(weights)) or np.any(weights < 0):
+            raise ValueError(f"weights must be {2 * arm.n_motors} finite non-negative numbers, got {weights.tolist()}")
+        if not (np.isfinite(output_dt) and output_dt > 0):
+            raise ValueError(f"output_dt must be positive and finite, got {output_dt!r}")
+        t = np.arange(int(np.floor(path.duration / output_dt + 1e-9)) + 1) * output_dt
+        return cls(arm.urdf, t, rigid_torques(arm, path, t), ends_desired(path, t), basis, weights, dt)
+
+    @property
+    def n_motors(self) -> int:
+        return self.tau_rigid.shape[1]
+
+    @property
+    def n_parameters(self) -> int:
+        return self.n_motors * self.basis.size
+
+    def coefficients(self, x) -> np.ndarray:
+        """Flat x -> a_h^(i), (N, n_d + 1)."""
+        x = np.asarray(x, dtype=float)
+        if x.shape != (self.n_parameters,):
+            raise ValueError(f"x must have shape ({self.n_parameters},), got {x.shape}")
+        return x.reshape(self.n_motors, self.basis.size)
+
+    def torques(self, x) -> np.ndarray:
+        """Pre-shaped torques tau_0 + w sum_h a_h p_h at the samples (eq. 17), (K, N), N m."""
+        return self.tau_rigid + self.basis.correction(self.t, self.coefficients(x))
+
+    def simulate(self, arm: ArmModel, x) -> Trajectory:
+        """The open-loop run under ``torques(x)``, no disturbances, sampled on ``t``."""
+        return simulate(
+            arm, duration=self.t[-1], controller=TorqueTable(self.t, self.torques(x)), output_dt=self.t[1] - self.t[0], dt=self.dt
+        )
+
+    def residuals_of(self, ends) -> np.ndarray:
+        """r = sqrt(R w_k / 2) (x_k - x_d,k) for link ends (K, N, 2), flat (K * 2N,); J = sum r^2."""
+        ends = np.asarray(ends, dtype=float)
+        if ends.shape != self.ends_desired.shape:
+            raise ValueError(f"ends must have shape {self.ends_desired.shape}, got {ends.shape}")
+        h = self.t[1] - self.t[0]
+        w = np.full(len(self.t), h)
+        w[[0, -1]] *= 0.5
+        e = (ends - self.ends_desired).reshape(len(self.t), -1)
+        return (np.sqrt(0.5 * w[:, None] * self.weights[None, :]) * e).ravel()
+
+    def cost_of(self, ends) -> float:
+        """J of eq. 16 (trapezoidal rule) for link ends (K, N, 2), m^2 / m^2 = dimensionless."""
+        r = self.residuals_of(ends)
+        return float(r @ r)
+
+    def residuals(self, arm: ArmModel, x) -> np.ndarray:
+        """Simulate under ``torques(x)`` and return the residuals of J, (K * 2N,).
+
+        Raises ``SimulationDiverged`` if the run diverges, ``KeyboardInterrupt`` if it was interrupted.
+        """
+        traj = self.simulate(arm, x)
+        if traj.status == "interrupted":
+            raise KeyboardInterrupt
+        return self.residuals_of(arm.ends_trajectory(traj.q))
+
+    def fd_steps(self) -> np.ndarray:
+        """Finite-difference step per parameter, (N (n_d + 1),): a peak torque change of FD_TORQUE_STEP."""
+        return np.tile(FD_TORQUE_STEP / self.peak_correction(), self.n_motors)
+
+    def peak_correction(self) -> np.ndarray:
+        """max_t |w(t) p_h(t)| per basis function, (n_d + 1,), on the samples."""
+        unit = self.basis.correction(self.t, np.eye(self.basis.size))
+        return np.max(np.abs(unit), axis=0)
+
+    def fingerprint(self) -> str:
+        """SHA-256 of everything that defines the problem (for checkpoints)."""
+        h = hashlib.sha256()
+        h.update(self.urdf.encode())
+        for a in (self.t, self.tau_rigid, self.ends_desired, self.weights):
+            h.update(np.ascontiguousarray(a, dtype=float).tobytes())
+        h.update(json.dumps([self.basis.name, int(self.basis.degree), float(self.basis.t_f), float(self.dt)]).encode())
+        return h.hexdigest()
+
+
+@dataclass(frozen=True)
+class IterationLog:
+    """One optimizer iteration."""
+
+    iteration: int  # 1-based, counting across resumed runs
+    cost: float  # J at the iterate (least squares) or the best simplex vertex (Nelder-Mead)
+    nfev: int  # simulations so far, Jacobian columns included
+    elapsed_s: float  # wall time since the start of this run, s
+
+
+Progress = Callable[[IterationLog], None]
+
+
+class ShapingResult(OptimizeResult):
+    """Result of ``optimize_shaping`` (a ``scipy.optimize.OptimizeResult``).
+
+    Attributes
+    ----------
+    x : ndarray, (N (n_d + 1),)
+        Best coefficients found, flat (motor-major).
+    coefficients : ndarray, (N, n_d + 1)
+        The same, a_h^(i) per motor in the problem's basis, h lowest first.
+    cost : float
+        J of eq. 16 at x.
+    status : str
+        "converged", "max_evaluations" or "interrupted".
+    success : bool
+        True if converged.
+    message : str
+        The scipy optimizer's message.
+    method : str
+        "least_squares" or "nelder_mead".
+    basis : str
+        The basis name.
+    nit, nfev : int
+        Iterations and simulations, resumed runs included.
+    log : tuple[IterationLog, ...]
+        One entry per iteration.
+    wall_time_s : float
+        Wall time of this run (not of earlier, resumed ones), s.
+    """
+
+
+def _atomic_write_json(path: Path, obj) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w") as f:
+            json.dump(obj, f)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+@dataclass
+class _Tracker:
+    """Counts simulations, keeps the best point and the log, writes checkpoints."""
+
+    problem: ShapingProblem
+    method: str
+    checkpoint: Path | None
+    progress: Progress | None
+    x_best: np.ndarray
+    cost_best: float = np.inf
+    nfev: int = 0
+    log: list = field(default_factory=list)
+    start: float = 0.0
+
+    def evaluated(self, x: np.ndarray, cost: float, count: int = 1) -> None:
+        self.nfev += count
+        if cost < self.cost_best:
+            self.cost_best, self.x_best = cost, np.array(x, dtype=float)
+
+    def iteration(self) -> None:
+        entry = IterationLog(len(self.log) + 1, self.cost_best, self.nfev, time.perf_counter() - self.start)
+        self.log.append(entry)
+        if self.checkpoint is not None:
+            _atomic_write_json(
+                self.checkpoint,
+                {
+                    "fingerprint": self.problem.fingerprint(),
+                    "method": self.method,
+                    "x": self.x_best.tolist(),
+                    "cost": self.cost_best,
+                    "nfev": self.nfev,
+                    "log": [asdict(e) for e in self.log],
+                },
+            )
+        if self.progress is not None:
+            self.progress(entry)
+
+
+def _resume(tracker: _Tracker) -> None:
+    """Load ``tracker.checkpoint`` into the tracker if it exists; a foreign one is a ValueError."""
+    path = tracker.checkpoint
+    if path is None or not path.exists():
+        return
+    try:
+        state = json.loads(path.read_text())
+        x = np.array(state["x"], dtype=float)
+        log = [IterationLog(**e) for e in state["log"]]
+        nfev, cost, fingerprint, method = int(state["nfev"]), float(state["cost"]), state["fingerprint"], state["method"]
+    except (OSError, ValueError, KeyError, TypeError) as e:
+        raise ValueError(f"cannot resume from checkpoint {path}: {e}") from e
+    if fingerprint != tracker.problem.fingerprint() or method != tracker.method or x.shape != tracker.x_best.shape:
+        raise ValueError(f"checkpoint {path} belongs to another problem or optimizer: delete it to start afresh")
+    tracker.x_best, tracker.cost_best, tracker.nfev, tracker.log = x, cost, nfev, log
+
+
+# ------------------------------------------------------------------ worker processes
+
+# fork: no re-import of the caller's main module (scripts need no __main__ guard) and a fast start;
+# the workers build their own Data and never touch the parent's.
+_START_METHOD = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
+_WORKER: tuple[ShapingProblem, ArmModel] | None = None
+
+
+def _init_worker(problem: ShapingProblem) -> None:
+    global _WORKER
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C and stops the pool
+    arm = ArmModel.from_urdf(problem.urdf)
+    arm.data  # the one Data of this process, built once
+    _WORKER = (problem, arm)
+
+
+def _worker_residuals(x: np.ndarray) -> np.ndarray:
+    problem, arm = _WORKER
+    return problem.residuals(arm, x)
+
+
+class _Evaluator:
+    """Residuals and their forward-difference Jacobian; columns in worker processes if any."""
+
+    def __init__(self, problem: ShapingProblem, arm: ArmModel, workers: int):
+        self.problem, self.arm = problem, arm
+        self.steps = problem.fd_steps()
+        self.pool = None
+        if workers > 1:
+            self.pool = ProcessPoolExecutor(
+                max_workers=workers,
+                mp_context=multiprocessing.get_context(_START_METHOD),
+                initializer=_init_worker,
+                initargs=(problem,),
+            )
+        self._last: tuple[bytes, np.ndarray] | None = None
+
+    def close(self) -> None:
+        if self.pool is not None:
+            self.pool.shutdown(wait=True, cancel_futures=True)
+
+    def residuals(self, x: np.ndarray) -> np.ndarray:
+        key = np.asarray(x, dtype=float).tobytes()
+        if self._last is None or self._last[0] != key:
+            self._last = (key, self.problem.residuals(self.arm, x))
+        return self._last[1]
+
+    def jacobian(self, x: np.ndarray) -> np.ndarray:
+        """Forward differences dr/dx, (K * 2N, N (n_d + 1)); x must simulate without diverging."""
+        r0 = self.residuals(x)
+        if not np.all(np.isfinite(r0)):
+            raise SimulationDiverged(float("nan"), "the Jacobian's base point diverges")
+        points = [x + h * e for h, e in zip(self.steps, np.eye(len(x)))]
+        if self.pool is None:
+            columns = [self.problem.residuals(self.arm, p) for p in points]
+        else:
+            columns = list(self.pool.map(_worker_residuals, points))
+        return np.stack([(c - r0) / h for c, h in zip(columns, self.steps)], axis=1)
+
+
+def _checked_x0(problem: ShapingProblem, x0) -> np.ndarray:
+    if x0 is None:
+        return np.zeros(problem.n_parameters)
+    x0 = np.asarray(x0, dtype=float).ravel()
+    if x0.shape != (problem.n_parameters,) or not np.all(np.isfinite(x0)):
+        raise ValueError(f"x0 must hold {problem.n_parameters} finite coefficients, got shape {np.shape(x0)}")
+    return x0
+
+
+def optimize_shaping(
+    problem: ShapingProblem,
+    *,
+    method: str = "least_squares",
+    arm: ArmModel | None = None,
+    x0=None,
+    max_evaluations: int | None = None,
+    tolerance: float = 1e-6,
+    workers: int = MAX_WORKERS,
+    progress: Progress | None = None,
+    checkpoint: str | Path | None = None,
+) -> ShapingResult:
+    """Minimize J (eq. 16) over the pre-shaping coefficients (eq. 17).
+
+    Parameters
+    ----------
+    problem : ShapingProblem
+    method : {"least_squares", "nelder_mead"}
+        Trust-region least squares with a parallel finite-difference Jacobian,
+        or Nelder-Mead on J (the paper's fminsearch).
+    arm : ArmModel, optional
+        The problem's arm, to reuse this process's model and Data; built from
+        ``problem.urdf`` if omitted.
+    x0 : array_like, (N (n_d + 1),), optional
+        Start; zero (the rigid torques alone) by default.  A checkpoint overrides it.
+    max_evaluations : int, optional
+        Budget of simulations (least squares: of residual evaluations, not
+        counting Jacobian columns); 100 N (n_d + 1) for least squares and
+        300 N (n_d + 1) for Nelder-Mead by default.
+    tolerance : float
+        Relative tolerance: least squares stops when J or x change by less
+        (ftol = xtol); Nelder-Mead when the simplex's J spread is below
+        tolerance J and its extent below tolerance |x|.
+    workers : int
+        Processes for the Jacobian columns (least squares), at most 2; 0 or 1
+        computes them in this process.
+    progress : callable (IterationLog) -> None, optional
+        Called after every iteration.
+    checkpoint : path, optional
+        JSON file written after every iteration; if it exists, the run resumes
+        from it (it must come from the same problem and method).
+
+    Returns
+    -------
+    ShapingResult
+        ``status`` "interrupted" after Ctrl-C (the checkpoint holds the best point so far).
+    """
+    if method not in METHODS:
+        raise ValueError(f"optimizer must be one of {METHODS}, got {method!r}")
+    if isinstance(workers, bool) or not isinstance(workers, int) or not 0 <= workers <= MAX_WORKERS:
+        raise ValueError(f"workers must be an integer from 0 to {MAX_WORKERS}, got {workers!r}")
+    if max_evaluations is not None and (isinstance(max_evaluations, bool) or not isinstance(max_evaluations, int) or max_evaluations < 1):
+        raise ValueError(f"max_evaluations must be a positive integer, got {max_evaluations!r}")
+    if not (np.isfinite(tolerance) and tolerance > 0):
+        raise ValueError(f"tolerance must be positive, got {tolerance!r}")
+    arm = ArmModel.from_urdf(problem.urdf) if arm is None else arm
+    if arm.urdf != problem.urdf:
+        raise ValueError("arm is not the problem's arm (their URDFs differ)")
+    n = problem.n_parameters
+    tracker = _Tracker(problem, method, None if checkpoint is None else Path(checkpoint), progress, _checked_x0(problem, x0))
+    _resume(tracker)
+    x_start = tracker.x_best
+    tracker.start = time.perf_counter()
+    evaluator = _Evaluator(problem, arm, workers if method == "least_squares" else 0)
+    scipy_result = None
+    try:
+        if method == "least_squares":
+            scipy_result = _least_squares(problem, evaluator, tracker, x_start, max_evaluations or 100 * n, tolerance)
+        else:
+            scipy_result = _nelder_mead(problem, evaluator, tracker, x_start, max_evaluations or 300 * n, tolerance)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        evaluator.close()
+    if scipy_result is None:
+        status, message = "interrupted", "interrupted by the user"
+    elif scipy_result.success:
+        status, message = "converged", str(scipy_result.message)
+    else:
+        status, message = "max_evaluations", str(scipy_result.message)
+    return ShapingResult(
+        x=tracker.x_best,
+        coefficients=problem.coefficients(tracker.x_best),
+        cost=tracker.cost_best,
+        status=status,
+        success=status == "converged",
+        message=message,
+        method=method,
+        basis=problem.basis.name,
+        nit=len(tracker.log),
+        nfev=tracker.nfev,
+        log=tuple(tracker.log),
+        wall_time_s=time.perf_counter() - tracker.start,
+    )
+
+
+def _least_squares(problem, evaluator: _Evaluator, tracker: _Tracker, x0, max_nfev: int, tolerance: float):
+    def fun(x):
+        try:
+            r = evaluator.residuals(x)
+        except SimulationDiverged:
+            r = np.full(len(problem.t) * problem.weights.size, np.inf)  # trf shrinks its trust region
+        tracker.evaluated(x, float(r @ r) if np.all(np.isfinite(r)) else np.inf)
+        return r
+
+    def jac(x):
+        J = evaluator.jacobian(x)
+        tracker.nfev += J.shape[1]
+        return J
+
+    return least_squares(
+        fun,
+        x0,
+        jac=jac,
+        method="trf",
+        x_scale="jac",
+        ftol=tolerance,
+        xtol=tolerance,
+        gtol=1e-12,
+        max_nfev=max_nfev,
+        callback=lambda intermediate_result: tracker.iteration(),
+    )
+
+
+def _nelder_mead(problem, evaluator: _Evaluator, tracker: _Tracker, x0, maxfev: int, tolerance: float):
+    def cost(x):
+        try:
+            r = evaluator.residuals(x)
+        except SimulationDiverged:
+            tracker.evaluated(x, np.inf)
+            return np.inf
+        c = float(r @ r)
+        tracker.evaluated(x, c)
+        return c
+
+    # Simplex edges change the peak torque by SIMPLEX_TORQUE_STEP: the same scale in every basis.
+    edges = np.tile(SIMPLEX_TORQUE_STEP / problem.peak_correction(), problem.n_motors)
+    simplex = np.vstack([x0, x0 + np.diag(edges)])
+    scale = max(float(np.max(np.abs(x0))), float(np.max(edges)))
+    cost0 = cost(x0)
+    return minimize(
+        cost,
+        x0,
+        method="Nelder-Mead",
+        callback=lambda intermediate_result: tracker.iteration(),
+        options={
+            "initial_simplex": simplex,
+            "maxfev": maxfev,
+            "maxiter": 10 * maxfev,
+            "adaptive": True,
+            "xatol": tolerance * scale,
+            "fatol": tolerance * cost0 if np.isfinite(cost0) else 0.0,
+        },
+    )

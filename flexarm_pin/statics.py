@@ -1,0 +1,317 @@
+"""Static equilibrium of the arm under motor torques and tip loads, large deflections.
+
+parameters -> URDF -> Pinocchio model -> (this module) equilibria
+
+At rest the equations of motion (eq. 11) reduce to the torque balance
+
+    r(q) = -kappa sin(q) + J(q)^T w + B u = 0,                      (eqs. 9, 13)
+
+w = (F, M) a dead tip load (a force F of fixed direction in the plane and a
+couple M, both in the world frame) acting at the tip frame ``link{N}_end``, u the
+motor torques.  Dead loads are conservative, so r = -grad Pi of the potential
+
+    Pi(q) = sum kappa (1 - cos q) - F . p_tip(q) - M theta_tip(q) - u . theta(q),
+
+theta_tip = sum q (the rotation of the last rod) and theta the motor angles.  The
+equilibrium is found by Newton's method on r with the exact tangent
+H = -dr/dq = diag(kappa cos q) - G(q) (``tip_load_torque``), safeguarded for
+minimization (H shifted until its Cholesky factor exists, backtracking on Pi),
+and continuation in the load factor lambda in (0, 1] (the load lambda (F, M, u)),
+which keeps the solution on the branch that starts straight.
+
+Motors are either ``"locked"`` (held at their initial angles; the torques that
+hold them are returned) or ``"free"`` (given torques u; equilibrium then needs
+the tip load to balance them).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+import scipy.linalg
+
+from .model import ArmModel
+from .modes import moving_dofs
+
+_ARMIJO = 1e-4  # sufficient-decrease constant of the line search
+_BACKTRACKS = 40  # halvings of the Newton step before giving up
+_MAX_STEP = 0.5  # rad, largest joint-angle change of one Newton step (free motors can spin)
+
+
+def chain_points(arm: ArmModel, q: np.ndarray, data: pin.Data | None = None) -> np.ndarray:
+    """Origins of every joint, base to tip, then the tip frame: (nv + 1, 2), m.
+
+    For the URDFs of ``urdf`` these are the nodes of the bar chain (a second-order
+    link's clamp joint repeats its motor's node).
+    """
+    data = arm.data if data is None else data
+    pin.forwardKinematics(arm.model, data, q)
+    tip = pin.updateFramePlacement(arm.model, data, arm.end_frames[-1]).translation[:2]
+    return np.array([data.oMi[j].translation[:2] for j in range(1, arm.model.njoints)] + [tip])
+
+
+def tip_load_torque(arm: ArmModel, q: np.ndarray, *, force, moment: float = 0.0, data: pin.Data | None = None):
+    """Generalized force of a dead tip load and its derivative (planar serial chain).
+
+    With p_j the origin of joint j (all turning about z) and p the tip,
+
+        tau_j = ((p - p_j) x F)_z + M,       i.e. J^T (F, M),
+        dtau_j / dq_k = -(p - p_max(j, k)) . F,
+
+    since d(p - p_j)/dq_k = e_z x (p - p_max(j, k)) and (e_z x d) x F = -(d . F) e_z.
+    The derivative is symmetric, as it must be for a conservative load.
+
+    Parameters
+    ----------
+    arm : ArmModel
+    q : ndarray, (nv,)
+        Relative joint angles, rad.
+    force : array_like, (2,)
+        Tip force (F_x, F_y) in the world frame, N.
+    moment : float
+        Tip couple about z, N m.
+    data : pinocchio.Data, optional
+        Scratch data (``arm.data`` by default).
+
+    Returns
+    -------
+    tau : ndarray, (nv,)
+        J(q)^T w, N m.
+    G : ndarray, (nv, nv)
+        d tau / d q, N m/rad.
+    """
+    points = chain_points(arm, q, data)
+    force = np.asarray(force, dtype=float)
+    lever = points[-1] - points[:-1]
+    tau = lever[:, 0] * force[1] - lever[:, 1] * force[0] + moment
+    along = lever @ force
+    index = np.arange(arm.nv)
+    G = -along[np.maximum.outer(index, index)]
+    return tau, G
+
+
+def potential_energy(arm: ArmModel, q: np.ndarray, *, force, moment: float = 0.0, motor_torque=None) -> float:
+    """Pi(q) of the module docstring, J: springs (eq. 9) minus the work of the loads from q = 0.
+
+    Parameters
+    ----------
+    arm : ArmModel
+    q : ndarray, (nv,)
+        Relative joint angles, rad.
+    force : array_like, (2,)
+        Dead tip force, N.
+    moment : float
+        Tip couple, N m.
+    motor_torque : array_like, (N,), optional
+        Constant motor torques, N m (none by default).
+    """
+    tip = arm.ends(q)[-1] - arm.ends(arm.neutral())[-1]
+    work = np.asarray(force, dtype=float) @ tip + moment * float(np.sum(q))
+    if motor_torque is not None:
+        work += float(np.asarray(motor_torque, dtype=float) @ q[arm.motor_v])
+    return float(np.sum(arm.stiffness * (1.0 - np.cos(q)))) - work
+
+
+@dataclass(frozen=True, eq=False)
+class Equilibrium:
+    """A static equilibrium of the arm.
+
+    Attributes
+    ----------
+    q : ndarray, (nv,)
+        Relative joint angles, rad.
+    motor_torque : ndarray, (N,)
+        Motor torques, N m: the given ones (motors free) or those that hold the
+        locked motors.
+    ends : ndarray, (N, 2)
+        (x, y) of every link end, m; the last row is the tip.
+    tip_rotation : float
+        Angle of the last rod from +x, rad (sum of q).
+    residual : float
+        Largest torque imbalance on the moving joints, N m.
+    iterations : int
+        Newton iterations in all.
+    load_steps : int
+        Accepted continuation steps.
+    """
+
+    q: np.ndarray
+    motor_torque: np.ndarray
+    ends: np.ndarray
+    tip_rotation: float
+    residual: float
+    iterations: int
+    load_steps: int
+
+    def __post_init__(self) -> None:
+        for array in (self.q, self.motor_torque, self.ends):
+            array.setflags(write=False)
+
+    @property
+    def tip(self) -> np.ndarray:
+        """(x, y) of the tip, m, (2,)."""
+        return self.ends[-1]
+
+
+def _newton_direction(H: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """Solve H d = r, shifting H by mu I until it is positive definite (a descent direction for Pi)."""
+    mu = 0.0
+    scale = max(float(np.max(np.abs(np.diag(H)))), np.finfo(float).tiny)
+    while True:
+        try:
+            return scipy.linalg.cho_solve(scipy.linalg.cho_factor(H + mu * np.eye(len(r))), r)
+        except scipy.linalg.LinAlgError:
+            mu = max(10.0 * mu, 1e-10 * scale)
+
+
+def _tangent(H: np.ndarray, g: np.ndarray) -> np.ndarray | None:
+    """dq/dlambda = H^-1 g along a stable branch, None where H is not positive definite."""
+    try:
+        return scipy.linalg.cho_solve(scipy.linalg.cho_factor(H), g)
+    except scipy.linalg.LinAlgError:
+        return None
+
+
+def static_equilibrium(
+    arm: ArmModel,
+    *,
+    force=(0.0, 0.0),
+    moment: float = 0.0,
+    motor_torque=None,
+    motors: str = "locked",
+    q0=None,
+    load_steps: int = 10,
+    tol: float = 1e-10,
+    max_iterations: int = 40,
+) -> Equilibrium:
+    """Equilibrium under a dead tip load and motor torques (large deflections).
+
+    Parameters
+    ----------
+    arm : ArmModel
+    force : array_like, (2,)
+        Tip force (F_x, F_y) in the world frame, N; it keeps its direction.
+    moment : float
+        Tip couple about z, N m.
+    motor_torque : array_like, (N,), optional
+        Motor torques u, N m; only with ``motors="free"`` (zero by default).
+    motors : {"locked", "free"}
+        Locked: motor joints held at their angles in ``q0``.  Free: they move
+        under ``motor_torque``.
+    q0 : array_like, (nv,), optional
+        Initial configuration (straight by default): the start of the
+        continuation, unloaded; it need not be an equilibrium.
+    load_steps : int
+        Continuation steps in the load factor at the start; halved where
+        Newton fails, regrown after successes.
+    tol : float
+        Convergence: largest torque imbalance at most ``tol`` times the
+        largest load torque, on the moving joints.
+    max_iterations : int
+        Newton iterations per continuation step.
+
+    Returns
+    -------
+    Equilibrium
+
+    Raises
+    ------
+    ValueError
+        On bad arguments, or when no equilibrium is found (e.g. free motors whose
+        torques the tip load cannot balance): the message says at which load factor.
+    """
+    dofs = moving_dofs(arm, motors=motors)
+    force = np.asarray(force, dtype=float)
+    if force.shape != (2,) or not np.all(np.isfinite(force)):
+        raise ValueError(f"force must be a finite (F_x, F_y), got {force!r}")
+    if not np.isfinite(moment):
+        raise ValueError(f"moment must be finite, got {moment!r}")
+    if motor_torque is not None and motors == "locked":
+        raise ValueError("motor_torque needs motors='free' (locked motors return the torques that hold them)")
+    u = np.zeros(arm.n_motors) if motor_torque is None else np.asarray(motor_torque, dtype=float)
+    if u.shape != (arm.n_motors,) or not np.all(np.isfinite(u)):
+        raise ValueError(f"motor_torque must be finite with shape ({arm.n_motors},), got {u.shape}")
+    q = arm.neutral() if q0 is None else np.array(q0, dtype=float)
+    if q.shape != (arm.nv,) or not np.all(np.isfinite(q)):
+        raise ValueError(f"q0 must be finite with shape ({arm.nv},)")
+    if isinstance(load_steps, bool) or not isinstance(load_steps, (int, np.integer)) or load_steps < 1:
+        raise ValueError(f"load_steps must be a positive integer, got {load_steps!r}")
+    if len(dofs) == 0:
+        raise ValueError("nothing moves: every joint of the arm is a locked motor")
+    kappa = arm.stiffness
+    actuation = arm.B @ u
+    floor = np.finfo(float).eps * max(1.0, float(np.max(kappa)))
+
+    def balance(q, lam):
+        """Residual r, tangent H = -dr/dq and unit load torque g = dr/dlambda on the moving joints."""
+        tau, G = tip_load_torque(arm, q, force=force, moment=moment)
+        g = (tau + actuation)[dofs]
+        r = -kappa[dofs] * np.sin(q[dofs]) + lam * g
+        H = np.diag(kappa[dofs] * np.cos(q[dofs])) - lam * G[np.ix_(dofs, dofs)]
+        return r, H, g
+
+    def potential(q, lam):
+        held = lam * u if motors == "free" else None
+        return potential_energy(arm, q, force=lam * force, moment=lam * moment, motor_torque=held)
+
+    def newton(q, lam):
+        """Newton iterations at load factor lam: (q, iterations), or None if they fail."""
+        for it in range(max_iterations + 1):
+            r, H, g = balance(q, lam)
+            if np.max(np.abs(r)) <= tol * max(lam * float(np.max(np.abs(g))), floor):
+                return q, it
+            if it == max_iterations:
+                return None
+            d = _newton_direction(H, r)
+            pi0, slope, size = potential(q, lam), -float(r @ d), float(np.max(np.abs(r)))
+            alpha = min(1.0, _MAX_STEP / max(float(np.max(np.abs(d))), np.finfo(float).tiny))
+            for _ in range(_BACKTRACKS):
+                trial = q.copy()
+                trial[dofs] += alpha * d
+                # Sufficient decrease of Pi; near the solution, where rounding hides
+                # the decrease of Pi, a decrease of the residual.
+                if potential(trial, lam) <= pi0 + _ARMIJO * alpha * slope:
+                    break
+                if np.max(np.abs(balance(trial, lam)[0])) <= (1.0 - _ARMIJO * alpha) * size:
+                    break
+                alpha *= 0.5
+            else:
+                return None
+            q = trial
+        return None
+
+    lam, step, iterations, accepted = 0.0, 1.0 / load_steps, 0, 0
+    while lam < 1.0:
+        target = 1.0 if lam + step > 1.0 - 1e-12 else lam + step
+        # Euler predictor along the branch, H dq/dlambda = g, where the branch is stable.
+        _, H, g = balance(q, lam)
+        guess = q.copy()
+        tangent = _tangent(H, g)
+        if tangent is not None:
+            step_q = (target - lam) * tangent
+            guess[dofs] += step_q * min(1.0, _MAX_STEP / max(float(np.max(np.abs(step_q))), np.finfo(float).tiny))
+        solved = newton(guess, target)
+        if solved is None:
+            step *= 0.5
+            if step < 1e-6:
+                raise ValueError(f"no static equilibrium found beyond load factor {lam:.6g}")
+            continue
+        q, it = solved
+        iterations += it
+        accepted += 1
+        lam = target
+        step = min(2.0 * step, 1.0 / load_steps)
+    tau, _ = tip_load_torque(arm, q, force=force, moment=moment)
+    r = -kappa * np.sin(q) + tau + actuation
+    held = -r[arm.motor_v] if motors == "locked" else u
+    return Equilibrium(
+        q=q,
+        motor_torque=np.array(held, dtype=float),
+        ends=arm.ends(q),
+        tip_rotation=float(np.sum(q)),
+        residual=float(np.max(np.abs(r[dofs]))),
+        iterations=iterations,
+        load_steps=accepted,
+    )

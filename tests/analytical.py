@@ -1,0 +1,343 @@
+"""Closed-form references for the arm tests: numpy only, no Pinocchio, no package code.
+
+The paper's Lagrangian (section 2, eqs. 3-13) written out by hand in the ABSOLUTE rod
+angles Phi, for any number of links that may all differ, with the lumped masses of
+MODEL.md built here from the raw parameter values (nothing of ``flexarm_pin`` is used
+but the parameter dataclasses' fields):
+
+* link i of n_i rods of length eta_i = l_i / n_i; its interior nodes carry m_i / n_i,
+  its two end nodes m_i / (2 n_i) each (eq. 6);
+* hub i: mass m_hi at the start node of link i, rotor inertia J_hi turning with the
+  first rod of link i (eq. 7);
+* payload: mass m_p at the tip node, inertia J_p turning with the last rod (eq. 8);
+* springs kappa (1 - cos phi), kappa = EI / eta, and dampers c, on the relative angle
+  phi of consecutive rods of one link, never at a motor (eqs. 9-10);
+* motor i: +tau_i on the first rod of link i, -tau_i on the last rod of link i-1 (eq. 13).
+
+The ``second_order`` discretization (MODEL.md's "classical Hencky chain") is covered too:
+link i then starts with a rod of zero length, the hub body, carrying J_hi and joined to
+rod 1 by a clamp spring 2 kappa and damper 2 c.
+
+Every term (each point mass, each rotor) is a named, replaceable item, so that a test
+can perturb exactly one of them and show that the comparison notices.
+
+Also here: the closed-form inverse dynamics of a rigid planar 2R robot, with the
+equivalent link masses, centres of mass and inertias computed by hand from the same
+lumped masses (the rigid limit of the chain).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import numpy as np
+
+# --------------------------------------------------------------------------------------
+# The lumped chain in absolute angles
+# --------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class PointMass:
+    """A point mass at the end node of rod ``node`` (-1: the fixed base point), kg."""
+
+    label: str
+    node: int
+    mass: float
+
+
+@dataclass(frozen=True)
+class Rotor:
+    """A rotary inertia turning with rod ``rod`` (eqs. 7-8), kg m^2."""
+
+    label: str
+    rod: int
+    inertia: float
+
+
+@dataclass(frozen=True)
+class Spring:
+    """Spring and damper on phi = Phi_b - Phi_a (eqs. 9-10)."""
+
+    label: str
+    a: int
+    b: int
+    stiffness: float  # N m/rad
+    damping: float  # N m s
+
+
+@dataclass(frozen=True)
+class Motor:
+    """Motor i: +tau on rod ``driven``, -tau on rod ``reaction`` (None at the base), eq. 13."""
+
+    driven: int
+    reaction: int | None
+
+
+@dataclass(frozen=True)
+class LumpedChain:
+    """A planar chain of rods in absolute angles: the hand-derived model of eqs. 3-13."""
+
+    eta: tuple[float, ...]  # rod lengths, m (0 for a second-order hub body)
+    point_masses: tuple[PointMass, ...]
+    rotors: tuple[Rotor, ...]
+    springs: tuple[Spring, ...]
+    motors: tuple[Motor, ...]
+    link_last_rod: tuple[int, ...]  # index of the last rod of each link
+
+    @property
+    def n(self) -> int:
+        return len(self.eta)
+
+    def labels(self) -> list[str]:
+        return [p.label for p in self.point_masses] + [r.label for r in self.rotors]
+
+    def with_term(self, label: str, value: float) -> "LumpedChain":
+        """A copy with the mass or inertia of the one term called ``label`` set to ``value``."""
+        hits = 0
+        pms = []
+        for p in self.point_masses:
+            if p.label == label:
+                p, hits = dataclasses.replace(p, mass=value), hits + 1
+            pms.append(p)
+        rotors = []
+        for r in self.rotors:
+            if r.label == label:
+                r, hits = dataclasses.replace(r, inertia=value), hits + 1
+            rotors.append(r)
+        if hits != 1:
+            raise KeyError(f"{hits} terms called {label!r}")
+        return dataclasses.replace(self, point_masses=tuple(pms), rotors=tuple(rotors))
+
+    def term(self, label: str) -> float:
+        for p in self.point_masses:
+            if p.label == label:
+                return p.mass
+        for r in self.rotors:
+            if r.label == label:
+                return r.inertia
+        raise KeyError(label)
+
+    # ---- kinematics (eqs. 3-4) ----------------------------------------------------
+
+    def node_positions(self, Phi) -> np.ndarray:
+        """(x_j, y_j) of the end node of every rod, (n, 2), eq. 3."""
+        eta = np.asarray(self.eta)
+        return np.stack([np.cumsum(eta * np.cos(Phi)), np.cumsum(eta * np.sin(Phi))], axis=1)
+
+    def node_velocities(self, Phi, dPhi) -> np.ndarray:
+        """(dx_j, dy_j), (n, 2), eq. 4."""
+        eta = np.asarray(self.eta)
+        return np.stack([np.cumsum(-eta * dPhi * np.sin(Phi)), np.cumsum(eta * dPhi * np.cos(Phi))], axis=1)
+
+    # ---- energies (eqs. 6-10) -----------------------------------------------------
+
+    def kinetic_energy(self, Phi, dPhi) -> float:
+        """Eqs. 6-8 summed term by term from the node velocities (not through M), J."""
+        vel = self.node_velocities(Phi, dPhi)
+        k = 0.0
+        for p in self.point_masses:
+            if p.node >= 0:
+                k += 0.5 * p.mass * float(vel[p.node] @ vel[p.node])
+        for r in self.rotors:
+            k += 0.5 * r.inertia * dPhi[r.rod] ** 2
+        return k
+
+    def elastic_energy(self, Phi) -> float:
+        """Psi of eq. 9, J."""
+        return sum(s.stiffness * (1.0 - np.cos(Phi[s.b] - Phi[s.a])) for s in self.springs)
+
+    def rayleigh(self, dPhi) -> float:
+        """The dissipation function of eq. 10, W."""
+        return sum(0.5 * s.damping * (dPhi[s.b] - dPhi[s.a]) ** 2 for s in self.springs)
+
+    # ---- the terms of eq. 11 --------------------------------------------------------
+
+    def mass_matrix(self, Phi) -> np.ndarray:
+        """M_Phi[j, k] = sum over masses of m eta_j eta_k cos(Phi_j - Phi_k) (rods below
+        the mass) + rotor inertias on the diagonal, (n, n)."""
+        eta = np.asarray(self.eta)
+        M = np.zeros((self.n, self.n))
+        for p in self.point_masses:
+            j = p.node + 1  # rods 0 .. node carry this mass
+            if j == 0:
+                continue
+            e, P = eta[:j], Phi[:j]
+            M[:j, :j] += p.mass * np.outer(e, e) * np.cos(P[:, None] - P[None, :])
+        for r in self.rotors:
+            M[r.rod, r.rod] += r.inertia
+        return M
+
+    def velocity_terms(self, Phi, dPhi) -> np.ndarray:
+        """d/dt(dK/d dPhi) - dK/dPhi - M ddPhi = sum m eta_j eta_k sin(Phi_j - Phi_k) dPhi_k^2, (n,)."""
+        eta = np.asarray(self.eta)
+        h = np.zeros(self.n)
+        for p in self.point_masses:
+            j = p.node + 1
+            if j == 0:
+                continue
+            e, P, w = eta[:j], Phi[:j], dPhi[:j]
+            h[:j] += p.mass * (np.outer(e, e) * np.sin(P[:, None] - P[None, :])) @ (w * w)
+        return h
+
+    def elastic_force(self, Phi) -> np.ndarray:
+        """-dPsi/dPhi, (n,), N m."""
+        f = np.zeros(self.n)
+        for s in self.springs:
+            t = s.stiffness * np.sin(Phi[s.b] - Phi[s.a])
+            f[s.b] -= t
+            f[s.a] += t
+        return f
+
+    def dissipative_force(self, dPhi) -> np.ndarray:
+        """-dR/d dPhi, (n,), N m."""
+        f = np.zeros(self.n)
+        for s in self.springs:
+            t = s.damping * (dPhi[s.b] - dPhi[s.a])
+            f[s.b] -= t
+            f[s.a] += t
+        return f
+
+    def generalized_force(self, tau) -> np.ndarray:
+        """Q of eq. 13 for motor torques tau (N,), (n,), N m."""
+        Q = np.zeros(self.n)
+        for m, t in zip(self.motors, tau, strict=True):
+            Q[m.driven] += t
+            if m.reaction is not None:
+                Q[m.reaction] -= t
+        return Q
+
+    def accelerations(self, Phi, dPhi, tau) -> np.ndarray:
+        """ddPhi from eq. 11 solved for the accelerations, (n,), rad/s^2."""
+        rhs = (
+            self.generalized_force(tau)
+            + self.elastic_force(Phi)
+            + self.dissipative_force(dPhi)
+            - self.velocity_terms(Phi, dPhi)
+        )
+        return np.linalg.solve(self.mass_matrix(Phi), rhs)
+
+
+def lumped_chain(arm) -> LumpedChain:
+    """The hand-derived model of ``arm`` (an ``ArmParams``), from its raw field values."""
+    eta: list[float] = []
+    pms: list[PointMass] = []
+    rotors: list[Rotor] = []
+    springs: list[Spring] = []
+    motors: list[Motor] = []
+    last_rods: list[int] = []
+    prev_last: int | None = None
+    for i, link in enumerate(arm.links, start=1):
+        n = link.segments
+        h = link.length / n
+        kappa = link.EI / h
+        c = link.damping
+        m_rod = link.mass / n
+        start = -1 if prev_last is None else prev_last
+        pms.append(PointMass(f"link{i} hub mass", start, link.hub_mass))
+        pms.append(PointMass(f"link{i} node 0", start, m_rod / 2))
+        if link.discretization == "second_order":
+            hub = len(eta)
+            eta.append(0.0)
+            rotors.append(Rotor(f"link{i} hub inertia", hub, link.hub_inertia))
+            springs.append(Spring(f"link{i} clamp", hub, hub + 1, 2.0 * kappa, 2.0 * c))
+            driven = hub
+        elif link.discretization == "paper":
+            driven = len(eta)
+            rotors.append(Rotor(f"link{i} hub inertia", driven, link.hub_inertia))
+        else:
+            raise ValueError(link.discretization)
+        motors.append(Motor(driven, prev_last))
+        for k in range(1, n + 1):
+            j = len(eta)
+            eta.append(h)
+            if k > 1:
+                springs.append(Spring(f"link{i} pseudo-joint {k - 1}", j - 1, j, kappa, c))
+            pms.append(PointMass(f"link{i} node {k}", j, m_rod if k < n else m_rod / 2))
+        prev_last = len(eta) - 1
+        last_rods.append(prev_last)
+    pms.append(PointMass("payload mass", prev_last, arm.payload.mass))
+    rotors.append(Rotor("payload inertia", prev_last, arm.payload.inertia))
+    return LumpedChain(tuple(eta), tuple(pms), tuple(rotors), tuple(springs), tuple(motors), tuple(last_rods))
+
+
+# --------------------------------------------------------------------------------------
+# Absolute <-> relative coordinates (Phi = cumsum(q) = T q)
+# --------------------------------------------------------------------------------------
+
+
+def absolute_from_relative(q) -> np.ndarray:
+    return np.cumsum(q, axis=-1)
+
+
+def relative_from_absolute(Phi) -> np.ndarray:
+    return np.diff(Phi, axis=-1, prepend=0.0)
+
+
+def cumsum_jacobian(n: int) -> np.ndarray:
+    """T with Phi = T q: lower-triangular ones, (n, n)."""
+    return np.tril(np.ones((n, n)))
+
+
+# --------------------------------------------------------------------------------------
+# Rigid 2R robot (the chain with every pseudo-joint locked straight)
+# --------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Rigid2R:
+    """Planar 2R robot: link masses m (kg), centres of mass c from their joint (m),
+    inertias I about the centre of mass (kg m^2, rotors included), first link length l1 (m)."""
+
+    m1: float
+    c1: float
+    I1: float
+    l1: float
+    m2: float
+    c2: float
+    I2: float
+
+    def mass_matrix(self, q) -> np.ndarray:
+        c = np.cos(q[1])
+        a = self.I2 + self.m2 * self.c2**2
+        b = self.m2 * self.l1 * self.c2
+        m11 = self.I1 + self.m1 * self.c1**2 + a + self.m2 * self.l1**2 + 2.0 * b * c
+        m12 = a + b * c
+        return np.array([[m11, m12], [m12, a]])
+
+    def inverse_dynamics(self, q, v, a) -> np.ndarray:
+        """tau = M(q) a + C(q, v) v (no gravity in the horizontal plane), (2,), N m."""
+        h = self.m2 * self.l1 * self.c2 * np.sin(q[1])
+        coriolis = np.array([-h * (2.0 * v[0] * v[1] + v[1] ** 2), h * v[0] ** 2])
+        return self.mass_matrix(q) @ np.asarray(a) + coriolis
+
+
+def _body(masses: list[tuple[float, float]], rotor: float) -> tuple[float, float, float]:
+    """Point masses (kg, x in m) on a line plus a rotor -> (mass, com, inertia about com)."""
+    m = sum(mi for mi, _ in masses)
+    c = sum(mi * xi for mi, xi in masses) / m
+    inertia = sum(mi * (xi - c) ** 2 for mi, xi in masses) + rotor
+    return m, c, inertia
+
+
+def rigid_2r(arm) -> Rigid2R:
+    """The equivalent rigid 2R robot of a two-link ``ArmParams``, from its lumped masses.
+
+    Body 1 (turning with motor 1): hub 1 and link 1's nodes, plus the point masses that sit
+    on joint 2 (link 2's start node and hub 2; on the axis of joint 2 they move with body 1).
+    Body 2: link 2's nodes beyond its start and the payload; its rotors J_h2 and J_p.
+    """
+    if len(arm.links) != 2:
+        raise ValueError("rigid_2r needs two links")
+    l1, l2 = arm.links
+    n1, n2 = l1.segments, l2.segments
+    e1, e2 = l1.length / n1, l2.length / n2
+    b1 = [(l1.hub_mass, 0.0), (l1.mass / (2 * n1), 0.0)]
+    b1 += [(l1.mass / n1, k * e1) for k in range(1, n1)]
+    b1 += [(l1.mass / (2 * n1), n1 * e1), (l2.mass / (2 * n2), n1 * e1), (l2.hub_mass, n1 * e1)]
+    b2 = [(l2.mass / n2, k * e2) for k in range(1, n2)]
+    b2 += [(l2.mass / (2 * n2), n2 * e2), (arm.payload.mass, n2 * e2)]
+    m1, c1, I1 = _body(b1, l1.hub_inertia)
+    m2, c2, I2 = _body(b2, l2.hub_inertia + arm.payload.inertia)
+    return Rigid2R(m1=m1, c1=c1, I1=I1, l1=n1 * e1, m2=m2, c2=c2, I2=I2)

@@ -1,0 +1,85 @@
+"""Controllers (flexarm_pin.control): tables, PD feedback of eq. 19 and sums."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from flexarm_pin.control import ControllerSum, JointPD, JointReference, TorqueTable
+from flexarm_pin.integrate import simulate
+from flexarm_pin.model import ArmModel
+from flexarm_pin.params import ArmParams, LinkParams, PayloadParams
+
+RNG = np.random.default_rng(11)
+
+
+def test_torque_table_interpolates_and_is_zero_outside(tmp_path):
+    table = TorqueTable([0.0, 1.0, 3.0], [[0.0, 1.0], [2.0, 1.0], [0.0, -3.0]])
+    np.testing.assert_allclose(table(0.5), [1.0, 1.0])
+    np.testing.assert_allclose(table(2.0), [1.0, -1.0])
+    np.testing.assert_allclose(table(3.0), [0.0, -3.0])
+    assert np.all(table(-0.1) == 0.0) and np.all(table(3.1) == 0.0)
+    table.to_csv(tmp_path / "tau.csv")
+    back = TorqueTable.from_csv(tmp_path / "tau.csv")
+    np.testing.assert_array_equal(back.tau, table.tau)
+
+
+def test_joint_reference_interpolates_and_holds_its_ends():
+    t = np.array([0.0, 0.5, 1.0])
+    ref = JointReference(t, [[0.0, 1.0], [1.0, 1.0], [1.0, 3.0]], [[2.0, 0.0], [0.0, 0.0], [0.0, 4.0]])
+    theta, dtheta = ref(0.25)
+    np.testing.assert_allclose(theta, [0.5, 1.0])
+    np.testing.assert_allclose(dtheta, [1.0, 0.0])
+    np.testing.assert_allclose(ref(2.0)[0], [1.0, 3.0])
+    np.testing.assert_allclose(ref(-1.0)[1], [2.0, 0.0])
+
+
+def test_joint_pd_is_eq_19_feedback_on_the_motor_joints():
+    motor_v = np.array([0, 3])
+    t = np.linspace(0, 1, 11)
+    theta_d, dtheta_d = RNG.normal(size=(11, 2)), RNG.normal(size=(11, 2))
+    pd = JointPD(JointReference(t, theta_d, dtheta_d), motor_v, kp=(25.0, 22.0), kd=(0.42, 0.22))
+    q, v = RNG.normal(size=6), RNG.normal(size=6)
+    want = np.array([25.0, 22.0]) * (theta_d[4] - q[[0, 3]]) + np.array([0.42, 0.22]) * (dtheta_d[4] - v[[0, 3]])
+    np.testing.assert_allclose(pd(0.4, q, v), want, rtol=1e-12)
+
+
+def test_controller_sum_adds_feedforward_and_feedback():
+    t = np.linspace(0, 1, 3)
+    ff = TorqueTable(t, [[1.0, 2.0]] * 3)
+    pd = JointPD(JointReference(t, np.ones((3, 2)), np.zeros((3, 2))), [0, 1], kp=(2.0, 3.0), kd=(0.0, 0.0))
+    np.testing.assert_allclose(ControllerSum((ff, pd))(0.5, np.zeros(2), np.zeros(2)), [3.0, 5.0])
+
+
+def test_pd_on_a_rigid_one_link_arm_is_the_damped_oscillator():
+    """One rod, no springs: J theta'' = K_P (theta_d - theta) - K_D theta', a step to theta_d."""
+    link = LinkParams(length=0.5, segments=1, mass=0.4, hub_mass=1.0, hub_inertia=0.1)
+    payload = PayloadParams(mass=0.1, inertia=0.005)
+    arm = ArmModel.from_params(ArmParams(links=(link,), payload=payload))
+    inertia = link.hub_inertia + link.mass / 2 * link.length**2 + payload.mass * link.length**2 + payload.inertia
+    kp, kd, step = 4.0, 0.3, 0.2
+    ref = JointReference(np.array([0.0, 10.0]), np.full((2, 1), step), np.zeros((2, 1)))
+    traj = simulate(arm, duration=2.0, controller=JointPD(ref, arm.motor_v, kp=[kp], kd=[kd]))
+    zeta, wn = kd / (2 * np.sqrt(kp * inertia)), np.sqrt(kp / inertia)
+    wd = wn * np.sqrt(1 - zeta**2)
+    t = traj.t
+    want = step * (1 - np.exp(-zeta * wn * t) * (np.cos(wd * t) + zeta * wn / wd * np.sin(wd * t)))
+    np.testing.assert_allclose(traj.q[:, 0], want, atol=2e-4 * step)
+    np.testing.assert_allclose(traj.u[:, 0], kp * (step - traj.q[:, 0]) - kd * traj.v[:, 0], atol=1e-2 * kp * step)
+
+
+def test_user_errors_are_value_errors():
+    t = np.linspace(0, 1, 3)
+    ref = JointReference(t, np.zeros((3, 2)), np.zeros((3, 2)))
+    with pytest.raises(ValueError, match="kd must hold 2 values"):
+        JointPD(ref, [0, 1], kp=(1.0, 1.0), kd=(1.0,))
+    with pytest.raises(ValueError, match="kp must be finite and non-negative"):
+        JointPD(ref, [0, 1], kp=(1.0, -1.0), kd=(1.0, 1.0))
+    with pytest.raises(ValueError, match="motor_v must have shape"):
+        JointPD(ref, [0], kp=(1.0, 1.0), kd=(1.0, 1.0))
+    with pytest.raises(ValueError, match="dtheta of shape"):
+        JointReference(t, np.zeros((3, 2)), np.zeros((3, 3)))
+    with pytest.raises(ValueError, match="strictly increasing"):
+        TorqueTable([0.0, 0.0], [[1.0], [1.0]])
+    with pytest.raises(ValueError, match="at least one part"):
+        ControllerSum(())

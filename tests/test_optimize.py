@@ -1,0 +1,124 @@
+"""Optimal pre-shaping (flexarm_pin.optimize, paper eqs. 16-17) on a small arm and a short task."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import numpy as np
+import pytest
+from scipy.integrate import trapezoid
+
+from flexarm_pin.model import ArmModel
+from flexarm_pin.optimize import IterationLog, ShapingProblem, ShapingResult, optimize_shaping
+from flexarm_pin.params import paper_arm
+from flexarm_pin.shaping import make_basis
+from flexarm_pin.trajectories import linear_path
+
+PATH = linear_path(0.5, 0.5, t_f=0.3, extension=0.1)
+
+
+@pytest.fixture(scope="module")
+def arm() -> ArmModel:
+    return ArmModel.from_params(paper_arm(segments=6))
+
+
+@pytest.fixture(scope="module")
+def problem(arm) -> ShapingProblem:
+    return ShapingProblem.from_path(arm, PATH, make_basis("legendre", degree=2, t_f=PATH.t_f), output_dt=2e-3)
+
+
+def test_cost_is_eq_16_by_the_trapezoidal_rule(problem):
+    rng = np.random.default_rng(2)
+    ends = problem.ends_desired + rng.normal(scale=0.01, size=problem.ends_desired.shape)
+    e = ends - problem.ends_desired
+    # e^T R e with R = diag(10, 10, 100, 100) over (elbow x, elbow y, tip x, tip y), by hand
+    integrand = 10 * e[:, 0, 0] ** 2 + 10 * e[:, 0, 1] ** 2 + 100 * e[:, 1, 0] ** 2 + 100 * e[:, 1, 1] ** 2
+    assert problem.cost_of(ends) == pytest.approx(0.5 * trapezoid(integrand, problem.t), rel=1e-12)
+    assert problem.cost_of(problem.ends_desired) == 0.0
+
+
+def test_problem_grid_torques_and_rigid_start(arm, problem):
+    assert problem.t[0] == 0.0 and problem.t[-1] == pytest.approx(PATH.duration)
+    x = np.arange(6.0)
+    correction = problem.torques(x) - problem.tau_rigid
+    np.testing.assert_allclose(correction, problem.basis.correction(problem.t, x.reshape(2, 3)), atol=1e-12)
+    # the rigid torques alone miss the path: the flexible arm lags
+    assert problem.cost_of(arm.ends_trajectory(problem.simulate(arm, np.zeros(6)).q)) > 1e-3
+
+
+def test_parallel_fd_jacobian_matches_a_direct_difference(arm, problem):
+    from flexarm_pin.optimize import _Evaluator
+
+    x = np.array([0.5, -0.2, 0.1, 0.05, 0.3, -0.1])
+    serial = _Evaluator(problem, arm, workers=0)
+    parallel = _Evaluator(problem, arm, workers=2)
+    try:
+        jac = serial.jacobian(x)
+        np.testing.assert_array_equal(parallel.jacobian(x), jac)  # same simulations, same numbers
+    finally:
+        parallel.close()
+    # A central difference with a 100x larger step, column by column: O(h^2) accurate, while
+    # the forward difference's O(h) error is ~1e-5 of the column on this fast, nonlinear task.
+    r = lambda y: problem.residuals(arm, y)
+    for j, h in enumerate(1e2 * problem.fd_steps()):
+        step = h * np.eye(6)[j]
+        central = (r(x + step) - r(x - step)) / (2 * h)
+        np.testing.assert_allclose(jac[:, j], central, atol=5e-5 * np.max(np.abs(central)))
+
+
+def test_least_squares_recovers_known_coefficients(arm, problem):
+    """x_d made from the run with known coefficients: the optimum is that point, J = 0."""
+    x_true = np.array([1.5, -0.8, 0.4, -0.3, 0.6, 0.2])
+    reachable = dataclasses.replace(problem, ends_desired=arm.ends_trajectory(problem.simulate(arm, x_true).q))
+    res = optimize_shaping(reachable, arm=arm, workers=0, tolerance=1e-10)
+    assert isinstance(res, ShapingResult) and res.status == "converged" and res.success
+    np.testing.assert_allclose(res.x, x_true, rtol=1e-5, atol=1e-6)
+    assert res.cost < 1e-12
+    np.testing.assert_array_equal(res.coefficients, res.x.reshape(2, 3))
+
+
+def test_least_squares_beats_nelder_mead_with_fewer_simulations(arm, problem):
+    seen = []
+    ls = optimize_shaping(problem, arm=arm, workers=0, progress=seen.append)
+    nm = optimize_shaping(problem, arm=arm, method="nelder_mead", max_evaluations=4 * ls.nfev)
+    assert ls.cost < nm.cost and ls.nfev < nm.nfev
+    assert nm.status == "max_evaluations" and nm.method == "nelder_mead"
+    assert [e.iteration for e in seen] == list(range(1, ls.nit + 1)) and all(isinstance(e, IterationLog) for e in seen)
+    costs = [e.cost for e in ls.log]
+    assert costs == sorted(costs, reverse=True) and costs[-1] == ls.cost
+    assert ls.cost == pytest.approx(problem.cost_of(arm.ends_trajectory(problem.simulate(arm, ls.x).q)), rel=1e-12)
+
+
+def test_checkpoint_resumes_an_interrupted_run(arm, problem, tmp_path):
+    ckpt = tmp_path / "ckpt.json"
+
+    def interrupt_after_two(entry):
+        if entry.iteration == 2:
+            raise KeyboardInterrupt
+
+    first = optimize_shaping(problem, arm=arm, workers=0, checkpoint=ckpt, progress=interrupt_after_two)
+    assert first.status == "interrupted" and first.nit == 2
+    state = json.loads(ckpt.read_text())
+    assert state["cost"] == first.cost and len(state["log"]) == 2
+    second = optimize_shaping(problem, arm=arm, workers=0, checkpoint=ckpt)
+    assert second.status == "converged"
+    assert [e.iteration for e in second.log[:2]] == [1, 2] and second.log[:2] == first.log
+    assert second.cost <= first.cost and second.nfev > first.nfev
+    fresh = optimize_shaping(problem, arm=arm, workers=0)
+    assert second.cost == pytest.approx(fresh.cost, rel=1e-3)
+    with pytest.raises(ValueError, match="another problem or optimizer"):
+        optimize_shaping(problem, arm=arm, method="nelder_mead", checkpoint=ckpt, max_evaluations=5)
+
+
+def test_user_errors_are_value_errors(arm, problem):
+    with pytest.raises(ValueError, match="optimizer must be one of"):
+        optimize_shaping(problem, arm=arm, method="bfgs")
+    with pytest.raises(ValueError, match="workers must be an integer from 0 to 2"):
+        optimize_shaping(problem, arm=arm, workers=3)
+    with pytest.raises(ValueError, match="x0 must hold 6"):
+        optimize_shaping(problem, arm=arm, x0=np.zeros(5))
+    with pytest.raises(ValueError, match="differs from the path's t_f"):
+        ShapingProblem.from_path(arm, PATH, make_basis("monomial", degree=2, t_f=1.0))
+    with pytest.raises(ValueError, match="weights must be 4"):
+        ShapingProblem.from_path(arm, PATH, problem.basis, weights=(1.0, 1.0))
