@@ -118,6 +118,19 @@ class JointReference:
         return (1.0 - w) * self.theta[k] + w * self.theta[k + 1], (1.0 - w) * self.dtheta[k] + w * self.dtheta[k + 1]
 
 
+def check_gains(name: str, gains, n_motors: int) -> np.ndarray:
+    """PD gains as a float array (N,), or a ValueError naming ``name`` unless N finite values >= 0."""
+    try:
+        gain = np.asarray(gains, dtype=float)
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"PD gain {name} must be numbers, got {gains!r}") from e
+    if gain.shape != (n_motors,):
+        raise ValueError(f"PD gain {name} must hold {n_motors} values (one per motor), got shape {gain.shape}")
+    if not np.all(np.isfinite(gain)) or np.any(gain < 0):
+        raise ValueError(f"PD gain {name} must be finite and non-negative, got {gain.tolist()}")
+    return gain
+
+
 @dataclass(frozen=True, eq=False)
 class JointPD:
     """Collocated PD on the motor joints: u = K_P (theta_d - theta) + K_D (dtheta_d - dtheta) (eq. 19).
@@ -137,12 +150,7 @@ class JointPD:
             raise ValueError(f"PD motor_v must have shape ({n},) like its reference, got {motor_v.shape}")
         object.__setattr__(self, "motor_v", motor_v)
         for name in ("kp", "kd"):
-            gain = np.asarray(getattr(self, name), dtype=float)
-            if gain.shape != (n,):
-                raise ValueError(f"PD gain {name} must hold {n} values (one per motor), got shape {gain.shape}")
-            if not np.all(np.isfinite(gain)) or np.any(gain < 0):
-                raise ValueError(f"PD gain {name} must be finite and non-negative, got {gain.tolist()}")
-            object.__setattr__(self, name, gain)
+            object.__setattr__(self, name, check_gains(name, getattr(self, name), n))
 
     def __call__(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         theta_d, dtheta_d = self.reference(t)

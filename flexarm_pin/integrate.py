@@ -38,7 +38,6 @@ compare the two.
 
 from __future__ import annotations
 
-import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -48,6 +47,7 @@ import pinocchio as pin
 from scipy.integrate import solve_ivp
 
 from .dynamics import forward_dynamics, friction_state_rate, joint_torque
+from . import stepper_kernels as kernels
 from .model import ArmModel
 from .torques import Disturbances, cogging_slope, friction_rate_jacobian
 
@@ -57,11 +57,11 @@ Controller = Callable[[float, np.ndarray, np.ndarray], np.ndarray]
 Progress = Callable[[float, float], None]
 """progress(t, duration), called about twice a second of wall time."""
 
-DEFAULT_TOL = 1.0e-6  # m, local tip error per step; see docs/integrator.md
-DEFAULT_DT = 2.0e-3  # s, largest adaptive step
+DEFAULT_TOL = 5.0e-6  # m, local tip error per step; see docs/integrator.md
+DEFAULT_DT = 1.0e-3  # s, largest adaptive step (friction transitions need it; see docs/integrator.md)
 INITIAL_DT = 1.0e-5  # s, first adaptive step
 SAFETY, MAX_GROWTH, MIN_SHRINK = 0.9, 2.0, 0.2  # step-size controller
-MIN_DT_FRACTION = 1e-6  # of dt: below this a step is accepted whatever its error
+MIN_DT_FRACTION = 1e-6  # of dt: a step that must be smaller than this means divergence
 MAX_RATE = 1.0e5  # rad/s: a joint rate beyond this means the run has diverged
 
 
@@ -148,125 +148,118 @@ class _Sampler:
         return Trajectory(self.t[:k], self.q[:k], self.v[:k], self.z[:k], self.u[:k], status, wall, steps, info)
 
 
-class ImexBdf2:
-    """Linearly implicit variable-step BDF2 stepper for the plant (see the module docstring).
+ERROR_CONSTANTS = {1: 1.0 / 2.0, 2: 2.0 / 9.0, 3: 3.0 / 22.0}  # |C_{k+1}| of BDF-k
 
-    Keeps the last three accepted states and their times; ``step(h, controller)``
-    returns the candidate y1 and its error estimate without accepting it.
+
+def _extrapolation_weights(t1: float, nodes: list[float]) -> list[float]:
+    """Lagrange weights of the polynomial through ``nodes`` evaluated at t1 (plain floats: k <= 4)."""
+    w = []
+    for j, tj in enumerate(nodes):
+        x = 1.0
+        for m, tm in enumerate(nodes):
+            if m != j:
+                x *= (t1 - tm) / (tj - tm)
+        w.append(x)
+    return w
+
+
+def _bdf_coefficients(t1: float, nodes: list[float]) -> tuple[float, list[float]]:
+    """Variable-step BDF on (t1, *nodes): y1 = ybar + gamma f(y1), ybar = weights @ y(nodes).
+
+    From the derivative at t1 of the Lagrange polynomial through (t1, *nodes).
+    """
+    alpha0 = sum(1.0 / (t1 - tm) for tm in nodes)
+    weights = []
+    for j, tj in enumerate(nodes):
+        num = 1.0
+        den = tj - t1
+        for m, tm in enumerate(nodes):
+            if m != j:
+                num *= t1 - tm
+                den *= tj - tm
+        weights.append(-num / den / alpha0)
+    return 1.0 / alpha0, weights
+
+
+class ImexBdf:
+    """Linearly implicit variable-step BDF stepper of order 1-3 (see the module docstring).
+
+    Keeps the last ``order + 1`` accepted states and their times, newest first;
+    ``step(h, controller)`` returns a candidate, ``error`` estimates its local
+    error, ``accept`` takes it.  The order ramps up over the first steps.
     """
 
     def __init__(self, arm: ArmModel, disturbances: Disturbances, order: int = 2):
-        if order not in (1, 2):
-            raise ValueError(f"order must be 1 or 2, got {order!r}")
+        if order not in ERROR_CONSTANTS:
+            raise ValueError(f"order must be 1, 2 or 3, got {order!r}")
         self.arm = arm
         self.order = order
         self.model = pin.Model(arm.model)  # private copy: its armature is the stepper's scratch
         self.data = arm.data
         self.nv = arm.nv
-        self.motor = [int(i) for i in arm.motor_v]
+        self.motor = np.asarray(arm.motor_v, dtype=np.int64)
         self.friction = disturbances.friction
-        self.cogging = disturbances.cogging
+        self._friction = kernels.friction_vector(disturbances.friction)
+        cog = disturbances.cogging
+        self._cogging_amplitude = 0.0 if cog is None else float(cog.amplitude)
+        self._cogging_poles = 0.0 if cog is None else float(cog.poles)
+        self._cogging_coefficients = np.zeros(0) if cog is None else np.array(cog.coefficients, dtype=float)
         self.weights = _lever_arms(arm)
-        self.t: list[float] = []
-        self.y: list[np.ndarray] = []
+
+        self.t: list[float] = []  # accepted times, newest first
+        self.Y = np.empty((order + 1, 2 * arm.nv + arm.n_motors))  # accepted states, rows as self.t
 
     def reset(self, t0: float, q, v, z) -> None:
         self.t = [t0]
-        self.y = [np.concatenate([q, v, z])]
+        self.Y[0] = np.concatenate([q, v, z])
 
     def accept(self, t1: float, y1: np.ndarray) -> None:
-        self.t = [t1] + self.t[:2]
-        self.y = [y1] + self.y[:2]
+        self.t = [t1] + self.t[: self.order]
+        self.Y[1:] = self.Y[:-1]
+        self.Y[0] = y1
+
+    @property
+    def current_order(self) -> int:
+        return min(self.order, len(self.t))
 
     def error(self, y1: np.ndarray, h: float) -> float:
-        """Local tip error estimate, m: lever-arm weighted |y1 - quadratic extrapolation| * 2/9."""
-        if len(self.t) < 3:
+        """Local tip error estimate, m (Milne's device): C_{k+1} |y1 - extrapolation of k+1 past states|,
+        weighted by each joint's lever arm to the tip (``kernels.weighted_deviation``)."""
+        k = self.current_order
+        if len(self.t) < k + 1:
             return 0.0
-        t1 = self.t[0] + h
-        t0, tm1, tm2 = self.t
-        l0 = (t1 - tm1) * (t1 - tm2) / ((t0 - tm1) * (t0 - tm2))
-        l1 = (t1 - t0) * (t1 - tm2) / ((tm1 - t0) * (tm1 - tm2))
-        l2 = (t1 - t0) * (t1 - tm1) / ((tm2 - t0) * (tm2 - tm1))
-        d = y1 - (l0 * self.y[0] + l1 * self.y[1] + l2 * self.y[2])
-        nv = self.nv
-        return (2.0 / 9.0) * float(self.weights @ (np.abs(d[:nv]) + h * np.abs(d[nv : 2 * nv])))
+        we = np.array(_extrapolation_weights(self.t[0] + h, self.t[: k + 1]))
+        return ERROR_CONSTANTS[k] * kernels.weighted_deviation(y1, self.Y, k + 1, we, self.weights, h)
 
     def step(self, h: float, controller: Controller) -> tuple[np.ndarray, np.ndarray]:
         """Candidate state at t_n + h and the torque commanded for it, ((2 nv + N,), (N,))."""
         nv = self.nv
         t1 = self.t[0] + h
-        y0 = self.y[0]
-        if self.order == 1 or len(self.t) < 2:
-            g, yb, yh = h, y0.copy(), y0
+        k = self.current_order
+        if k == 1:
+            g, wb, wh = h, [1.0], [1.0]
         else:
-            w = h / (self.t[0] - self.t[1])
-            g = h * (1.0 + w) / (1.0 + 2.0 * w)
-            yb = ((1.0 + w) ** 2 * y0 - w * w * self.y[1]) / (1.0 + 2.0 * w)
-            yh = (1.0 + w) * y0 - w * self.y[1]
-        qh, vh = yh[:nv], yh[nv : 2 * nv]
-        qb, vb = yb[:nv], yb[nv : 2 * nv]
-        u = np.asarray(controller(t1, qh, vh), dtype=float)
-        kappa = self.arm.stiffness
-        cos_h = np.cos(qh)
-        # spring linearized about qhat, evaluated at q1 = qbar + g vbar + g^2 a1; damper at v1 = vbar + g a1
-        rhs = -kappa * (np.sin(qh) + cos_h * (qb + g * vb - qh)) - self.arm.damping * vb
-        diag = (g * g) * kappa * np.maximum(cos_h, 0.0) + g * self.arm.damping
-        z1_0, sigma = self._motor_terms(u, yh, yb, g, rhs, diag)
+            g, wb = _bdf_coefficients(t1, self.t[:k])
+            wh = _extrapolation_weights(t1, self.t[:k])
+        yb, yh = np.empty(self.Y.shape[1]), np.empty(self.Y.shape[1])
+        kernels.combine(self.Y, k, np.array(wb), np.array(wh), yb, yh)
+        u = np.asarray(controller(t1, yh[:nv], yh[nv : 2 * nv]), dtype=float)
+        rhs, diag = np.empty(nv), np.empty(nv)
+        z10, sigma = np.zeros(len(self.motor)), np.zeros(len(self.motor))
+        kernels.stiff_terms(
+            yh, yb, g, self.arm.stiffness, self.arm.damping, self.motor, u,
+            self._friction, self._cogging_amplitude, self._cogging_poles, self._cogging_coefficients,
+            rhs, diag, z10, sigma,
+        )  # fmt: skip
         self.model.armature = diag
-        a = pin.aba(self.model, self.data, qh, vh, rhs)
-        y1 = yb
-        y1[nv : 2 * nv] += g * a
-        y1[:nv] += g * y1[nv : 2 * nv]
-        if self.friction is not None:
-            y1[2 * nv :] = z1_0 + sigma * a[self.motor]
-        return y1, u
-
-    def _motor_terms(self, u, yh, yb, g, rhs, diag):
-        """Add motor torques, cogging (explicit) and linearized friction (eq. 14) to rhs and diag in place.
-
-        Scalar math per motor: N is small, and numpy's per-call overhead would dominate.
-        Returns tau_f1 = z1_0 + sigma a1[motor], the friction torques at the new state.
-        """
-        nv = self.nv
-        fr, cg = self.friction, self.cogging
-        n = len(self.motor)
-        z1_0 = np.zeros(n)
-        sigma = np.zeros(n)
-        for i, j in enumerate(self.motor):
-            tau = float(u[i])
-            if cg is not None:
-                th = yh[j]
-                tau += cg.amplitude * sum(b * math.sin(cg.poles * (m + 1) * th) for m, b in enumerate(cg.coefficients))
-            if fr is not None:
-                w, wb = yh[nv + j], yb[nv + j]
-                zh, zb = yh[2 * nv + i], yb[2 * nv + i]
-                e = math.exp(-((w / fr.stribeck_velocity) ** 2))
-                lim = fr.coulomb_torque + (fr.static_torque - fr.coulomb_torque) * e
-                dlim = -2.0 * (fr.static_torque - fr.coulomb_torque) * w / fr.stribeck_velocity**2 * e
-                kf = fr.stiffness
-                sgn = math.copysign(1.0, w) if w != 0.0 else 0.0
-                rate = kf * (w - abs(w) * zh / lim)
-                g_z = -kf * abs(w) / lim
-                # the negative (Stribeck) part of d rate/d w stays explicit: implicit, it would make D indefinite
-                g_w = max(kf * (1.0 - sgn * zh / lim + abs(w) * zh * dlim / lim**2), 0.0)
-                den = 1.0 - g * g_z
-                z1_0[i] = (zb + g * (rate - g_z * zh + g_w * (wb - w))) / den
-                sigma[i] = g * g * g_w / den
-                tau -= z1_0[i]
-                diag[j] += sigma[i]
-            rhs[j] += tau
-        return z1_0, sigma
+        a = pin.aba(self.model, self.data, yh[:nv], yh[nv : 2 * nv], rhs)
+        kernels.correct(yb, a, g, self.motor, z10, sigma, self.friction is not None)
+        return yb, u
 
     def interpolate(self, t: float) -> np.ndarray:
-        """State at t in [t_{n-1}, t_n] from the quadratic through the last three states."""
-        if len(self.t) < 3:
-            t0, tm1 = self.t[0], self.t[1]
-            return self.y[1] + (t - tm1) / (t0 - tm1) * (self.y[0] - self.y[1])
-        t0, tm1, tm2 = self.t
-        l0 = (t - tm1) * (t - tm2) / ((t0 - tm1) * (t0 - tm2))
-        l1 = (t - t0) * (t - tm2) / ((tm1 - t0) * (tm1 - tm2))
-        l2 = (t - t0) * (t - tm1) / ((tm2 - t0) * (tm2 - tm1))
-        return l0 * self.y[0] + l1 * self.y[1] + l2 * self.y[2]
+        """State at t in [t_{n-1}, t_n] from the polynomial through the last k + 1 states."""
+        m = min(self.current_order + 1, len(self.t))
+        return np.asarray(_extrapolation_weights(t, self.t[:m])) @ self.Y[:m]
 
 
 def _lever_arms(arm: ArmModel) -> np.ndarray:
@@ -284,6 +277,12 @@ def _lever_arms(arm: ArmModel) -> np.ndarray:
     return np.maximum(w, 1e-3 * max(w.max(), 1e-3))
 
 
+def default_order(arm: ArmModel) -> int:
+    """3 if every joint with a spring also has a damper, else 2 (see ``simulate``)."""
+    springs = arm.stiffness > 0
+    return 3 if np.all(arm.damping[springs] > 0) else 2
+
+
 def simulate(
     arm: ArmModel,
     *,
@@ -293,13 +292,13 @@ def simulate(
     output_dt: float = 1e-3,
     tol: float | None = DEFAULT_TOL,
     dt: float = DEFAULT_DT,
-    order: int = 2,
+    order: int | None = None,
     q0=None,
     v0=None,
     z0=None,
     progress: Progress | None = None,
 ) -> Trajectory:
-    """Integrate the plant with the linearly implicit BDF2 stepper.
+    """Integrate the plant with the linearly implicit BDF stepper.
 
     Parameters
     ----------
@@ -319,8 +318,10 @@ def simulate(
         (the step is then shrunk so that it divides ``output_dt``).
     dt : float
         Largest step (adaptive) or the step (fixed), s.
-    order : {1, 2}
-        BDF order of fixed-step runs (adaptive runs are order 2).
+    order : {1, 2, 3}, optional
+        BDF order.  Default: 3 when every spring has a damper (BDF3 is only
+        A(86 deg)-stable, which damping makes up for; about 3x fewer steps on
+        the paper's arm), else 2 (L-stable).  See docs/integrator.md.
     q0, v0, z0 : array_like, optional
         Initial joint angles, rates (nv,) and friction torques (N,); straight at rest by default.
     progress : callable (t, duration), optional
@@ -340,11 +341,11 @@ def simulate(
         raise ValueError(f"dt must be positive and finite, got {dt!r}")
     if tol is not None and not (np.isfinite(tol) and tol > 0):
         raise ValueError(f"tol must be positive and finite, got {tol!r}")
-    if tol is not None and order != 2:
-        raise ValueError("adaptive steps (tol) need order 2")
     times = _sample_times(duration, output_dt)
     q, v, z = _initial_state(arm, q0, v0, z0)
-    stepper = ImexBdf2(arm, disturbances, order)
+    if order is None:
+        order = default_order(arm)
+    stepper = ImexBdf(arm, disturbances, order)
     stepper.reset(0.0, q, v, z)
     controller = zero_input(arm.n_motors) if controller is None else controller
     nv = arm.nv
@@ -365,16 +366,19 @@ def simulate(
             if tol is None:
                 h_try = h
             else:
-                h_try = min(h, t_end - stepper.t[0])
-                if h_try <= MIN_DT_FRACTION * dt:
-                    h_try = max(h_try, 1e-15)
+                remaining = t_end - stepper.t[0]
+                # never leave a sliver of a step before the end
+                h_try = remaining if remaining <= h else (remaining / 2 if remaining < 1.5 * h else h)
             y1, _ = stepper.step(h_try, controller)
             if tol is not None:
                 err = stepper.error(y1, h_try) / tol
-                factor = min(MAX_GROWTH, max(MIN_SHRINK, SAFETY * (1.0 / max(err, 1e-10)) ** (1.0 / 3.0)))
-                if err > 1.0 and h_try > MIN_DT_FRACTION * dt:
+                expo = 1.0 / (stepper.current_order + 1)
+                factor = min(MAX_GROWTH, max(MIN_SHRINK, SAFETY * (1.0 / max(err, 1e-10)) ** expo))
+                if err > 1.0:
                     rejected += 1
                     h = h_try * factor
+                    if h < MIN_DT_FRACTION * dt:
+                        raise SimulationDiverged(stepper.t[0], f"the step fell below {MIN_DT_FRACTION * dt:.3g} s")
                     continue
                 h = min(dt, h_try * factor)
             stepper.accept(stepper.t[0] + h_try, y1)
@@ -389,7 +393,7 @@ def simulate(
     except KeyboardInterrupt:
         status = "interrupted"
     wall = time.perf_counter() - wall0
-    info = {"method": "imex-bdf2" if order == 2 else "imex-bdf1", "tol": tol, "max_dt": dt, "rejected": rejected}
+    info = {"method": f"imex-bdf{order}", "tol": tol, "max_dt": dt, "rejected": rejected}
     return sampler.result(status, wall, steps, info)
 
 

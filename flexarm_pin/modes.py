@@ -146,6 +146,8 @@ def mode_deflections(arm: ArmModel, shapes: np.ndarray) -> tuple[np.ndarray, np.
     w : ndarray, (P, K)
         Transverse deflections y at those points, m per unit of ``shapes``.
     """
+    if not arm.end_frames:
+        raise ValueError("the arm has no link{i}_end frames: no tip to place")
     model, data = arm.model, arm.data
     q = arm.neutral()
     pin.computeJointJacobians(model, data, q)

@@ -13,6 +13,10 @@ under tau_0 + w(t) sum_h a_h p_h(t) and compares the link ends with x_d:
 
 discretized by the trapezoidal rule on the samples, so that J = sum r^2 with
 residuals r_k = sqrt(R w_k / 2) e_k (w_k the trapezoid weights, dt inside, dt/2 at the ends).
+The runs inside the optimization use fixed integration steps (``dt``, 1 ms by
+default): an adaptive step sequence changes with the coefficients, which would
+make J jagged at the scale of finite-difference steps.  On the paper's arm, 1 ms
+steps put the link ends within about 1.5 mm of a tight adaptive run.
 
 Optimizers, behind ``optimize_shaping(problem, method=...)``:
 
@@ -46,7 +50,7 @@ import numpy as np
 from scipy.optimize import OptimizeResult, least_squares, minimize
 
 from .control import TorqueTable
-from .integrate import DEFAULT_DT, SimulationDiverged, Trajectory, simulate
+from .integrate import SimulationDiverged, Trajectory, simulate
 from .model import ArmModel
 from .rigid import rigid_torques
 from .shaping import Basis
@@ -57,6 +61,7 @@ METHODS = ("least_squares", "nelder_mead")
 FD_TORQUE_STEP = 1e-6  # N m: peak torque change of a finite-difference step, ~sqrt(eps) of the torques
 SIMPLEX_TORQUE_STEP = 0.5  # N m: peak torque change of an initial Nelder-Mead simplex edge
 MAX_WORKERS = 2  # a 2 x 99 arm's Pinocchio Data is ~0.5 GB per process
+OPTIMIZATION_DT = 1e-3  # s, fixed integration step of the runs inside the optimization
 
 
 @dataclass(frozen=True, eq=False)
@@ -73,7 +78,7 @@ class ShapingProblem:
     ends_desired: np.ndarray  # (K, N, 2), m, x_d of eq. 16
     basis: Basis
     weights: np.ndarray  # (2N,), R diagonal for (x, y) of every link end, base to tip
-    dt: float = DEFAULT_DT  # s, integration step
+    dt: float = OPTIMIZATION_DT  # s, fixed integration step
 
     @classmethod
     def from_path(
@@ -84,7 +89,7 @@ class ShapingProblem:
         *,
         weights=PAPER_WEIGHTS,
         output_dt: float = 1e-3,
-        dt: float = DEFAULT_DT,
+        dt: float = OPTIMIZATION_DT,
     ) -> "ShapingProblem":
         """The problem for ``arm`` following ``path`` (eqs. 20-22), corrections in ``basis``.
 
@@ -101,7 +106,7 @@ class ShapingProblem:
         output_dt : float
             Sampling of the link ends in J, s.
         dt : float
-            Integration step, s.
+            Fixed integration step, s (at most ``output_dt``).
         """
         if not np.isclose(basis.t_f, path.t_f, rtol=1e-12, atol=0.0):
             raise ValueError(f"basis t_f = {basis.t_f} s differs from the path's t_f = {path.t_f} s")
@@ -133,9 +138,14 @@ class ShapingProblem:
         return self.tau_rigid + self.basis.correction(self.t, self.coefficients(x))
 
     def simulate(self, arm: ArmModel, x) -> Trajectory:
-        """The open-loop run under ``torques(x)``, no disturbances, sampled on ``t``."""
+        """The open-loop run under ``torques(x)``, no disturbances, fixed steps ``dt``, sampled on ``t``."""
         return simulate(
-            arm, duration=self.t[-1], controller=TorqueTable(self.t, self.torques(x)), output_dt=self.t[1] - self.t[0], dt=self.dt
+            arm,
+            duration=self.t[-1],
+            controller=TorqueTable(self.t, self.torques(x)),
+            output_dt=self.t[1] - self.t[0],
+            dt=self.dt,
+            tol=None,
         )
 
     def residuals_of(self, ends) -> np.ndarray:

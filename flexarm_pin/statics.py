@@ -15,9 +15,10 @@ motor torques.  Dead loads are conservative, so r = -grad Pi of the potential
 theta_tip = sum q (the rotation of the last rod) and theta the motor angles.  The
 equilibrium is found by Newton's method on r with the exact tangent
 H = -dr/dq = diag(kappa cos q) - G(q) (``tip_load_torque``), safeguarded for
-minimization (H shifted until its Cholesky factor exists, backtracking on Pi),
-and continuation in the load factor lambda in (0, 1] (the load lambda (F, M, u)),
-which keeps the solution on the branch that starts straight.
+minimization (H shifted until its Cholesky factor exists, steps of at most
+0.5 rad, backtracking on Pi), and continuation in the load factor lambda in
+(0, 1] (the load lambda (F, M, u)), which keeps the solution on the branch that
+starts straight.
 
 Motors are either ``"locked"`` (held at their initial angles; the torques that
 hold them are returned) or ``"free"`` (given torques u; equilibrium then needs
@@ -46,6 +47,8 @@ def chain_points(arm: ArmModel, q: np.ndarray, data: pin.Data | None = None) -> 
     For the URDFs of ``urdf`` these are the nodes of the bar chain (a second-order
     link's clamp joint repeats its motor's node).
     """
+    if not arm.end_frames:
+        raise ValueError("the arm has no link{i}_end frames: no tip to load")
     data = arm.data if data is None else data
     pin.forwardKinematics(arm.model, data, q)
     tip = pin.updateFramePlacement(arm.model, data, arm.end_frames[-1]).translation[:2]
@@ -166,6 +169,11 @@ def _newton_direction(H: np.ndarray, r: np.ndarray) -> np.ndarray:
             mu = max(10.0 * mu, 1e-10 * scale)
 
 
+def _limited(d: np.ndarray) -> float:
+    """Largest factor <= 1 that keeps every joint-angle change of d within _MAX_STEP."""
+    return min(1.0, _MAX_STEP / max(float(np.max(np.abs(d))), np.finfo(float).tiny))
+
+
 def _tangent(H: np.ndarray, g: np.ndarray) -> np.ndarray | None:
     """dq/dlambda = H^-1 g along a stable branch, None where H is not positive definite."""
     try:
@@ -253,8 +261,7 @@ def static_equilibrium(
         return r, H, g
 
     def potential(q, lam):
-        held = lam * u if motors == "free" else None
-        return potential_energy(arm, q, force=lam * force, moment=lam * moment, motor_torque=held)
+        return potential_energy(arm, q, force=lam * force, moment=lam * moment, motor_torque=lam * u)
 
     def newton(q, lam):
         """Newton iterations at load factor lam: (q, iterations), or None if they fail."""
@@ -266,7 +273,7 @@ def static_equilibrium(
                 return None
             d = _newton_direction(H, r)
             pi0, slope, size = potential(q, lam), -float(r @ d), float(np.max(np.abs(r)))
-            alpha = min(1.0, _MAX_STEP / max(float(np.max(np.abs(d))), np.finfo(float).tiny))
+            alpha = _limited(d)
             for _ in range(_BACKTRACKS):
                 trial = q.copy()
                 trial[dofs] += alpha * d
@@ -290,8 +297,8 @@ def static_equilibrium(
         guess = q.copy()
         tangent = _tangent(H, g)
         if tangent is not None:
-            step_q = (target - lam) * tangent
-            guess[dofs] += step_q * min(1.0, _MAX_STEP / max(float(np.max(np.abs(step_q))), np.finfo(float).tiny))
+            predicted = (target - lam) * tangent
+            guess[dofs] += _limited(predicted) * predicted
         solved = newton(guess, target)
         if solved is None:
             step *= 0.5

@@ -7,7 +7,9 @@ Body layout, base to tip, for link i with n rods of length eta:
   ``link{i}_motor`` drives rod 1 (which carries the hub, eq. 7), pseudo-joints
   ``link{i}_joint{k}`` (k = 1 .. n-1) join rod k to rod k+1 at its end node.
 * ``second_order`` discretization: a body ``link{i}_hub`` driven by the motor,
-  then a spring joint ``link{i}_clamp`` (2 EI / eta) to rod 1.
+  then a spring joint ``link{i}_clamp`` (2 EI / eta) to rod 1; at the end, a spring
+  joint ``link{i}_end_clamp`` (2 EI / eta) to a body ``link{i}_tip`` carrying the
+  payload (last link, payload with inertia only).
 
 Lumped masses (eq. 6 and MODEL.md): every rod carries the mass of its end node
 at x = eta; the start node of a link, its hub mass m_h and rotor inertia J_h sit
@@ -107,6 +109,7 @@ def _hub_visual() -> str:
 def _link_parts(i: int, link: LinkParams, parent: str, x_parent: float, payload, last: bool) -> list[str]:
     """URDF elements of link i (1-based), attached at x_parent on body ``parent``."""
     eta = link.rod_length
+    end_clamp = _end_clamped(link, payload, last)
     nodes = link.node_masses
     parts = []
     start = ((link.hub_mass, 0.0), (nodes[0], 0.0))
@@ -129,7 +132,7 @@ def _link_parts(i: int, link: LinkParams, parent: str, x_parent: float, payload,
             masses = first_masses + masses
             rotor += first_rotor
             visuals = first_visual + visuals
-        if last and k == link.segments:
+        if last and k == link.segments and not end_clamp:
             masses += ((payload.mass, eta),)
             rotor += payload.inertia
             if payload.mass > 0:
@@ -146,10 +149,28 @@ def _link_parts(i: int, link: LinkParams, parent: str, x_parent: float, payload,
                     stiffness=link.spring_stiffness,
                 )
             )
-    parts.append(
-        _template("frame_end").substitute(name=f"link{i}_end", name_fixed=f"link{i}_end_fixed", parent=f"link{i}_rod{link.segments}", x=_num(eta))
-    )
+    last_rod = f"link{i}_rod{link.segments}"
+    parts.append(_template("frame_end").substitute(name=f"link{i}_end", name_fixed=f"link{i}_end_fixed", parent=last_rod, x=_num(eta)))
+    if end_clamp:
+        tip = f"link{i}_tip"
+        parts.append(
+            _joint(f"link{i}_end_clamp", last_rod, tip, eta, damping=link.clamp_damping, stiffness=link.clamp_stiffness)
+        )
+        visuals = _template("visual_payload").substitute(x=_num(0.0), radius=_num(PAYLOAD_RADIUS))
+        parts.append(_Body(tip, ((payload.mass, 0.0),), payload.inertia, visuals if payload.mass > 0 else "").render())
     return parts
+
+
+def _end_clamped(link: LinkParams, payload, last: bool) -> bool:
+    """Whether the link ends in a clamp spring to a body of its own (second-order chain).
+
+    Only the last link, and only when the payload has an inertia: the payload then
+    turns with the beam's end section, as the hub does at its start.  An elbow gets
+    no end clamp: the next motor's stator would be a body without inertia (the model
+    has none for it), which makes the chain singular; the elbow junction stays first
+    order (docs/model.md).
+    """
+    return link.discretization == "second_order" and last and payload.inertia > 0
 
 
 def arm_to_urdf(arm: ArmParams, *, name: str = "flexarm") -> str:

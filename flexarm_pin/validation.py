@@ -50,7 +50,9 @@ RULE_RODS_PER_WAVELENGTH = 13.0  # the paper's thumb rule (its ref. [26])
 ENERGY_STEPS = (2e-3, 1e-3, 5e-4, 2.5e-4)  # s, fixed steps of the energy study
 
 
-def single_link(*, segments: int, discretization: str, payload: PayloadParams = NO_PAYLOAD, link: LinkParams = LinkParams()) -> ArmModel:
+def single_link(
+    *, segments: int, discretization: str, payload: PayloadParams = NO_PAYLOAD, link: LinkParams = LinkParams()
+) -> ArmModel:
     """One link (the paper's by default) with ``segments`` rods, as an arm of one link."""
     return ArmModel.from_params(
         ArmParams(links=(replace(link, segments=segments, discretization=discretization),), payload=payload)
@@ -67,8 +69,8 @@ def fitted_order(segments, errors) -> float:
     errors : array_like, (S,)
         Errors, any sign, none zero.
     """
-    slope = np.polyfit(np.log(np.asarray(segments, dtype=float)), np.log(np.abs(np.asarray(errors, dtype=float))), 1)[0]
-    return float(-slope)
+    n = np.log(np.asarray(segments, dtype=float))
+    return float(-np.polyfit(n, np.log(np.abs(np.asarray(errors, dtype=float))), 1)[0])
 
 
 def local_orders(segments, errors) -> np.ndarray:
@@ -157,7 +159,9 @@ def cantilever_convergence(
     segments = np.array(segments, dtype=int)
     freqs = np.array(
         [
-            natural_modes(single_link(segments=n, discretization=discretization, payload=payload, link=link), count=count).frequencies_hz
+            natural_modes(
+                single_link(segments=n, discretization=discretization, payload=payload, link=link), count=count
+            ).frequencies_hz
             for n in segments
         ]
     )
@@ -209,12 +213,11 @@ def wavelength_rule(
     """Check the thumb rule "13 rods per wavelength" on the clamped-free link (no tip body)."""
     beam = cantilever_modes(length=link.length, mass=link.mass, EI=link.EI, count=count)
     segments = np.ceil(rods_per_wavelength * beam.beta_L / (2.0 * np.pi) - 1e-9).astype(int)
-    errors = np.array(
-        [
-            natural_modes(single_link(segments=n, discretization=discretization, link=link), count=k + 1).frequencies_hz[k]
-            for k, n in enumerate(segments)
-        ]
-    ) / beam.frequencies_hz - 1.0
+    chain = [
+        natural_modes(single_link(segments=n, discretization=discretization, link=link), count=k + 1).frequencies_hz[k]
+        for k, n in enumerate(segments)
+    ]
+    errors = np.array(chain) / beam.frequencies_hz - 1.0
     half = np.pi / rods_per_wavelength
     return WavelengthRule(
         discretization=discretization,
@@ -530,6 +533,7 @@ class Check:
     lower: float
     upper: float
     unit: str = ""
+    note: str = ""  # context printed beside it, e.g. the other discretization's value
 
     @property
     def passed(self) -> bool:
@@ -538,7 +542,10 @@ class Check:
 
 @dataclass(frozen=True)
 class ValidationSettings:
-    """Sizes of the validation (issue 6's by default; smaller for a smoke run)."""
+    """Sizes of the validation (issue 6's by default; smaller for a smoke run).
+
+    ``reference_segments`` is added to ``segments`` in the convergence studies.
+    """
 
     segments: tuple[int, ...] = ISSUE_SEGMENTS  # rods, convergence studies
     reference_segments: int = 99  # rods per link: must-show cases, sweeps, the paper's arm
@@ -550,7 +557,9 @@ class ValidationSettings:
         if len(self.segments) < 2 or any(n < 1 for n in self.segments):
             raise ValueError(f"segments needs at least two positive rod counts, got {self.segments!r}")
         if self.reference_segments < 4:
-            raise ValueError(f"reference_segments must be at least 4 (a half circle needs n > pi), got {self.reference_segments!r}")
+            raise ValueError(
+                f"reference_segments must be at least 4 (a half circle needs n > pi), got {self.reference_segments!r}"
+            )
         if not self.energy_steps or any(not (h > 0) for h in self.energy_steps):
             raise ValueError(f"energy_steps must be positive, got {self.energy_steps!r}")
 
@@ -612,32 +621,50 @@ def run_validation(settings: ValidationSettings = ValidationSettings(), *, progr
     paper_arm, energy = [], None
     for d in DISCRETIZATIONS:
         say(f"the paper's arm, {d} discretization")
-        arm = ArmModel.from_params(ArmParams(links=tuple(replace(l, segments=n_ref, discretization=d) for l in ArmParams().links)))
+        links = tuple(replace(link, segments=n_ref, discretization=d) for link in ArmParams().links)
+        arm = ArmModel.from_params(ArmParams(links=links))
         paper_arm.append(arm_modes(arm, count=settings.arm_modes))
         if d == "paper":
             say("energy balance of the paper's linear case")
             energy = energy_study(arm, steps=settings.energy_steps)
         del arm  # its pin.Data is large (64 nv^3 bytes): one at a time
 
-    def error_at(study, n):
-        return study.relative_error[list(study.segments).index(n)]
+    def at(study, values, n):
+        return values[list(study.segments).index(n)]
 
     paper_free = _find(frequencies, discretization="paper", payload=NO_PAYLOAD)
     second_free = _find(frequencies, discretization="second_order", payload=NO_PAYLOAD)
     second_payload = _find(frequencies, discretization="second_order", payload=PAPER_PAYLOAD)
     force3 = {c.discretization: c for c in tip_force if c.loads[0] == 3.0}
+    paper_force3 = 100 * at(force3["paper"], force3["paper"].tip_error, n_ref)
     checks = [
-        Check(f"paper: mode 1 error at {n_ref} rods, no tip body", 100 * error_at(paper_free, n_ref)[0], 0.95, 1.08, "%"),
+        Check(
+            f"paper: mode 1 error at {n_ref} rods, no tip body",
+            100 * at(paper_free, paper_free.relative_error, n_ref)[0],
+            0.95,
+            1.08,
+            "%",
+        ),
         Check("paper: fitted order of mode 1", paper_free.order[0], 0.9, 1.1),
-        Check(f"second_order: magnitude of mode 1 error at {n_ref} rods, no tip body", 100 * abs(error_at(second_free, n_ref)[0]), 0.0, 0.01, "%"),
-        *(Check(f"second_order: fitted order of mode {k + 1}, no tip body", second_free.order[k], 1.8, 2.2) for k in range(settings.count)),
-        *(Check(f"second_order: fitted order of mode {k + 1}, paper payload", second_payload.order[k], 1.8, 2.2) for k in range(settings.count)),
+        Check(
+            f"second_order: magnitude of mode 1 error at {n_ref} rods, no tip body",
+            100 * abs(at(second_free, second_free.relative_error, n_ref)[0]),
+            0.0,
+            0.01,
+            "%",
+        ),
+        *(
+            Check(f"second_order: fitted order of mode {k + 1}, {name}", study.order[k], 1.8, 2.2)
+            for name, study in (("no tip body", second_free), ("paper payload", second_payload))
+            for k in range(settings.count)
+        ),
         Check(
             f"second_order: tip error at P L^2/EI = 3, {n_ref} rods",
-            100 * force3["second_order"].tip_error[list(force3["second_order"].segments).index(n_ref)],
+            100 * at(force3["second_order"], force3["second_order"].tip_error, n_ref),
             0.0,
             0.1,
             "% of L",
+            note=f"paper: {paper_force3:.4g} % of L",
         ),
         Check(
             "energy residual, paper's linear case, default integrator",
@@ -645,6 +672,7 @@ def run_validation(settings: ValidationSettings = ValidationSettings(), *, progr
             0.0,
             0.1,
             "% of exchanged",
+            note=f"{energy.adaptive.exchanged:.4g} J exchanged",
         ),
     ]
     return ValidationReport(

@@ -16,7 +16,9 @@ but the parameter dataclasses' fields):
 
 The ``second_order`` discretization (MODEL.md's "classical Hencky chain") is covered too:
 link i then starts with a rod of zero length, the hub body, carrying J_hi and joined to
-rod 1 by a clamp spring 2 kappa and damper 2 c.
+rod 1 by a clamp spring 2 kappa and damper 2 c; the last link, when the payload has an
+inertia, ends with another zero-length body (the payload) joined to its last rod by the
+same clamp.
 
 Every term (each point mass, each rotor) is a named, replaceable item, so that a test
 can perturb exactly one of them and show that the comparison notices.
@@ -257,6 +259,12 @@ def lumped_chain(arm) -> LumpedChain:
             pms.append(PointMass(f"link{i} node {k}", j, m_rod if k < n else m_rod / 2))
         prev_last = len(eta) - 1
         last_rods.append(prev_last)
+        is_last = i == len(arm.links)
+        if link.discretization == "second_order" and is_last and arm.payload.inertia > 0:
+            # end clamp: a zero-length body carrying the payload, on a 2 kappa spring
+            eta.append(0.0)
+            springs.append(Spring(f"link{i} end clamp", prev_last, prev_last + 1, 2.0 * kappa, 2.0 * c))
+            prev_last += 1
     pms.append(PointMass("payload mass", prev_last, arm.payload.mass))
     rotors.append(Rotor("payload inertia", prev_last, arm.payload.inertia))
     return LumpedChain(tuple(eta), tuple(pms), tuple(rotors), tuple(springs), tuple(motors), tuple(last_rods))

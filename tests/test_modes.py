@@ -153,12 +153,8 @@ def test_second_order_discretization_converges_at_second_order(payload):
     assert abs(study.relative_error[-1, 0]) <= 1e-4
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="known defect of the second_order layout (urdf.py): the payload inertia turns with the last rod, "
-    "whose angle is the beam's at L - eta/2, an O(eta) error; see docs/model.md",
-)
 def test_second_order_discretization_with_the_paper_payload():
+    """The payload rides on its own body behind an end clamp of 2 EI/eta, as the hub does at the start."""
     study = cantilever_convergence(discretization="second_order", segments=FAST_SEGMENTS, payload=PAPER_PAYLOAD)
     assert np.all((1.8 <= study.order) & (study.order <= 2.2)), study.order
 
@@ -170,8 +166,8 @@ def test_issue_rod_counts(discretization, payload):
     """The full study of issue 6 (n = 5 .. 200), orders as in the report."""
     study = cantilever_convergence(discretization=discretization, payload=payload)
     if discretization == "paper":
+        assert np.all((0.9 <= study.local_order[-1]) & (study.local_order[-1] <= 1.1)), study.local_order
         assert 0.9 <= study.order[0] <= 1.1
-        assert 0.95 <= 100 * study.relative_error[list(study.segments).index(99), 0] <= 1.08
     elif payload == PAPER_PAYLOAD:
         assert np.all(study.local_order[-1, 1:] < 1.2), "documents the known first-order defect"
     else:
@@ -201,8 +197,9 @@ def test_cli_reads_an_arm_file_with_free_motors(tmp_path):
         check=True,
     )
     out = json.loads(done.stdout)
-    arm = ArmModel.from_params(ArmParams(links=(replace(PAPER_LINK, segments=8, discretization="second_order"),), payload=PayloadParams(0, 0)))
-    np.testing.assert_allclose(out["frequencies_hz"], natural_modes(arm, count=2, motors="free").frequencies_hz, rtol=1e-12)
+    arm = single_link(segments=8, discretization="second_order")
+    expected = natural_modes(arm, count=2, motors="free").frequencies_hz
+    np.testing.assert_allclose(out["frequencies_hz"], expected, rtol=1e-12)
 
 
 def test_cli_bad_count_is_one_line(tmp_path, capsys):

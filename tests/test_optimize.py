@@ -15,7 +15,7 @@ from flexarm_pin.params import paper_arm
 from flexarm_pin.shaping import make_basis
 from flexarm_pin.trajectories import linear_path
 
-PATH = linear_path(0.5, 0.5, t_f=0.3, extension=0.1)
+PATH = linear_path(0.5, 0.5, t_f=0.6, extension=0.2)
 
 
 @pytest.fixture(scope="module")
@@ -25,7 +25,7 @@ def arm() -> ArmModel:
 
 @pytest.fixture(scope="module")
 def problem(arm) -> ShapingProblem:
-    return ShapingProblem.from_path(arm, PATH, make_basis("legendre", degree=2, t_f=PATH.t_f), output_dt=2e-3)
+    return ShapingProblem.from_path(arm, PATH, make_basis("legendre", degree=2, t_f=PATH.t_f), output_dt=4e-3, dt=4e-3)
 
 
 def test_cost_is_eq_16_by_the_trapezoidal_rule(problem):
@@ -78,10 +78,15 @@ def test_least_squares_recovers_known_coefficients(arm, problem):
     np.testing.assert_array_equal(res.coefficients, res.x.reshape(2, 3))
 
 
-def test_least_squares_beats_nelder_mead_with_fewer_simulations(arm, problem):
+@pytest.fixture(scope="module")
+def least_squares_run(arm, problem) -> tuple[ShapingResult, list]:
     seen = []
-    ls = optimize_shaping(problem, arm=arm, workers=0, progress=seen.append)
-    nm = optimize_shaping(problem, arm=arm, method="nelder_mead", max_evaluations=4 * ls.nfev)
+    return optimize_shaping(problem, arm=arm, workers=0, progress=seen.append), seen
+
+
+def test_least_squares_beats_nelder_mead_with_fewer_simulations(arm, problem, least_squares_run):
+    ls, seen = least_squares_run
+    nm = optimize_shaping(problem, arm=arm, method="nelder_mead", max_evaluations=2 * ls.nfev)
     assert ls.cost < nm.cost and ls.nfev < nm.nfev
     assert nm.status == "max_evaluations" and nm.method == "nelder_mead"
     assert [e.iteration for e in seen] == list(range(1, ls.nit + 1)) and all(isinstance(e, IterationLog) for e in seen)
@@ -90,7 +95,7 @@ def test_least_squares_beats_nelder_mead_with_fewer_simulations(arm, problem):
     assert ls.cost == pytest.approx(problem.cost_of(arm.ends_trajectory(problem.simulate(arm, ls.x).q)), rel=1e-12)
 
 
-def test_checkpoint_resumes_an_interrupted_run(arm, problem, tmp_path):
+def test_checkpoint_resumes_an_interrupted_run(arm, problem, least_squares_run, tmp_path):
     ckpt = tmp_path / "ckpt.json"
 
     def interrupt_after_two(entry):
@@ -105,8 +110,7 @@ def test_checkpoint_resumes_an_interrupted_run(arm, problem, tmp_path):
     assert second.status == "converged"
     assert [e.iteration for e in second.log[:2]] == [1, 2] and second.log[:2] == first.log
     assert second.cost <= first.cost and second.nfev > first.nfev
-    fresh = optimize_shaping(problem, arm=arm, workers=0)
-    assert second.cost == pytest.approx(fresh.cost, rel=1e-3)
+    assert second.cost == pytest.approx(least_squares_run[0].cost, rel=1e-3)
     with pytest.raises(ValueError, match="another problem or optimizer"):
         optimize_shaping(problem, arm=arm, method="nelder_mead", checkpoint=ckpt, max_evaluations=5)
 

@@ -45,7 +45,8 @@ def test_tip_load_derivative_matches_finite_differences(arm):
     for k in range(arm.nv):
         dq = np.zeros(arm.nv)
         dq[k] = h
-        fd[:, k] = (tip_load_torque(arm, q + dq, force=FORCE)[0] - tip_load_torque(arm, q - dq, force=FORCE)[0]) / (2 * h)
+        plus, minus = tip_load_torque(arm, q + dq, force=FORCE)[0], tip_load_torque(arm, q - dq, force=FORCE)[0]
+        fd[:, k] = (plus - minus) / (2 * h)
     np.testing.assert_allclose(G, fd, rtol=1e-7, atol=1e-8)
     np.testing.assert_array_equal(G, G.T)
 
@@ -56,12 +57,11 @@ def test_torque_balance_is_minus_the_gradient_of_the_potential(arm):
     tau, _ = tip_load_torque(arm, q, force=FORCE, moment=MOMENT)
     r = -arm.stiffness * np.sin(q) + tau + arm.B @ u
     h = 1e-6
-    grad = np.array(
-        [
-            (potential_energy(arm, q + h * e, force=FORCE, moment=MOMENT, motor_torque=u) - potential_energy(arm, q - h * e, force=FORCE, moment=MOMENT, motor_torque=u)) / (2 * h)
-            for e in np.eye(arm.nv)
-        ]
-    )
+
+    def pi(q):
+        return potential_energy(arm, q, force=FORCE, moment=MOMENT, motor_torque=u)
+
+    grad = np.array([(pi(q + h * e) - pi(q - h * e)) / (2 * h) for e in np.eye(arm.nv)])
     np.testing.assert_allclose(-grad, r, rtol=1e-6, atol=1e-7)
 
 
@@ -164,3 +164,18 @@ def test_issue_rod_counts_and_loads(discretization):
     for kind, load in [("tip_force", 1.0), ("tip_force", 3.0), ("tip_force", 10.0), ("end_moment", np.pi)]:
         study = elastica_comparison(discretization=discretization, kind=kind, loads=load, segments=segments)
         assert band[0] <= study.order <= band[1], (kind, load, study.tip_error)
+
+
+
+def test_a_urdf_without_end_frames_is_refused():
+    link = (
+        '<link name="{0}"><inertial><mass value="1"/>'
+        '<inertia ixx="0" ixy="0" ixz="0" iyy="0.1" iyz="0" izz="0.1"/></inertial></link>'
+    )
+    joint = (
+        '<joint name="j" type="revolute"><parent link="base"/><child link="rod"/><axis xyz="0 0 1"/>'
+        '<limit lower="-3" upper="3" effort="1" velocity="1"/></joint>'
+    )
+    arm = ArmModel.from_urdf(f'<robot name="r">{link.format("base")}{link.format("rod")}{joint}</robot>')
+    with pytest.raises(ValueError, match="no link"):
+        static_equilibrium(arm, force=(0.0, 1.0), motors="free")

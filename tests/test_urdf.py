@@ -39,6 +39,8 @@ def expected_joint_names(arm: ArmParams) -> list[str]:
         if link.discretization == "second_order":
             names.append(f"link{i}_clamp")
         names += [f"link{i}_joint{k}" for k in range(1, link.segments)]
+        if link.discretization == "second_order" and i == arm.n_links and arm.payload.inertia > 0:
+            names.append(f"link{i}_end_clamp")  # the payload turns with the beam's end section
     return names
 
 
@@ -111,8 +113,11 @@ def test_second_order_has_clamp_springs(arm_params):
     links = tuple(dataclasses.replace(l, discretization="second_order") for l in arm_params.links)
     so = ArmParams(links=links, payload=arm_params.payload)
     arm = ArmModel.from_params(so)
-    assert arm.nv == sum(l.segments + 1 for l in links)
+    assert arm.nv == sum(l.segments + 1 for l in links) + (so.payload.inertia > 0)
     assert list(arm.model.names)[1:] == expected_joint_names(so)
+    if so.payload.inertia > 0:
+        v = arm.model.joints[arm.model.getJointId(f"link{len(links)}_end_clamp")].idx_v
+        assert arm.stiffness[v] == 2.0 * links[-1].EI / (links[-1].length / links[-1].segments)
     for i, link in enumerate(links, start=1):
         v = arm.model.joints[arm.model.getJointId(f"link{i}_clamp")].idx_v
         assert arm.stiffness[v] == 2.0 * link.EI / (link.length / link.segments)

@@ -126,7 +126,8 @@ def test_run_validation_and_report(tmp_path):
     assert {c.name.split(":")[0] for c in report.checks} >= {"paper", "second_order"}
     write_report(report, tmp_path / "out")
     text = (tmp_path / "out" / "report.md").read_text()
-    for name in ("frequency_convergence", "rods_per_wavelength", "elastica_convergence", "elastica_shapes", "energy_balance", "paper_arm_modes"):
+    names = ("frequency_convergence", "rods_per_wavelength", "elastica_convergence", "elastica_shapes")
+    for name in (*names, "energy_balance", "paper_arm_modes"):
         assert f"({name}.png)" in text
         assert (tmp_path / "out" / f"{name}.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert "## Must show" in text and "second_order, tip mass 0.1 kg" in text

@@ -39,19 +39,24 @@ def configure(p) -> None:
         help="rod counts of the convergence studies (default: %(default)s)",
     )
     p.add_argument(
-        "--reference-segments", type=int, default=99, help="rods per link of the must-show cases and the paper's arm (default 99)"
+        "--reference-segments",
+        type=int,
+        default=99,
+        help="rods per link of the must-show cases and the paper's arm (default 99)",
     )
     p.add_argument("--quiet", action="store_true", help="no progress lines")
 
 
 def run(args) -> int:
     _check_directory(Path(args.output))
-    settings = ValidationSettings(segments=tuple(parse_segments(args.segments)), reference_segments=args.reference_segments)
+    settings = ValidationSettings(
+        segments=tuple(parse_segments(args.segments)), reference_segments=args.reference_segments
+    )
     say = None if args.quiet else (lambda msg: print(f"  {msg} ...", file=sys.stderr, flush=True))
     report = run_validation(settings, progress=say)
     write_report(report, args.output)
-    failed = [c.name for c in report.checks if not c.passed]
-    print(f"{len(report.checks) - len(failed)} of {len(report.checks)} checks within their bands; report in {args.output}/report.md")
+    passed = sum(c.passed for c in report.checks)
+    print(f"{passed} of {len(report.checks)} checks within their bands; report in {Path(args.output) / 'report.md'}")
     return 0
 
 
@@ -185,7 +190,8 @@ def figures(report: ValidationReport) -> dict[str, bytes]:
         (balance.friction, "friction dissipation"),
     ):
         axes[0].plot(balance.t, values, label=label)
-    axes[0].plot(balance.t, stored + balance.damping + balance.friction - balance.cogging_work, "k:", label="stored + dissipated - cogging work")
+    spent = stored + balance.damping + balance.friction - balance.cogging_work
+    axes[0].plot(balance.t, spent, "k:", label="stored + dissipated - cogging work")
     axes[0].set_xlabel("t, s")
     axes[0].set_ylabel("J")
     axes[0].set_title("paper's linear case, default integrator")
@@ -225,6 +231,10 @@ def figures(report: ValidationReport) -> dict[str, bytes]:
 # --------------------------------------------------------------------------------------
 
 
+def _hz(frequencies) -> str:
+    return ", ".join(f"{f:.4f}" for f in frequencies)
+
+
 def _table(header: list[str], rows: list[list[str]]) -> str:
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     lines += ["| " + " | ".join(row) + " |" for row in rows]
@@ -234,6 +244,7 @@ def _table(header: list[str], rows: list[list[str]]) -> str:
 def markdown(report: ValidationReport) -> str:
     """The report text; figures are referenced by the names of ``figures``."""
     n_ref = report.settings.reference_segments
+    adaptive_name = f"adaptive, tol {report.energy.tol:g} m, samples every {report.energy.adaptive.dt:g} s"
     parts = [
         "# flexarm_pin validation report (issue 6)",
         "",
@@ -246,9 +257,15 @@ def markdown(report: ValidationReport) -> str:
         "## Must show",
         "",
         _table(
-            ["check", "measured", "band", "result"],
+            ["check", "measured", "band", "result", "note"],
             [
-                [c.name, f"{c.measured:.4g} {c.unit}".strip(), f"[{c.lower:g}, {c.upper:g}]", "pass" if c.passed else "**FAIL**"]
+                [
+                    c.name,
+                    f"{c.measured:.4g} {c.unit}".strip(),
+                    f"[{c.lower:g}, {c.upper:g}]",
+                    "pass" if c.passed else "**FAIL**",
+                    c.note,
+                ]
                 for c in report.checks
             ],
         ),
@@ -265,7 +282,7 @@ def markdown(report: ValidationReport) -> str:
     for study in report.frequencies:
         payload = "no tip body" if study.payload == NO_PAYLOAD else "tip mass 0.1 kg, tip inertia 0.005 kg m^2"
         K = study.relative_error.shape[1]
-        rows = [[str(n)] + [f"{100 * e:+.5f}" for e in errors] for n, errors in zip(study.segments, study.relative_error)]
+        rows = [[str(n)] + [f"{100 * e:+.5f}" for e in row] for n, row in zip(study.segments, study.relative_error)]
         rows.append(["fitted order"] + [f"{p:.3f}" for p in study.order])
         rows.append(["local order"] + [f"{p:.3f}" for p in study.local_order[-1]])
         parts += [
@@ -329,7 +346,17 @@ def markdown(report: ValidationReport) -> str:
         "Fixed steps are sampled at every step; order: of the relative residual between consecutive steps.",
         "",
         _table(
-            ["integrator", "exchanged, J", "motor work, J", "cogging work, J", "damper, J", "friction, J", "max abs. residual, J", "relative", "order"],
+            [
+                "integrator",
+                "exchanged, J",
+                "motor work, J",
+                "cogging work, J",
+                "damper, J",
+                "friction, J",
+                "max abs. residual, J",
+                "relative",
+                "order",
+            ],
             [
                 [
                     name,
@@ -346,7 +373,7 @@ def markdown(report: ValidationReport) -> str:
                     (f"fixed step {e.dt:g} s", e, "" if k == 0 else f"{report.energy.orders[k - 1]:.2f}")
                     for k, e in enumerate(report.energy.fixed)
                 ]
-                + [(f"adaptive, tol {report.energy.tol:g} m, samples every {report.energy.adaptive.dt:g} s", report.energy.adaptive, "")]
+                + [(adaptive_name, report.energy.adaptive, "")]
             ],
         ),
         "",
@@ -359,7 +386,7 @@ def markdown(report: ValidationReport) -> str:
         _table(
             ["discretization", "motors locked", "motors free"],
             [
-                [d, ", ".join(f"{f:.4f}" for f in m.locked.frequencies_hz), ", ".join(f"{f:.4f}" for f in m.free.frequencies_hz)]
+                [d, _hz(m.locked.frequencies_hz), _hz(m.free.frequencies_hz)]
                 for d, m in zip(DISCRETIZATIONS, report.paper_arm)
             ],
         ),

@@ -1,0 +1,751 @@
+"""The paper's arm in MuJoCo beside flexarm_pin: stability limit, wall time and tip error.
+
+What it measures
+----------------
+The same motion of the same arm, integrated by each of MuJoCo's stock
+integrators (Euler, implicit, implicitfast, RK4 and, from MuJoCo 3.13 on,
+discrete) and, in the same process, by ``flexarm_pin.integrate.simulate`` at its
+default tolerance.  For every MuJoCo integrator:
+
+1. the largest stable step, by bisection on a geometric scale (stable: a finite
+   state, joint rates below ``integrate.MAX_RATE``, no MuJoCo bad-qacc warning, a
+   total energy, kinetic plus elastic, below twice the reference's largest, and
+   the tip within ``--bound`` (0.2 m) of the reference: just below its limit RK4
+   stays bounded while its undamped stiff modes drive the arm elsewhere).  A
+   probe runs the whole motion or ``--probe-steps`` steps, whichever is shorter;
+2. a full run at that step, then at smaller steps (halved, or the step that the
+   last two runs' observed order predicts for the target, with a margin), until
+   the tip is within ``--target`` (1e-4 m) of the reference at every output
+   sample or the next run would take more than ``--max-run-seconds`` of wall time;
+3. for each run, the wall time per simulated second of the ``mj_step`` calls
+   alone ("engine") and of the whole Python loop around them ("loop": torque
+   table, cogging, friction state, the spring correction below, sampling), the
+   cost per step in ms, and the largest tip error against the reference, m;
+4. the step needed for the target, interpolated (power law in the step) between
+   the two runs that bracket it, or extrapolated from the two smallest steps run
+   when the next one would have been too long (marked so), and the engine wall
+   time per simulated second there: the median engine cost per step of all this
+   integrator's runs divided by that step (a figure robust to the load of a
+   shared machine; the run itself is in the table).
+
+The reference is flexarm_pin's tight-tolerance path (``simulate_reference``,
+scipy Radau, rtol 1e-9 by default), cached in ``--cache`` (default
+``benchmarks/.cache/``) under a hash of the URDF, the torque table, the
+disturbances and the tolerances: it takes several minutes at 99 rods per link.
+Our integrator's error is measured against the same reference, its cost per step
+as a multiple of one ``pin.aba`` timed in the same run.
+
+How the arm is built in MuJoCo
+------------------------------
+The URDF of ``flexarm_pin.urdf.arm_to_urdf`` is loaded by MuJoCo's own URDF
+parser, with a ``<mujoco><compiler/></mujoco>`` element injected (radians, no
+visual geoms, no static-body fusing, no inertia balancing).  Rods carrying a
+single node mass have a zero rotary inertia, which MuJoCo rejects; 1e-14 kg m^2
+is added to each principal inertia (the mass matrices then agree to ~1e-11
+relative).  Joint limits, contacts and gravity are switched off (the plane is
+horizontal).  Before timing, the script checks at random configurations that
+MuJoCo's mass matrix equals Pinocchio's ``crba``, its bias forces ``nle`` and its
+link ends ``ArmModel.ends``, and maps MuJoCo's dofs to Pinocchio's velocity
+indices by joint name.
+
+Springs and dampers (``--springs``):
+
+* ``native`` (default): MuJoCo's joint stiffness kappa and damping c, so that
+  every integrator treats them as implicitly as it can (Euler and implicit*
+  integrate damping implicitly; discrete also the stiffness), plus the explicit
+  correction kappa (q - sin q) in ``qfrc_applied`` once per step: the model is then
+  exactly ours (-kappa sin q - c v), so the Radau reference is the reference of the
+  same model.  The correction is O(q^3), tiny here (its largest value is printed).
+* ``applied``: no MuJoCo stiffness or damping; -kappa sin q - c v added to
+  ``qfrc_passive`` by a Python ``mjcb_passive`` callback, evaluated at every stage
+  (RK4) and treated explicitly by every integrator.  The callback's own time is
+  measured and left out of the engine time.
+
+Motor torques: the rigid-robot torques of the paper's straight-line case
+(``validation.paper_linear_torques``: ``rigid.rigid_torques`` along
+``trajectories.linear_path``), linearly interpolated, evaluated at the midpoint of
+each step and held over it.  Friction (eq. 14) and cogging (eq. 15) act on the
+motor joints through ``qfrc_applied``: cogging at the start of the step, the
+friction state tau_f advanced after each step, implicitly in tau_f with the new
+motor rate (unconditionally stable for any friction stiffness).  Output samples
+are cubic Hermite interpolations of (q, v) between steps, so any step can be
+compared at the reference's sample times.
+
+Usage
+-----
+    python benchmarks/mujoco_compare.py --segments 10     # quick, about a minute
+    python benchmarks/mujoco_compare.py                   # the paper's 2 x 99 arm
+
+It prints a table of every run and, last, one JSON line with the key figures.
+MuJoCo is an optional dependency (``pip install 'flexarm-pin[bench]'``); without
+it the script stops with a message and exit status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import math
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+import flexarm_pin
+from flexarm_pin.control import TorqueTable
+from flexarm_pin.integrate import MAX_RATE, simulate, simulate_reference
+from flexarm_pin.model import ArmModel
+from flexarm_pin.params import paper_arm
+from flexarm_pin.torques import Disturbances, spring_energy
+
+INERTIA_FLOOR = 1e-14  # kg m^2, added to every principal inertia (MuJoCo needs them positive)
+INTEGRATORS = ("euler", "implicit", "implicitfast", "rk4", "discrete")
+_MJ_NAMES = {
+    "euler": "mjINT_EULER",
+    "implicit": "mjINT_IMPLICIT",
+    "implicitfast": "mjINT_IMPLICITFAST",
+    "rk4": "mjINT_RK4",
+    "discrete": "mjINT_DISCRETE",
+}
+COMPILER = (
+    '<mujoco><compiler angle="radian" fusestatic="false" discardvisual="true" '
+    'balanceinertia="false"/></mujoco>'
+)
+DEFAULT_CACHE = Path(__file__).resolve().parent / ".cache"
+
+
+def _import_mujoco():
+    try:
+        import mujoco
+    except ImportError:
+        print(
+            "mujoco_compare: MuJoCo is not installed; it is an optional benchmark dependency:\n"
+            "    pip install 'flexarm-pin[bench]'      (or: pip install 'mujoco>=3')",
+            file=sys.stderr,
+        )
+        return None
+    return mujoco
+
+
+def log(msg: str) -> None:
+    print(msg, file=sys.stderr, flush=True)
+
+
+# ----------------------------------------------------------------------------- motion
+
+
+def paper_motion(arm: ArmModel) -> tuple[TorqueTable, float, str]:
+    """Torque table, duration (s) and a description of the benchmark motion."""
+    try:
+        from flexarm_pin.validation import paper_linear_torques
+    except ImportError:
+        paper_linear_torques = None
+    if paper_linear_torques is not None:
+        table, duration = paper_linear_torques(arm)
+        return table, duration, "rigid torques tau_0 of the paper's linear case (validation.paper_linear_torques)"
+    try:
+        from flexarm_pin.rigid import rigid_torques
+        from flexarm_pin.trajectories import linear_path
+    except ImportError:
+        rigid_torques = None
+    if rigid_torques is not None:
+        path = linear_path(0.5, 0.5)
+        t = np.linspace(0.0, path.duration, int(round(path.duration / 1e-4)) + 1)
+        return TorqueTable(t, rigid_torques(arm, path, t)), path.duration, "rigid torques along linear_path(0.5, 0.5)"
+    from flexarm_pin.trajectories import peisekah
+
+    t = np.linspace(0.0, 1.5, 15001)
+    _, _, dds, _ = peisekah(t, t_f=1.0, amplitude=1.0)
+    shape = dds / np.abs(dds).max()
+    tau = np.column_stack([16.0 * shape, 3.5 * shape])
+    return TorqueTable(t, tau), 1.5, "Peisekah-shaped torques (16 and 3.5 N m peaks; no flexarm_pin.rigid)"
+
+
+# ----------------------------------------------------------------------------- reference
+
+
+def tips(arm: ArmModel, q: np.ndarray) -> np.ndarray:
+    """Tip (last link end) positions along a trajectory, (K, 2), m."""
+    return arm.ends_trajectory(q)[:, -1, :]
+
+
+def total_energy(arm: ArmModel, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Kinetic plus elastic energy at every sample, (K,), J (finite inputs only)."""
+    data = arm.data
+    ke = np.array([pin.computeKineticEnergy(arm.model, data, qk, vk) for qk, vk in zip(q, v)])
+    return ke + spring_energy(arm.stiffness, q)
+
+
+def reference(arm, table, dist, *, duration, output_dt, rtol, atol, cache: Path) -> dict:
+    """Radau reference samples (t, q, v, z, tip, energy), cached as npz under a hash of its inputs."""
+    h = hashlib.sha256()
+    for part in (arm.urdf, repr(dist), repr((duration, output_dt, rtol, atol)), flexarm_pin.__version__):
+        h.update(part.encode())
+    h.update(np.ascontiguousarray(table.t).tobytes())
+    h.update(np.ascontiguousarray(table.tau).tobytes())
+    path = cache / f"radau_{arm.nv}dof_{h.hexdigest()[:16]}.npz"
+    if path.exists():
+        with np.load(path) as f:
+            out = {k: f[k] for k in f.files}
+        log(f"reference: cached {path}")
+        return out
+    log(f"reference: scipy Radau, rtol {rtol:g}, atol {atol:g}, {arm.nv} dof (minutes at 99 rods per link) ...")
+    traj = simulate_reference(
+        arm, duration=duration, controller=table, disturbances=dist, output_dt=output_dt, rtol=rtol, atol=atol
+    )
+    out = {
+        "t": traj.t,
+        "q": traj.q,
+        "v": traj.v,
+        "z": traj.z,
+        "tip": tips(arm, traj.q),
+        "energy": total_energy(arm, traj.q, traj.v),
+        "wall_s": np.array(traj.wall_time_s),
+        "nfev": np.array(traj.steps),
+    }
+    cache.mkdir(parents=True, exist_ok=True)
+    np.savez_compressed(path, **out)
+    log(f"reference: {traj.wall_time_s:.1f} s, saved {path}")
+    return out
+
+
+# ----------------------------------------------------------------------------- MuJoCo model
+
+
+def mujoco_xml(urdf: str) -> str:
+    """Our URDF with a MuJoCo compiler element and positive principal inertias."""
+    import re
+
+    def bump(match):
+        s = match.group(0)
+        for k in ("ixx", "iyy", "izz"):
+            s = re.sub(rf'{k}="([^"]+)"', lambda g: f'{k}="{float(g.group(1)) + INERTIA_FLOOR!r}"', s)
+        return s
+
+    text = re.sub(r"<inertia [^>]*/>", bump, urdf)
+    i = text.index(">", text.index("<robot")) + 1
+    return text[:i] + COMPILER + text[i:]
+
+
+@dataclass
+class Run:
+    """One MuJoCo integration."""
+
+    integrator: str
+    dt: float
+    kind: str  # "probe" (stability search, maybe shortened) or "full"
+    sim_s: float = 0.0  # simulated time actually run, s
+    stable: bool = False
+    reason: str = ""
+    steps: int = 0
+    engine_s: float = 0.0  # wall time inside mj_step, minus callback time, s
+    loop_s: float = 0.0  # wall time of the whole loop, s
+    callback_s: float = 0.0  # wall time inside the Python passive callback, s
+    err: float = math.nan  # largest tip error against the reference over the samples run, m
+    q: np.ndarray | None = field(default=None, repr=False)
+
+    @property
+    def engine_per_sim_s(self) -> float:
+        return self.engine_s / self.sim_s if self.sim_s else math.nan
+
+    @property
+    def loop_per_sim_s(self) -> float:
+        return self.loop_s / self.sim_s if self.sim_s else math.nan
+
+    @property
+    def ms_per_step(self) -> float:
+        return 1e3 * self.engine_s / self.steps if self.steps else math.nan
+
+
+class MujocoArm:
+    """The arm in MuJoCo plus the loop that drives it like ``flexarm_pin.integrate.simulate``."""
+
+    def __init__(self, mujoco, arm: ArmModel, *, springs: str):
+        self.mj = mujoco
+        self.arm = arm
+        self.springs = springs
+        m = mujoco.MjModel.from_xml_string(mujoco_xml(arm.urdf))
+        if m.nv != arm.nv or m.nq != arm.model.nq:
+            raise RuntimeError(f"MuJoCo has {m.nv} dofs, Pinocchio {arm.nv}")
+        # MuJoCo dof -> Pinocchio velocity index, by joint name
+        perm = np.empty(m.nv, dtype=int)
+        for j in range(m.njnt):
+            name = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, j)
+            if not arm.model.existJointName(name):
+                raise RuntimeError(f"MuJoCo joint {name!r} is not in the Pinocchio model")
+            perm[m.jnt_dofadr[j]] = arm.model.joints[arm.model.getJointId(name)].idx_v
+        if sorted(perm) != list(range(m.nv)) or not np.all(m.jnt_qposadr == m.jnt_dofadr):
+            raise RuntimeError("MuJoCo's joints do not map one to one onto Pinocchio's")
+        self.perm = perm  # qpos = q_pin[perm]
+        self.inv = np.argsort(perm)  # MuJoCo dof of each Pinocchio velocity index
+        self.kappa = np.asarray(arm.stiffness)[perm]
+        self.c = np.asarray(arm.damping)[perm]
+        self.motor = [int(self.inv[i]) for i in arm.motor_v]
+        m.jnt_limited[:] = 0
+        m.dof_armature[:] = 0.0
+        m.dof_frictionloss[:] = 0.0
+        m.qpos_spring[:] = 0.0
+        if springs == "native":
+            m.jnt_stiffness[:] = self.kappa[m.jnt_dofadr]  # one dof per joint, checked above
+            m.dof_damping[:] = self.c
+        else:
+            m.jnt_stiffness[:] = 0.0
+            m.dof_damping[:] = 0.0
+        m.opt.gravity[:] = 0.0
+        m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT) | int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
+        self.m = m
+        self.d = mujoco.MjData(m)
+        self.spring_dofs = np.flatnonzero(self.kappa)
+        self.kappa_s = self.kappa[self.spring_dofs]
+        self._cb_time = 0.0
+
+    def check(self, seed: int = 0, count: int = 3) -> dict:
+        """Largest relative differences to Pinocchio at random states: M, bias forces, passive forces, link ends."""
+        mj, m, d, arm = self.mj, self.m, self.d, self.arm
+        rng = np.random.default_rng(seed)
+        data = arm.data
+        worst = {"M": 0.0, "nle": 0.0, "passive": 0.0, "ends_m": 0.0}
+        end_bodies = [mj.mj_name2id(m, mj.mjtObj.mjOBJ_BODY, arm.model.frames[f].name) for f in arm.end_frames]
+        for _ in range(count):
+            q = rng.uniform(-0.3, 0.3, arm.nv)
+            v = rng.normal(size=arm.nv)
+            mj.mj_resetData(m, d)
+            d.qpos[:] = q[self.perm]
+            d.qvel[:] = v[self.perm]
+            mj.mj_forward(m, d)
+            M = np.zeros((m.nv, m.nv))
+            mj.mj_fullM(m, d, M)
+            Mp = pin.crba(arm.model, data, q)
+            Mp = np.triu(Mp) + np.triu(Mp, 1).T
+            Mp = Mp[np.ix_(self.perm, self.perm)]
+            worst["M"] = max(worst["M"], np.abs(M - Mp).max() / np.abs(Mp).max())
+            nle = pin.nle(arm.model, data, q, v)[self.perm]
+            worst["nle"] = max(worst["nle"], np.abs(d.qfrc_bias - nle).max() / np.abs(nle).max())
+            if self.springs == "native":
+                lin = -self.kappa * q[self.perm] - self.c * v[self.perm]
+                worst["passive"] = max(worst["passive"], np.abs(d.qfrc_passive - lin).max() / np.abs(lin).max())
+            ends = arm.ends(q)
+            if all(b >= 0 for b in end_bodies):
+                worst["ends_m"] = max(worst["ends_m"], max(np.abs(d.xpos[b][:2] - e).max() for b, e in zip(end_bodies, ends)))
+        mj.mj_resetData(m, d)
+        return worst
+
+    def _passive_callback(self, m, d):
+        t0 = time.perf_counter()
+        d.qfrc_passive[:] += -self.kappa * np.sin(d.qpos) - self.c * d.qvel
+        self._cb_time += time.perf_counter() - t0
+
+    def run(self, integrator: str, dt: float, *, table: TorqueTable, dist: Disturbances, times: np.ndarray, kind: str,
+            ref_tip: np.ndarray, energy_bound: float, tip_bound: float, max_steps: int | None = None) -> Run:
+        """Integrate from rest over ``times`` (output samples, s) with a fixed step dt (s)."""
+        mj, m, d, arm = self.mj, self.m, self.d, self.arm
+        m.opt.integrator = getattr(mj.mjtIntegrator, _MJ_NAMES[integrator])
+        m.opt.timestep = dt
+        mj.mj_resetData(m, d)
+        duration = float(times[-1])
+        nsteps = int(math.ceil(duration / dt - 1e-9))
+        if max_steps is not None and nsteps > max_steps:
+            nsteps = max_steps
+        t_end = nsteps * dt
+        n_samples = int(np.searchsorted(times, t_end * (1 + 1e-12), side="right"))
+        run = Run(integrator, dt, kind)
+        # motor torque at every step's midpoint (zero outside the table, like TorqueTable)
+        tm = (np.arange(nsteps) + 0.5) * dt
+        u = np.column_stack([np.interp(tm, table.t, table.tau[:, i], left=0.0, right=0.0) for i in range(table.n_motors)])
+        u = u.tolist()
+        fr, cg = dist.friction, dist.cogging
+        cog_terms = [] if cg is None else [(cg.amplitude * b, cg.poles * (k + 1)) for k, b in enumerate(cg.coefficients)]
+        motor = self.motor
+        nm = len(motor)
+        z = [0.0] * nm
+        qpos, qvel, qfrc = d.qpos, d.qvel, d.qfrc_applied
+        sd, ks = self.spring_dofs, self.kappa_s
+        correct = self.springs == "native"
+        nv = arm.nv
+        qs = np.empty((n_samples, nv))
+        vs = np.empty((n_samples, nv))
+        qs[0], vs[0] = 0.0, 0.0
+        k = 1
+        q0 = np.empty(nv)
+        v0 = np.empty(nv)
+        z0 = [0.0] * nm
+        bad = int(mj.mjtWarning.mjWARN_BADQACC)
+        step = mj.mj_step
+        perf = time.perf_counter
+        engine = 0.0
+        reason = ""
+        self._cb_time = 0.0
+        if self.springs == "applied":
+            mj.set_mjcb_passive(self._passive_callback)
+        if fr is not None:
+            kf, tc, ts_c, nu = fr.stiffness, fr.coulomb_torque, fr.static_torque - fr.coulomb_torque, fr.stribeck_velocity
+        wall0 = perf()
+        try:
+            n = 0
+            for n in range(nsteps):
+                t1 = (n + 1) * dt
+                sample_next = k < n_samples and times[k] <= t1 + 1e-9 * dt
+                if sample_next:
+                    q0[:] = qpos
+                    v0[:] = qvel
+                    z0[:] = z
+                if correct:
+                    qsd = qpos[sd]
+                    qfrc[sd] = ks * (qsd - np.sin(qsd))
+                un = u[n]
+                for i in range(nm):
+                    j = motor[i]
+                    tau = un[i] - z[i]
+                    if cog_terms:
+                        th = qpos[j]
+                        tau += sum(a * math.sin(p * th) for a, p in cog_terms)
+                    qfrc[j] = tau
+                t0 = perf()
+                step(m, d)
+                engine += perf() - t0
+                if fr is not None:
+                    for i in range(nm):
+                        w = qvel[motor[i]]
+                        lim = tc + ts_c * math.exp(-((w / nu) ** 2))
+                        z[i] = (z[i] + dt * kf * w) / (1.0 + dt * kf * abs(w) / lim)
+                if sample_next:
+                    t0s = n * dt
+                    while k < n_samples and times[k] <= t1 + 1e-9 * dt:
+                        s = min(max((times[k] - t0s) / dt, 0.0), 1.0)
+                        s2, s3 = s * s, s * s * s
+                        qs[k] = (2 * s3 - 3 * s2 + 1) * q0 + (s3 - 2 * s2 + s) * dt * v0 + (3 * s2 - 2 * s3) * qpos + (s3 - s2) * dt * qvel
+                        vs[k] = (6 * s2 - 6 * s) / dt * (q0 - qpos) + (3 * s2 - 4 * s + 1) * v0 + (3 * s2 - 2 * s) * qvel
+                        k += 1
+                    if not np.all(np.isfinite(qvel)) or np.abs(qvel).max() > MAX_RATE or d.warning[bad].number:
+                        reason = f"diverged at t = {t1:.4g} s"
+                        break
+                elif (n & 255) == 0 and not np.abs(qvel).max() <= MAX_RATE:
+                    reason = f"diverged at t = {t1:.4g} s"
+                    break
+        finally:
+            if self.springs == "applied":
+                mj.set_mjcb_passive(None)
+        run.loop_s = perf() - wall0
+        run.callback_s = self._cb_time
+        run.engine_s = engine - self._cb_time
+        run.steps = n + 1
+        run.sim_s = run.steps * dt
+        if reason:
+            run.reason = reason
+            return run
+        q = np.empty((k, nv))
+        q[:, self.perm] = qs[:k]
+        v = np.empty((k, nv))
+        v[:, self.perm] = vs[:k]
+        e = total_energy(arm, q, v)
+        if not np.all(np.isfinite(e)) or e.max() > energy_bound:
+            run.reason = f"energy {np.nanmax(e):.3g} J above {energy_bound:.3g} J"
+            return run
+        run.err = float(np.linalg.norm(tips(arm, q) - ref_tip[:k], axis=1).max())
+        if run.err > tip_bound:
+            run.reason = f"bounded but the tip strays {run.err:.3g} m from the reference (> {tip_bound:g} m)"
+            return run
+        run.stable = True
+        run.q = q
+        return run
+
+
+# ----------------------------------------------------------------------------- the study
+
+
+def stability_limit(runner, integrator, *, dt0, max_dt, min_dt, rel, probe_steps, probe_seconds, runs, **kw):
+    """Largest stable step (s) by bracketing then geometric bisection, and the smallest unstable one.
+
+    Probes run at most ``probe_steps`` steps, and at most about ``probe_seconds``
+    of wall time once the cost of a step is known (the whole motion when shorter).
+    """
+    cache = {}
+
+    def stable(dt):
+        if dt not in cache:
+            costs = [r.engine_s / r.steps for r in runs if r.integrator == integrator and r.steps > 10]
+            steps = probe_steps if not costs else min(probe_steps, max(2000, int(probe_seconds / max(costs))))
+            r = runner.run(integrator, dt, kind="probe", max_steps=steps, **kw)
+            runs.append(r)
+            log(f"  {integrator:12s} dt {dt:.4g} s over {r.sim_s:.4g} s: {'stable' if r.stable else 'unstable: ' + r.reason}")
+            cache[dt] = r
+        return cache[dt].stable
+
+    lo = hi = None
+    dt = dt0
+    if stable(dt):
+        lo = dt
+        while lo < max_dt:
+            dt = min(2 * lo, max_dt)
+            if stable(dt):
+                lo = dt
+            else:
+                hi = dt
+                break
+    else:
+        hi = dt
+        while hi > min_dt:
+            dt = hi / 4
+            if stable(dt):
+                lo = dt
+                break
+            hi = dt
+    if lo is None:
+        return None, hi
+    while hi is not None and hi / lo > 1 + rel:
+        mid = math.sqrt(lo * hi)
+        if stable(mid):
+            lo = mid
+        else:
+            hi = mid
+    return lo, hi
+
+
+def needed_step(ladder: list[Run], target: float) -> tuple[float | None, str]:
+    """Step (s) for a largest tip error of ``target``, from the error of the runs at several steps.
+
+    Interpolated (power law) between the two runs that bracket the target, or
+    extrapolated from the two smallest steps when none reached it, or the largest
+    step run when all of them did.
+    """
+    good = sorted((r for r in ladder if r.stable and r.err > 0), key=lambda r: r.dt)
+    ok = [r for r in good if r.err <= target]
+    above = [r for r in good if r.err > target]
+    if ok and not above:
+        return max(r.dt for r in ok), "measured"
+    if ok:
+        a = max(ok, key=lambda r: r.dt)
+        b = min((r for r in above if r.dt > a.dt), key=lambda r: r.dt, default=None)
+        if b is None:
+            return a.dt, "measured"
+        how = "interpolated"
+    else:
+        if len(good) < 2:
+            return None, "unknown"
+        a, b = good[:2]  # the two smallest steps
+        how = "extrapolated"
+    if not (a.err < b.err):
+        return (a.dt, "measured") if ok else (None, "not converging")
+    p = math.log(b.err / a.err) / math.log(b.dt / a.dt)
+    dt = a.dt * (target / a.err) ** (1.0 / p)
+    return (min(max(dt, a.dt), b.dt) if ok else dt), f"{how} (order {p:.2f})"
+
+
+def aba_time(arm: ArmModel, repeats: int = 300) -> float:
+    """Wall time of one pin.aba on the arm, s (median of 5 batches)."""
+    rng = np.random.default_rng(1)
+    q, v, tau = rng.normal(size=(3, arm.nv)) * 0.1
+    data = arm.data
+    batches = []
+    for _ in range(5):
+        t0 = time.perf_counter()
+        for _ in range(repeats):
+            pin.aba(arm.model, data, q, v, tau)
+        batches.append((time.perf_counter() - t0) / repeats)
+    return float(np.median(batches))
+
+
+def fmt(x, spec=".3g"):
+    return "-" if x is None or (isinstance(x, float) and not math.isfinite(x)) else format(x, spec)
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--segments", type=int, default=99, help="rods per link (default 99, the paper's arm)")
+    p.add_argument("--integrators", default=None, help=f"comma-separated subset of {','.join(INTEGRATORS)}")
+    p.add_argument("--springs", choices=("native", "applied"), default="native", help="see the module docstring")
+    p.add_argument("--cache", type=Path, default=DEFAULT_CACHE, help="reference cache folder")
+    p.add_argument("--rtol", type=float, default=1e-9, help="reference Radau rtol")
+    p.add_argument("--atol", type=float, default=1e-10, help="reference Radau atol")
+    p.add_argument("--output-dt", type=float, default=1e-3, help="sampling of the comparison, s")
+    p.add_argument("--target", type=float, default=1e-4, help="tip accuracy asked for, m")
+    p.add_argument("--max-dt", type=float, default=1e-2, help="largest step tried, s")
+    p.add_argument("--min-dt", type=float, default=1e-8, help="smallest step tried in the stability search, s")
+    p.add_argument("--bisect-rel", type=float, default=0.05, help="relative width of the final stability bracket")
+    p.add_argument("--probe-steps", type=int, default=20000, help="most steps of one stability probe")
+    p.add_argument("--probe-seconds", type=float, default=60.0, help="about the longest wall time of one probe, s")
+    p.add_argument("--max-run-seconds", type=float, default=120.0, help="longest predicted wall time of one full run")
+    p.add_argument("--ladder", type=int, default=8, help="most full runs per integrator below the stable step")
+    p.add_argument("--bound", type=float, default=0.2,
+                   help="a run whose tip strays farther than this from the reference (m) counts as unstable")
+    p.add_argument("--no-ours", action="store_true", help="skip flexarm_pin.integrate.simulate")
+    args = p.parse_args(argv)
+
+    mujoco = _import_mujoco()
+    if mujoco is None:
+        return 2
+    available = [i for i in INTEGRATORS if hasattr(mujoco.mjtIntegrator, _MJ_NAMES[i])]
+    if args.integrators:
+        chosen = [s.strip() for s in args.integrators.split(",") if s.strip()]
+        unknown = [s for s in chosen if s not in INTEGRATORS]
+        if unknown:
+            p.error(f"unknown integrators {unknown}; choose from {INTEGRATORS}")
+        missing = [s for s in chosen if s not in available]
+        if missing:
+            p.error(f"MuJoCo {mujoco.__version__} has no integrator {missing}")
+    else:
+        chosen = available
+
+    arm = ArmModel.from_params(paper_arm(segments=args.segments))
+    table, duration, motion = paper_motion(arm)
+    dist = Disturbances.paper()
+    print(f"flexarm_pin {flexarm_pin.__version__}, MuJoCo {mujoco.__version__}, pinocchio {pin.__version__}")
+    print(f"arm: {arm.n_motors} x {args.segments} rods ({arm.nv} joints); motion: {motion}, {duration:g} s; "
+          f"friction and cogging on; springs {args.springs}")
+
+    ref = reference(arm, table, dist, duration=duration, output_dt=args.output_dt, rtol=args.rtol, atol=args.atol,
+                    cache=args.cache)
+    times, ref_tip = ref["t"], ref["tip"]
+    energy_bound = 2.0 * float(ref["energy"].max())
+    qmax = np.abs(ref["q"][:, arm.spring_v]).max()
+    kmax = float(np.max(arm.stiffness))
+    print(f"reference: Radau rtol {args.rtol:g}, {float(ref['wall_s']):.1f} s wall when computed; largest pseudo-joint "
+          f"angle {qmax:.3g} rad, so |kappa (q - sin q)| <= {kmax * (qmax - math.sin(qmax)):.2g} N m")
+
+    runner = MujocoArm(mujoco, arm, springs=args.springs)
+    chk = runner.check()
+    print(f"MuJoCo vs Pinocchio at 3 random states (relative): M {chk['M']:.1e}, bias forces {chk['nle']:.1e}, "
+          f"passive {chk['passive']:.1e}; link ends {chk['ends_m']:.1e} m; dof order "
+          f"{'identical' if np.all(runner.perm == np.arange(arm.nv)) else 'permuted (mapped by name)'}")
+    if chk["M"] > 1e-9 or chk["nle"] > 1e-9 or chk["passive"] > 1e-9 or chk["ends_m"] > 1e-9:
+        print("MuJoCo's model differs from Pinocchio's: stopping", file=sys.stderr)
+        return 1
+
+    ours = None
+    if not args.no_ours:
+        log("flexarm_pin.integrate.simulate, default tolerance ...")
+        traj = simulate(arm, duration=duration, controller=table, disturbances=dist, output_dt=args.output_dt)
+        aba = aba_time(arm)
+        err = float(np.linalg.norm(tips(arm, traj.q) - ref_tip, axis=1).max())
+        ours = {
+            "wall_per_sim_s": traj.wall_time_s / duration,
+            "max_tip_err_m": err,
+            "steps": traj.steps,
+            "ms_per_step": 1e3 * traj.wall_time_s / traj.steps,
+            "aba_ms": 1e3 * aba,
+            "step_in_aba": traj.wall_time_s / traj.steps / aba,
+            "method": traj.info.get("method"),
+            "tol": traj.info.get("tol"),
+        }
+
+    kw = dict(table=table, dist=dist, times=times, ref_tip=ref_tip, energy_bound=energy_bound, tip_bound=args.bound)
+    runs: list[Run] = []
+    summary = {}
+    for integ in chosen:
+        log(f"{integ}: stability search")
+        lo, hi = stability_limit(runner, integ, dt0=args.output_dt, max_dt=args.max_dt, min_dt=args.min_dt,
+                                 rel=args.bisect_rel, probe_steps=args.probe_steps,
+                                 probe_seconds=args.probe_seconds, runs=runs, **kw)
+        cost = [r.engine_s / r.steps for r in runs if r.integrator == integ and r.steps > 10]
+        step_s = float(np.median(cost)) if cost else math.nan
+        entry = {"dt_stable": lo, "dt_unstable": hi, "ms_per_step": 1e3 * step_s}
+        ladder: list[Run] = []
+        if lo is not None:
+            dt = lo
+            for _ in range(args.ladder):
+                predicted = math.ceil(duration / dt) * step_s * (1.6 if args.springs == "applied" else 1.15)
+                if predicted > args.max_run_seconds:
+                    log(f"  {integ:12s} dt {dt:.4g} s: skipped, predicted {predicted:.0f} s > --max-run-seconds")
+                    entry.setdefault("skipped_dt", dt)
+                    entry["skipped_predicted_s"] = predicted
+                    break
+                prev = next((r for r in runs if r.integrator == integ and r.dt == dt and r.sim_s >= duration - 1e-9), None)
+                r = prev if prev is not None else runner.run(integ, dt, kind="full", **kw)
+                if prev is None:
+                    runs.append(r)
+                r.kind = "full"
+                ladder.append(r)
+                log(f"  {integ:12s} dt {dt:.4g} s: {'err ' + format(r.err, '.3g') + ' m' if r.stable else r.reason}, "
+                    f"{r.engine_per_sim_s:.3g} s/sim-s")
+                if not r.stable or r.err <= args.target:
+                    break
+                # halve, or jump to the step the last two runs predict for the target (with a margin)
+                guess, how = needed_step(ladder, args.target)
+                dt = dt / 2 if guess is None or not how.startswith("extrapolated") else max(min(dt / 2, 0.9 * guess), dt / 64)
+        best = ladder[0] if ladder and ladder[0].stable else None
+        if best is not None:
+            entry.update(at_stable={"dt": best.dt, "engine_per_sim_s": best.engine_per_sim_s,
+                                    "loop_per_sim_s": best.loop_per_sim_s, "max_tip_err_m": best.err})
+        elif lo is not None:
+            entry.update(at_stable={"dt": lo, "engine_per_sim_s": step_s / lo, "loop_per_sim_s": None,
+                                    "max_tip_err_m": None, "note": "full run skipped (too long); predicted cost"})
+        dt_need, how = needed_step(ladder, args.target)
+        if dt_need is not None and lo is not None and dt_need > lo:
+            dt_need = lo
+        entry["target"] = {"dt": dt_need, "how": how,
+                           "engine_per_sim_s": step_s / dt_need if dt_need else None}
+        if dt_need is None and lo is not None and not ladder:
+            entry["target"] = {"dt": None, "how": "no full run; at least the cost at the stable step",
+                               "engine_per_sim_s": step_s / lo, "lower_bound": True}
+        hit = [r for r in ladder if r.stable and r.err <= args.target]
+        if hit:
+            r = max(hit, key=lambda r: r.dt)
+            entry["target"]["run"] = {"dt": r.dt, "max_tip_err_m": r.err, "engine_per_sim_s": r.engine_per_sim_s,
+                                      "loop_per_sim_s": r.loop_per_sim_s}
+        if ours is not None and ours["max_tip_err_m"] < args.target:
+            dt_eq, how_eq = needed_step(ladder, ours["max_tip_err_m"])
+            if dt_eq is not None and lo is not None:
+                dt_eq = min(dt_eq, lo)
+            entry["ours_accuracy"] = {"dt": dt_eq, "how": how_eq, "engine_per_sim_s": step_s / dt_eq if dt_eq else None}
+        summary[integ] = entry
+
+    # ------------------------------------------------------------------ report
+    print()
+    print(f"{'integrator':12s} {'dt s':>10s} {'run':>6s} {'stable':>7s} {'sim s':>7s} {'engine s/sim-s':>15s} "
+          f"{'loop s/sim-s':>13s} {'max tip err m':>14s} {'ms/step':>8s}")
+    for r in runs:
+        print(f"{r.integrator:12s} {r.dt:10.4g} {r.kind:>6s} {'yes' if r.stable else 'NO':>7s} {r.sim_s:7.3g} "
+              f"{fmt(r.engine_per_sim_s):>15s} {fmt(r.loop_per_sim_s):>13s} {fmt(r.err):>14s} {fmt(r.ms_per_step, '.4f'):>8s}")
+    if args.springs == "applied":
+        cb = sum(r.callback_s for r in runs)
+        print(f"(passive callback: {cb:.1f} s in total, left out of the engine times)")
+    print()
+    print(f"{'integrator':12s} {'stable dt s':>12s} {'ms/step':>8s} {'s/sim-s there':>14s} {'err there m':>12s} "
+          f"{'dt for ' + format(args.target, 'g') + ' m':>16s} {'s/sim-s':>9s}  how")
+    for integ, e in summary.items():
+        at = e.get("at_stable", {})
+        tg = e["target"]
+        print(f"{integ:12s} {fmt(e['dt_stable'], '.4g'):>12s} {fmt(e['ms_per_step'], '.4f'):>8s} "
+              f"{fmt(at.get('engine_per_sim_s')):>14s} {fmt(at.get('max_tip_err_m')):>12s} {fmt(tg['dt'], '.4g'):>16s} "
+              f"{fmt(tg['engine_per_sim_s']):>9s}  {tg['how']}")
+    if ours is not None:
+        print(f"{'ours':12s} {ours['method']}, tol {ours['tol']:g} m: {ours['steps']} steps, {ours['wall_per_sim_s']:.3g} "
+              f"s/sim-s, max tip err {ours['max_tip_err_m']:.3g} m, {ours['ms_per_step']:.3f} ms/step = "
+              f"{ours['step_in_aba']:.2f} pin.aba ({ours['aba_ms']:.3f} ms)")
+
+    stable_at = {k: e["at_stable"] for k, e in summary.items() if "at_stable" in e}
+    best_name = min(stable_at, key=lambda k: stable_at[k]["engine_per_sim_s"]) if stable_at else None
+    reach = {k: e["target"] for k, e in summary.items() if e["target"]["engine_per_sim_s"]}
+    reach_name = min(reach, key=lambda k: reach[k]["engine_per_sim_s"]) if reach else None
+    out = {
+        "segments": args.segments,
+        "joints": arm.nv,
+        "mujoco": mujoco.__version__,
+        "springs": args.springs,
+        "duration_s": duration,
+        "target_m": args.target,
+        "reference": {"method": "radau", "rtol": args.rtol, "atol": args.atol, "wall_s": float(ref["wall_s"])},
+        "mujoco_best_stable": None if best_name is None else {"integrator": best_name, **stable_at[best_name]},
+        "mujoco_for_target": None if reach_name is None else {"integrator": reach_name, **reach[reach_name]},
+        "mujoco_integrators": summary,
+        "ours": ours,
+    }
+    if ours is not None:
+        if reach_name is not None:
+            out["speedup_vs_mujoco_for_target"] = reach[reach_name]["engine_per_sim_s"] / ours["wall_per_sim_s"]
+        eq = {k: e["ours_accuracy"] for k, e in summary.items() if e.get("ours_accuracy", {}).get("engine_per_sim_s")}
+        if eq:
+            eq_name = min(eq, key=lambda k: eq[k]["engine_per_sim_s"])
+            out["mujoco_at_our_accuracy"] = {"integrator": eq_name, **eq[eq_name]}
+            out["speedup_at_equal_accuracy"] = eq[eq_name]["engine_per_sim_s"] / ours["wall_per_sim_s"]
+    print()
+    print(json.dumps(out, default=lambda o: float(o) if isinstance(o, np.floating) else str(o)))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

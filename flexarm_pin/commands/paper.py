@@ -1,0 +1,67 @@
+"""``flexarm paper {linear,parabolic} -o DIR``: one paper case end to end (section 3).
+
+Rigid torques, optimal pre-shaping, the closed loop of eq. 19 with friction and
+cogging, the plain-PD baseline; writes DIR/summary.json, the runs, the figures,
+DIR/report.md and DIR/replay.html (see ``flexarm_pin.paper``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from ..config import load_arm, with_segments
+from ..optimize import METHODS
+from ..paper import CASES, CHECKPOINT, run_case
+from ..shaping import BASES
+from .generate import parse_segments
+
+HELP = "run a paper case end to end: optimal pre-shaping, PD with friction and cogging, plain-PD baseline"
+
+
+def configure(p: argparse.ArgumentParser) -> None:
+    p.add_argument("case", choices=CASES, help="the tip path: eq. 20 (linear) or eq. 22 (parabolic)")
+    p.add_argument("-o", "--output", required=True, type=Path, metavar="DIR", help="directory to write")
+    p.add_argument("--arm", type=Path, metavar="ARM.toml", help="a two-link arm file (default: the paper's arm)")
+    p.add_argument("--segments", help="rods per link: n or n1,n2 (default: the arm's, 99 for the paper)")
+    p.add_argument("--t-f", type=float, metavar="S", help="task time, s (default: the paper's, 1 or 1.25)")
+    p.add_argument("--extension", type=float, default=0.5, metavar="S", help="time past t_f, s (default 0.5)")
+    p.add_argument("--basis", choices=BASES, default="legendre", help="correction basis (default legendre)")
+    p.add_argument("--degree", type=int, metavar="N_D", help="n_d of eq. 17 (default: the paper's, 6 or 8)")
+    p.add_argument("--optimizer", choices=METHODS, default="least_squares", help="(default least_squares)")
+    p.add_argument("--max-evaluations", type=int, metavar="K", help="simulation budget of the optimizer")
+    p.add_argument("--workers", type=int, default=2, help="processes for the Jacobian, 0 to 2 (default 2)")
+    p.add_argument("--quiet", action="store_true", help="no progress lines")
+
+
+def run(args: argparse.Namespace) -> int:
+    arm = load_arm(args.arm)
+    if args.segments is not None:
+        arm = with_segments(arm, segments=parse_segments(args.segments))
+    if args.output.exists() and not args.output.is_dir():
+        raise ValueError(f"output {args.output} exists and is not a directory")
+    try:
+        summary = run_case(
+            args.case,
+            arm=arm,
+            t_f=args.t_f,
+            extension=args.extension,
+            basis=args.basis,
+            degree=args.degree,
+            optimizer=args.optimizer,
+            max_evaluations=args.max_evaluations,
+            workers=args.workers,
+            out_dir=args.output,
+            progress=None if args.quiet else lambda line: print(line, file=sys.stderr, flush=True),
+        )
+    except KeyboardInterrupt:
+        if (args.output / CHECKPOINT).exists():
+            print(f"flexarm paper: rerun the same command to resume from {args.output / CHECKPOINT}", file=sys.stderr)
+        raise
+    print(
+        f"{args.case}: max relative tip error pre-shaped + PD {100 * summary['max_rel_tip_error_preshaped_pd']:.2f} %, "
+        f"plain PD {100 * summary['max_rel_tip_error_pd']:.2f} %, open loop {100 * summary['max_rel_tip_error_open_loop']:.2f} %; "
+        f"J = {summary['cost']:.4g}; {summary['wall_time_s']:.0f} s; wrote {args.output}"
+    )
+    return 0

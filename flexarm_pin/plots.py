@@ -1,0 +1,200 @@
+"""Figures of the paper's section 3, drawn from saved runs (last stage, beside the replay).
+
+parameters -> URDF -> model -> torques and controllers -> integrator -> results -> plots (this module)
+
+Every function takes ``RunResult`` objects (as saved by ``flexarm paper``) and
+never simulates.  Matplotlib is used through ``matplotlib.figure.Figure``
+(no pyplot, no global backend), so that this works headless.
+
+Equivalents of the paper's figures (linear case / parabolic case):
+
+* ``plot_reference_torques``: Figs. 2 / 3, rigid torques tau_0 and corrections;
+* ``plot_stroboscopic``: Figs. 4 / 6, arm shapes, link-end paths and the desired path;
+* ``plot_applied_torques``: Figs. 5 / 7, applied torques and relative tip error;
+* ``plot_tip_errors``: Fig. 8 (the plain-PD baseline), or several runs compared.
+"""
+
+from __future__ import annotations
+
+import io
+from collections.abc import Mapping
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+from matplotlib.figure import Figure
+
+from .fileio import write_bytes_atomic
+from .model import ArmModel
+from .results import RunResult
+
+PAPER_ERROR_LIMIT = 0.045  # the paper's bound on the relative tip error of pre-shaped + PD (section 3)
+MOTOR_COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:red")
+LINK_COLORS = ("tab:blue", "tab:green", "tab:purple", "tab:brown")
+FIGURE_DPI = 130
+
+
+def link_shapes(arm: ArmModel, q: np.ndarray, data: pin.Data | None = None) -> list[np.ndarray]:
+    """Node positions of every link for one configuration, by the model's forward kinematics.
+
+    Parameters
+    ----------
+    arm : ArmModel
+        An arm with ``link{i}_end`` frames.
+    q : ndarray, (nv,)
+        Joint angles, rad.
+
+    Returns
+    -------
+    list of ndarray, each (n_i + 1, 2)
+        (x, y) of the joints of link i (its motor first) followed by its end, m.
+    """
+    if len(arm.end_frames) != arm.n_motors:
+        raise ValueError("link shapes need a URDF with a link{i}_end frame per link")
+    data = arm.data if data is None else data
+    pin.forwardKinematics(arm.model, data, q)
+    joint_of_v = {arm.model.joints[j].idx_v: j for j in range(1, arm.model.njoints)}
+    first = [joint_of_v[v] for v in arm.motor_v] + [arm.model.njoints]
+    shapes = []
+    for i, frame in enumerate(arm.end_frames):
+        nodes = [data.oMi[j].translation[:2] for j in range(first[i], first[i + 1])]
+        nodes.append(pin.updateFramePlacement(arm.model, data, frame).translation[:2])
+        shapes.append(np.array(nodes))
+    return shapes
+
+
+def _percent(run: RunResult) -> np.ndarray:
+    return 100.0 * run.relative_tip_error()
+
+
+def plot_reference_torques(open_loop: RunResult) -> Figure:
+    """Figs. 2 / 3: (a) rigid torques tau_0, (b) the corrections w(t) sum_h a_h p_h (eq. 17).
+
+    ``open_loop.meta["tau_rigid"]`` (K, N) holds tau_0; the correction is the
+    run's torque minus it.
+    """
+    if "tau_rigid" not in open_loop.meta:
+        raise ValueError("the open-loop run lacks meta['tau_rigid'] (write it with flexarm paper)")
+    tau0 = np.asarray(open_loop.meta["tau_rigid"], dtype=float)
+    fig = Figure(figsize=(9, 3.6), layout="constrained")
+    ax_a, ax_b = fig.subplots(1, 2)
+    for i in range(tau0.shape[1]):
+        color = MOTOR_COLORS[i % len(MOTOR_COLORS)]
+        ax_a.plot(open_loop.t, tau0[:, i], color=color, label=rf"$\tau_{{0{i + 1}}}$")
+        ax_b.plot(open_loop.t, open_loop.tau[:, i] - tau0[:, i], color=color, label=rf"correction {i + 1}")
+    ax_a.set(title="(a) rigid reference torques", xlabel="t [s]", ylabel="torque [N m]")
+    ax_b.set(title="(b) optimal corrections", xlabel="t [s]", ylabel="torque [N m]")
+    for ax in (ax_a, ax_b):
+        ax.grid(alpha=0.3)
+        ax.legend()
+    return fig
+
+
+def plot_stroboscopic(run: RunResult, *, shapes: int = 9, arm: ArmModel | None = None) -> Figure:
+    """Figs. 4 / 6: arm shapes at ``shapes`` evenly spaced times, the link-end paths, the desired path.
+
+    The shapes come from ``run.q`` through the forward kinematics of the run's
+    URDF (``arm``, if given, must be that arm: it saves building a second model).
+    """
+    if isinstance(shapes, bool) or not isinstance(shapes, int) or shapes < 2:
+        raise ValueError(f"shapes must be an integer >= 2, got {shapes!r}")
+    arm = ArmModel.from_urdf(run.urdf) if arm is None else arm
+    if arm.urdf != run.urdf:
+        raise ValueError("arm is not the run's arm (their URDFs differ)")
+    fig = Figure(figsize=(6.4, 5.6), layout="constrained")
+    ax = fig.subplots()
+    for j, k in enumerate(np.linspace(0, len(run.t) - 1, shapes).round().astype(int)):
+        alpha = 0.25 + 0.75 * j / (shapes - 1)
+        for i, nodes in enumerate(link_shapes(arm, run.q[k])):
+            ax.plot(nodes[:, 0], nodes[:, 1], color=LINK_COLORS[i % len(LINK_COLORS)], alpha=alpha, lw=1.6)
+    n = run.ends.shape[1]
+    for i in range(n):
+        label = "tip" if i == n - 1 else f"end of link {i + 1}"
+        ax.plot(run.ends[:, i, 0], run.ends[:, i, 1], color="tab:red" if i == n - 1 else "tab:olive", lw=1.0, label=label)
+    if run.ends_desired is not None:
+        tip = run.ends_desired[:, -1]
+        ax.plot(tip[:, 0], tip[:, 1], "k--", lw=1.2, label="desired tip path")
+        ax.plot(*tip[0], "ko", mfc="none", ms=9, label="start")
+        ax.plot(*tip[-1], "k*", ms=12, label="end")
+    ax.plot(0.0, 0.0, "ks", ms=6)
+    ax.set(xlabel="x [m]", ylabel="y [m]", aspect="equal", title=f"stroboscopic motion, {shapes} shapes")
+    ax.grid(alpha=0.3)
+    ax.legend(loc="best", fontsize=8)
+    return fig
+
+
+def plot_applied_torques(run: RunResult, *, limit: float | None = PAPER_ERROR_LIMIT) -> Figure:
+    """Figs. 5 / 7: (a) applied motor torques, (b) relative tip error with the paper's 4.5 % line."""
+    fig = Figure(figsize=(9, 3.6), layout="constrained")
+    ax_a, ax_b = fig.subplots(1, 2)
+    for i in range(run.tau.shape[1]):
+        ax_a.plot(run.t, run.tau[:, i], color=MOTOR_COLORS[i % len(MOTOR_COLORS)], label=rf"$\tau_{i + 1}$")
+    ax_a.set(title="(a) applied torques", xlabel="t [s]", ylabel="torque [N m]")
+    ax_a.legend()
+    ax_b.plot(run.t, _percent(run), color="tab:red", label="pre-shaped + PD")
+    if limit is not None:
+        ax_b.axhline(100.0 * limit, color="k", ls=":", label=f"paper: {100 * limit:g} %")
+    ax_b.set(title="(b) relative tip error", xlabel="t [s]", ylabel=r"$|e_{tip}| / (\ell_1 + \ell_2)$ [%]")
+    ax_b.legend()
+    for ax in (ax_a, ax_b):
+        ax.grid(alpha=0.3)
+    return fig
+
+
+def plot_tip_errors(runs: Mapping[str, RunResult], *, limit: float | None = None, title: str = "relative tip error") -> Figure:
+    """Relative tip error over time of one or more labelled runs (Fig. 8 for the plain-PD baseline)."""
+    if not runs:
+        raise ValueError("plot_tip_errors needs at least one run")
+    fig = Figure(figsize=(6.4, 3.8), layout="constrained")
+    ax = fig.subplots()
+    for label, run in runs.items():
+        ax.plot(run.t, _percent(run), label=label)
+    if limit is not None:
+        ax.axhline(100.0 * limit, color="k", ls=":", label=f"paper: {100 * limit:g} %")
+    ax.set(title=title, xlabel="t [s]", ylabel=r"$|e_{tip}| / (\ell_1 + \ell_2)$ [%]")
+    ax.grid(alpha=0.3)
+    ax.legend()
+    return fig
+
+
+def save_figure(fig: Figure, path: str | Path) -> None:
+    """Write ``fig`` as PNG atomically (no partial file on error)."""
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=FIGURE_DPI)
+    write_bytes_atomic(path, buffer.getvalue())
+
+
+def write_case_figures(
+    out_dir: str | Path, *, open_loop: RunResult, preshaped_pd: RunResult, pd: RunResult, arm: ArmModel | None = None
+) -> dict[str, str]:
+    """The figures of one paper case as PNG files in ``out_dir``.
+
+    Returns
+    -------
+    dict
+        File name -> what it shows (with the paper's figure numbers).
+    """
+    out_dir = Path(out_dir)
+    figures = {
+        "reference_torques.png": (plot_reference_torques(open_loop), "rigid torques and corrections (Figs. 2 / 3)"),
+        "stroboscopic.png": (plot_stroboscopic(preshaped_pd, arm=arm), "stroboscopic motion, pre-shaped + PD (Figs. 4 / 6)"),
+        "applied_torques_tip_error.png": (
+            plot_applied_torques(preshaped_pd),
+            "applied torques and relative tip error, pre-shaped + PD (Figs. 5 / 7)",
+        ),
+        "pd_tip_error.png": (
+            plot_tip_errors({"plain PD": pd}, title="relative tip error, plain collocated PD"),
+            "relative tip error of the plain-PD baseline (Fig. 8)",
+        ),
+        "tip_errors.png": (
+            plot_tip_errors(
+                {"pre-shaped + PD": preshaped_pd, "open loop (no disturbances)": open_loop, "plain PD": pd},
+                limit=PAPER_ERROR_LIMIT,
+                title="relative tip error, all three runs",
+            ),
+            "relative tip errors of the three runs compared",
+        ),
+    }
+    for name, (fig, _) in figures.items():
+        save_figure(fig, out_dir / name)
+    return {name: what for name, (_, what) in figures.items()}

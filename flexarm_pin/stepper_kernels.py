@@ -1,0 +1,114 @@
+"""Compiled per-step vector math of the IMEX-BDF stepper (``integrate.ImexBdf``).
+
+The stepper's cost is one Pinocchio ABA plus this arithmetic on vectors of
+size nv; as ~40 separate numpy calls the latter cost about as much as the ABA
+itself, so it is fused here with numba (compiled once, cached on disk).  The
+formulas are those of the ``integrate`` module docstring; ``tests/test_integrate.py``
+checks the fast path against scipy's Radau on the plain dynamics.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+FRICTION_FIELDS = 4  # stiffness, static_torque, coulomb_torque, stribeck_velocity
+
+
+@njit(cache=True)
+def combine(Y, k, wb, wh, yb, yh):
+    """yb = wb @ Y[:k], yh = wh @ Y[:k] (BDF history and extrapolation)."""
+    for i in range(Y.shape[1]):
+        sb = 0.0
+        sh = 0.0
+        for j in range(k):
+            sb += wb[j] * Y[j, i]
+            sh += wh[j] * Y[j, i]
+        yb[i] = sb
+        yh[i] = sh
+
+
+@njit(cache=True)
+def stiff_terms(yh, yb, g, kappa, damping, motor, u, friction, cogging_amp, cogging_poles, cogging_coef, rhs, diag, z10, sigma):
+    """Right-hand side and armature of (M + D) a1 = rhs - nle (module docstring of ``integrate``).
+
+    ``friction`` is empty when friction is off, else (k_f, tau_S, tau_C, nu_s);
+    ``cogging_coef`` is empty when cogging is off.  Fills rhs, diag (nv,) and the
+    friction prediction tau_f1 = z10 + sigma * a1[motor].
+    """
+    nv = kappa.shape[0]
+    for i in range(nv):
+        c = math.cos(yh[i])
+        vb = yb[nv + i]
+        rhs[i] = -kappa[i] * (math.sin(yh[i]) + c * (yb[i] + g * vb - yh[i])) - damping[i] * vb
+        diag[i] = g * g * kappa[i] * max(c, 0.0) + g * damping[i]
+    for m in range(motor.shape[0]):
+        j = motor[m]
+        tau = u[m]
+        if cogging_coef.shape[0] > 0:
+            th = yh[j]
+            s = 0.0
+            for n in range(cogging_coef.shape[0]):
+                s += cogging_coef[n] * math.sin(cogging_poles * (n + 1) * th)
+            tau += cogging_amp * s
+        if friction.shape[0] > 0:
+            kf, ts, tc, nu = friction[0], friction[1], friction[2], friction[3]
+            w = yh[nv + j]
+            wb = yb[nv + j]
+            zh = yh[2 * nv + m]
+            zb = yb[2 * nv + m]
+            r = w / nu
+            e = math.exp(-r * r) if abs(r) < 30.0 else 0.0
+            lim = tc + (ts - tc) * e
+            dlim = -2.0 * (ts - tc) * w / (nu * nu) * e
+            sgn = 0.0 if w == 0.0 else math.copysign(1.0, w)
+            rate = kf * (w - abs(w) * zh / lim)
+            g_z = -kf * abs(w) / lim
+            # the negative (Stribeck) part of d rate/d w stays explicit: implicit, it would make D indefinite
+            g_w = max(kf * (1.0 - sgn * zh / lim + abs(w) * zh * dlim / (lim * lim)), 0.0)
+            den = 1.0 - g * g_z
+            z10[m] = (zb + g * (rate - g_z * zh + g_w * (wb - w))) / den
+            sigma[m] = g * g * g_w / den
+            tau -= z10[m]
+            diag[j] += sigma[m]
+        rhs[j] += tau
+
+
+@njit(cache=True)
+def correct(yb, a, g, motor, z10, sigma, friction_on):
+    """y1 from the accelerations a1: v1 = vbar + g a1, q1 = qbar + g v1, tau_f1; in place in yb."""
+    nv = a.shape[0]
+    for i in range(nv):
+        yb[nv + i] += g * a[i]
+        yb[i] += g * yb[nv + i]
+    if friction_on:
+        for m in range(motor.shape[0]):
+            yb[2 * nv + m] = z10[m] + sigma[m] * a[motor[m]]
+
+
+@njit(cache=True)
+def weighted_deviation(y1, Y, m, we, weights, h):
+    """sum_j w_j (|d_q| + h |d_v|)_j with d = y1 - we @ Y[:m]: a bound of the local tip error, m.
+
+    For chains that are not planar: w_j is joint j's lever arm to the tip, so a
+    position error moves the tip by at most w_j |d_q|, a rate error w_j h |d_v| within the step.
+    """
+    nv = weights.shape[0]
+    s = 0.0
+    for i in range(nv):
+        dq = y1[i]
+        dv = y1[nv + i]
+        for j in range(m):
+            dq -= we[j] * Y[j, i]
+            dv -= we[j] * Y[j, nv + i]
+        s += weights[i] * (abs(dq) + h * abs(dv))
+    return s
+
+
+def friction_vector(friction) -> np.ndarray:
+    """FrictionParams (or None) as the kernel's float array."""
+    if friction is None:
+        return np.zeros(0)
+    return np.array([friction.stiffness, friction.static_torque, friction.coulomb_torque, friction.stribeck_velocity])

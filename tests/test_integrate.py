@@ -1,0 +1,164 @@
+"""The fast IMEX-BDF stepper against the slow, obvious reference (scipy Radau on plain ABA)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from flexarm_pin.control import TorqueTable
+from flexarm_pin.dynamics import elastic_energy, forward_dynamics, kinetic_energy
+from flexarm_pin.integrate import ImexBdf, SimulationDiverged, default_order, simulate, simulate_reference
+from flexarm_pin.model import ArmModel
+from flexarm_pin.modes import natural_modes
+from flexarm_pin.params import ArmParams, LinkParams, PayloadParams, paper_arm
+from flexarm_pin.torques import CoggingParams, Disturbances, FrictionParams
+
+
+def smooth_torque(t, q=None, v=None):
+    """A smooth bang-bang-like motor torque over 0.8 s (N m), zero after."""
+    s = np.sin(np.pi * np.clip(t / 0.8, 0.0, 1.0))
+    return np.array([6.0 * s * np.cos(np.pi * t / 0.8), 1.5 * s])
+
+
+@pytest.fixture(scope="module")
+def small_arm() -> ArmModel:
+    return ArmModel.from_params(paper_arm(segments=6))
+
+
+@pytest.fixture(scope="module")
+def reference(small_arm):
+    """Radau at rtol 1e-10, friction and cogging on."""
+    return simulate_reference(
+        small_arm, duration=1.2, controller=smooth_torque, disturbances=Disturbances.paper(), output_dt=0.01
+    )
+
+
+def test_one_tiny_step_gives_the_plain_dynamics(small_arm):
+    """(v1 - v0)/h -> a of dynamics.forward_dynamics as h -> 0: the compiled kernels compute the same plant."""
+    rng = np.random.default_rng(1)
+    q, v, z = rng.normal(0, 0.3, small_arm.nv), rng.normal(0, 1, small_arm.nv), rng.normal(0, 0.05, 2)
+    dist = Disturbances.paper()
+    u = np.array([0.7, -0.3])
+    a = forward_dynamics(small_arm, q, v, u, z, dist)
+    stepper = ImexBdf(small_arm, dist, 1)
+    stepper.reset(0.0, q, v, z)
+    deviations = []
+    for h in (1e-9, 1e-10):  # well below 1/|lambda| of the stiffest mode (~1e-7 s here)
+        y1, _ = stepper.step(h, lambda t, q, v: u)
+        deviations.append(np.max(np.abs((y1[small_arm.nv : 2 * small_arm.nv] - v) / h - a)) / np.max(np.abs(a)))
+    assert deviations[0] < 2e-3 and deviations[1] < deviations[0] / 5  # O(h): the implicit step's a1 = a(y1)
+
+
+def test_fast_path_matches_radau_with_friction_and_cogging(small_arm, reference):
+    fast = simulate(
+        small_arm, duration=1.2, controller=smooth_torque, disturbances=Disturbances.paper(), output_dt=0.01
+    )
+    e_ref = small_arm.ends_trajectory(reference.q)
+    e_fast = small_arm.ends_trajectory(fast.q)
+    assert np.max(np.abs(e_fast - e_ref)) < 1e-4  # m, the accuracy the default tolerance is chosen for
+    assert np.max(np.abs(fast.z - reference.z)) < 5e-3  # N m, friction states
+    np.testing.assert_allclose(fast.u, reference.u, atol=1e-12)  # the same commanded torques
+
+
+def smooth_start_torque(t, q=None, v=None):
+    """smooth_torque with a start flat to second order: the lower-order start-up steps then stay in the order."""
+    return smooth_torque(t) * np.clip(t / 0.8, 0.0, 1.0) ** 2
+
+
+@pytest.mark.parametrize("order", [1, 2, 3])
+def test_observed_order_of_convergence(order):
+    """Fixed steps halved: the error against a tight reference shrinks by 2^order."""
+    arm = ArmModel.from_params(paper_arm(segments=4))
+    duration = 0.6
+    ref = simulate_reference(
+        arm, duration=duration, controller=smooth_start_torque, output_dt=0.02, rtol=1e-11, atol=1e-11
+    )
+    e_ref = arm.ends_trajectory(ref.q)
+    errors = []
+    for dt in (2e-3, 1e-3, 5e-4):
+        run = simulate(
+            arm, duration=duration, controller=smooth_start_torque, output_dt=0.02, dt=dt, tol=None, order=order
+        )
+        errors.append(np.max(np.abs(arm.ends_trajectory(run.q) - e_ref)))
+    observed = np.log2(np.array(errors[:-1]) / np.array(errors[1:]))
+    assert np.all(np.abs(observed - order) < 0.35), (errors, observed)
+
+
+def test_adaptive_error_shrinks_with_the_tolerance(small_arm):
+    dist = Disturbances(cogging=CoggingParams())
+    ref = simulate_reference(small_arm, duration=1.2, controller=smooth_torque, disturbances=dist, output_dt=0.01)
+    e_ref = small_arm.ends_trajectory(ref.q)
+    errors, steps = [], []
+    for tol in (1e-5, 1e-7):
+        run = simulate(
+            small_arm, duration=1.2, controller=smooth_torque, disturbances=dist, output_dt=0.01, tol=tol, dt=0.01
+        )
+        errors.append(np.max(np.abs(small_arm.ends_trajectory(run.q) - e_ref)))
+        steps.append(run.steps)
+    assert errors[1] < errors[0] / 5 and steps[1] > steps[0]
+
+
+def test_energy_of_a_free_vibration_is_kept():
+    """Paper arm, no damping, friction, cogging or input, released from a bent shape at rest:
+    total energy within 0.1 % over 1.5 s.  The shape is the second free mode (motors free), about
+    1 cm at the tip; BDF2 (the order for undamped arms) dissipates as (omega h)^4 per step, hence dt."""
+    arm = ArmModel.from_params(paper_arm(damping=0.0))
+    shape = natural_modes(arm, count=2, motors="free").shapes[:, 1]
+    q0 = 0.004 * shape / np.max(np.abs(shape))
+    run = simulate(arm, duration=1.5, q0=q0, output_dt=0.05, dt=5e-4)
+    assert run.info["method"] == "imex-bdf2"  # undamped: the L-stable order
+    energy = np.array([kinetic_energy(arm, q, v) for q, v in zip(run.q, run.v)]) + elastic_energy(arm, run.q)
+    assert np.linalg.norm(arm.ends(q0)[-1] - [1.0, 0.0]) > 5e-3
+    assert np.max(np.abs(energy / energy[0] - 1.0)) < 1e-3
+
+
+def test_default_order_follows_the_damping():
+    assert default_order(ArmModel.from_params(paper_arm(segments=3))) == 3
+    assert default_order(ArmModel.from_params(paper_arm(segments=3, damping=0.0))) == 2
+
+
+def test_divergence_stops_with_the_time(small_arm):
+    with pytest.raises(SimulationDiverged, match=r"diverged at t = "):
+        simulate(small_arm, duration=1.0, controller=lambda t, q, v: np.array([1e12, 0.0]), output_dt=0.01)
+
+
+def test_interrupt_keeps_what_was_computed(small_arm):
+    def interrupting(t, q, v):
+        if t > 0.3:
+            raise KeyboardInterrupt
+        return smooth_torque(t)
+
+    run = simulate(small_arm, duration=1.0, controller=interrupting, output_dt=0.01)
+    assert run.status == "interrupted"
+    assert 0.25 <= run.t[-1] <= 0.3 and len(run.t) == len(run.q) == len(run.u)
+    assert np.all(np.isfinite(run.q))
+
+
+def test_torque_table_input_and_samples(small_arm):
+    t = np.linspace(0.0, 1.0, 101)
+    table = TorqueTable(t, np.array([smooth_torque(x) for x in t]))
+    run = simulate(small_arm, duration=1.5, controller=table, output_dt=0.005)
+    np.testing.assert_allclose(run.t, np.arange(301) * 0.005, atol=1e-12)
+    assert run.q.shape == (301, small_arm.nv) and run.u.shape == (301, 2)
+    np.testing.assert_array_equal(run.u[run.t > 1.0], 0.0)  # zero outside the table
+
+
+def test_single_link_with_everything_optional_off():
+    arm = ArmModel.from_params(ArmParams(links=(LinkParams(segments=5, hub_mass=0.0),), payload=PayloadParams(0, 0)))
+    run = simulate(arm, duration=0.2, controller=lambda t, q, v: np.array([0.01]), output_dt=0.01)
+    assert run.q.shape == (21, 5) and np.all(np.isfinite(run.q))
+
+
+def test_bad_arguments(small_arm):
+    for kw, word in (({"duration": -1.0}, "duration"), ({"duration": 1.0, "output_dt": 0.0}, "output_dt"),
+                     ({"duration": 1.0, "tol": float("nan")}, "tol"), ({"duration": 1.0, "order": 4}, "order"),
+                     ({"duration": 1.0, "q0": np.zeros(3)}, "q0")):  # fmt: skip
+        with pytest.raises(ValueError, match=word):
+            simulate(small_arm, **kw)
+
+
+def test_friction_and_cogging_params_validated():
+    with pytest.raises(ValueError, match="friction.stiffness"):
+        FrictionParams(stiffness=-1.0)
+    with pytest.raises(ValueError, match="cogging.poles"):
+        CoggingParams(poles=0)
