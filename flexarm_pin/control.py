@@ -5,15 +5,30 @@ joints (``JointPD`` on a tabulated ``JointReference``) and their sums
 (``ControllerSum``): the closed loop of eq. 19 is
 ``ControllerSum((TorqueTable(t, tau_d), JointPD(...)))``.  Each is a small
 frozen object with one call signature, returning a new array.
+
+``simulate_pd`` runs such a loop with the PD's rate feedback -K_D dtheta moved
+into the plant's motor-joint dampers.  The integrator treats dampers
+implicitly and controllers explicitly, and the rate feedback of motor i acts
+across the joint between link i's first rod and the rod before it; for motor
+2 that is the last rod of link 1, whose inertia about the elbow is of order
+1e-7 kg m^2 on the paper's arm (one rod's node mass at eta = 5 mm).  Explicit
+K_D dtheta there needs steps of ~K_D / 1e-7 kg m^2 ~ 1e-7 s: the paper's
+closed loops would take minutes per run, or diverge with fixed steps.  As a
+damper the same term is exact and unconditionally stable.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
+from .integrate import Controller, Trajectory, simulate
+from .model import ArmModel
+from .torques import Disturbances
 
 
 def _bracket(grid: np.ndarray, t: float) -> tuple[int, float]:
@@ -136,12 +151,15 @@ class JointPD:
     """Collocated PD on the motor joints: u = K_P (theta_d - theta) + K_D (dtheta_d - dtheta) (eq. 19).
 
     theta = q[motor_v], dtheta = v[motor_v] are what the motor encoders measure.
+    With ``rate_feedback=False`` the term -K_D dtheta is left out (``simulate_pd``
+    puts it into the plant as a damper).
     """
 
     reference: JointReference
     motor_v: np.ndarray  # (N,), velocity indices of the motors (ArmModel.motor_v)
     kp: np.ndarray  # (N,), N m/rad
     kd: np.ndarray  # (N,), N m s/rad
+    rate_feedback: bool = True
 
     def __post_init__(self) -> None:
         n = self.reference.n_motors
@@ -154,7 +172,8 @@ class JointPD:
 
     def __call__(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         theta_d, dtheta_d = self.reference(t)
-        return self.kp * (theta_d - q[self.motor_v]) + self.kd * (dtheta_d - v[self.motor_v])
+        u = self.kp * (theta_d - q[self.motor_v]) + self.kd * dtheta_d
+        return u - self.kd * v[self.motor_v] if self.rate_feedback else u
 
 
 @dataclass(frozen=True, eq=False)
@@ -170,3 +189,43 @@ class ControllerSum:
 
     def __call__(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         return sum(part(t, q, v) for part in self.parts)
+
+
+def simulate_pd(
+    arm: ArmModel,
+    pd: JointPD,
+    *,
+    duration: float,
+    feedforward: Controller | None = None,
+    disturbances: Disturbances = Disturbances(),
+    output_dt: float = 1e-3,
+) -> Trajectory:
+    """Simulate u = feedforward + PD (eq. 19) with the rate feedback as implicit motor dampers.
+
+    The plant is integrated with damping c + B K_D on the motor joints and the
+    controller feedforward + PD without -K_D dtheta (see the module docstring):
+    the same closed loop, exactly.  The returned ``u`` is the full commanded
+    torque of eq. 19 at every sample.
+
+    Parameters
+    ----------
+    arm : ArmModel
+    pd : JointPD
+        Its ``motor_v`` must be ``arm.motor_v``.
+    duration : float
+        Simulated time, s.
+    feedforward : callable (t, q, v) -> u, optional
+        tau_d of eq. 19, (N,), N m; none (plain PD) if omitted.
+    disturbances : Disturbances
+        Friction and cogging acting on the motors.
+    output_dt : float
+        Sampling of the trajectory, s.  The integrator's defaults (adaptive steps) apply.
+    """
+    if not np.array_equal(pd.motor_v, arm.motor_v):
+        raise ValueError(f"PD motor_v {pd.motor_v.tolist()} are not the arm's motors {arm.motor_v.tolist()}")
+    damped = dataclasses.replace(arm, damping=arm.damping + arm.B @ pd.kd)
+    vars(damped)["data"] = arm.data  # same pin.Model: share the (large) Data instead of building a second one
+    split = dataclasses.replace(pd, rate_feedback=False)
+    controller = split if feedforward is None else ControllerSum((feedforward, split))
+    traj = simulate(damped, duration=duration, controller=controller, disturbances=disturbances, output_dt=output_dt)
+    return dataclasses.replace(traj, u=traj.u - pd.kd * traj.v[:, arm.motor_v])

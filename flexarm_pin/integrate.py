@@ -277,10 +277,14 @@ def _lever_arms(arm: ArmModel) -> np.ndarray:
     return np.maximum(w, 1e-3 * max(w.max(), 1e-3))
 
 
-def default_order(arm: ArmModel) -> int:
-    """3 if every joint with a spring also has a damper, else 2 (see ``simulate``)."""
+def default_order(arm: ArmModel, *, adaptive: bool = True) -> int:
+    """BDF order of ``simulate``: 3 for adaptive steps on an arm whose every spring has a damper, else 2.
+
+    BDF3 is A(86 deg)-stable only: lightly damped modes limit its step, which the
+    step controller finds; fixed steps get the L-stable BDF2.
+    """
     springs = arm.stiffness > 0
-    return 3 if np.all(arm.damping[springs] > 0) else 2
+    return 3 if adaptive and np.all(arm.damping[springs] > 0) else 2
 
 
 def simulate(
@@ -319,9 +323,10 @@ def simulate(
     dt : float
         Largest step (adaptive) or the step (fixed), s.
     order : {1, 2, 3}, optional
-        BDF order.  Default: 3 when every spring has a damper (BDF3 is only
-        A(86 deg)-stable, which damping makes up for; about 3x fewer steps on
-        the paper's arm), else 2 (L-stable).  See docs/integrator.md.
+        BDF order.  Default (``default_order``): 3 with adaptive steps when every
+        spring has a damper (BDF3 is only A(86 deg)-stable: the step controller
+        keeps the lightly damped modes stable; 20x more accurate per step on the
+        paper's arm), else 2 (L-stable).  See docs/integrator.md.
     q0, v0, z0 : array_like, optional
         Initial joint angles, rates (nv,) and friction torques (N,); straight at rest by default.
     progress : callable (t, duration), optional
@@ -344,7 +349,7 @@ def simulate(
     times = _sample_times(duration, output_dt)
     q, v, z = _initial_state(arm, q0, v0, z0)
     if order is None:
-        order = default_order(arm)
+        order = default_order(arm, adaptive=tol is not None)
     stepper = ImexBdf(arm, disturbances, order)
     stepper.reset(0.0, q, v, z)
     controller = zero_input(arm.n_motors) if controller is None else controller

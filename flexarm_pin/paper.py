@@ -28,9 +28,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .control import ControllerSum, JointPD, JointReference, TorqueTable, check_gains
+from .control import JointPD, JointReference, TorqueTable, check_gains, simulate_pd
 from .fileio import write_text_atomic
-from .integrate import simulate
 from .model import ArmModel
 from .optimize import OPTIMIZATION_DT, IterationLog, ShapingProblem, optimize_shaping
 from .params import ArmParams
@@ -207,11 +206,11 @@ def _simulate_runs(model, problem: ShapingProblem, x, path: TipPath, gains, dist
     )
     # eq. 19: the desired joint path is the off-line (open-loop) run with the optimal torques
     reference = JointReference(t, open_traj.q[:, motor], open_traj.v[:, motor])
-    closed = ControllerSum((TorqueTable(t, tau_d), JointPD(reference, motor, kp=gains["kp"], kd=gains["kd"])))
+    closed = JointPD(reference, motor, kp=gains["kp"], kd=gains["kd"])
     runs = {"open_loop": open_loop}
     runs["preshaped_pd"] = RunResult.from_trajectory(
         model,
-        simulate(model, duration=t[-1], controller=closed, disturbances=disturbances, output_dt=output_dt),
+        simulate_pd(model, closed, feedforward=TorqueTable(t, tau_d), duration=t[-1], disturbances=disturbances, output_dt=output_dt),
         ends_desired=problem.ends_desired,
         meta={**meta, "run": "preshaped_pd", "kp": gains["kp"], "kd": gains["kd"], "disturbances": asdict(disturbances)},
     )
@@ -219,7 +218,7 @@ def _simulate_runs(model, problem: ShapingProblem, x, path: TipPath, gains, dist
     baseline = JointPD(JointReference(t, theta, dtheta), motor, kp=gains["kp"], kd=gains["kd_pd"])
     runs["pd"] = RunResult.from_trajectory(
         model,
-        simulate(model, duration=t[-1], controller=baseline, disturbances=disturbances, output_dt=output_dt),
+        simulate_pd(model, baseline, duration=t[-1], disturbances=disturbances, output_dt=output_dt),
         ends_desired=problem.ends_desired,
         meta={**meta, "run": "pd", "kp": gains["kp"], "kd": gains["kd_pd"], "disturbances": asdict(disturbances)},
     )

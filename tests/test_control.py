@@ -5,10 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from flexarm_pin.control import ControllerSum, JointPD, JointReference, TorqueTable
-from flexarm_pin.integrate import simulate
+from flexarm_pin.control import ControllerSum, JointPD, JointReference, TorqueTable, simulate_pd
+from flexarm_pin.integrate import simulate, simulate_reference
 from flexarm_pin.model import ArmModel
-from flexarm_pin.params import ArmParams, LinkParams, PayloadParams
+from flexarm_pin.params import ArmParams, LinkParams, PayloadParams, paper_arm
+from flexarm_pin.torques import Disturbances
 
 RNG = np.random.default_rng(11)
 
@@ -68,6 +69,31 @@ def test_pd_on_a_rigid_one_link_arm_is_the_damped_oscillator():
     np.testing.assert_allclose(traj.u[:, 0], kp * (step - traj.q[:, 0]) - kd * traj.v[:, 0], atol=1e-2 * kp * step)
 
 
+def test_pd_without_rate_feedback_leaves_out_only_kd_dtheta():
+    t = np.linspace(0, 1, 3)
+    pd = JointPD(JointReference(t, np.ones((3, 2)), np.full((3, 2), 2.0)), [0, 1], kp=(2.0, 3.0), kd=(0.5, 0.25))
+    q, v = np.array([0.5, -1.0]), np.array([4.0, -8.0])
+    split = JointPD(pd.reference, pd.motor_v, kp=pd.kp, kd=pd.kd, rate_feedback=False)
+    np.testing.assert_allclose(split(0.3, q, v) - pd.kd * v, pd(0.3, q, v), rtol=1e-15)
+
+
+def test_simulate_pd_is_the_explicit_closed_loop_of_eq_19():
+    """Rate feedback as implicit dampers vs the plain controller under scipy's Radau, friction and cogging on."""
+    arm = ArmModel.from_params(paper_arm(segments=4))
+    t = np.linspace(0, 0.3, 31)
+    ff = TorqueTable(t, np.stack([3 * np.sin(8 * t), np.sin(11 * t)], axis=1))
+    ref = JointReference(t, np.stack([0.5 * t, -0.3 * t], axis=1), np.tile([0.5, -0.3], (31, 1)))
+    pd = JointPD(ref, arm.motor_v, kp=(25.0, 22.0), kd=(0.42, 0.22))
+    dist = Disturbances.paper()
+    fast = simulate_pd(arm, pd, feedforward=ff, duration=0.3, disturbances=dist)
+    slow = simulate_reference(arm, duration=0.3, controller=ControllerSum((ff, pd)), disturbances=dist, rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(arm.ends_trajectory(fast.q), arm.ends_trajectory(slow.q), atol=2e-6)
+    np.testing.assert_allclose(fast.u, slow.u, atol=2e-3)
+    # the recorded torque is eq. 19 itself at every sample
+    want = np.array([ff(tk) + pd(tk, qk, vk) for tk, qk, vk in zip(fast.t, fast.q, fast.v)])
+    np.testing.assert_allclose(fast.u, want, rtol=1e-12, atol=1e-12)
+
+
 def test_user_errors_are_value_errors():
     t = np.linspace(0, 1, 3)
     ref = JointReference(t, np.zeros((3, 2)), np.zeros((3, 2)))
@@ -83,3 +109,6 @@ def test_user_errors_are_value_errors():
         TorqueTable([0.0, 0.0], [[1.0], [1.0]])
     with pytest.raises(ValueError, match="at least one part"):
         ControllerSum(())
+    arm = ArmModel.from_params(paper_arm(segments=2))
+    with pytest.raises(ValueError, match="are not the arm's motors"):
+        simulate_pd(arm, JointPD(ref, [0, 1], kp=(1.0, 1.0), kd=(1.0, 1.0)), duration=0.1)  # motors are 0, 2

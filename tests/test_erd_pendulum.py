@@ -112,17 +112,25 @@ def test_forward_dynamics_applies_the_urdf_damping_once(urdf_text):
 
 
 def test_energy_conserved_to_second_order(undamped):
-    coarse, _ = energy_drift(undamped, dt=1e-3, tol=None)  # fixed steps
-    fine, k_peak = energy_drift(undamped, dt=5e-4, tol=None)
+    coarse, _ = energy_drift(undamped, dt=1e-3, tol=None, order=2)  # fixed steps
+    fine, k_peak = energy_drift(undamped, dt=5e-4, tol=None, order=2)
     assert 3.5 < coarse / fine < 4.6  # observed 4.22
     assert fine < 2.5e-3 * k_peak
+
+
+def test_energy_conserved_to_third_order_with_bdf3(undamped):
+    """No spring, so nothing undamped is stiff and BDF3 is stable: halving the step cuts the drift ~8x."""
+    coarse, _ = energy_drift(undamped, dt=1e-3, tol=None, order=3)
+    fine, k_peak = energy_drift(undamped, dt=5e-4, tol=None, order=3)
+    assert 6.5 < coarse / fine < 9.5
+    assert fine < 2.5e-4 * k_peak
 
 
 def test_adaptive_energy_error_follows_the_tolerance(undamped):
     """Adaptive steps hold the local error (~ h^3) at tol, so h ~ tol^(1/3) and the global
     (second-order) energy error ~ tol^(2/3): 10x tighter tol, ~4.6x less drift."""
-    loose, k_peak = energy_drift(undamped, tol=1e-6)
-    tight, _ = energy_drift(undamped, tol=1e-7)
+    loose, k_peak = energy_drift(undamped, tol=1e-6, dt=0.01, order=2)
+    tight, _ = energy_drift(undamped, tol=1e-7, dt=0.01, order=2)
     assert 3.5 < loose / tight < 6.0  # observed 4.76
     assert tight < 2.5e-3 * k_peak
 

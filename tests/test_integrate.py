@@ -114,6 +114,7 @@ def test_energy_of_a_free_vibration_is_kept():
 
 def test_default_order_follows_the_damping():
     assert default_order(ArmModel.from_params(paper_arm(segments=3))) == 3
+    assert default_order(ArmModel.from_params(paper_arm(segments=3)), adaptive=False) == 2
     assert default_order(ArmModel.from_params(paper_arm(segments=3, damping=0.0))) == 2
 
 

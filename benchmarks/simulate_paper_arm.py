@@ -1,0 +1,173 @@
+"""Speed and accuracy of the fast integrator on the paper's arm, and its scaling with rods.
+
+Prints, in one run (ratios within the run are what counts on a shared machine):
+
+1. the cost of one ``pin.aba`` call on the arm;
+2. for the paper's 2 x 99 arm driven 1.5 s by the rigid-robot torque of the straight-line
+   case (a torque table; deflections as in the paper's open loop), friction and cogging on:
+   wall time per simulated second, steps, cost per step as a multiple of one ABA, and the
+   largest tip error at every 10 ms sample against scipy's Radau at rtol = atol = 1e-9
+   (about 20 min to compute once; cached under ``--cache``), for several settings;
+3. the scaling of wall time and memory with rods per link (default settings), with the
+   fitted exponent of wall time against rods.
+
+MuJoCo, side by side, is ``benchmarks/mujoco_compare.py``.
+
+    python benchmarks/simulate_paper_arm.py [--cache DIR] [--no-reference] [--rods 10,25,...]
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from flexarm_pin.control import TorqueTable
+from flexarm_pin.integrate import simulate, simulate_reference
+from flexarm_pin.model import ArmModel
+from flexarm_pin.params import paper_arm
+from flexarm_pin.rigid import rigid_torques
+from flexarm_pin.torques import Disturbances
+from flexarm_pin.trajectories import linear_path
+
+DURATION = 1.5  # s
+OUTPUT_DT = 0.01  # s, samples compared with the reference
+SETTINGS = (  # label, simulate keywords
+    ("default (BDF3, tol 5e-6 m)", {}),
+    ("tol 2e-5 m", {"tol": 2e-5}),
+    ("tol 1e-6 m", {"tol": 1e-6}),
+    ("BDF2, tol 5e-6 m", {"order": 2}),
+    ("BDF2, fixed 1 ms", {"order": 2, "tol": None, "dt": 1e-3}),
+)
+
+
+def paper_table(arm: ArmModel) -> TorqueTable:
+    """Rigid-robot torque of the paper's straight-line case, sampled every ms."""
+    path = linear_path(0.5, 0.5)
+    t = np.arange(0.0, DURATION + 1e-9, 1e-3)
+    return TorqueTable(t, rigid_torques(arm, path, t))
+
+
+def aba_seconds(arm: ArmModel, repeats: int = 2000) -> float:
+    rng = np.random.default_rng(0)
+    q, v, tau = rng.normal(0, 0.01, arm.nv), rng.normal(0, 1, arm.nv), rng.normal(0, 1, arm.nv)
+    model, data = arm.model, arm.data
+    for _ in range(100):
+        pin.aba(model, data, q, v, tau)
+    t0 = time.perf_counter()
+    for _ in range(repeats):
+        pin.aba(model, data, q, v, tau)
+    return (time.perf_counter() - t0) / repeats
+
+
+def reference_ends(arm: ArmModel, table: TorqueTable, dist: Disturbances, cache: Path | None) -> np.ndarray:
+    key = hashlib.sha256(arm.urdf.encode() + table.tau.tobytes() + repr(dist).encode()).hexdigest()[:16]
+    path = None if cache is None else cache / f"radau_{key}.npy"
+    if path is not None and path.exists():
+        return np.load(path)
+    print("computing the Radau reference (rtol = atol = 1e-9); this takes a while ...", flush=True)
+    t0 = time.perf_counter()
+    ref = simulate_reference(arm, duration=DURATION, controller=table, disturbances=dist, output_dt=OUTPUT_DT, rtol=1e-9, atol=1e-9)
+    print(f"  reference: {time.perf_counter() - t0:.0f} s wall, {ref.steps} function evaluations")
+    ends = arm.ends_trajectory(ref.q)
+    if path is not None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        np.save(path, ends)
+    return ends
+
+
+def accuracy_table(cache: Path | None, with_reference: bool) -> dict:
+    arm = ArmModel.from_params(paper_arm())
+    table = paper_table(arm)
+    dist = Disturbances.paper()
+    aba = aba_seconds(arm)
+    print(f"paper arm: {arm.nv} joints; one pin.aba: {aba * 1e6:.1f} us")
+    ref = reference_ends(arm, table, dist, cache) if with_reference else None
+    simulate(arm, duration=0.05, controller=table, disturbances=dist)  # compile the kernels
+    print(f"{'setting':28s} {'wall/sim s':>10s} {'steps':>6s} {'rejected':>8s} {'step/ABA':>8s} {'max tip err m':>13s}")
+    rows = {}
+    for label, kw in SETTINGS:
+        run = simulate(arm, duration=DURATION, controller=table, disturbances=dist, output_dt=OUTPUT_DT, **kw)
+        per_step = run.wall_time_s / (run.steps + run.info["rejected"])
+        err = float(np.max(np.abs(arm.ends_trajectory(run.q) - ref))) if ref is not None else float("nan")
+        rows[label] = {"wall_per_sim_s": run.wall_time_s / DURATION, "steps": run.steps, "step_over_aba": per_step / aba, "max_tip_error_m": err}
+        print(
+            f"{label:28s} {run.wall_time_s / DURATION:10.3f} {run.steps:6d} {run.info['rejected']:8d} "
+            f"{per_step / aba:8.2f} {err:13.2e}"
+        )
+    q = arm.ends_trajectory(simulate(arm, duration=DURATION, controller=table, disturbances=dist, output_dt=OUTPUT_DT).q)
+    print(f"tip excursion: x {q[:, -1, 0].min():.3f} .. {q[:, -1, 0].max():.3f} m, y {q[:, -1, 1].min():.3f} .. {q[:, -1, 1].max():.3f} m")
+    return {"aba_us": aba * 1e6, "settings": rows}
+
+
+_CHILD = """
+import json, sys, time
+import numpy as np
+sys.path.insert(0, {bench!r})
+from simulate_paper_arm import paper_table, aba_seconds, DURATION
+from flexarm_pin.integrate import simulate
+from flexarm_pin.model import ArmModel
+from flexarm_pin.params import paper_arm
+from flexarm_pin.torques import Disturbances
+def rss():
+    return int(open("/proc/self/statm").read().split()[1]) * 4096
+arm = ArmModel.from_params(paper_arm(segments={n}))
+r0 = rss()
+arm.data.M[:] = 0.0  # touch it
+import pinocchio as pin
+pin.computeABADerivatives(arm.model, arm.data, arm.neutral(), arm.neutral(), arm.neutral())  # every buffer in use
+mem = rss() - r0
+table = paper_table(arm)
+simulate(arm, duration=0.05, controller=table, disturbances=Disturbances.paper())
+run = simulate(arm, duration=DURATION, controller=table, disturbances=Disturbances.paper(), output_dt=0.01)
+print(json.dumps({{"rods": {n}, "nv": arm.nv, "wall_per_sim_s": run.wall_time_s / DURATION, "steps": run.steps,
+                  "aba_us": aba_seconds(arm, 300) * 1e6, "model_and_data_bytes": mem}}))
+"""
+
+
+def scaling(rods: list[int]) -> dict:
+    """Each size in a fresh process, so that its memory is its own."""
+    print(f"\n{'rods/link':>9s} {'joints':>6s} {'wall/sim s':>10s} {'steps':>6s} {'ABA us':>7s} {'s per step per joint (us)':>24s} {'Data GB (touched)':>18s}")
+    out = []
+    for n in rods:
+        code = _CHILD.format(bench=str(Path(__file__).parent), n=n)
+        res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+        if res.returncode != 0:
+            print(f"{n:9d}  failed: {res.stderr.strip().splitlines()[-1] if res.stderr else res.returncode}")
+            break
+        row = json.loads(res.stdout.strip().splitlines()[-1])
+        out.append(row)
+        print(
+            f"{n:9d} {row['nv']:6d} {row['wall_per_sim_s']:10.3f} {row['steps']:6d} {row['aba_us']:7.1f} "
+            f"{row['wall_per_sim_s'] * DURATION / row['steps'] / row['nv'] * 1e6:24.3f} {row['model_and_data_bytes'] / 1e9:18.3f}"
+        )
+    if len(out) >= 3:
+        x = np.log([r["rods"] for r in out])
+        fit = np.polyfit(x, np.log([r["wall_per_sim_s"] for r in out]), 1)[0]
+        fit_step = np.polyfit(x, np.log([r["wall_per_sim_s"] * DURATION / r["steps"] for r in out]), 1)[0]
+        mem = np.polyfit(x, np.log([max(r["model_and_data_bytes"], 1) for r in out]), 1)[0]
+        print(f"fitted exponents against rods: wall time {fit:.2f}, cost per step {fit_step:.2f}, memory {mem:.2f}")
+        return {"rows": out, "wall_exponent": fit, "per_step_exponent": fit_step, "memory_exponent": mem}
+    return {"rows": out}
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--cache", type=Path, default=Path(__file__).parent / ".cache", help="where the reference is kept")
+    p.add_argument("--no-reference", action="store_true", help="skip the accuracy column (no Radau run)")
+    p.add_argument("--rods", default="10,25,50,99,150,200,250", help="rods per link for the scaling study")
+    args = p.parse_args()
+    figures = accuracy_table(args.cache, not args.no_reference)
+    figures["scaling"] = scaling([int(x) for x in args.rods.split(",") if x])
+    print(json.dumps(figures))
+
+
+if __name__ == "__main__":
+    main()
