@@ -1,11 +1,9 @@
 """Time integration of the stiff plant (fifth stage of the data flow).
 
-Fast path: a linearly implicit, variable-step BDF2 ("IMEX-BDF2") built around one
-Pinocchio ABA per step.  With y = (q, v, tau_f), BDF2 with step ratio
-w = h_n / h_{n-1} reads y1 = ybar + gamma f(y1), ybar = ((1+w)^2 y_n - w^2 y_{n-1})/(1+2w),
-gamma = h_n (1+w)/(1+2w) (BDF1 on the first step: ybar = y_n, gamma = h).
-f is linearized about the extrapolated state yhat = (1+w) y_n - w y_{n-1} in its
-stiff terms only:
+Fast path (``simulate``): a linearly implicit, variable-step BDF of order 1-3
+("IMEX-BDF") built around one Pinocchio ABA per step.  With y = (q, v, tau_f) and
+BDF written as y1 = ybar + gamma f(y1) (ybar and gamma from the step history),
+f is linearized about the extrapolated state yhat in its stiff terms only:
 
 * springs  -kappa sin(q1) ~ -kappa [sin(qhat) + cos(qhat) (q1 - qhat)]   (eq. 9)
 * dampers  -c v1                                                         (eq. 10, exact)
@@ -17,23 +15,15 @@ With q1 = qbar + gamma v1 and v1 = vbar + gamma a1 the step reduces to
     D = gamma^2 kappa cos(qhat) + gamma c + B sigma B^T,
 
 with D diagonal, which Pinocchio's ABA solves in O(n) through ``model.armature``.
-Since y1 - yhat = O(h^2), the linearization error is O(h^3) per step and the
-method keeps order 2 whatever the Jacobian error (a W-method); BDF2 is L-stable,
-so the step is set by the motion's accuracy, not by the 1e6 1/s modes of a
-99-rod link.
+Since y1 - yhat = O(h^k), the linearization error is O(h^{k+1}) per step and
+BDF-k keeps its order whatever the Jacobian error (a W-method).  Steps adapt to a
+tip tolerance (Milne's device, joints weighted by their lever arm to the tip);
+output samples are interpolated.  docs/integrator.md gives the choices and the
+measurements behind the defaults.
 
-The step is adapted to a tolerance on the tip (``tol``, m): the local error is
-estimated from y1 minus the quadratic extrapolation of the last three states
-(Milne's device), measured on the joints weighted by their lever arm to the tip.
-This matters at a start like the paper's, where the rigid torque grows as
-sqrt(t) (the unfolded start is a singular configuration), and at friction
-stick-slip transitions.  Output samples are interpolated (quadratic, as accurate
-as the method).  With ``tol=None`` the step is fixed (convergence studies).
-docs/integrator.md gives the measurements behind the defaults.
-
-Reference path: ``simulate_reference`` integrates the same plant with scipy's
-Radau at tight tolerance, Jacobian from Pinocchio's ABA derivatives; tests
-compare the two.
+Reference path (``simulate_reference``): scipy's Radau at tight tolerance on the
+plain ``dynamics.forward_dynamics``, Jacobian from Pinocchio's ABA derivatives;
+tests compare the two.
 """
 
 from __future__ import annotations
