@@ -564,6 +564,11 @@ def _resolve_simulate(sc, scenario: dict, control: dict, inputs: dict, urdf: str
     traj = _resolve_trajectory(sc)
     if traj is None and ("kp" in control or control.get("feedforward") == "rigid"):
         raise ValueError("control needs a [trajectory] (PD and rigid feedforward follow its desired path)")
+    if "kp" in control:
+        fixed = sorted({"dt", "tol", "order"} & set(scenario.get("simulation", {})))
+        if fixed:
+            # control.simulate_pd (rate feedback as implicit motor dampers) runs on the integrator's defaults
+            raise ValueError(f"simulation.{fixed[0]} cannot be set together with control.kp (PD runs use the integrator's defaults)")
     sim = sc.simulation
     if traj is not None and "duration" not in scenario.get("simulation", {}):
         # a task-time sweep must simulate the whole task: the duration follows the path
@@ -693,7 +698,7 @@ def _peaks(prefix: str, tau: np.ndarray) -> dict:
 
 def _run_simulate(spec: PointSpec, runs_dir: str | None) -> dict:
     from .commands.simulate import desired_path
-    from .control import ControllerSum, JointPD, JointReference, TorqueTable
+    from .control import ControllerSum, JointPD, JointReference, TorqueTable, simulate_pd
     from .integrate import DEFAULT_DT, DEFAULT_TOL, simulate
     from .results import RunResult
     from .rigid import rigid_torques
@@ -702,30 +707,35 @@ def _run_simulate(spec: PointSpec, runs_dir: str | None) -> dict:
     arm = arm_model(spec.urdf)
     sim = spec.simulation
     path = None if spec.trajectory is None else desired_path(spec.trajectory, arm)
-    parts = []
+    feedforward = []
     if spec.torque_table is not None:
         table = TorqueTable(*spec.torque_table)
         if table.n_motors != arm.n_motors:
             raise ValueError(f"torque table has {table.n_motors} motor columns, the arm has {arm.n_motors} motors")
-        parts.append(table)
+        feedforward.append(table)
+    pd = None
     if path is not None:
         t = np.arange(int(np.floor(sim.duration / sim.output_dt + 1e-9)) + 1) * sim.output_dt
         if spec.control.get("feedforward") == "rigid":
-            parts.append(TorqueTable(t, rigid_torques(arm, path, t)))
+            feedforward.append(TorqueTable(t, rigid_torques(arm, path, t)))
         if "kp" in spec.control:
             theta, dtheta, _ = joint_desired(path, t)
-            ref = JointReference(t, theta, dtheta)
-            parts.append(JointPD(ref, arm.motor_v, kp=spec.control["kp"], kd=spec.control["kd"]))
-    traj = simulate(
-        arm,
-        duration=sim.duration,
-        controller=ControllerSum(tuple(parts)) if parts else None,
-        disturbances=spec.disturbances,
-        output_dt=sim.output_dt,
-        dt=DEFAULT_DT if sim.dt is None else sim.dt,
-        tol=DEFAULT_TOL if sim.tol is None else (sim.tol or None),
-        order=sim.order,
-    )
+            pd = JointPD(JointReference(t, theta, dtheta), arm.motor_v, kp=spec.control["kp"], kd=spec.control["kd"])
+    ff = ControllerSum(tuple(feedforward)) if feedforward else None
+    if pd is not None:
+        # as the paper's closed loops: the rate feedback becomes an implicit motor damper
+        traj = simulate_pd(arm, pd, duration=sim.duration, feedforward=ff, disturbances=spec.disturbances, output_dt=sim.output_dt)
+    else:
+        traj = simulate(
+            arm,
+            duration=sim.duration,
+            controller=ff,
+            disturbances=spec.disturbances,
+            output_dt=sim.output_dt,
+            dt=DEFAULT_DT if sim.dt is None else sim.dt,
+            tol=DEFAULT_TOL if sim.tol is None else (sim.tol or None),
+            order=sim.order,  # as ``flexarm simulate``
+        )
     if traj.status != "ok":
         raise RuntimeError(f"simulation {traj.status} at t = {traj.t[-1]:.3f} s")
     result = RunResult.from_trajectory(
@@ -1146,8 +1156,8 @@ def _axis_values(values: list) -> tuple[np.ndarray, list[str] | None]:
     """Positions for plotting and tick labels for categorical values (strings, booleans)."""
     if all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values):
         return np.asarray(values, dtype=float), None
-    cats = list(dict.fromkeys(map(str, values)))
-    return np.array([cats.index(str(v)) for v in values], dtype=float), cats
+    cats = [_fmt(v) for v in _levels(values)]
+    return np.array([cats.index(_fmt(v)) for v in values], dtype=float), cats
 
 
 def plot_study(study: Study, rows: list[dict], plot_dir: Path) -> tuple[Path, ...]:
@@ -1196,14 +1206,15 @@ def plot_study(study: Study, rows: list[dict], plot_dir: Path) -> tuple[Path, ..
         fig.tight_layout()
         written.append(_save(fig, plot_dir / f"{_file_name(key)}.png"))
         plt.close(fig)
-    if len(keys) >= 2 and errors:
-        written.append(_heat_map(study, ok, keys[0], keys[1], errors[:2], plot_dir, plt))
+    if len(keys) >= 2:
+        written.append(_heat_map(study, ok, keys[0], keys[1], errors[:2] or torques[:1], plot_dir, plt))
     return tuple(written)
 
 
 def _heat_map(study: Study, rows: list[dict], kx: str, ky: str, metrics: list[str], plot_dir: Path, plt) -> Path:
     fig, axes = plt.subplots(1, len(metrics), figsize=(5.5 * len(metrics), 4.2), squeeze=False)
     for ax, m in zip(axes[0], metrics):
+        scale = 100.0 if "error" in m else 1.0
         if study.sample == "grid":
             xs, ys = _levels([r[kx] for r in rows]), _levels([r[ky] for r in rows])
             z = np.full((len(ys), len(xs)), np.nan)
@@ -1211,7 +1222,7 @@ def _heat_map(study: Study, rows: list[dict], kx: str, ky: str, metrics: list[st
             for r in rows:
                 if r.get(m) is not None:
                     i, j = ys.index(r[ky]), xs.index(r[kx])
-                    z[i, j] = (0.0 if counts[i, j] == 0 else z[i, j]) + 100.0 * r[m]
+                    z[i, j] = (0.0 if counts[i, j] == 0 else z[i, j]) + scale * r[m]
                     counts[i, j] += 1
             z = np.where(counts > 0, z / np.maximum(counts, 1), np.nan)  # averaged over the other parameters
             im = ax.imshow(z, origin="lower", aspect="auto", cmap="viridis")
@@ -1225,12 +1236,12 @@ def _heat_map(study: Study, rows: list[dict], kx: str, ky: str, metrics: list[st
         else:
             x, xc = _axis_values([r[kx] for r in rows])
             y, yc = _axis_values([r[ky] for r in rows])
-            im = ax.scatter(x, y, c=[100.0 * r[m] for r in rows], cmap="viridis", s=20)
+            im = ax.scatter(x, y, c=[scale * r[m] for r in rows], cmap="viridis", s=20)
             if xc:
                 ax.set_xticks(range(len(xc)), xc)
             if yc:
                 ax.set_yticks(range(len(yc)), yc)
-        fig.colorbar(im, ax=ax, label="max relative tip error (%)")
+        fig.colorbar(im, ax=ax, label="max relative tip error (%)" if "error" in m else "peak motor torque (N m)")
         ax.set_xlabel(kx)
         ax.set_ylabel(ky)
         ax.set_title(_label(m))
@@ -1329,4 +1340,6 @@ def _one_line(e: BaseException) -> str:
 
 
 def _fmt(v: Any) -> str:
-    return f"{v:.4g}" if isinstance(v, float) else str(v)
+    if isinstance(v, float):
+        return f"{v:.4g}"
+    return Path(v).name if isinstance(v, str) and os.sep in v else str(v)  # a swept file: its name

@@ -24,6 +24,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from functools import cache
 from importlib import resources
+from pathlib import Path
 from string import Template
 
 import numpy as np
@@ -42,8 +43,16 @@ VELOCITY_LIMIT = 1.0e3  # rad/s, informational
 
 @cache
 def _template(name: str) -> Template:
-    text = resources.files("flexarm_pin.urdf_templates").joinpath(f"{name}.xml").read_text()
-    return Template(text)
+    return Template(_templates().joinpath(f"{name}.xml").read_text())
+
+
+def _templates():
+    """The installed ``flexarm_pin.urdf_templates`` (the wheel maps the top-level folder there);
+    in a source checkout imported without installing, the top-level folder itself."""
+    try:
+        return resources.files("flexarm_pin.urdf_templates")
+    except ModuleNotFoundError:
+        return Path(__file__).resolve().parent.parent / "urdf_templates"
 
 
 def _num(x: float) -> str:

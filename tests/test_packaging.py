@@ -1,0 +1,54 @@
+"""The wheel ships the URDF templates (a top-level folder, which setuptools would leave out)."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+@pytest.mark.slow
+def test_wheel_ships_templates_and_generates_outside_the_checkout(tmp_path):
+    wheels = tmp_path / "wheels"
+    subprocess.run(
+        [sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", str(wheels), str(ROOT)],
+        check=True,
+        capture_output=True,
+    )
+    (wheel,) = wheels.glob("flexarm_pin-*.whl")
+    names = zipfile.ZipFile(wheel).namelist()
+    templates = sorted(n for n in names if n.startswith("flexarm_pin/urdf_templates/") and n.endswith(".xml"))
+    assert templates == sorted(f"flexarm_pin/urdf_templates/{p.name}" for p in (ROOT / "urdf_templates").glob("*.xml"))
+    target = tmp_path / "site"
+    subprocess.run(
+        [sys.executable, "-m", "pip", "install", "--no-deps", "-q", "--target", str(target), str(wheel)],
+        check=True,
+        capture_output=True,
+    )
+    code = (
+        "import flexarm_pin, flexarm_pin.urdf as u, flexarm_pin.params as p; "
+        "assert flexarm_pin.__file__.startswith(%r), flexarm_pin.__file__; "
+        "print(len(u.arm_to_urdf(p.paper_arm(segments=3))))" % str(target)
+    )
+    env = {**os.environ, "PYTHONPATH": str(target)}
+    out = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, env=env, check=True, capture_output=True, text=True)
+    assert int(out.stdout) > 1000
+
+
+def test_installed_templates_are_found():
+    from importlib import resources
+
+    from flexarm_pin.urdf import _templates
+
+    files = {p.name for p in _templates().iterdir() if p.name.endswith(".xml")}
+    assert files == {p.name for p in (ROOT / "urdf_templates").glob("*.xml")}
+    try:
+        resources.files("flexarm_pin.urdf_templates")
+    except ModuleNotFoundError:
+        pytest.skip("flexarm_pin imported from the source tree, not installed")

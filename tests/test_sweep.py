@@ -1,0 +1,269 @@
+"""Design studies (flexarm_pin.sweep): parsing, hashing, one point, and a study on a 2-worker
+LocalCluster that is killed midway and resumed without recomputing what was finished."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from flexarm_pin import sweep
+from flexarm_pin.cli import main
+
+SMALL_ARM = '[[base.arm.links]]\nsegments = 6\n[[base.arm.links]]\nsegments = 6\n'
+
+
+def write_study(tmp_path: Path, text: str, name: str = "study.toml") -> Path:
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def study_of(tmp_path: Path, text: str) -> sweep.Study:
+    return sweep.load_study(write_study(tmp_path, text))
+
+
+# --- study definition ------------------------------------------------------------------
+
+
+def test_grid_expands_in_order_last_key_fastest(tmp_path):
+    s = study_of(
+        tmp_path,
+        '[study]\nrun = "simulate"\n[base]\ntrajectory = { kind = "linear" }\n'
+        '[parameters]\n"arm.payload.mass" = [0.0, 0.1]\n"trajectory.t_f" = { start = 0.6, stop = 1.0, num = 3 }\n',
+    )
+    assert s.values() == [
+        {"arm.payload.mass": m, "trajectory.t_f": t} for m in (0.0, 0.1) for t in (0.6, 0.8, 1.0)
+    ]
+
+
+def test_integer_keys_are_rounded_on_a_linspace_and_log_grid(tmp_path):
+    s = study_of(tmp_path, '[parameters]\n"arm.links.segments" = { start = 10, stop = 200, num = 5, log = true }\n')
+    values = s.parameters[0].values
+    assert values == (10, 21, 45, 95, 200) and all(isinstance(v, int) for v in values)
+
+
+def test_apply_values_all_links_one_link_and_list_items():
+    base = {"control": {"kp": [25.0, 22.0]}}
+    d = sweep.apply_values(base, {"arm.links.segments": 7, "arm.links[2].EI": 3.0, "control.kp[1]": 30.0})
+    assert d["arm"]["links"] == [{"segments": 7}, {"segments": 7, "EI": 3.0}]
+    assert d["control"]["kp"] == [30.0, 22.0]
+    assert base == {"control": {"kp": [25.0, 22.0]}}  # the base is not touched
+
+
+def test_random_sample_is_seeded_and_a_prefix_of_a_longer_one(tmp_path):
+    text = (
+        '[study]\nsample = "random"\nsamples = {n}\nseed = 7\n[parameters]\n'
+        '"arm.payload.mass" = {{ distribution = "normal", mean = 0.1, std = 0.01 }}\n'
+        '"arm.payload.inertia" = {{ distribution = "lognormal", median = 0.005, sigma = 0.2 }}\n'
+        '"disturbances.static_torque" = {{ distribution = "uniform", low = 0.15, high = 0.25 }}\n'
+        '"disturbances.friction" = {{ distribution = "choice", values = [true, false] }}\n'
+        '"arm.links.segments" = {{ distribution = "uniform", low = 5, high = 9 }}\n'
+    )
+    a = study_of(tmp_path, text.format(n=200)).values()
+    b = study_of(tmp_path, text.format(n=200)).values()
+    c = study_of(tmp_path, text.format(n=20)).values()
+    assert a == b and a[:20] == c
+    mass = np.array([v["arm.payload.mass"] for v in a])
+    assert abs(mass.mean() - 0.1) < 0.003 and 0.007 < mass.std() < 0.013
+    inertia = np.array([v["arm.payload.inertia"] for v in a])
+    assert abs(np.median(np.log(inertia / 0.005))) < 0.05 and np.all(inertia > 0)
+    assert all(0.15 <= v["disturbances.static_torque"] <= 0.25 for v in a)
+    assert {v["disturbances.friction"] for v in a} == {True, False}
+    assert {v["arm.links.segments"] for v in a} <= set(range(5, 10)) and all(isinstance(v["arm.links.segments"], int) for v in a)
+
+
+@pytest.mark.parametrize(
+    "parameters, message",
+    [
+        ('"arm.links.segmnts" = [5]', "parameters.arm.links.segmnts: unknown link key 'segmnts'"),
+        ('"arm.links[3].segments" = [5]', "parameters.arm.links[3].segments: the base arm has links [1] to [2]"),
+        ('"trajectory.tf" = [1.0]', "parameters.trajectory.tf: unknown key 'tf' in [trajectory]"),
+        ('"solver.tol" = [1.0]', "parameters.solver.tol: unknown section 'solver'"),
+        ('"paper.degree" = [4]', "parameters.paper.degree: unknown section 'paper' for run = 'simulate'"),
+        ('"arm.payload.mass" = { distribution = "normal", mean = 0.1, std = 0.01 }', "needs study.sample = 'random'"),
+        ('"arm.payload.mass" = []', "parameters.arm.payload.mass.values must be a non-empty list"),
+        ('"arm.payload.mass" = [0.1, 0.1]', "parameters.arm.payload.mass.values repeats a value"),
+        ('"trajectory.t_f" = { start = 1.0, num = 3 }', "parameters.trajectory.t_f: give values = [...] or start, stop and num"),
+        ('"disturbances.coulomb_torque" = [0.1, 0.2]', "has no effect: disturbances.friction is off"),
+        ('"control.kp[1]" = [1.0]', "parameters.control.kp[1]: the base scenario has no control.kp list"),
+    ],
+)
+def test_bad_study_is_a_one_line_error_naming_the_key(tmp_path, parameters, message):
+    with pytest.raises(ValueError, match=None) as e:
+        study_of(tmp_path, f"[parameters]\n{parameters}\n")
+    assert message in str(e.value) and "\n" not in str(e.value)
+
+
+def test_bad_study_table_and_random_settings(tmp_path):
+    for text, message in [
+        ('[study]\nrun = "simulat"\n[parameters]\n"arm.payload.mass" = [0.1]\n', "study.run must be one of"),
+        ('[study]\nsample = "random"\nseed = 1\n[parameters]\n"arm.payload.mass" = [0.1]\n', "study.samples is needed"),
+        ('[study]\nsamples = 3\n[parameters]\n"arm.payload.mass" = [0.1]\n', "study.samples needs sample = 'random'"),
+        ('[study]\nrun = "paper"\n[parameters]\n"simulation.dt" = [0.1]\n', "unknown section 'simulation' for run = 'paper'"),
+        ('[parameters]\n', "give at least one key to vary"),
+        ('[study]\ncolour = 1\n[parameters]\n"arm.payload.mass" = [0.1]\n', "unknown key study.colour"),
+    ]:
+        with pytest.raises(ValueError) as e:
+            study_of(tmp_path, text)
+        assert message in str(e.value)
+
+
+def test_cli_rejects_a_bad_study_with_one_line_and_writes_nothing(tmp_path, capsys):
+    path = write_study(tmp_path, '[parameters]\n"arm.links.segmnts" = [5]\n')
+    out = tmp_path / "out"
+    assert main(["sweep", str(path), "-o", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("flexarm sweep: error: parameters.arm.links.segmnts") and "\n" not in err
+    assert not out.exists()
+
+
+def test_a_study_whose_every_point_is_invalid_is_an_error(tmp_path):
+    s = study_of(tmp_path, '[parameters]\n"arm.payload.mass" = [-1.0, -2.0]\n')
+    with pytest.raises(ValueError, match="no point of the study is valid; point 0: arm.payload.mass must be non-negative"):
+        s.points()
+
+
+# --- hashing -----------------------------------------------------------------------------
+
+
+def test_point_keys_hash_the_resolved_inputs(tmp_path):
+    def key(values, base=None):
+        return sweep.resolve("simulate", sweep.apply_values(base or {"trajectory": {"kind": "linear"}}, values)).key
+
+    k = key({"arm.payload.mass": 0.1})
+    assert k == key({"arm.payload.mass": 0.1})  # stable
+    assert k == key({}) == key({"arm.links.segments": 99})  # the paper's defaults, written out or not
+    assert k == key({}, {"trajectory": {"kind": "linear", "t_f": 1.0}})  # the path's default t_f
+    assert k != key({"arm.payload.mass": 0.1000001})
+    assert key({"arm.links[1].segments": 98}) != key({"arm.links[2].segments": 98})
+    assert len(k) == 16 and int(k, 16) >= 0
+
+
+def test_point_keys_follow_file_contents_not_names(tmp_path):
+    (tmp_path / "a.csv").write_text("t,tau_1,tau_2\n0,1,0\n1,1,0\n")
+    (tmp_path / "b.csv").write_text("t,tau_1,tau_2\n0,1,0\n1,1,0\n")
+    (tmp_path / "c.csv").write_text("t,tau_1,tau_2\n0,2,0\n1,2,0\n")
+    keys = [sweep.resolve("simulate", {"input": {"torque_table": str(tmp_path / f)}}).key for f in ("a.csv", "b.csv", "c.csv")]
+    assert keys[0] == keys[1] != keys[2]
+
+
+# --- one point -----------------------------------------------------------------------------
+
+
+def test_simulate_point_figures_of_merit_and_a_diverging_point(tmp_path):
+    base = {"arm": {"links": [{"segments": 4}, {"segments": 4}]}, "trajectory": {"kind": "linear", "t_f": 0.6, "extension": 0.1}}
+    spec = sweep.resolve("simulate", sweep.apply_values(base, {"control.feedforward": "rigid"}))
+    assert spec.simulation.duration == pytest.approx(0.7)  # the path's whole task
+    rec = sweep.run_point(spec, runs_dir=str(tmp_path))
+    assert rec["status"] == "ok" and rec["error"] is None
+    m = rec["metrics"]
+    assert 0 < m["max_rel_tip_error"] < 1 and m["peak_tau_1"] > m["peak_tau_2"] > 0
+
+    from flexarm_pin.results import RunResult
+
+    run = RunResult.load(tmp_path / f"{spec.key}.npz")  # the saved run gives the same figures
+    assert np.max(run.relative_tip_error()) == pytest.approx(m["max_rel_tip_error"])
+    assert np.max(np.abs(run.tau[:, 0])) == pytest.approx(m["peak_tau_1"])
+
+    (tmp_path / "huge.csv").write_text("t,tau_1,tau_2\n0,1e7,1e7\n1,1e7,1e7\n")
+    bad = sweep.resolve("simulate", {**base, "input": {"torque_table": str(tmp_path / "huge.csv")}})
+    rec = sweep.run_point(bad)
+    assert rec["status"] == "failed" and rec["error"].startswith("SimulationDiverged: simulation diverged at t =")
+
+
+def test_paper_point_on_a_small_arm(tmp_path):
+    s = study_of(
+        tmp_path,
+        '[study]\nrun = "paper"\ncase = "linear"\n[base]\narm = { links = [{ segments = 4 }, { segments = 4 }] }\n'
+        "trajectory = { t_f = 0.6, extension = 0.1 }\npaper = { max_evaluations = 1, degree = 2 }\n"
+        '[parameters]\n"control.kp[1]" = [25.0]\n',
+    )
+    (point,) = s.points()
+    assert point.spec.inputs["control"] == {"kp": [25.0, 22.0], "kd": [0.42, 0.22], "kd_pd": [4.2, 2.2]}
+    assert point.spec.inputs["disturbances"]["friction"] and point.spec.inputs["disturbances"]["cogging"]
+    rec = sweep.run_point(point.spec)
+    assert rec["status"] == "ok", rec["error"]
+    m = rec["metrics"]
+    for name in ("max_rel_tip_error_preshaped_pd", "max_rel_tip_error_pd", "max_rel_tip_error_open_loop", "cost"):
+        assert np.isfinite(m[name]) and m[name] >= 0
+    assert m["peak_tau_preshaped_pd_1"] > 0 and m["peak_tau_pd_2"] > 0 and m["optimizer_simulations"] >= 1
+
+
+# --- a study on Dask: killed midway, resumed ------------------------------------------------
+
+
+def test_study_killed_midway_resumes_without_recomputing_and_records_bad_points(tmp_path):
+    # 10 points: 4 run ~2 s each; a negative payload mass (2 points) is invalid, and a
+    # 1e7 N m torque table (4 points) diverges on the worker.
+    (tmp_path / "pulse.csv").write_text("t,tau_1,tau_2\n0,1.0,0.2\n0.3,1.0,0.2\n0.301,0,0\n")
+    (tmp_path / "huge.csv").write_text("t,tau_1,tau_2\n0,1e7,1e7\n1,1e7,1e7\n")
+    path = write_study(
+        tmp_path,
+        '[study]\nname = "resume"\n[base]\nsimulation = { duration = 20.0, tol = 0.0, dt = 5e-4, output_dt = 0.01 }\n'
+        + SMALL_ARM
+        + '[parameters]\n"arm.payload.mass" = [-0.1, 0.0, 0.1, 0.2, 0.3]\n"input.torque_table" = ["pulse.csv", "huge.csv"]\n',
+    )
+    out = tmp_path / "out"
+    points_dir = out / "points"
+    cmd = [sys.executable, "-m", "flexarm_pin.cli", "sweep", str(path), "-o", str(out), "--workers", "2"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True)
+    try:
+        deadline = time.monotonic() + 40
+        while time.monotonic() < deadline and proc.poll() is None:
+            ok = [f for f in points_dir.glob("*.json") if json.loads(f.read_text())["status"] == "ok"]
+            if ok:
+                break
+            time.sleep(0.05)
+        assert proc.poll() is None, proc.stderr.read().decode()
+        os.kill(proc.pid, signal.SIGKILL)  # a crash: no cleanup, no table
+        proc.wait(10)
+    finally:
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)  # any worker of the killed run still alive
+        except ProcessLookupError:
+            pass
+    before = {f.name: (f.stat().st_mtime_ns, f.read_bytes()) for f in points_dir.glob("*.json")}
+    assert 3 <= len(before) < 10 and not (out / "results.csv").exists()
+
+    lines = []
+    report = sweep.run_study(sweep.load_study(path), out, workers=2, progress=lines.append)
+    assert report.workers == 2 and report.total == report.distinct == 10
+    assert report.reused == len(before) and report.computed == 10 - len(before)
+    after = {f.name: (f.stat().st_mtime_ns, f.read_bytes()) for f in points_dir.glob("*.json")}
+    assert len(after) == 10 and all(after[name] == before[name] for name in before)  # not rewritten
+    assert lines[-2].startswith("[10/10]")
+
+    import csv
+
+    rows = list(csv.DictReader((out / "results.csv").open()))
+    assert [int(r["point"]) for r in rows] == list(range(10))
+    status = {(float(r["arm.payload.mass"]), Path(r["input.torque_table"]).name): r for r in rows}
+    for mass in (0.0, 0.1, 0.2, 0.3):
+        good, bad = status[(mass, "pulse.csv")], status[(mass, "huge.csv")]
+        assert good["status"] == "ok" and float(good["peak_tau_1"]) == pytest.approx(1.0, rel=1e-6)
+        assert float(good["arm.payload.mass"]) == mass and good["arm.links[2].segments"] == "6"
+        assert bad["status"] == "failed" and bad["error"].startswith("SimulationDiverged")
+    for table in ("pulse.csv", "huge.csv"):
+        r = status[(-0.1, table)]
+        assert r["status"] == "failed" and r["error"] == "ValueError: arm.payload.mass must be non-negative, got -0.1"
+    assert (out / "results.parquet").exists() == _has_pyarrow()
+    assert (out / "plots" / "heatmap_arm.payload.mass__input.torque_table.png").exists()
+
+    again = sweep.run_study(sweep.load_study(path), out, workers=2)  # finished: nothing to do, no cluster
+    assert again.computed == 0 and again.workers == 0 and again.reused == 10
+
+
+def _has_pyarrow() -> bool:
+    try:
+        import pyarrow  # noqa: F401
+    except ImportError:
+        return False
+    return True
