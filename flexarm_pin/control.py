@@ -191,6 +191,18 @@ class ControllerSum:
         return sum(part(t, q, v) for part in self.parts)
 
 
+INTEGRATOR_OPTIONS = ("tol", "dt", "order")  # keywords of integrate.simulate that choose the stepping
+
+
+def check_integrator_options(options) -> dict:
+    """``options`` (None or a mapping of INTEGRATOR_OPTIONS) as a dict, or a ValueError naming a bad key."""
+    options = {} if options is None else dict(options)
+    unknown = sorted(set(options) - set(INTEGRATOR_OPTIONS))
+    if unknown:
+        raise ValueError(f"unknown integrator option {unknown[0]!r} (allowed: {', '.join(INTEGRATOR_OPTIONS)})")
+    return options
+
+
 def simulate_pd(
     arm: ArmModel,
     pd: JointPD,
@@ -199,6 +211,7 @@ def simulate_pd(
     feedforward: Controller | None = None,
     disturbances: Disturbances = Disturbances(),
     output_dt: float = 1e-3,
+    integrator=None,
 ) -> Trajectory:
     """Simulate u = feedforward + PD (eq. 19) with the rate feedback as implicit motor dampers.
 
@@ -219,7 +232,9 @@ def simulate_pd(
     disturbances : Disturbances
         Friction and cogging acting on the motors.
     output_dt : float
-        Sampling of the trajectory, s.  The integrator's defaults (adaptive steps) apply.
+        Sampling of the trajectory, s.
+    integrator : mapping, optional
+        ``tol``, ``dt``, ``order`` for ``integrate.simulate``; its defaults (adaptive steps) otherwise.
     """
     if not np.array_equal(pd.motor_v, arm.motor_v):
         raise ValueError(f"PD motor_v {pd.motor_v.tolist()} are not the arm's motors {arm.motor_v.tolist()}")
@@ -227,5 +242,12 @@ def simulate_pd(
     vars(damped)["data"] = arm.data  # same pin.Model: share the (large) Data instead of building a second one
     split = dataclasses.replace(pd, rate_feedback=False)
     controller = split if feedforward is None else ControllerSum((feedforward, split))
-    traj = simulate(damped, duration=duration, controller=controller, disturbances=disturbances, output_dt=output_dt)
+    traj = simulate(
+        damped,
+        duration=duration,
+        controller=controller,
+        disturbances=disturbances,
+        output_dt=output_dt,
+        **check_integrator_options(integrator),
+    )
     return dataclasses.replace(traj, u=traj.u - pd.kd * traj.v[:, arm.motor_v])

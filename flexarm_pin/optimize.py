@@ -13,10 +13,12 @@ under tau_0 + w(t) sum_h a_h p_h(t) and compares the link ends with x_d:
 
 discretized by the trapezoidal rule on the samples, so that J = sum r^2 with
 residuals r_k = sqrt(R w_k / 2) e_k (w_k the trapezoid weights, dt inside, dt/2 at the ends).
-The runs inside the optimization use fixed integration steps (``dt``, 1 ms by
-default): an adaptive step sequence changes with the coefficients, which would
-make J jagged at the scale of finite-difference steps.  On the paper's arm, 1 ms
-steps put the link ends within about 1.5 mm of a tight adaptive run.
+The runs use the integrator's defaults (adaptive steps) unless the problem's
+``integrator`` options say otherwise.  The adaptive step sequence moves with
+the coefficients, which adds noise to a finite-difference Jacobian: on the
+paper's arm its columns agree with central differences to 2e-5 .. 4e-4
+(relative), against 1e-6 with fixed steps, which is ample for Gauss-Newton;
+fixed 1 ms BDF2 steps, in turn, put the link ends 1.1 mm off (adaptive: 0.01 mm).
 
 Optimizers, behind ``optimize_shaping(problem, method=...)``:
 
@@ -49,7 +51,7 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import OptimizeResult, least_squares, minimize
 
-from .control import TorqueTable
+from .control import TorqueTable, check_integrator_options
 from .integrate import SimulationDiverged, Trajectory, simulate
 from .model import ArmModel
 from .rigid import rigid_torques
@@ -61,7 +63,6 @@ METHODS = ("least_squares", "nelder_mead")
 FD_TORQUE_STEP = 1e-6  # N m: peak torque change of a finite-difference step, ~sqrt(eps) of the torques
 SIMPLEX_TORQUE_STEP = 0.5  # N m: peak torque change of an initial Nelder-Mead simplex edge
 MAX_WORKERS = 2  # a 2 x 99 arm's Pinocchio Data is ~0.5 GB per process
-OPTIMIZATION_DT = 1e-3  # s, fixed integration step of the runs inside the optimization
 
 
 @dataclass(frozen=True, eq=False)
@@ -78,7 +79,7 @@ class ShapingProblem:
     ends_desired: np.ndarray  # (K, N, 2), m, x_d of eq. 16
     basis: Basis
     weights: np.ndarray  # (2N,), R diagonal for (x, y) of every link end, base to tip
-    dt: float = OPTIMIZATION_DT  # s, fixed integration step
+    integrator: dict = field(default_factory=dict)  # tol, dt, order for integrate.simulate; empty: its defaults
 
     @classmethod
     def from_path(
@@ -89,7 +90,7 @@ class ShapingProblem:
         *,
         weights=PAPER_WEIGHTS,
         output_dt: float = 1e-3,
-        dt: float = OPTIMIZATION_DT,
+        integrator=None,
     ) -> "ShapingProblem":
         """The problem for ``arm`` following ``path`` (eqs. 20-22), corrections in ``basis``.
 
@@ -105,8 +106,8 @@ class ShapingProblem:
             Diagonal of R, 1/(m^2 s) (the paper: 10, 10, 100, 100).
         output_dt : float
             Sampling of the link ends in J, s.
-        dt : float
-            Fixed integration step, s (at most ``output_dt``).
+        integrator : mapping, optional
+            ``tol``, ``dt``, ``order`` for ``integrate.simulate``; its defaults otherwise.
         """
         if not np.isclose(basis.t_f, path.t_f, rtol=1e-12, atol=0.0):
             raise ValueError(f"basis t_f = {basis.t_f} s differs from the path's t_f = {path.t_f} s")
@@ -116,7 +117,8 @@ class ShapingProblem:
         if not (np.isfinite(output_dt) and output_dt > 0):
             raise ValueError(f"output_dt must be positive and finite, got {output_dt!r}")
         t = np.arange(int(np.floor(path.duration / output_dt + 1e-9)) + 1) * output_dt
-        return cls(arm.urdf, t, rigid_torques(arm, path, t), ends_desired(path, t), basis, weights, dt)
+        options = check_integrator_options(integrator)
+        return cls(arm.urdf, t, rigid_torques(arm, path, t), ends_desired(path, t), basis, weights, options)
 
     @property
     def n_motors(self) -> int:
@@ -138,14 +140,13 @@ class ShapingProblem:
         return self.tau_rigid + self.basis.correction(self.t, self.coefficients(x))
 
     def simulate(self, arm: ArmModel, x) -> Trajectory:
-        """The open-loop run under ``torques(x)``, no disturbances, fixed steps ``dt``, sampled on ``t``."""
+        """The open-loop run under ``torques(x)``, no disturbances, sampled on ``t``."""
         return simulate(
             arm,
             duration=self.t[-1],
             controller=TorqueTable(self.t, self.torques(x)),
             output_dt=self.t[1] - self.t[0],
-            dt=self.dt,
-            tol=None,
+            **self.integrator,
         )
 
     def residuals_of(self, ends) -> np.ndarray:
@@ -189,7 +190,7 @@ class ShapingProblem:
         h.update(self.urdf.encode())
         for a in (self.t, self.tau_rigid, self.ends_desired, self.weights):
             h.update(np.ascontiguousarray(a, dtype=float).tobytes())
-        h.update(json.dumps([self.basis.name, int(self.basis.degree), float(self.basis.t_f), float(self.dt)]).encode())
+        h.update(json.dumps([self.basis.name, int(self.basis.degree), float(self.basis.t_f), self.integrator], sort_keys=True).encode())
         return h.hexdigest()
 
 

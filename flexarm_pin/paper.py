@@ -11,10 +11,10 @@ output directory, writes there: ``summary.json``, the runs ``open_loop.npz``
 (``plots``), ``report.md`` and ``replay.html``.  Every number of the summary
 is recomputable from the saved runs (tests/test_paper.py recomputes them).
 
-Integration: the optimization and the open-loop run use fixed 1 ms steps (J must
-be smooth in the coefficients, see ``optimize``); the two closed loops use the
-project's default adaptive integrator (friction stick-slip).  The relative tip
-error is |tip - tip_desired| / (l1 + l2) over the whole run, [0, t_f + extension].
+All runs use the same integrator settings (the adaptive defaults unless
+``integrator`` says otherwise); the closed loops put the PD's rate feedback into
+implicit motor dampers (``control.simulate_pd``).  The relative tip error is
+|tip - tip_desired| / (l1 + l2) over the whole run, [0, t_f + extension].
 """
 
 from __future__ import annotations
@@ -31,7 +31,7 @@ import numpy as np
 from .control import JointPD, JointReference, TorqueTable, check_gains, simulate_pd
 from .fileio import write_text_atomic
 from .model import ArmModel
-from .optimize import OPTIMIZATION_DT, IterationLog, ShapingProblem, optimize_shaping
+from .optimize import IterationLog, ShapingProblem, optimize_shaping
 from .params import ArmParams
 from .results import RunResult
 from .shaping import make_basis
@@ -97,7 +97,7 @@ def run_case(
     optimizer: str = "least_squares",
     max_evaluations: int | None = None,
     workers: int = 2,
-    dt: float = OPTIMIZATION_DT,
+    integrator=None,
     out_dir: str | Path | None = None,
     progress: Progress | None = None,
 ) -> dict:
@@ -129,8 +129,8 @@ def run_case(
         Simulation budget of the optimizer (see ``optimize_shaping``).
     workers : int
         Processes for the least-squares Jacobian (0 to 2).
-    dt : float
-        Fixed integration step of the optimization and the open-loop run, s.
+    integrator : mapping, optional
+        ``tol``, ``dt``, ``order`` for ``integrate.simulate`` in every run; its defaults otherwise.
     out_dir : path, optional
         Where to write the summary, runs, figures, report and replay; nothing is
         written if omitted.  An interrupted optimization leaves its checkpoint
@@ -161,7 +161,7 @@ def run_case(
     out_dir = None if out_dir is None else Path(out_dir)
 
     model = ArmModel.from_params(params)
-    problem = ShapingProblem.from_path(model, path, shaping, dt=dt)
+    problem = ShapingProblem.from_path(model, path, shaping, integrator=integrator)
     say(f"{case}: {problem.n_parameters} coefficients ({shaping.name}, n_d = {shaping.degree}), optimizer {optimizer}")
 
     def report_iteration(entry: IterationLog) -> None:
@@ -210,7 +210,15 @@ def _simulate_runs(model, problem: ShapingProblem, x, path: TipPath, gains, dist
     runs = {"open_loop": open_loop}
     runs["preshaped_pd"] = RunResult.from_trajectory(
         model,
-        simulate_pd(model, closed, feedforward=TorqueTable(t, tau_d), duration=t[-1], disturbances=disturbances, output_dt=output_dt),
+        simulate_pd(
+            model,
+            closed,
+            feedforward=TorqueTable(t, tau_d),
+            duration=t[-1],
+            disturbances=disturbances,
+            output_dt=output_dt,
+            integrator=problem.integrator,
+        ),
         ends_desired=problem.ends_desired,
         meta={**meta, "run": "preshaped_pd", "kp": gains["kp"], "kd": gains["kd"], "disturbances": asdict(disturbances)},
     )
@@ -218,7 +226,9 @@ def _simulate_runs(model, problem: ShapingProblem, x, path: TipPath, gains, dist
     baseline = JointPD(JointReference(t, theta, dtheta), motor, kp=gains["kp"], kd=gains["kd_pd"])
     runs["pd"] = RunResult.from_trajectory(
         model,
-        simulate_pd(model, baseline, duration=t[-1], disturbances=disturbances, output_dt=output_dt),
+        simulate_pd(
+            model, baseline, duration=t[-1], disturbances=disturbances, output_dt=output_dt, integrator=problem.integrator
+        ),
         ends_desired=problem.ends_desired,
         meta={**meta, "run": "pd", "kp": gains["kp"], "kd": gains["kd_pd"], "disturbances": asdict(disturbances)},
     )
@@ -261,7 +271,7 @@ def _summary(case, path: TipPath, problem: ShapingProblem, result, runs, gains, 
         "kd_pd": gains["kd_pd"].tolist(),
         "disturbances": asdict(disturbances),
         "segments": [link.segments for link in params.links],
-        "optimization_dt": problem.dt,
+        "integrator": problem.integrator or "defaults of integrate.simulate",
         "output_dt": float(problem.t[1] - problem.t[0]),
         "paper": {
             "max_rel_tip_error_preshaped_pd": PAPER_MAX_REL_TIP_ERROR_PRESHAPED_PD,

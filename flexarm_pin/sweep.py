@@ -25,16 +25,38 @@ A study file::
     # "lognormal" (median, sigma of ln x), "choice" (values = [...])
 
 Keys are dotted scenario keys: ``arm.links.X`` (all links), ``arm.links[i].X``
-(1-based), ``arm.payload.X``, ``simulation.X``, ``disturbances.X``,
-``trajectory.X``, ``control.kp`` / ``control.kp[i]`` and, for ``run = "paper"``,
-``paper.X``.  A key that does not exist is an error naming it; a value that makes
-a point invalid (a negative mass) fails that point only.
+(1-based), ``arm.payload.X``, ``arm.urdf``, ``simulation.X``, ``input.torque_table``,
+``disturbances.X``, ``trajectory.X``, ``control.X`` / ``control.kp[i]`` and, for
+``run = "paper"``, ``paper.X``.  A key that does not exist is an error naming it; a
+value that makes a point invalid (a negative mass) fails that point only.
+
+What a point runs:
+
+* ``simulate``: the scenario as ``flexarm simulate`` reads it, plus a ``[control]``
+  table: ``feedforward = "rigid"`` (the rigid torques tau_0 of the desired path) and
+  ``kp``, ``kd`` (collocated PD on the path's rigid joint angles, as
+  ``control.simulate_pd``), summed with the torque table if any.  With a
+  ``[trajectory]`` and no ``simulation.duration`` the run lasts t_f + extension.
+  Figures: ``max_rel_tip_error`` (with a trajectory), ``final_rel_tip_error``,
+  ``peak_tau_<i>`` (max |commanded torque|, N m), ``steps``.
+* ``paper``: ``paper.run_case`` on the scenario's two-link arm; its base is the
+  paper's case (``study.case``, linear by default), friction and cogging on and
+  the paper's gains (``control.kp``, ``kd``, ``kd_pd``); ``[paper]`` holds
+  ``basis``, ``degree``, ``optimizer``, ``max_evaluations``.  Figures: the three
+  ``max_rel_tip_error_*``, ``cost``, ``peak_tau_<run>_<i>``, the optimizer's status.
+
+In both, ``simulation.dt``, ``tol`` (0: fixed steps) and ``order`` go to the
+integrator when given (its defaults otherwise).
 
 Each point is keyed by a hash of its resolved inputs (every parameter after the
 defaults are filled in, the URDF and torque-table contents), so a point is never
 computed twice: ``run_study`` writes ``DIR/points/<hash>.json`` as soon as a point
 finishes, and a rerun (after an interruption, a crash or a change of the study)
-computes only the points that have no file yet.
+computes only the points that have no file yet.  Points run in Dask worker
+processes (``dask.distributed``): a ``LocalCluster`` of one single-threaded worker
+per core by default, fewer when the arm's Pinocchio ``Data`` (about 64 nv^3 bytes)
+would not fit in memory, or any cluster given by its scheduler's address.  A worker
+keeps the last ``ArmModel`` (and its ``Data``) it built and reuses it.
 """
 
 from __future__ import annotations
@@ -87,7 +109,8 @@ DISTRIBUTIONS = {
 STUDY_KEYS = {"name", "run", "scenario", "case", "sample", "samples", "seed", "save_runs"}
 CONTROL_KEYS = {"simulate": {"kp", "kd", "feedforward"}, "paper": {"kp", "kd", "kd_pd"}}
 FEEDFORWARDS = ("none", "rigid")
-PAPER_KEYS = {"basis", "degree", "optimizer", "max_evaluations", "dt"}
+PAPER_KEYS = {"basis", "degree", "optimizer", "max_evaluations"}
+INTEGRATOR_KEYS = ("dt", "tol", "order")  # [simulation] keys that choose the stepping (integrate.simulate)
 INTEGER_KEYS = {"segments", "cogging_poles", "elbow", "degree", "max_evaluations", "order"}
 PATH_KEYS = {("arm", "urdf"), ("input", "torque_table")}
 POINTS_DIR = "points"
@@ -260,6 +283,7 @@ def _sections(run: str) -> dict[str, set[str] | None]:
     if run == "paper":
         return {
             "arm": None,
+            "simulation": set(INTEGRATOR_KEYS),
             "disturbances": dist_keys,
             "trajectory": {"kind", "t_f", "extension"},
             "control": CONTROL_KEYS["paper"],
@@ -480,7 +504,8 @@ class PointSpec:
     urdf: str  # the arm's URDF text
     disturbances: Disturbances
     trajectory: TrajectorySettings | None
-    simulation: SimulationSettings | None = None  # simulate
+    simulation: SimulationSettings | None = None  # simulate: duration and output_dt
+    integrator: dict = field(default_factory=dict)  # tol, dt, order given by the scenario (integrate.simulate's defaults otherwise)
     torque_table: tuple[np.ndarray, np.ndarray] | None = None  # simulate: (t (K,), tau (K, N))
     control: dict = field(default_factory=dict)  # kp, kd (and kd_pd, feedforward), resolved
     paper: dict = field(default_factory=dict)  # basis, degree, optimizer, max_evaluations, dt
@@ -564,11 +589,6 @@ def _resolve_simulate(sc, scenario: dict, control: dict, inputs: dict, urdf: str
     traj = _resolve_trajectory(sc)
     if traj is None and ("kp" in control or control.get("feedforward") == "rigid"):
         raise ValueError("control needs a [trajectory] (PD and rigid feedforward follow its desired path)")
-    if "kp" in control:
-        fixed = sorted({"dt", "tol", "order"} & set(scenario.get("simulation", {})))
-        if fixed:
-            # control.simulate_pd (rate feedback as implicit motor dampers) runs on the integrator's defaults
-            raise ValueError(f"simulation.{fixed[0]} cannot be set together with control.kp (PD runs use the integrator's defaults)")
     sim = sc.simulation
     if traj is not None and "duration" not in scenario.get("simulation", {}):
         # a task-time sweep must simulate the whole task: the duration follows the path
@@ -580,14 +600,24 @@ def _resolve_simulate(sc, scenario: dict, control: dict, inputs: dict, urdf: str
         tt = TorqueTable.from_csv(sc.torque_table)
         table = (tt.t, tt.tau)
         inputs["input"] = {"torque_table_sha256": _sha(sc.torque_table.read_bytes())}
-    inputs["simulation"] = asdict(sim)
+    inputs["simulation"] = {"duration": sim.duration, "output_dt": sim.output_dt}
+    inputs["integrator"] = integrator = _integrator(sc, scenario)
     inputs["trajectory"] = None if traj is None else asdict(traj)
     inputs["control"] = control
-    return PointSpec("simulate", inputs, sc.arm, urdf, sc.disturbances, traj, sim, table, control)
+    return PointSpec("simulate", inputs, sc.arm, urdf, sc.disturbances, traj, sim, integrator, table, control)
+
+
+def _integrator(sc, scenario: dict) -> dict:
+    """The stepping options the scenario gives (tol = 0: fixed steps), for integrate.simulate."""
+    given = scenario.get("simulation", {})
+    out = {k: getattr(sc.simulation, k) for k in INTEGRATOR_KEYS if k in given}
+    if "tol" in out and out["tol"] == 0:
+        out["tol"] = None  # integrate.simulate's fixed steps
+    return out
 
 
 def _resolve_paper(sc, scenario: dict, control: dict, inputs: dict, urdf: str) -> PointSpec:
-    from .optimize import METHODS, OPTIMIZATION_DT
+    from .optimize import METHODS
     from .paper import KD, KD_PD, KP, PAPER_DEGREE
     from .shaping import BASES
 
@@ -609,16 +639,13 @@ def _resolve_paper(sc, scenario: dict, control: dict, inputs: dict, urdf: str) -
         if x is not None and (isinstance(x, bool) or not isinstance(x, int) or x < low):
             raise ValueError(f"paper.{name} must be an integer of at least {low}, got {x!r}")
         paper[name] = x
-    dt = _finite(p.get("dt", OPTIMIZATION_DT), "paper.dt")
-    if dt <= 0:
-        raise ValueError(f"paper.dt must be positive, got {dt!r}")
-    paper["dt"] = dt
     for name, default in (("kp", KP), ("kd", KD), ("kd_pd", KD_PD)):
         control.setdefault(name, [float(x) for x in default])
     inputs["trajectory"] = {k: v for k, v in asdict(traj).items() if k != "elbow"}
     inputs["control"] = control
     inputs["paper"] = paper
-    return PointSpec("paper", inputs, sc.arm, urdf, sc.disturbances, traj, control=control, paper=paper)
+    inputs["integrator"] = integrator = _integrator(sc, scenario)
+    return PointSpec("paper", inputs, sc.arm, urdf, sc.disturbances, traj, integrator=integrator, control=control, paper=paper)
 
 
 def _disturbance_inputs(d: Disturbances) -> dict:
@@ -664,7 +691,8 @@ def run_point(spec: PointSpec, *, runs_dir: str | None = None) -> dict:
     Returns
     -------
     dict
-        ``key``, ``status`` ("ok" or "failed"), ``error`` (one line or None),
+        ``key``, ``status`` ("ok"; "failed": diverged or invalid, final; "error":
+        any other exception, retried by the next run), ``error`` (one line or None),
         ``metrics`` (figures of merit), ``wall_time_s``, ``host``, ``pid``.
     """
     from .integrate import SimulationDiverged
@@ -677,10 +705,10 @@ def run_point(spec: PointSpec, *, runs_dir: str | None = None) -> dict:
             metrics = _run_simulate(spec, runs_dir)
         else:
             metrics = _run_paper(spec, runs_dir)
-    except (SimulationDiverged, ValueError) as e:
+    except (SimulationDiverged, ValueError) as e:  # the point's own inputs: final
         status, error = "failed", f"{type(e).__name__}: {_one_line(e)}"
-    except Exception as e:  # a point must never stop the study; the record names what happened
-        status, error = "failed", f"{type(e).__name__}: {_one_line(e)}"
+    except Exception as e:  # anything else (a bug, memory): recorded, and retried by the next run
+        status, error = "error", f"{type(e).__name__}: {_one_line(e)}"
     return {
         "key": spec.key,
         "status": status,
@@ -699,7 +727,7 @@ def _peaks(prefix: str, tau: np.ndarray) -> dict:
 def _run_simulate(spec: PointSpec, runs_dir: str | None) -> dict:
     from .commands.simulate import desired_path
     from .control import ControllerSum, JointPD, JointReference, TorqueTable, simulate_pd
-    from .integrate import DEFAULT_DT, DEFAULT_TOL, simulate
+    from .integrate import simulate
     from .results import RunResult
     from .rigid import rigid_torques
     from .trajectories import ends_desired, joint_desired
@@ -724,18 +752,15 @@ def _run_simulate(spec: PointSpec, runs_dir: str | None) -> dict:
     ff = ControllerSum(tuple(feedforward)) if feedforward else None
     if pd is not None:
         # as the paper's closed loops: the rate feedback becomes an implicit motor damper
-        traj = simulate_pd(arm, pd, duration=sim.duration, feedforward=ff, disturbances=spec.disturbances, output_dt=sim.output_dt)
+        traj = simulate_pd(
+            arm, pd, duration=sim.duration, feedforward=ff, disturbances=spec.disturbances,
+            output_dt=sim.output_dt, integrator=spec.integrator,
+        )  # fmt: skip
     else:
         traj = simulate(
-            arm,
-            duration=sim.duration,
-            controller=ff,
-            disturbances=spec.disturbances,
-            output_dt=sim.output_dt,
-            dt=DEFAULT_DT if sim.dt is None else sim.dt,
-            tol=DEFAULT_TOL if sim.tol is None else (sim.tol or None),
-            order=sim.order,  # as ``flexarm simulate``
-        )
+            arm, duration=sim.duration, controller=ff, disturbances=spec.disturbances,
+            output_dt=sim.output_dt, **spec.integrator,
+        )  # fmt: skip
     if traj.status != "ok":
         raise RuntimeError(f"simulation {traj.status} at t = {traj.t[-1]:.3f} s")
     result = RunResult.from_trajectory(
@@ -775,7 +800,7 @@ def _run_paper(spec: PointSpec, runs_dir: str | None) -> dict:
             optimizer=spec.paper["optimizer"],
             max_evaluations=spec.paper["max_evaluations"],
             workers=0,  # the sweep's parallelism is across points (and Dask workers cannot fork)
-            dt=spec.paper["dt"],
+            integrator=spec.integrator or None,
             out_dir=out,
         )
         peaks = {}
@@ -808,7 +833,8 @@ class StudyReport:
     distinct: int  # distinct hashes among them
     reused: int  # distinct points already finished before this run (not recomputed)
     computed: int  # distinct points computed now
-    failed: int  # points whose record says failed (now or before)
+    failed: int  # points whose record says failed (invalid or diverged; now or before)
+    errors: int  # points that raised anything else or lost their worker (retried by the next run)
     wall_time_s: float  # the whole call
     compute_time_s: float  # from the first point submitted to the last finished (workers ready and warm)
     table: Path
@@ -834,7 +860,11 @@ def default_workers(nv: int) -> int:
 
 
 def read_points(out_dir: str | Path) -> dict[str, dict]:
-    """Finished point records in ``DIR/points``, by key (unreadable files are ignored: recomputed)."""
+    """Finished point records in ``DIR/points``, by key: status "ok" or "failed" (final).
+
+    Records of status "error" (an unexpected exception, a lost worker) and unreadable
+    files are left out, so that their points are computed again.
+    """
     records = {}
     for f in sorted((Path(out_dir) / POINTS_DIR).glob("*.json")):
         try:
@@ -931,10 +961,12 @@ def run_study(
     if todo:
         n_workers, compute = _execute(study, todo, records, out_dir, by_key, scheduler, workers, done, say)
     table, plots = write_results(study, points, records, out_dir)
-    failed = sum(1 for p in points if records.get(p.key, {}).get("status") == "failed")
-    say(f"{study.name}: {len(by_key) - failed} ok, {failed} failed; wrote {table}")
+    status = [records.get(p.key, {}).get("status") for p in points]
+    failed, errors = status.count("failed"), status.count("error")
+    say(f"{study.name}: {status.count('ok')} ok, {failed} failed, {errors} errors (rerun to retry them); wrote {table}")
     return StudyReport(
-        out_dir, len(points), len(by_key), reused, len(todo), failed, time.perf_counter() - start, compute, table, plots, n_workers
+        out_dir, len(points), len(by_key), reused, len(todo), failed, errors, time.perf_counter() - start, compute, table, plots,
+        n_workers,
     )
 
 
@@ -995,12 +1027,12 @@ def _execute(study, todo, records, out_dir: Path, by_key, scheduler, workers, do
                 p = futures[fut]
                 try:
                     record = fut.result()
-                except Exception as e:  # the worker died (memory, crash) or the task was lost
-                    record = {"key": p.key, "status": "failed", "error": f"{type(e).__name__}: {_one_line(e)}", "metrics": {}}
+                except Exception as e:  # the worker died (memory, crash) or the task was lost: retried next run
+                    record = {"key": p.key, "status": "error", "error": f"{type(e).__name__}: {_one_line(e)}", "metrics": {}}
                 records[p.key] = record
                 _write_point(out_dir, p, record)
                 done += 1
-                what = "ok" if record["status"] == "ok" else f"FAILED ({record['error']})"
+                what = "ok" if record["status"] == "ok" else f"{record['status'].upper()} ({record['error']})"
                 values = ", ".join(f"{k} = {_fmt(v)}" for k, v in p.values.items())
                 say(f"[{done}/{total}] point {p.index} ({values}): {what}, {record.get('wall_time_s', 0.0):.1f} s")
         except BaseException:

@@ -16,6 +16,7 @@ from flexarm_pin.shaping import make_basis
 from flexarm_pin.trajectories import linear_path
 
 PATH = linear_path(0.5, 0.5, t_f=0.6, extension=0.2)
+FAST = {"tol": None, "dt": 4e-3, "order": 2}  # fixed steps: 10x faster than adaptive on this small arm
 
 
 @pytest.fixture(scope="module")
@@ -25,7 +26,7 @@ def arm() -> ArmModel:
 
 @pytest.fixture(scope="module")
 def problem(arm) -> ShapingProblem:
-    return ShapingProblem.from_path(arm, PATH, make_basis("legendre", degree=2, t_f=PATH.t_f), output_dt=4e-3, dt=4e-3)
+    return ShapingProblem.from_path(arm, PATH, make_basis("legendre", degree=2, t_f=PATH.t_f), output_dt=4e-3, integrator=FAST)
 
 
 def test_cost_is_eq_16_by_the_trapezoidal_rule(problem):

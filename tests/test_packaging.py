@@ -25,6 +25,8 @@ def test_wheel_ships_templates_and_generates_outside_the_checkout(tmp_path):
     names = zipfile.ZipFile(wheel).namelist()
     templates = sorted(n for n in names if n.startswith("flexarm_pin/urdf_templates/") and n.endswith(".xml"))
     assert templates == sorted(f"flexarm_pin/urdf_templates/{p.name}" for p in (ROOT / "urdf_templates").glob("*.xml"))
+    modules = {p.relative_to(ROOT).as_posix() for p in (ROOT / "flexarm_pin").rglob("*.py")}
+    assert modules <= set(names), sorted(modules - set(names))  # every subpackage (commands/) too
     target = tmp_path / "site"
     subprocess.run(
         [sys.executable, "-m", "pip", "install", "--no-deps", "-q", "--target", str(target), str(wheel)],
@@ -34,6 +36,7 @@ def test_wheel_ships_templates_and_generates_outside_the_checkout(tmp_path):
     code = (
         "import flexarm_pin, flexarm_pin.urdf as u, flexarm_pin.params as p; "
         "assert flexarm_pin.__file__.startswith(%r), flexarm_pin.__file__; "
+        "import flexarm_pin.cli as c; c.build_parser(); "
         "print(len(u.arm_to_urdf(p.paper_arm(segments=3))))" % str(target)
     )
     env = {**os.environ, "PYTHONPATH": str(target)}

@@ -107,7 +107,8 @@ def test_bad_study_table_and_random_settings(tmp_path):
         ('[study]\nrun = "simulat"\n[parameters]\n"arm.payload.mass" = [0.1]\n', "study.run must be one of"),
         ('[study]\nsample = "random"\nseed = 1\n[parameters]\n"arm.payload.mass" = [0.1]\n', "study.samples is needed"),
         ('[study]\nsamples = 3\n[parameters]\n"arm.payload.mass" = [0.1]\n', "study.samples needs sample = 'random'"),
-        ('[study]\nrun = "paper"\n[parameters]\n"simulation.dt" = [0.1]\n', "unknown section 'simulation' for run = 'paper'"),
+        ('[study]\nrun = "paper"\n[parameters]\n"input.torque_table" = ["a.csv"]\n', "unknown section 'input' for run = 'paper'"),
+        ('[study]\nrun = "paper"\n[parameters]\n"simulation.duration" = [2.0]\n', "unknown key 'duration' in [simulation]"),
         ('[parameters]\n', "give at least one key to vary"),
         ('[study]\ncolour = 1\n[parameters]\n"arm.payload.mass" = [0.1]\n', "unknown key study.colour"),
     ]:

@@ -43,6 +43,6 @@ def run(args: argparse.Namespace) -> int:
     report = run_study(study, args.output, scheduler=args.scheduler, workers=args.workers, retry_failed=args.retry_failed, progress=say)
     print(
         f"{study.name}: {report.total} points, {report.computed} computed, {report.reused} reused, "
-        f"{report.failed} failed; {report.wall_time_s:.0f} s; wrote {report.table}"
+        f"{report.failed} failed, {report.errors} errors; {report.wall_time_s:.0f} s; wrote {report.table}"
     )
     return 0
