@@ -59,11 +59,13 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"{n} workers: {r.failed} failed, {r.errors} errors of {r.computed}", file=sys.stderr)
                 return 1
             reports[n] = r
-            per_point = sum(rec["wall_time_s"] for rec in sweep.read_points(tmp / f"out{n}").values()) / args.points
+            records = sweep.read_points(tmp / f"out{n}").values()
+            per_point = sum(rec["wall_time_s"] for rec in records) / args.points
+            cpu = sum(rec["cpu_time_s"] for rec in records)
             per_point_time[n] = per_point
             print(
                 f"{n} worker(s): compute {r.compute_time_s:6.1f} s, whole run {r.wall_time_s:6.1f} s, "
-                f"{per_point:.2f} s per point; {load()}",
+                f"{per_point:.2f} s per point, workers busy {cpu / r.compute_time_s:.2f} cores on average; {load()}",
                 flush=True,
             )
         one, many = reports[1], reports[args.workers]

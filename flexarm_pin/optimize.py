@@ -39,9 +39,7 @@ from __future__ import annotations
 import hashlib
 import json
 import multiprocessing
-import os
 import signal
-import tempfile
 import time
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
@@ -52,6 +50,7 @@ import numpy as np
 from scipy.optimize import OptimizeResult, least_squares, minimize
 
 from .control import TorqueTable, check_integrator_options
+from .fileio import write_text_atomic
 from .integrate import SimulationDiverged, Trajectory, simulate
 from .model import ArmModel
 from .rigid import rigid_torques
@@ -63,6 +62,8 @@ METHODS = ("least_squares", "nelder_mead")
 FD_TORQUE_STEP = 1e-6  # N m: peak torque change of a finite-difference step, ~sqrt(eps) of the torques
 SIMPLEX_TORQUE_STEP = 0.5  # N m: peak torque change of an initial Nelder-Mead simplex edge
 MAX_WORKERS = 2  # a 2 x 99 arm's Pinocchio Data is ~0.5 GB per process
+LS_EVALUATIONS = 40  # default budget of least-squares residual evaluations (~ iterations; each adds a Jacobian)
+LS_XTOL = 1e-10  # relative step below which least squares stops
 
 
 @dataclass(frozen=True, eq=False)
@@ -237,18 +238,6 @@ class ShapingResult(OptimizeResult):
     """
 
 
-def _atomic_write_json(path: Path, obj) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as f:
-            json.dump(obj, f)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
 @dataclass
 class _Tracker:
     """Counts simulations, keeps the best point and the log, writes checkpoints."""
@@ -258,13 +247,17 @@ class _Tracker:
     checkpoint: Path | None
     progress: Progress | None
     x_best: np.ndarray
+    fingerprint: str = field(init=False, default="")  # of the problem, recorded in the checkpoint
     cost_best: float = np.inf
     nfev: int = 0
     log: list = field(default_factory=list)
     start: float = 0.0
 
-    def evaluated(self, x: np.ndarray, cost: float, count: int = 1) -> None:
-        self.nfev += count
+    def __post_init__(self) -> None:
+        self.fingerprint = self.problem.fingerprint()
+
+    def evaluated(self, x: np.ndarray, cost: float) -> None:
+        self.nfev += 1
         if cost < self.cost_best:
             self.cost_best, self.x_best = cost, np.array(x, dtype=float)
 
@@ -272,17 +265,15 @@ class _Tracker:
         entry = IterationLog(len(self.log) + 1, self.cost_best, self.nfev, time.perf_counter() - self.start)
         self.log.append(entry)
         if self.checkpoint is not None:
-            _atomic_write_json(
-                self.checkpoint,
-                {
-                    "fingerprint": self.problem.fingerprint(),
-                    "method": self.method,
-                    "x": self.x_best.tolist(),
-                    "cost": self.cost_best,
-                    "nfev": self.nfev,
-                    "log": [asdict(e) for e in self.log],
-                },
-            )
+            state = {
+                "fingerprint": self.fingerprint,
+                "method": self.method,
+                "x": self.x_best.tolist(),
+                "cost": self.cost_best,
+                "nfev": self.nfev,
+                "log": [asdict(e) for e in self.log],
+            }
+            write_text_atomic(self.checkpoint, json.dumps(state))
         if self.progress is not None:
             self.progress(entry)
 
@@ -299,7 +290,7 @@ def _resume(tracker: _Tracker) -> None:
         nfev, cost, fingerprint, method = int(state["nfev"]), float(state["cost"]), state["fingerprint"], state["method"]
     except (OSError, ValueError, KeyError, TypeError) as e:
         raise ValueError(f"cannot resume from checkpoint {path}: {e}") from e
-    if fingerprint != tracker.problem.fingerprint() or method != tracker.method or x.shape != tracker.x_best.shape:
+    if fingerprint != tracker.fingerprint or method != tracker.method or x.shape != tracker.x_best.shape:
         raise ValueError(f"checkpoint {path} belongs to another problem or optimizer: delete it to start afresh")
     tracker.x_best, tracker.cost_best, tracker.nfev, tracker.log = x, cost, nfev, log
 
@@ -380,7 +371,7 @@ def optimize_shaping(
     arm: ArmModel | None = None,
     x0=None,
     max_evaluations: int | None = None,
-    tolerance: float = 1e-6,
+    tolerance: float = 1e-3,
     workers: int = MAX_WORKERS,
     progress: Progress | None = None,
     checkpoint: str | Path | None = None,
@@ -399,13 +390,15 @@ def optimize_shaping(
     x0 : array_like, (N (n_d + 1),), optional
         Start; zero (the rigid torques alone) by default.  A checkpoint overrides it.
     max_evaluations : int, optional
-        Budget of simulations (least squares: of residual evaluations, not
-        counting Jacobian columns); 100 N (n_d + 1) for least squares and
-        300 N (n_d + 1) for Nelder-Mead by default.
+        Budget of simulations of this call (least squares: of residual
+        evaluations, about one per iteration, not counting Jacobian columns);
+        LS_EVALUATIONS (40) for least squares and 300 N (n_d + 1) for Nelder-Mead by default.
     tolerance : float
-        Relative tolerance: least squares stops when J or x change by less
-        (ftol = xtol); Nelder-Mead when the simplex's J spread is below
-        tolerance J and its extent below tolerance |x|.
+        Relative tolerance: least squares stops when a step lowers J by less
+        than tolerance J (scipy's ftol; its xtol is LS_XTOL, tiny, because a
+        short step after a rejected one is no sign of convergence);
+        Nelder-Mead when the simplex's J spread is below tolerance J(x0) and
+        its extent below tolerance |x|.
     workers : int
         Processes for the Jacobian columns (least squares), at most 2; 0 or 1
         computes them in this process.
@@ -440,7 +433,7 @@ def optimize_shaping(
     scipy_result = None
     try:
         if method == "least_squares":
-            scipy_result = _least_squares(problem, evaluator, tracker, x_start, max_evaluations or 100 * n, tolerance)
+            scipy_result = _least_squares(problem, evaluator, tracker, x_start, max_evaluations or LS_EVALUATIONS, tolerance)
         else:
             scipy_result = _nelder_mead(problem, evaluator, tracker, x_start, max_evaluations or 300 * n, tolerance)
     except KeyboardInterrupt:
@@ -490,7 +483,7 @@ def _least_squares(problem, evaluator: _Evaluator, tracker: _Tracker, x0, max_nf
         method="trf",
         x_scale="jac",
         ftol=tolerance,
-        xtol=tolerance,
+        xtol=LS_XTOL,
         gtol=1e-12,
         max_nfev=max_nfev,
         callback=lambda intermediate_result: tracker.iteration(),

@@ -42,7 +42,11 @@ CASES = ("linear", "parabolic")
 KP = (25.0, 22.0)  # N m/rad, eq. 19 and the baseline
 KD = (0.42, 0.22)  # N m s/rad, eq. 19
 KD_PD = (4.2, 2.2)  # N m s/rad, the plain-PD baseline
-PAPER_DEGREE = {"linear": 6, "parabolic": 8}  # n_d of eq. 17
+PAPER_DEGREE = {"linear": 6, "parabolic": 8}  # n_d of eq. 17 in the paper
+# n_d of run_case.  The paper's n_d leave about 5 % open-loop tip error on our model; these gave
+# the lowest J of the degrees tried from a zero start (linear 6, 10, 12, 16; parabolic 8, 10, 12,
+# 14, 16).  The optimum is local: from zero, n_d = 16 lands the linear case in a worse basin.
+DEFAULT_DEGREE = {"linear": 12, "parabolic": 16}
 PAPER_MAX_REL_TIP_ERROR_PRESHAPED_PD = 0.045  # "less than 4.5 %", both cases
 PAPER_MAX_REL_TIP_ERROR_PD = 0.30  # "about 30 %"
 PAPER_COEFFICIENTS = {  # Tables 1 and 2: a_h^(i) of t^h, t in s, h = 0..n_d
@@ -123,7 +127,8 @@ def run_case(
     basis : {"monomial", "legendre", "bspline"}
         Functions p_h of eq. 17.
     degree : int, optional
-        n_d (n_d + 1 functions per motor); the paper's (6 linear, 8 parabolic) by default.
+        n_d (n_d + 1 functions per motor); ``DEFAULT_DEGREE`` (12 linear, 16 parabolic)
+        by default.  The paper's 6 and 8 leave about 5 % open-loop tip error on our model.
     optimizer : {"least_squares", "nelder_mead"}
     max_evaluations : int, optional
         Simulation budget of the optimizer (see ``optimize_shaping``).
@@ -155,7 +160,7 @@ def run_case(
     say = progress or (lambda line: None)
     params = ArmParams() if arm is None else arm
     path = case_path(case, params, t_f=t_f, extension=extension)
-    shaping = make_basis(basis, degree=PAPER_DEGREE[case] if degree is None else degree, t_f=path.t_f)
+    shaping = make_basis(basis, degree=DEFAULT_DEGREE[case] if degree is None else degree, t_f=path.t_f)
     gains = {name: check_gains(name, g, 2) for name, g in (("kp", kp), ("kd", kd), ("kd_pd", kd_pd))}
     disturbances = Disturbances.paper() if disturbances is None else disturbances
     out_dir = None if out_dir is None else Path(out_dir)
@@ -239,15 +244,14 @@ def _simulate_runs(model, problem: ShapingProblem, x, path: TipPath, gains, dist
 
 def _summary(case, path: TipPath, problem: ShapingProblem, result, runs, gains, disturbances, params: ArmParams, wall: float) -> dict:
     basis = problem.basis
-    polynomial = basis.name in ("monomial", "legendre")
-    coefficients = basis.power_coefficients(result.coefficients) if polynomial else result.coefficients
+    coefficients = basis.power_coefficients(result.coefficients) if basis.polynomial else result.coefficients
     return {
         "case": case,
         "max_rel_tip_error_preshaped_pd": max_rel_tip_error(runs["preshaped_pd"]),
         "max_rel_tip_error_pd": max_rel_tip_error(runs["pd"]),
         "max_rel_tip_error_open_loop": max_rel_tip_error(runs["open_loop"]),
         "coefficients": coefficients.tolist(),
-        "coefficients_form": "monomial t^h, t in s" if polynomial else f"{basis.name} basis",
+        "coefficients_form": "monomial t^h, t in s" if basis.polynomial else f"{basis.name} basis",
         "basis_coefficients": result.coefficients.tolist(),
         "cost": problem.cost_of(runs["open_loop"].ends),
         "wall_time_s": wall,
@@ -307,6 +311,13 @@ def _pct(x: float) -> str:
     return f"{100.0 * x:.2f} %"
 
 
+def _coefficient_table(title: str, rows, *, digits: int) -> list[str]:
+    """Markdown rows of a coefficient table, one row per link."""
+    width = len(rows[0])
+    lines = [f"| {title} | " + " | ".join(f"a_{h}" for h in range(width)) + " |", "|---|" + "---|" * width]
+    return lines + [f"| link {i} | " + " | ".join(f"{a:.{digits}g}" for a in row) + " |" for i, row in enumerate(rows, start=1)]
+
+
 def report_markdown(summary: dict, *, figures: dict[str, str], replay: bool) -> str:
     """``report.md``: our numbers beside the paper's (its 4.5 %, about 30 %, Tables 1 and 2)."""
     s, paper = summary, summary["paper"]
@@ -333,24 +344,21 @@ def report_markdown(summary: dict, *, figures: dict[str, str], replay: bool) -> 
         f"Cost J (eq. 16, R = diag{tuple(s['weights'])}, over [0, t_f + {s['extension']:g} s]) of the open-loop run: "
         f"{s['cost']:.6g}.",
         "",
-        f"## Coefficients a_h^(i) ({s['coefficients_form']}) beside the paper's Table {table}",
+        f"## Coefficients a_h^(i) ({s['coefficients_form']}), and the paper's Table {table}",
         "",
-        "| | " + " | ".join(f"a_{h}" for h in range(s["degree"] + 1)) + " |",
-        "|---|" + "---|" * (s["degree"] + 1),
-    ]
-    for i, row in enumerate(s["coefficients"], start=1):
-        lines.append(f"| link {i}, ours | " + " | ".join(f"{a:.6g}" for a in row) + " |")
-        if len(paper["coefficients"][i - 1]) == len(row):
-            lines.append(f"| link {i}, paper | " + " | ".join(f"{a:g}" for a in paper["coefficients"][i - 1]) + " |")
-    lines += [
+        *_coefficient_table(f"ours, n_d = {s['degree']}", s["coefficients"], digits=6),
         "",
-        "The coefficients need not agree with the paper's: the monomials t^h are nearly",
-        "collinear on [0, t_f] (the Gram matrix of the windowed t^h has a condition number of",
-        "2e9 for n_d = 6 on [0, 1] s and 4e11 for n_d = 8 on [0, 1.25] s), so",
-        "very different coefficient vectors give nearly the same torque; J depends on the",
-        "simulator (ours: Pinocchio, the paper's: Simulink) and on details the paper leaves open",
-        "(friction stiffness, the length of the extension, the start of the search); and the",
-        "optimizers differ. Compare the corrections as torques (reference_torques.png) instead.",
+        *_coefficient_table(f"paper, Table {table}", paper["coefficients"], digits=5),
+        "",
+        "The coefficients are not expected to agree with the paper's. Where n_d differs from",
+        "the paper's (6 linear, 8 parabolic) the tables cannot match term by term. Even at",
+        "equal n_d the monomials t^h are nearly collinear on [0, t_f] (the Gram matrix of the",
+        "windowed t^h has a condition number of 2e9 for n_d = 6 on [0, 1] s and 4e11 for n_d = 8",
+        "on [0, 1.25] s), so very different coefficients give nearly the same torque. J also",
+        "depends on the simulator (ours: Pinocchio, the paper's: Simulink), on details the paper",
+        "leaves open (the friction stiffness, the length of the extension, the starting point",
+        "of the search), and on the optimizer, and J has local minima. Compare the corrections",
+        "as torques instead (reference_torques.png).",
         "",
         "## Figures",
         "",

@@ -66,6 +66,7 @@ class Basis:
     degree: int  # n_d: the basis has n_d + 1 functions
     t_f: float  # s, task time
     name = ""
+    polynomial = False  # True: the corrections are polynomials in t, with coefficients in t^h
 
     def __post_init__(self) -> None:
         if isinstance(self.degree, bool) or not isinstance(self.degree, (int, np.integer)) or self.degree < 0:
@@ -120,6 +121,7 @@ class MonomialBasis(Basis):
     """p_h = t^h, t in s (the paper's eq. 17)."""
 
     name = "monomial"
+    polynomial = True
 
     def values(self, t) -> np.ndarray:
         return _as_times(t)[:, None] ** np.arange(self.size)
@@ -133,6 +135,7 @@ class LegendreBasis(Basis):
     """p_h = P_h(2 t / t_f - 1): Legendre polynomials mapped onto [0, t_f]."""
 
     name = "legendre"
+    polynomial = True
 
     def values(self, t) -> np.ndarray:
         x = 2.0 * _as_times(t) / self.t_f - 1.0

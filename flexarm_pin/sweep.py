@@ -63,6 +63,7 @@ from __future__ import annotations
 
 import copy
 import csv
+import gc
 import hashlib
 import inspect
 import io
@@ -255,7 +256,11 @@ def study_from_dict(d: dict, base_dir: Path, *, name: str = "study", source: str
         base["trajectory"]["kind"] = s["case"]
     if "base" in d:
         _merge(base, _absolute_paths(_check_table(d["base"], set(_sections(run)), "base"), base_dir))
-    _check_table(base, set(_sections(run)), "scenario")
+    sections = _sections(run)
+    _check_table(base, set(sections), "scenario")
+    for section, keys in sections.items():
+        if keys is not None and section in base:
+            _check_table(base[section], keys, section)  # e.g. simulation.duration means nothing to a paper run
 
     ptable = _check_table(d.get("parameters", {}), None, "parameters")
     if not ptable:
@@ -493,9 +498,9 @@ def apply_values(base: dict, values: dict) -> dict:
 class PointSpec:
     """The resolved inputs of one point: what a worker runs, and what its hash is of.
 
-    ``inputs`` names every input in scenario vocabulary (defaults filled in); the
-    URDF and the torque table appear there as SHA-256 digests, the objects below
-    carry their contents.
+    ``inputs`` names every input in scenario vocabulary (defaults filled in), a URDF
+    file and a torque table as the SHA-256 digests of their contents; ``key`` is the
+    hash of ``inputs``.  The other fields carry what a worker needs (the contents).
     """
 
     run: str
@@ -508,7 +513,7 @@ class PointSpec:
     integrator: dict = field(default_factory=dict)  # tol, dt, order given by the scenario (integrate.simulate's defaults otherwise)
     torque_table: tuple[np.ndarray, np.ndarray] | None = None  # simulate: (t (K,), tau (K, N))
     control: dict = field(default_factory=dict)  # kp, kd (and kd_pd, feedforward), resolved
-    paper: dict = field(default_factory=dict)  # basis, degree, optimizer, max_evaluations, dt
+    paper: dict = field(default_factory=dict)  # basis, degree, optimizer, max_evaluations
     key: str = ""
     nv: int = 0  # joints of the arm (memory sizing: a Pinocchio Data takes about 64 nv^3 bytes)
 
@@ -533,10 +538,10 @@ def resolve(run: str, scenario: dict) -> PointSpec:
         spec = _resolve_paper(sc, scenario, control, inputs, urdf)
     else:
         spec = _resolve_simulate(sc, scenario, control, inputs, urdf)
-    full = {"format": FORMAT, "inputs": inputs, "urdf": urdf}
-    if spec.torque_table is not None:
-        full["torque_table"] = [spec.torque_table[0].tolist(), spec.torque_table[1].tolist()]
-    object.__setattr__(spec, "key", _hash(full))
+    # the inputs hold the parameters, or the digests of a given URDF and torque table: a
+    # URDF generated from parameters is left out, so that a change of the generator's
+    # formatting (visuals, comments) does not invalidate finished points
+    object.__setattr__(spec, "key", _hash({"format": FORMAT, "inputs": inputs}))
     object.__setattr__(spec, "nv", int(nv))
     return spec
 
@@ -693,11 +698,11 @@ def run_point(spec: PointSpec, *, runs_dir: str | None = None) -> dict:
     dict
         ``key``, ``status`` ("ok"; "failed": diverged or invalid, final; "error":
         any other exception, retried by the next run), ``error`` (one line or None),
-        ``metrics`` (figures of merit), ``wall_time_s``, ``host``, ``pid``.
+        ``metrics`` (figures of merit), ``wall_time_s``, ``cpu_time_s``, ``host``, ``pid``.
     """
     from .integrate import SimulationDiverged
 
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     metrics: dict[str, Any] = {}
     status, error = "ok", None
     try:
@@ -715,6 +720,7 @@ def run_point(spec: PointSpec, *, runs_dir: str | None = None) -> dict:
         "error": error,
         "metrics": metrics,
         "wall_time_s": time.perf_counter() - start,
+        "cpu_time_s": time.process_time() - cpu,  # of the worker process: well below wall_time_s on busy cores
         "host": socket.gethostname(),
         "pid": os.getpid(),
     }
@@ -806,6 +812,7 @@ def _run_paper(spec: PointSpec, runs_dir: str | None) -> dict:
         peaks = {}
         for run in ("preshaped_pd", "pd", "open_loop"):
             peaks.update(_peaks(f"peak_tau_{run}_", RunResult.load(out / f"{run}.npz").tau))
+    gc.collect()  # run_case built its own ArmModel: free its Data (64 nv^3 bytes) before the next point
     opt = summary.get("optimization", {})
     return {
         "max_rel_tip_error_preshaped_pd": float(summary["max_rel_tip_error_preshaped_pd"]),
@@ -959,7 +966,11 @@ def run_study(
     )
     n_workers, compute = 0, 0.0
     if todo:
-        n_workers, compute = _execute(study, todo, records, out_dir, by_key, scheduler, workers, done, say)
+        try:
+            n_workers, compute = _execute(study, todo, records, out_dir, by_key, scheduler, workers, done, say)
+        except KeyboardInterrupt:
+            write_results(study, points, records, out_dir)  # what is finished; the rest "pending"
+            raise
     table, plots = write_results(study, points, records, out_dir)
     status = [records.get(p.key, {}).get("status") for p in points]
     failed, errors = status.count("failed"), status.count("error")
@@ -990,7 +1001,7 @@ def _execute(study, todo, records, out_dir: Path, by_key, scheduler, workers, do
 
     runs_dir = str((out_dir / "runs").resolve()) if study.save_runs else None
     total = len(by_key)
-    cluster = None
+    cluster = client = None
     try:
         if scheduler is not None:
             try:
@@ -1039,10 +1050,10 @@ def _execute(study, todo, records, out_dir: Path, by_key, scheduler, workers, do
             for fut in futures:
                 fut.cancel()
             raise
-        compute = time.perf_counter() - compute_start
-        client.close()
-        return n_workers, compute
+        return n_workers, time.perf_counter() - compute_start
     finally:
+        if client is not None:
+            client.close()
         if cluster is not None:
             cluster.close()
 
@@ -1088,6 +1099,7 @@ def table_rows(study: Study, points: list[Point], records: dict[str, dict]) -> t
             metric_names.setdefault(k)
         row.update(metrics)
         row["wall_time_s"] = None if rec is None else rec.get("wall_time_s")
+        row["cpu_time_s"] = None if rec is None else rec.get("cpu_time_s")
         row["error"] = None if rec is None else rec.get("error")
         if p.spec is not None:
             flat = flatten(p.spec.inputs)
@@ -1096,7 +1108,7 @@ def table_rows(study: Study, points: list[Point], records: dict[str, dict]) -> t
             row.update({k: v for k, v in flat.items() if k not in p.values})
         rows.append(row)
     swept = [p.key for p in study.parameters]
-    columns = ["point", "key", "status", *swept, *metric_names, "wall_time_s", "error"]
+    columns = ["point", "key", "status", *swept, *metric_names, "wall_time_s", "cpu_time_s", "error"]
     columns += [k for k in input_names if k not in columns]
     return columns, rows
 
@@ -1184,6 +1196,15 @@ def _label(metric: str) -> str:
     return metric
 
 
+def _line_style(metric: str) -> str:
+    return ":" if "open_loop" in metric else "--" if re.search(r"(^|_)pd(_\d+)?$", metric) and "preshaped" not in metric else "-"
+
+
+def _marker(metric: str) -> str:
+    m = re.search(r"_(\d+)$", metric)
+    return "os^vD"[(int(m.group(1)) - 1) % 5] if m else "o"
+
+
 def _axis_values(values: list) -> tuple[np.ndarray, list[str] | None]:
     """Positions for plotting and tick labels for categorical values (strings, booleans)."""
     if all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values):
@@ -1214,22 +1235,35 @@ def plot_study(study: Study, rows: list[dict], plot_dir: Path) -> tuple[Path, ..
         for r in ok:
             groups.setdefault(tuple(r[k] for k in others), []).append(r)
         line = study.sample == "grid" and len(groups) <= 6
-        panels = [(m, "max relative tip error (%)", 100.0) for m in [errors] if m] + [(m, "peak motor torque (N m)", 1.0) for m in [torques] if m]
-        fig, axes = plt.subplots(1, len(panels), figsize=(5.5 * len(panels), 4.0), squeeze=False)
+        panels = [(m, "max relative tip error (%)", 100.0) for m in [errors] if m]
+        panels += [(m, "peak motor torque (N m)", 1.0) for m in [torques] if m]
+        fig, axes = plt.subplots(1, len(panels), figsize=(6.0 * len(panels), 4.2), squeeze=False)
         for ax, (metrics, ylabel, scale) in zip(axes[0], panels):
-            for g, members in groups.items():
+            for gi, (g, members) in enumerate(groups.items()):
                 members = sorted(members, key=lambda r: _sort_key(r[key]))
                 x, cats = _axis_values([r[key] for r in members])
                 suffix = ", ".join(f"{k} = {_fmt(v)}" for k, v in zip(others, g))
                 for m in metrics:
                     y = np.array([np.nan if r.get(m) is None else r[m] * scale for r in members])
                     label = _label(m) + (f" ({suffix})" if suffix and line else "")
+                    # colour: the other parameters' values; line style: the run; marker: the motor
+                    style = {"color": f"C{gi % 10}" if len(groups) > 1 else None, "label": label}
                     if line:
-                        ax.plot(x, y, marker="o", label=label)
+                        ax.plot(x, y, linestyle=_line_style(m), marker=_marker(m), **style)
                     else:
-                        ax.scatter(x, y, s=12, label=_label(m) if g == next(iter(groups)) else None)
+                        ax.scatter(x, y, s=12, marker=_marker(m), **{**style, "label": _label(m) if gi == 0 else None})
                 if cats is not None:
                     ax.set_xticks(range(len(cats)), cats)
+            values = [r[m] * scale for r in ok for m in metrics if isinstance(r.get(m), (int, float)) and r[m] > 0]
+            if values and max(values) > 30 * min(values):
+                ax.set_yscale("log")  # an outlier (a failed optimization) would flatten the rest
+            xs = [r[key] for r in ok]
+            if all(isinstance(v, (int, float)) and not isinstance(v, bool) and v > 0 for v in xs) and max(xs) >= 10 * min(xs):
+                ax.set_xscale("log")  # e.g. rods per link, 10 to 200
+                levels = _levels(xs)
+                if len(levels) <= 12:
+                    ax.set_xticks(levels, [_fmt(v) for v in levels])
+                    ax.minorticks_off()
             ax.set_xlabel(key)
             ax.set_ylabel(ylabel)
             ax.grid(True, alpha=0.3)

@@ -1,5 +1,6 @@
 """Design studies (flexarm_pin.sweep): parsing, hashing, one point, and a study on a 2-worker
-LocalCluster that is killed midway and resumed without recomputing what was finished."""
+LocalCluster that is killed midway and resumed (on a 2-worker cluster given by its address)
+without recomputing what was finished."""
 
 from __future__ import annotations
 
@@ -110,6 +111,8 @@ def test_bad_study_table_and_random_settings(tmp_path):
         ('[study]\nrun = "paper"\n[parameters]\n"input.torque_table" = ["a.csv"]\n', "unknown section 'input' for run = 'paper'"),
         ('[study]\nrun = "paper"\n[parameters]\n"simulation.duration" = [2.0]\n', "unknown key 'duration' in [simulation]"),
         ('[parameters]\n', "give at least one key to vary"),
+        ('[study]\nrun = "paper"\n[base]\nsimulation = { duration = 2.0 }\n[parameters]\n"arm.payload.mass" = [0.1]\n',
+         "unknown key simulation.duration (allowed: dt, order, tol)"),
         ('[study]\ncolour = 1\n[parameters]\n"arm.payload.mass" = [0.1]\n', "unknown key study.colour"),
     ]:
         with pytest.raises(ValueError) as e:
@@ -153,6 +156,14 @@ def test_point_keys_follow_file_contents_not_names(tmp_path):
     (tmp_path / "b.csv").write_text("t,tau_1,tau_2\n0,1,0\n1,1,0\n")
     (tmp_path / "c.csv").write_text("t,tau_1,tau_2\n0,2,0\n1,2,0\n")
     keys = [sweep.resolve("simulate", {"input": {"torque_table": str(tmp_path / f)}}).key for f in ("a.csv", "b.csv", "c.csv")]
+    assert keys[0] == keys[1] != keys[2]
+
+    from flexarm_pin.params import ArmParams, LinkParams
+    from flexarm_pin.urdf import arm_to_urdf
+
+    for name, n in (("a.urdf", 3), ("b.urdf", 3), ("c.urdf", 4)):
+        (tmp_path / name).write_text(arm_to_urdf(ArmParams(links=(LinkParams(segments=n),) * 2)))
+    keys = [sweep.resolve("simulate", {"arm": {"urdf": str(tmp_path / f)}}).key for f in ("a.urdf", "b.urdf", "c.urdf")]
     assert keys[0] == keys[1] != keys[2]
 
 
@@ -202,13 +213,13 @@ def test_paper_point_on_a_small_arm(tmp_path):
 
 
 def test_study_killed_midway_resumes_without_recomputing_and_records_bad_points(tmp_path):
-    # 10 points: 4 run ~2 s each; a negative payload mass (2 points) is invalid, and a
+    # 10 points: 4 run ~1 s each; a negative payload mass (2 points) is invalid, and a
     # 1e7 N m torque table (4 points) diverges on the worker.
     (tmp_path / "pulse.csv").write_text("t,tau_1,tau_2\n0,1.0,0.2\n0.3,1.0,0.2\n0.301,0,0\n")
     (tmp_path / "huge.csv").write_text("t,tau_1,tau_2\n0,1e7,1e7\n1,1e7,1e7\n")
     path = write_study(
         tmp_path,
-        '[study]\nname = "resume"\n[base]\nsimulation = { duration = 20.0, tol = 0.0, dt = 5e-4, output_dt = 0.01 }\n'
+        '[study]\nname = "resume"\n[base]\nsimulation = { duration = 12.0, tol = 0.0, dt = 5e-4, output_dt = 0.01 }\n'
         + SMALL_ARM
         + '[parameters]\n"arm.payload.mass" = [-0.1, 0.0, 0.1, 0.2, 0.3]\n"input.torque_table" = ["pulse.csv", "huge.csv"]\n',
     )
@@ -234,8 +245,12 @@ def test_study_killed_midway_resumes_without_recomputing_and_records_bad_points(
     before = {f.name: (f.stat().st_mtime_ns, f.read_bytes()) for f in points_dir.glob("*.json")}
     assert 3 <= len(before) < 10 and not (out / "results.csv").exists()
 
+    # resume on an existing 2-worker cluster, by its scheduler's address (flexarm sweep --scheduler)
+    from distributed import LocalCluster
+
     lines = []
-    report = sweep.run_study(sweep.load_study(path), out, workers=2, progress=lines.append)
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        report = sweep.run_study(sweep.load_study(path), out, scheduler=cluster.scheduler_address, progress=lines.append)
     assert report.workers == 2 and report.total == report.distinct == 10
     assert report.reused == len(before) and report.computed == 10 - len(before)
     after = {f.name: (f.stat().st_mtime_ns, f.read_bytes()) for f in points_dir.glob("*.json")}

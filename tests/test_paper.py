@@ -1,0 +1,165 @@
+"""The paper pipeline (flexarm_pin.paper, ``flexarm paper``, scripts/paper_*.py) on a small, fast case.
+
+The central check: every number of summary.json is recomputed here from the saved runs.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.integrate import trapezoid
+
+from flexarm_pin.cli import main
+from flexarm_pin.model import ArmModel
+from flexarm_pin.paper import CHECKPOINT, RUN_FILES, case_path, run_case
+from flexarm_pin.params import ArmParams, paper_arm
+from flexarm_pin.results import RunResult
+from flexarm_pin.rigid import rigid_torques
+from flexarm_pin.shaping import welch_window
+from flexarm_pin.trajectories import joint_desired
+
+ROOT = Path(__file__).resolve().parents[1]
+ARM = paper_arm(segments=6)
+FAST = {"tol": None, "dt": 4e-3, "order": 2}  # fixed steps: the small arm's runs take milliseconds
+CASE = dict(arm=ARM, t_f=0.6, extension=0.2, degree=3, integrator=FAST)
+SMALL_CLI = ["--segments", "4", "--t-f", "0.5", "--extension", "0.1", "--degree", "3", "--max-evaluations", "3", "--quiet"]
+
+
+@pytest.fixture(scope="module")
+def case_dir(tmp_path_factory) -> tuple[Path, dict]:
+    out = tmp_path_factory.mktemp("linear")
+    lines = []
+    summary = run_case("linear", **CASE, out_dir=out, progress=lines.append)
+    assert any("iteration" in line for line in lines)
+    return out, summary
+
+
+def load(out: Path) -> dict[str, RunResult]:
+    return {name.removesuffix(".npz"): RunResult.load(out / name) for name in RUN_FILES}
+
+
+def test_writes_the_contract_files(case_dir):
+    out, summary = case_dir
+    on_disk = json.loads((out / "summary.json").read_text())
+    for key in (
+        "max_rel_tip_error_preshaped_pd",
+        "max_rel_tip_error_pd",
+        "max_rel_tip_error_open_loop",
+        "coefficients",
+        "cost",
+        "wall_time_s",
+    ):
+        assert key in on_disk, key
+    assert on_disk == json.loads(json.dumps(summary))
+    for run in load(out).values():
+        assert run.ends_desired is not None and run.ends_desired.shape == run.ends.shape
+    pngs = sorted(p.name for p in out.glob("*.png"))
+    assert len(pngs) >= 5 and all((out / p).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" for p in pngs)
+    report = (out / "report.md").read_text()
+    assert "4.50 %" in report and "Table 1" in report and f"{100 * summary['max_rel_tip_error_pd']:.2f} %" in report
+    assert not (out / CHECKPOINT).exists()
+
+
+def test_summary_is_recomputed_from_the_saved_runs(case_dir):
+    out, s = case_dir
+    runs = load(out)
+    reach = ARM.reach
+    for name in ("preshaped_pd", "pd", "open_loop"):
+        run = runs[name]
+        tip = np.linalg.norm(run.ends[:, -1] - run.ends_desired[:, -1], axis=1)
+        assert s[f"max_rel_tip_error_{name}"] == pytest.approx(np.max(tip) / reach, rel=1e-12)
+
+    # cost: eq. 16 by hand on the open-loop run, R = diag(10, 10, 100, 100)
+    ol = runs["open_loop"]
+    e = (ol.ends - ol.ends_desired).reshape(len(ol.t), 4)
+    assert s["cost"] == pytest.approx(0.5 * trapezoid(e**2 @ np.array([10.0, 10.0, 100.0, 100.0]), ol.t), rel=1e-12)
+
+    # coefficients: tau_0 + w(t) sum_h a_h t^h is the open loop's torque (eq. 17)
+    arm = ArmModel.from_urdf(ol.urdf)
+    path = case_path(s["case"], ARM, t_f=s["t_f"], extension=s["extension"])
+    a = np.array(s["coefficients"])
+    tau = rigid_torques(arm, path, ol.t) + welch_window(ol.t, t_f=s["t_f"])[:, None] * (ol.t[:, None] ** np.arange(a.shape[1]) @ a.T)
+    np.testing.assert_allclose(ol.tau, tau, atol=1e-9 * np.max(np.abs(tau)))
+
+    # eq. 19: feedforward + PD on the open loop's motor angles and rates
+    motor = arm.motor_v
+    kp, kd, kd_pd = (np.array(s[k]) for k in ("kp", "kd", "kd_pd"))
+    cl = runs["preshaped_pd"]
+    want = ol.tau + kp * (ol.q[:, motor] - cl.q[:, motor]) + kd * (ol.v[:, motor] - cl.v[:, motor])
+    np.testing.assert_allclose(cl.tau, want, atol=1e-9 * np.max(np.abs(want)))
+
+    # plain PD on the rigid desired joint path, no feedforward
+    pd = runs["pd"]
+    theta, dtheta, _ = joint_desired(path, pd.t)
+    want = kp * (theta - pd.q[:, motor]) + kd_pd * (dtheta - pd.v[:, motor])
+    np.testing.assert_allclose(pd.tau, want, atol=1e-9 * np.max(np.abs(want)))
+
+
+def test_preshaping_beats_plain_pd_and_disturbances_act(case_dir):
+    out, s = case_dir
+    assert s["max_rel_tip_error_preshaped_pd"] < s["max_rel_tip_error_pd"]
+    runs = load(out)
+    assert np.max(np.abs(runs["preshaped_pd"].z)) > 0.05  # friction torque tau_f (N m) really acts
+    assert np.all(runs["open_loop"].z == 0.0)
+    assert s["optimization"]["status"] == "converged"
+
+
+def test_run_case_without_out_dir_writes_nothing(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    summary = run_case("parabolic", **{**CASE, "degree": 2}, max_evaluations=2, workers=0)
+    assert summary["case"] == "parabolic" and len(summary["coefficients"]) == 2
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_an_interrupted_case_keeps_its_checkpoint_and_resumes(tmp_path):
+    def stop(line):
+        if "iteration   2" in line:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_case("linear", **CASE, out_dir=tmp_path, progress=stop)
+    state = json.loads((tmp_path / CHECKPOINT).read_text())
+    assert len(state["log"]) == 2 and not (tmp_path / "summary.json").exists()
+    lines = []
+    summary = run_case("linear", **CASE, out_dir=tmp_path, progress=lines.append)
+    assert any("iteration   3" in line for line in lines) and not any("iteration   1:" in line for line in lines)
+    assert summary["optimization"]["log"][0] == state["log"][0]
+    assert not (tmp_path / CHECKPOINT).exists()
+
+
+def test_user_errors_are_one_line_and_write_nothing(tmp_path, capsys):
+    out = tmp_path / "out"
+    assert main(["paper", "linear", "-o", str(out), "--degree", "-1", "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "degree" in err[0]
+    assert main(["paper", "linear", "-o", str(out), "--segments", "0", "--quiet"]) == 2
+    assert "--segments" in capsys.readouterr().err
+    assert not out.exists()
+    with pytest.raises(ValueError, match="two-link arm"):
+        run_case("linear", arm=ArmParams(links=ARM.links * 2))
+    with pytest.raises(ValueError, match="case must be one of"):
+        run_case("circle")
+    with pytest.raises(ValueError, match="kd must hold 2 values"):
+        run_case("linear", arm=ARM, kd=(1.0,))
+    with pytest.raises(ValueError, match="unknown integrator option"):
+        run_case("linear", arm=ARM, integrator={"rtol": 1e-3})
+
+
+@pytest.mark.parametrize("case", ["linear", "parabolic"])
+def test_scripts_run_a_small_case(case, tmp_path):
+    out = tmp_path / case
+    done = subprocess.run(
+        [sys.executable, str(ROOT / "scripts" / f"paper_{case}.py"), "-o", str(out), *SMALL_CLI],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert done.returncode == 0, done.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["case"] == case and summary["segments"] == [4, 4]
+    assert f"{case}:" in done.stdout
