@@ -4,7 +4,7 @@ The page is opened from file:// with the network off, the animation is paused
 and set to two times from JavaScript (through the page's ``viewer``), and the
 screenshots must show the arm's strip, at two different places.
 
-Needs ``apt-get install -y chromium`` and ``pip install '.[browser]'``; skipped
+Needs ``apt-get install -y chromium`` and ``pip install '.[test]'``; skipped
 without them, except in CI (``CI=true``), where their absence is a failure.
 """
 
@@ -45,7 +45,7 @@ def _sync_playwright():
     try:
         from playwright.sync_api import sync_playwright
     except ImportError:
-        reason = "playwright is not installed: pip install '.[browser]'"
+        reason = "playwright is not installed: pip install '.[test]'"
     if reason is None and not CHROMIUM.exists():
         reason = f"Debian's chromium is not installed at {CHROMIUM}: apt-get install -y chromium"
     if reason is not None:
