@@ -138,14 +138,14 @@ def log(msg: str) -> None:
 # ----------------------------------------------------------------------------- motion
 
 
-def paper_motion(arm: ArmModel) -> tuple[TorqueTable, float, str]:
-    """Torque table, duration (s) and a description of the benchmark motion."""
+def paper_motion(arm: ArmModel, table_dt: float = 1e-4) -> tuple[TorqueTable, float, str]:
+    """Torque table (sampled every ``table_dt`` s), duration (s) and a description of the benchmark motion."""
     try:
         from flexarm_pin.validation import paper_linear_torques
     except ImportError:
         paper_linear_torques = None
     if paper_linear_torques is not None:
-        table, duration = paper_linear_torques(arm)
+        table, duration = paper_linear_torques(arm, table_dt=table_dt)
         return table, duration, "rigid torques tau_0 of the paper's linear case (validation.paper_linear_torques)"
     try:
         from flexarm_pin.rigid import rigid_torques
@@ -154,7 +154,7 @@ def paper_motion(arm: ArmModel) -> tuple[TorqueTable, float, str]:
         rigid_torques = None
     if rigid_torques is not None:
         path = linear_path(0.5, 0.5)
-        t = np.linspace(0.0, path.duration, int(round(path.duration / 1e-4)) + 1)
+        t = np.linspace(0.0, path.duration, int(round(path.duration / table_dt)) + 1)
         return TorqueTable(t, rigid_torques(arm, path, t)), path.duration, "rigid torques along linear_path(0.5, 0.5)"
     from flexarm_pin.trajectories import peisekah
 
@@ -562,6 +562,11 @@ def main(argv=None) -> int:
     p.add_argument("--rtol", type=float, default=1e-9, help="reference Radau rtol")
     p.add_argument("--atol", type=float, default=1e-10, help="reference Radau atol")
     p.add_argument("--output-dt", type=float, default=1e-3, help="sampling of the comparison, s")
+    p.add_argument("--table-dt", type=float, default=1e-4, help="sampling of the torque table, s")
+    p.add_argument("--reference-ends", type=Path, default=None,
+                   help="a .npy of link ends (K, N, 2) at --output-dt samples from a tight reference of the same "
+                        "motion (e.g. simulate_paper_arm.py's cache, with --table-dt 1e-3 --output-dt 0.01), "
+                        "instead of computing the Radau reference")
     p.add_argument("--target", type=float, default=1e-4, help="tip accuracy asked for, m")
     p.add_argument("--max-dt", type=float, default=1e-2, help="largest step tried, s")
     p.add_argument("--min-dt", type=float, default=1e-8, help="smallest step tried in the stability search, s")
@@ -591,20 +596,32 @@ def main(argv=None) -> int:
         chosen = available
 
     arm = ArmModel.from_params(paper_arm(segments=args.segments))
-    table, duration, motion = paper_motion(arm)
+    table, duration, motion = paper_motion(arm, args.table_dt)
     dist = Disturbances.paper()
     print(f"flexarm_pin {flexarm_pin.__version__}, MuJoCo {mujoco.__version__}, pinocchio {pin.__version__}")
     print(f"arm: {arm.n_motors} x {args.segments} rods ({arm.nv} joints); motion: {motion}, {duration:g} s; "
           f"friction and cogging on; springs {args.springs}")
 
-    ref = reference(arm, table, dist, duration=duration, output_dt=args.output_dt, rtol=args.rtol, atol=args.atol,
-                    cache=args.cache)
+    if args.reference_ends is None:
+        ref = reference(arm, table, dist, duration=duration, output_dt=args.output_dt, rtol=args.rtol,
+                        atol=args.atol, cache=args.cache)
+        ref_q = ref["q"]
+        print(f"reference: Radau rtol {args.rtol:g}, atol {args.atol:g}, {float(ref['wall_s']):.1f} s wall when computed")
+    else:
+        ends = np.load(args.reference_ends)
+        ref = {"t": np.arange(len(ends)) * args.output_dt, "tip": ends[:, -1, :], "wall_s": np.array(math.nan)}
+        if abs(ref["t"][-1] - duration) > 1e-9:
+            p.error(f"{args.reference_ends}: {len(ends)} samples every {args.output_dt:g} s do not span {duration:g} s")
+        log("reference ends given: a default-tolerance simulate run for the energy bound ...")
+        pre = simulate(arm, duration=duration, controller=table, disturbances=dist, output_dt=args.output_dt)
+        ref["energy"] = total_energy(arm, pre.q, pre.v)
+        ref_q = pre.q
+        print(f"reference: link ends from {args.reference_ends} (energy bound from a simulate run)")
     times, ref_tip = ref["t"], ref["tip"]
     energy_bound = 2.0 * float(ref["energy"].max())
-    qmax = np.abs(ref["q"][:, arm.spring_v]).max()
+    qmax = np.abs(ref_q[:, arm.spring_v]).max()
     kmax = float(np.max(arm.stiffness))
-    print(f"reference: Radau rtol {args.rtol:g}, {float(ref['wall_s']):.1f} s wall when computed; largest pseudo-joint "
-          f"angle {qmax:.3g} rad, so |kappa (q - sin q)| <= {kmax * (qmax - math.sin(qmax)):.2g} N m")
+    print(f"largest pseudo-joint angle {qmax:.3g} rad, so |kappa (q - sin q)| <= {kmax * (qmax - math.sin(qmax)):.2g} N m")
 
     runner = MujocoArm(mujoco, arm, springs=args.springs)
     chk = runner.check()
@@ -728,7 +745,10 @@ def main(argv=None) -> int:
         "springs": args.springs,
         "duration_s": duration,
         "target_m": args.target,
-        "reference": {"method": "radau", "rtol": args.rtol, "atol": args.atol, "wall_s": float(ref["wall_s"])},
+        "reference": ({"method": "radau", "rtol": args.rtol, "atol": args.atol, "wall_s": float(ref["wall_s"])}
+                      if args.reference_ends is None else {"ends": str(args.reference_ends)}),
+        "output_dt_s": args.output_dt,
+        "table_dt_s": args.table_dt,
         "mujoco_best_stable": None if best_name is None else {"integrator": best_name, **stable_at[best_name]},
         "mujoco_for_target": None if reach_name is None else {"integrator": reach_name, **reach[reach_name]},
         "mujoco_integrators": summary,
