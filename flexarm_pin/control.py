@@ -20,7 +20,6 @@ damper the same term is exact and unconditionally stable.
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -180,7 +179,7 @@ class JointPD:
 class ControllerSum:
     """u = sum of the parts' outputs, e.g. feedforward plus feedback (eq. 19)."""
 
-    parts: tuple[Callable[[float, np.ndarray, np.ndarray], np.ndarray], ...]
+    parts: tuple[Controller, ...]
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "parts", tuple(self.parts))

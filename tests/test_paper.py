@@ -163,3 +163,18 @@ def test_scripts_run_a_small_case(case, tmp_path):
     summary = json.loads((out / "summary.json").read_text())
     assert summary["case"] == case and summary["segments"] == [4, 4]
     assert f"{case}:" in done.stdout
+
+
+def test_stroboscopic_shapes_are_the_model_kinematics():
+    """Link polylines from q: rigid rods of length eta, ending where ArmModel.ends says."""
+    from flexarm_pin.plots import link_shapes
+
+    arm = ArmModel.from_params(ARM)
+    q = np.random.default_rng(4).normal(scale=0.3, size=arm.nv)
+    shapes = link_shapes(arm, q)
+    assert [len(s) for s in shapes] == [link.segments + 1 for link in ARM.links]
+    np.testing.assert_allclose(shapes[0][0], 0.0, atol=1e-15)
+    np.testing.assert_allclose(np.array([s[-1] for s in shapes]), arm.ends(q), atol=1e-14)
+    np.testing.assert_allclose(shapes[1][0], shapes[0][-1], atol=1e-14)  # link 2 starts at the elbow
+    for s, link in zip(shapes, ARM.links):
+        np.testing.assert_allclose(np.linalg.norm(np.diff(s, axis=0), axis=1), link.rod_length, rtol=1e-12)
