@@ -194,7 +194,7 @@ class SimulationSettings:
     output_dt: float = 1e-3  # s
     dt: float | None = None  # s, largest (or, with tol = 0, fixed) step; None: the integrator's default
     tol: float | None = None  # m, local tip error tolerance; 0: fixed steps; None: the integrator's default
-    order: int = 2  # BDF order of fixed-step runs
+    order: int | None = None  # BDF order 1-3; None: the integrator's default
 
     def __post_init__(self) -> None:
         for name in ("duration", "output_dt"):
@@ -205,8 +205,8 @@ class SimulationSettings:
             raise ValueError(f"simulation.dt must be positive and finite, got {self.dt!r}")
         if self.tol is not None and not (math.isfinite(self.tol) and self.tol >= 0):
             raise ValueError(f"simulation.tol must be non-negative and finite, got {self.tol!r}")
-        if self.order not in (1, 2):
-            raise ValueError(f"simulation.order must be 1 or 2, got {self.order!r}")
+        if self.order is not None and (isinstance(self.order, bool) or self.order not in (1, 2, 3)):
+            raise ValueError(f"simulation.order must be 1, 2 or 3, got {self.order!r}")
 
 
 @dataclass(frozen=True)

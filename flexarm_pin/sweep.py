@@ -73,7 +73,6 @@ import math
 import os
 import re
 import socket
-import sys
 import tempfile
 import time
 import zlib

@@ -1,0 +1,59 @@
+"""``flexarm simulate`` and ``flexarm generate`` driven from outside, as CONTRACT.md says."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from flexarm_pin.control import TorqueTable
+
+
+def flexarm(*args, cwd):
+    return subprocess.run([sys.executable, "-m", "flexarm_pin.cli", *args], cwd=cwd, capture_output=True, text=True)
+
+
+@pytest.fixture
+def scenario(tmp_path):
+    t = np.linspace(0.0, 0.5, 51)
+    TorqueTable(t, np.column_stack([np.sin(2 * np.pi * t), 0.3 * np.sin(2 * np.pi * t)])).to_csv(tmp_path / "tau.csv")
+    (tmp_path / "arm.toml").write_text("[[links]]\nsegments = 5\n[[links]]\nsegments = 4\n")
+    (tmp_path / "sc.toml").write_text(
+        '[arm]\nurdf = "arm.urdf"\n[simulation]\nduration = 0.6\noutput_dt = 0.01\n'
+        '[input]\ntorque_table = "tau.csv"\n[disturbances]\nfriction = true\ncogging = true\n'
+        '[trajectory]\nkind = "linear"\n'
+    )
+    assert flexarm("generate", "arm.toml", "-o", "arm.urdf", cwd=tmp_path).returncode == 0
+    return tmp_path
+
+
+def test_simulate_writes_the_contract_keys(scenario):
+    res = flexarm("simulate", "sc.toml", "-o", "run.npz", "--quiet", cwd=scenario)
+    assert res.returncode == 0, res.stderr
+    with np.load(scenario / "run.npz") as run:
+        assert run["t"].shape == (61,)
+        assert run["q"].shape == run["v"].shape == (61, 9)
+        assert run["tau"].shape == (61, 2) and run["ends"].shape == run["ends_desired"].shape == (61, 2, 2)
+        np.testing.assert_allclose(run["tau"][10], [np.sin(0.2 * np.pi), 0.3 * np.sin(0.2 * np.pi)], rtol=1e-12)
+        assert "flexarm:spring" in str(run["urdf"])
+
+
+@pytest.mark.parametrize(
+    "edit, word",
+    [
+        (lambda s: s.replace("duration = 0.6", "duration = -1"), "duration"),
+        (lambda s: s.replace("friction = true", "friction = true\nbogus = 1"), "bogus"),
+        (lambda s: s.replace('"tau.csv"', '"missing.csv"'), "missing.csv"),
+        (lambda s: s.replace("[simulation]", "[simulation"), "malformed"),
+        (lambda s: s.replace("output_dt = 0.01", "output_dt = nan"), "output_dt"),
+    ],
+)
+def test_bad_scenarios_fail_with_one_line_and_no_output(scenario, edit, word):
+    path = scenario / "sc.toml"
+    path.write_text(edit(path.read_text()))
+    res = flexarm("simulate", "sc.toml", "-o", "run.npz", cwd=scenario)
+    assert res.returncode == 2
+    assert len(res.stderr.strip().splitlines()) == 1 and word in res.stderr, res.stderr
+    assert not list(scenario.glob("run.npz*")) and not list(scenario.glob(".run.npz*"))
