@@ -381,6 +381,9 @@ class MujocoArm:
         self._cb_time = 0.0
         if self.springs == "applied":
             mj.set_mjcb_passive(self._passive_callback)
+        warnings: list[str] = []
+        previous_warning = mj.get_mju_user_warning()
+        mj.set_mju_user_warning(lambda msg: warnings.append(str(msg).strip()))  # we report divergence ourselves
         if fr is not None:
             kf, tc, ts_c, nu = fr.stiffness, fr.coulomb_torque, fr.static_torque - fr.coulomb_torque, fr.stribeck_velocity
         wall0 = perf()
@@ -410,7 +413,8 @@ class MujocoArm:
                 if fr is not None:
                     for i in range(nm):
                         w = qvel[motor[i]]
-                        lim = tc + ts_c * math.exp(-((w / nu) ** 2))
+                        x = w / nu
+                        lim = tc + (ts_c * math.exp(-x * x) if abs(x) < 30.0 else 0.0)
                         z[i] = (z[i] + dt * kf * w) / (1.0 + dt * kf * abs(w) / lim)
                 if sample_next:
                     t0s = n * dt
@@ -429,13 +433,14 @@ class MujocoArm:
         finally:
             if self.springs == "applied":
                 mj.set_mjcb_passive(None)
+            mj.set_mju_user_warning(previous_warning)
         run.loop_s = perf() - wall0
         run.callback_s = self._cb_time
         run.engine_s = engine - self._cb_time
         run.steps = n + 1
         run.sim_s = run.steps * dt
         if reason:
-            run.reason = reason
+            run.reason = reason + (f" ({warnings[0]})" if warnings else "")
             return run
         q = np.empty((k, nv))
         q[:, self.perm] = qs[:k]

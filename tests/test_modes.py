@@ -168,9 +168,7 @@ def test_issue_rod_counts(discretization, payload):
     if discretization == "paper":
         assert np.all((0.9 <= study.local_order[-1]) & (study.local_order[-1] <= 1.1)), study.local_order
         assert 0.9 <= study.order[0] <= 1.1
-    elif payload == PAPER_PAYLOAD:
-        assert np.all(study.local_order[-1, 1:] < 1.2), "documents the known first-order defect"
-    else:
+    else:  # with or without the payload (the end clamp carries it)
         assert np.all((1.8 <= study.order) & (study.order <= 2.2)), study.order
 
 
