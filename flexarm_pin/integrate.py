@@ -61,6 +61,10 @@ class SimulationDiverged(RuntimeError):
     def __init__(self, t: float, reason: str):
         super().__init__(f"simulation diverged at t = {t:.6g} s: {reason}")
         self.t = t
+        self.reason = reason
+
+    def __reduce__(self):  # picklable, for worker processes
+        return (type(self), (self.t, self.reason))
 
 
 def zero_input(n_motors: int) -> Controller:

@@ -163,3 +163,10 @@ def test_friction_and_cogging_params_validated():
         FrictionParams(stiffness=-1.0)
     with pytest.raises(ValueError, match="cogging.poles"):
         CoggingParams(poles=0)
+
+
+def test_divergence_error_pickles():
+    import pickle
+
+    e = pickle.loads(pickle.dumps(SimulationDiverged(0.25, "non-finite state")))
+    assert isinstance(e, SimulationDiverged) and e.t == 0.25 and "t = 0.25 s" in str(e)
