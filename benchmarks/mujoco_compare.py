@@ -29,11 +29,15 @@ default tolerance.  For every MuJoCo integrator:
    shared machine; the run itself is in the table).
 
 The reference is flexarm_pin's tight-tolerance path (``simulate_reference``,
-scipy Radau, rtol 1e-9 by default), cached in ``--cache`` (default
+scipy Radau, rtol = atol = 1e-9 by default), cached in ``--cache`` (default
 ``benchmarks/.cache/``) under a hash of the URDF, the torque table, the
-disturbances and the tolerances: it takes several minutes at 99 rods per link.
-Our integrator's error is measured against the same reference, its cost per step
-as a multiple of one ``pin.aba`` timed in the same run.
+disturbances and the tolerances: it takes half a minute at 10 rods per link and
+20 minutes or more at 99 (over 75 CPU minutes with atol 1e-10).  Instead,
+``--reference-ends`` takes the link ends of an existing reference of the same
+motion, e.g. the one ``benchmarks/simulate_paper_arm.py`` caches (1 ms torque
+table, 10 ms samples: add ``--table-dt 1e-3 --output-dt 0.01``).  Our
+integrator's error is measured against the same reference, its cost per step as
+a multiple of one ``pin.aba`` timed in the same run.
 
 How the arm is built in MuJoCo
 ------------------------------
@@ -75,6 +79,9 @@ Usage
 -----
     python benchmarks/mujoco_compare.py --segments 10     # quick, about a minute
     python benchmarks/mujoco_compare.py                   # the paper's 2 x 99 arm
+    python benchmarks/mujoco_compare.py --table-dt 1e-3 --output-dt 0.01 \
+        --reference-ends benchmarks/.cache/radau_<key>.npy --max-run-seconds 150
+                                          # 99 rods on simulate_paper_arm.py's reference, ~20 min
 
 It prints a table of every run and, last, one JSON line with the key figures.
 MuJoCo is an optional dependency (``pip install 'flexarm-pin[bench]'``); without
@@ -536,8 +543,15 @@ def needed_step(ladder: list[Run], target: float) -> tuple[float | None, str]:
     if not (a.err < b.err):
         return (a.dt, "measured") if ok else (None, "not converging")
     p = math.log(b.err / a.err) / math.log(b.dt / a.dt)
-    dt = a.dt * (target / a.err) ** (1.0 / p)
-    return (min(max(dt, a.dt), b.dt) if ok else dt), f"{how} (order {p:.2f})"
+    if ok:
+        dt = a.dt * (target / a.err) ** (1.0 / p)
+        return min(max(dt, a.dt), b.dt), f"{how} (order {p:.2f})"
+    # Beyond the runs, assume an order between 1 and 2: every MuJoCo integrator here is at least
+    # first order (RK4 too, with inputs held over the step), and a pair of runs that includes one
+    # at the edge of stability can show any apparent order.  Order 2 would favour MuJoCo.
+    used = min(max(p, 1.0), 2.0)
+    dt = a.dt * (target / a.err) ** (1.0 / used)
+    return dt, f"{how} (order {p:.2f}" + (f", used {used:g})" if used != p else ")")
 
 
 def aba_time(arm: ArmModel, repeats: int = 300) -> float:
@@ -565,7 +579,7 @@ def main(argv=None) -> int:
     p.add_argument("--springs", choices=("native", "applied"), default="native", help="see the module docstring")
     p.add_argument("--cache", type=Path, default=DEFAULT_CACHE, help="reference cache folder")
     p.add_argument("--rtol", type=float, default=1e-9, help="reference Radau rtol")
-    p.add_argument("--atol", type=float, default=1e-10, help="reference Radau atol")
+    p.add_argument("--atol", type=float, default=1e-9, help="reference Radau atol")
     p.add_argument("--output-dt", type=float, default=1e-3, help="sampling of the comparison, s")
     p.add_argument("--table-dt", type=float, default=1e-4, help="sampling of the torque table, s")
     p.add_argument("--reference-ends", type=Path, default=None,
