@@ -223,7 +223,7 @@ def build_scene(run: RunResult, vis, *, strobe: int = 0, speed: float = 1.0) -> 
     ``ghosts/{j}``.  The camera looks down on the x-y plane (x right, y up)
     and frames the whole motion; orbit controls are meshcat's.
     """
-    meshcat = _meshcat()
+    _meshcat()  # fails early, with the install hint, if meshcat is missing
     from pinocchio.visualize import MeshcatVisualizer
 
     arm = _checked_arm(run, strobe=strobe, speed=speed)
