@@ -15,7 +15,7 @@ from typing import Any
 from .params import ArmParams, LinkParams, PayloadParams
 from .torques import CoggingParams, Disturbances, FrictionParams
 
-_LINK_KEYS = {
+LINK_KEYS = {
     "length",
     "segments",
     "mass",
@@ -30,7 +30,7 @@ _LINK_KEYS = {
     "thickness",
     "discretization",
 }
-_PAYLOAD_KEYS = {"mass", "inertia"}
+PAYLOAD_KEYS = {"mass", "inertia"}
 
 
 def read_toml(path: str | Path) -> dict:
@@ -64,7 +64,7 @@ def _number(table: dict, key: str, where: str) -> float:
 
 def link_from_table(table: dict, where: str) -> LinkParams:
     """One ``[[links]]`` table -> LinkParams (paper defaults for missing keys)."""
-    _check_keys(table, _LINK_KEYS, where)
+    _check_keys(table, LINK_KEYS, where)
     kw: dict[str, Any] = {}
     for key in ("length", "mass", "EI", "damping", "hub_mass", "hub_inertia", "width", "thickness"):
         if key in table:
@@ -111,7 +111,7 @@ def arm_from_dict(d: dict, where: str = "arm") -> ArmParams:
         link_params = tuple(link_from_table(t, f"{where}.links[{i}]") for i, t in enumerate(links, start=1))
     payload = PayloadParams()
     if "payload" in d:
-        p = _check_keys(d["payload"], _PAYLOAD_KEYS, f"{where}.payload")
+        p = _check_keys(d["payload"], PAYLOAD_KEYS, f"{where}.payload")
         try:
             payload = PayloadParams(**{k: _number(p, k, f"{where}.payload") for k in p})
         except ValueError as e:
@@ -149,22 +149,22 @@ def _replace(link: LinkParams, **kw) -> LinkParams:
         raise ValueError(str(e).replace("link.", "--", 1)) from e
 
 
-_FRICTION_KEYS = {
+FRICTION_KEYS = {
     "friction_stiffness": "stiffness",
     "static_torque": "static_torque",
     "coulomb_torque": "coulomb_torque",
     "stribeck_velocity": "stribeck_velocity",
 }
-_COGGING_KEYS = {"cogging_amplitude": "amplitude", "cogging_poles": "poles", "cogging_coefficients": "coefficients"}
+COGGING_KEYS = {"cogging_amplitude": "amplitude", "cogging_poles": "poles", "cogging_coefficients": "coefficients"}
 
 
 def disturbances_from_dict(d: dict, where: str = "disturbances") -> Disturbances:
-    _check_keys(d, {"friction", "cogging"} | set(_FRICTION_KEYS) | set(_COGGING_KEYS), where)
+    _check_keys(d, {"friction", "cogging"} | set(FRICTION_KEYS) | set(COGGING_KEYS), where)
     for flag in ("friction", "cogging"):
         if flag in d and not isinstance(d[flag], bool):
             raise ValueError(f"{where}.{flag} must be true or false")
     fkw = {}
-    for key, name in _FRICTION_KEYS.items():
+    for key, name in FRICTION_KEYS.items():
         if key in d:
             fkw[name] = _number(d, key, where)
     ckw: dict[str, Any] = {}

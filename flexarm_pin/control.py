@@ -20,6 +20,7 @@ damper the same term is exact and unconditionally stable.
 from __future__ import annotations
 
 import dataclasses
+from bisect import bisect_right
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -30,10 +31,22 @@ from .model import ArmModel
 from .torques import Disturbances
 
 
-def _bracket(grid: np.ndarray, t: float) -> tuple[int, float]:
-    """Interval k and weight w with t = (1 - w) grid[k] + w grid[k + 1], for grid[0] <= t <= grid[-1]."""
-    k = min(int(np.searchsorted(grid, t, side="right")) - 1, len(grid) - 2)
-    return k, (t - grid[k]) / (grid[k + 1] - grid[k])
+class _Linear:
+    """Piecewise-linear interpolation of columns on a grid: values[k] + (t - grid[k]) slope[k].
+
+    Called once per integration step, so kept to a bisection and two vector operations.
+    """
+
+    def __init__(self, grid: np.ndarray, *columns: np.ndarray):
+        self.grid = grid.tolist()
+        self.columns = columns
+        self.slopes = tuple(np.diff(c, axis=0) / np.diff(grid)[:, None] for c in columns)
+
+    def __call__(self, t: float) -> list[np.ndarray]:
+        """The columns at grid[0] <= t <= grid[-1]."""
+        k = min(bisect_right(self.grid, t) - 1, len(self.grid) - 2)
+        dt = t - self.grid[k]
+        return [c[k] + dt * s[k] for c, s in zip(self.columns, self.slopes)]
 
 
 def _check_table(t, columns: dict[str, object], owner: str) -> tuple[np.ndarray, list[np.ndarray]]:
@@ -67,6 +80,7 @@ class TorqueTable:
         t, (tau,) = _check_table(self.t, {"tau": self.tau}, "torque table")
         object.__setattr__(self, "t", t)
         object.__setattr__(self, "tau", tau)
+        object.__setattr__(self, "_interp", _Linear(t, tau))
 
     @property
     def n_motors(self) -> int:
@@ -75,8 +89,7 @@ class TorqueTable:
     def __call__(self, t: float, q=None, v=None) -> np.ndarray:
         if t < self.t[0] or t > self.t[-1]:
             return np.zeros(self.n_motors)
-        k, w = _bracket(self.t, t)
-        return (1.0 - w) * self.tau[k] + w * self.tau[k + 1]
+        return self._interp(t)[0]
 
     @classmethod
     def from_csv(cls, path: str | Path) -> "TorqueTable":
@@ -121,6 +134,7 @@ class JointReference:
         object.__setattr__(self, "t", t)
         object.__setattr__(self, "theta", theta)
         object.__setattr__(self, "dtheta", dtheta)
+        object.__setattr__(self, "_interp", _Linear(t, theta, dtheta))
 
     @property
     def n_motors(self) -> int:
@@ -128,8 +142,8 @@ class JointReference:
 
     def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """(theta_d, dtheta_d) at time t (s), each (N,)."""
-        k, w = _bracket(self.t, min(max(t, self.t[0]), self.t[-1]))
-        return (1.0 - w) * self.theta[k] + w * self.theta[k + 1], (1.0 - w) * self.dtheta[k] + w * self.dtheta[k + 1]
+        theta, dtheta = self._interp(min(max(t, self.t[0]), self.t[-1]))
+        return theta, dtheta
 
 
 def check_gains(name: str, gains, n_motors: int) -> np.ndarray:

@@ -145,42 +145,22 @@ class _Sampler:
 ERROR_CONSTANTS = {1: 1.0 / 2.0, 2: 2.0 / 9.0, 3: 3.0 / 22.0}  # |C_{k+1}| of BDF-k
 
 
-def _extrapolation_weights(t1: float, nodes: list[float]) -> list[float]:
-    """Lagrange weights of the polynomial through ``nodes`` evaluated at t1 (plain floats: k <= 4)."""
-    w = []
+def _extrapolation_weights(t1: float, nodes: np.ndarray) -> np.ndarray:
+    """Lagrange weights of the polynomial through ``nodes`` evaluated at t1."""
+    w = np.ones(len(nodes))
     for j, tj in enumerate(nodes):
-        x = 1.0
         for m, tm in enumerate(nodes):
             if m != j:
-                x *= (t1 - tm) / (tj - tm)
-        w.append(x)
+                w[j] *= (t1 - tm) / (tj - tm)
     return w
-
-
-def _bdf_coefficients(t1: float, nodes: list[float]) -> tuple[float, list[float]]:
-    """Variable-step BDF on (t1, *nodes): y1 = ybar + gamma f(y1), ybar = weights @ y(nodes).
-
-    From the derivative at t1 of the Lagrange polynomial through (t1, *nodes).
-    """
-    alpha0 = sum(1.0 / (t1 - tm) for tm in nodes)
-    weights = []
-    for j, tj in enumerate(nodes):
-        num = 1.0
-        den = tj - t1
-        for m, tm in enumerate(nodes):
-            if m != j:
-                num *= t1 - tm
-                den *= tj - tm
-        weights.append(-num / den / alpha0)
-    return 1.0 / alpha0, weights
 
 
 class ImexBdf:
     """Linearly implicit variable-step BDF stepper of order 1-3 (see the module docstring).
 
     Keeps the last ``order + 1`` accepted states and their times, newest first;
-    ``step(h, controller)`` returns a candidate, ``error`` estimates its local
-    error, ``accept`` takes it.  The order ramps up over the first steps.
+    ``step(h, controller)`` returns a candidate and sets ``last_error``, its local
+    tip error estimate (m); ``accept`` takes it.  The order ramps up over the first steps.
     """
 
     def __init__(self, arm: ArmModel, disturbances: Disturbances, order: int = 2):
@@ -190,7 +170,7 @@ class ImexBdf:
         self.order = order
         self.model = pin.Model(arm.model)  # private copy: its armature is the stepper's scratch
         self.data = arm.data
-        self.nv = arm.nv
+        self.nv = nv = arm.nv
         self.motor = np.asarray(arm.motor_v, dtype=np.int64)
         self.friction = disturbances.friction
         self._friction = kernels.friction_vector(disturbances.friction)
@@ -200,46 +180,51 @@ class ImexBdf:
         self._cogging_coefficients = np.zeros(0) if cog is None else np.array(cog.coefficients, dtype=float)
         self.weights = _lever_arms(arm)
 
-        self.t: list[float] = []  # accepted times, newest first
-        self.Y = np.empty((order + 1, 2 * arm.nv + arm.n_motors))  # accepted states, rows as self.t
+        size = 2 * nv + arm.n_motors
+        self.T = np.zeros(order + 1)  # accepted times, newest first (the first ``count`` are valid)
+        self.Y = np.empty((order + 1, size))  # accepted states, rows as T
+        self.count = 0
+        self.last_error = 0.0  # m, local tip error estimate of the last candidate
+        # scratch of one step
+        self._yh = np.empty(size)
+        self._rhs, self._diag = np.empty(nv), np.empty(nv)
+        self._z10, self._sigma = np.zeros(arm.n_motors), np.zeros(arm.n_motors)
 
     def reset(self, t0: float, q, v, z) -> None:
-        self.t = [t0]
+        self.T[0] = t0
         self.Y[0] = np.concatenate([q, v, z])
+        self.count = 1
+
+    @property
+    def time(self) -> float:
+        """Time of the last accepted state, s."""
+        return float(self.T[0])
 
     def accept(self, t1: float, y1: np.ndarray) -> None:
-        self.t = [t1] + self.t[: self.order]
+        self.T[1:] = self.T[:-1]
         self.Y[1:] = self.Y[:-1]
+        self.T[0] = t1
         self.Y[0] = y1
+        self.count = min(self.count + 1, self.order + 1)
 
     @property
     def current_order(self) -> int:
-        return min(self.order, len(self.t))
-
-    def error(self, y1: np.ndarray, h: float) -> float:
-        """Local tip error estimate, m (Milne's device): C_{k+1} |y1 - extrapolation of k+1 past states|,
-        weighted by each joint's lever arm to the tip (``kernels.weighted_deviation``)."""
-        k = self.current_order
-        if len(self.t) < k + 1:
-            return 0.0
-        we = np.array(_extrapolation_weights(self.t[0] + h, self.t[: k + 1]))
-        return ERROR_CONSTANTS[k] * kernels.weighted_deviation(y1, self.Y, k + 1, we, self.weights, h)
+        return min(self.order, self.count)
 
     def step(self, h: float, controller: Controller) -> tuple[np.ndarray, np.ndarray]:
-        """Candidate state at t_n + h and the torque commanded for it, ((2 nv + N,), (N,))."""
+        """Candidate state at t_n + h and the torque commanded for it, ((2 nv + N,), (N,)).
+
+        Sets ``last_error``: Milne's device, BDF-k's error constant times the lever-arm
+        weighted deviation of the candidate from the extrapolation of the last k + 1
+        states (``kernels.correct``); 0 while the history is too short.
+        """
         nv = self.nv
-        t1 = self.t[0] + h
+        t1 = self.T[0] + h
         k = self.current_order
-        if k == 1:
-            g, wb, wh = h, [1.0], [1.0]
-        else:
-            g, wb = _bdf_coefficients(t1, self.t[:k])
-            wh = _extrapolation_weights(t1, self.t[:k])
-        yb, yh = np.empty(self.Y.shape[1]), np.empty(self.Y.shape[1])
-        kernels.combine(self.Y, k, np.array(wb), np.array(wh), yb, yh)
+        yb, yh = np.empty(self.Y.shape[1]), self._yh
+        g = kernels.predict(self.T, self.Y, k, t1, yb, yh)
         u = np.asarray(controller(t1, yh[:nv], yh[nv : 2 * nv]), dtype=float)
-        rhs, diag = np.empty(nv), np.empty(nv)
-        z10, sigma = np.zeros(len(self.motor)), np.zeros(len(self.motor))
+        rhs, diag, z10, sigma = self._rhs, self._diag, self._z10, self._sigma
         kernels.stiff_terms(
             yh, yb, g, self.arm.stiffness, self.arm.damping, self.motor, u,
             self._friction, self._cogging_amplitude, self._cogging_poles, self._cogging_coefficients,
@@ -247,13 +232,17 @@ class ImexBdf:
         )  # fmt: skip
         self.model.armature = diag
         a = pin.aba(self.model, self.data, yh[:nv], yh[nv : 2 * nv], rhs)
-        kernels.correct(yb, a, g, self.motor, z10, sigma, self.friction is not None)
+        m = k + 1 if self.count > k else 0
+        deviation = kernels.correct(
+            yb, a, g, self.motor, z10, sigma, self.friction is not None, self.T, self.Y, m, t1, self.weights, h
+        )
+        self.last_error = ERROR_CONSTANTS[k] * deviation
         return yb, u
 
     def interpolate(self, t: float) -> np.ndarray:
         """State at t in [t_{n-1}, t_n] from the polynomial through the last k + 1 states."""
-        m = min(self.current_order + 1, len(self.t))
-        return np.asarray(_extrapolation_weights(t, self.t[:m])) @ self.Y[:m]
+        m = min(self.current_order + 1, self.count)
+        return _extrapolation_weights(t, self.T[:m]) @ self.Y[:m]
 
 
 def _lever_arms(arm: ArmModel) -> np.ndarray:
@@ -365,27 +354,28 @@ def simulate(
             if tol is None:
                 h_try = h
             else:
-                remaining = t_end - stepper.t[0]
+                remaining = t_end - stepper.time
                 # never leave a sliver of a step before the end
                 h_try = remaining if remaining <= h else (remaining / 2 if remaining < 1.5 * h else h)
             y1, _ = stepper.step(h_try, controller)
             if tol is not None:
-                err = stepper.error(y1, h_try) / tol
+                err = stepper.last_error / tol
                 expo = 1.0 / (stepper.current_order + 1)
                 factor = min(MAX_GROWTH, max(MIN_SHRINK, SAFETY * (1.0 / max(err, 1e-10)) ** expo))
                 if err > 1.0:
                     rejected += 1
                     h = h_try * factor
                     if h < MIN_DT_FRACTION * dt:
-                        raise SimulationDiverged(stepper.t[0], f"the step fell below {MIN_DT_FRACTION * dt:.3g} s")
+                        raise SimulationDiverged(stepper.time, f"the step fell below {MIN_DT_FRACTION * dt:.3g} s")
                     continue
                 h = min(dt, h_try * factor)
-            stepper.accept(stepper.t[0] + h_try, y1)
+            t1 = stepper.time + h_try
+            if tol is None and abs(t1 - times[k]) < 1e-9 * output_dt:
+                t1 = times[k]
+            stepper.accept(t1, y1)
             steps += 1
-            if tol is None and abs(stepper.t[0] - times[k]) < 1e-9 * output_dt:
-                stepper.t[0] = times[k]
-            while k < len(times) and times[k] <= stepper.t[0] + 1e-12 * output_dt:
-                y = y1 if times[k] >= stepper.t[0] else stepper.interpolate(times[k])
+            while k < len(times) and times[k] <= t1 + 1e-12 * output_dt:
+                y = y1 if times[k] >= t1 else stepper.interpolate(times[k])
                 qk, vk = y[:nv], y[nv : 2 * nv]
                 sampler.record(qk, vk, y[2 * nv :], np.asarray(controller(times[k], qk, vk), dtype=float))
                 k += 1

@@ -18,8 +18,37 @@ FRICTION_FIELDS = 4  # stiffness, static_torque, coulomb_torque, stribeck_veloci
 
 
 @njit(cache=True)
-def combine(Y, k, wb, wh, yb, yh):
-    """yb = wb @ Y[:k], yh = wh @ Y[:k] (BDF history and extrapolation)."""
+def _lagrange_weights(t, T, m, out):
+    """out[:m] = weights of the polynomial through (T[0..m-1], .) evaluated at t."""
+    for j in range(m):
+        x = 1.0
+        for i in range(m):
+            if i != j:
+                x *= (t - T[i]) / (T[j] - T[i])
+        out[j] = x
+
+
+@njit(cache=True)
+def predict(T, Y, k, t1, yb, yh):
+    """Variable-step BDF-k on (t1, T[:k]): y1 = ybar + g f(y1); fills ybar (yb) and the
+    extrapolation yhat (yh) of the last k states to t1, returns g, s.
+
+    From the derivative at t1 of the Lagrange polynomial through (t1, T[:k]) (newest first).
+    """
+    alpha0 = 0.0
+    for i in range(k):
+        alpha0 += 1.0 / (t1 - T[i])
+    wb = np.empty(k)
+    wh = np.empty(k)
+    for j in range(k):
+        num = 1.0
+        den = T[j] - t1
+        for i in range(k):
+            if i != j:
+                num *= t1 - T[i]
+                den *= T[j] - T[i]
+        wb[j] = -num / den / alpha0
+    _lagrange_weights(t1, T, k, wh)
     for i in range(Y.shape[1]):
         sb = 0.0
         sh = 0.0
@@ -28,6 +57,7 @@ def combine(Y, k, wb, wh, yb, yh):
             sh += wh[j] * Y[j, i]
         yb[i] = sb
         yh[i] = sh
+    return 1.0 / alpha0
 
 
 @njit(cache=True)
@@ -77,29 +107,31 @@ def stiff_terms(yh, yb, g, kappa, damping, motor, u, friction, cogging_amp, cogg
 
 
 @njit(cache=True)
-def correct(yb, a, g, motor, z10, sigma, friction_on):
-    """y1 from the accelerations a1: v1 = vbar + g a1, q1 = qbar + g v1, tau_f1; in place in yb."""
+def correct(yb, a, g, motor, z10, sigma, friction_on, T, Y, m, t1, weights, h):
+    """y1 from the accelerations a1 (v1 = vbar + g a1, q1 = qbar + g v1, tau_f1), in place in yb;
+    returns sum_j w_j (|d_q| + h |d_v|)_j with d = y1 - (extrapolation of the last m states to t1),
+    0 if m == 0.
+
+    The sum bounds the tip's deviation, m: w_j is joint j's lever arm to the tip, so a
+    position error moves the tip by at most w_j |d_q|, a rate error w_j h |d_v| within the step
+    (valid for chains that are not planar too).  Times its error constant it is Milne's estimate
+    of the local error.
+    """
     nv = a.shape[0]
     for i in range(nv):
         yb[nv + i] += g * a[i]
         yb[i] += g * yb[nv + i]
     if friction_on:
-        for m in range(motor.shape[0]):
-            yb[2 * nv + m] = z10[m] + sigma[m] * a[motor[m]]
-
-
-@njit(cache=True)
-def weighted_deviation(y1, Y, m, we, weights, h):
-    """sum_j w_j (|d_q| + h |d_v|)_j with d = y1 - we @ Y[:m]: a bound of the local tip error, m.
-
-    For chains that are not planar: w_j is joint j's lever arm to the tip, so a
-    position error moves the tip by at most w_j |d_q|, a rate error w_j h |d_v| within the step.
-    """
-    nv = weights.shape[0]
+        for j in range(motor.shape[0]):
+            yb[2 * nv + j] = z10[j] + sigma[j] * a[motor[j]]
+    if m == 0:
+        return 0.0
+    we = np.empty(m)
+    _lagrange_weights(t1, T, m, we)
     s = 0.0
     for i in range(nv):
-        dq = y1[i]
-        dv = y1[nv + i]
+        dq = yb[i]
+        dv = yb[nv + i]
         for j in range(m):
             dq -= we[j] * Y[j, i]
             dv -= we[j] * Y[j, nv + i]

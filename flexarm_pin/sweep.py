@@ -49,10 +49,12 @@ In both, ``simulation.dt``, ``tol`` (0: fixed steps) and ``order`` go to the
 integrator when given (its defaults otherwise).
 
 Each point is keyed by a hash of its resolved inputs (every parameter after the
-defaults are filled in, the URDF and torque-table contents), so a point is never
-computed twice: ``run_study`` writes ``DIR/points/<hash>.json`` as soon as a point
-finishes, and a rerun (after an interruption, a crash or a change of the study)
-computes only the points that have no file yet.  Points run in Dask worker
+defaults are filled in, the URDF and torque-table contents) and of the code
+(``code_fingerprint``: the package's .py files and URDF templates), so a point is
+never computed twice by the same code: ``run_study`` writes ``DIR/points/<hash>.json``
+as soon as a point finishes, and a rerun (after an interruption, a crash or a change
+of the study) computes only the points that have no file yet; after an edit of the
+package every point is computed again.  Points run in Dask worker
 processes (``dask.distributed``): a ``LocalCluster`` of one single-threaded worker
 per core by default, fewer when the arm's Pinocchio ``Data`` (about 64 nv^3 bytes)
 would not fit in memory, or any cluster given by its scheduler's address.  A worker
@@ -78,16 +80,17 @@ import time
 import zlib
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, fields
+from functools import cache
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from .config import (
-    _COGGING_KEYS,
-    _FRICTION_KEYS,
-    _LINK_KEYS,
-    _PAYLOAD_KEYS,
+    COGGING_KEYS,
+    FRICTION_KEYS,
+    LINK_KEYS,
+    PAYLOAD_KEYS,
     SimulationSettings,
     TrajectorySettings,
     read_toml,
@@ -196,7 +199,7 @@ class Study:
             try:
                 spec = resolve(self.run, scenario)
             except ValueError as e:
-                raw = _hash({"format": FORMAT, "run": self.run, "unresolved": scenario})
+                raw = _hash({"format": FORMAT, "code": code_fingerprint(), "run": self.run, "unresolved": scenario})
                 points.append(Point(i, values, raw, None, _one_line(e)))
             else:
                 points.append(Point(i, values, spec.key, spec))
@@ -283,7 +286,7 @@ def paper_base() -> dict:
 def _sections(run: str) -> dict[str, set[str] | None]:
     """Scenario sections a run accepts, with their keys (None: checked by the arm parser)."""
     sim_keys = {f.name for f in fields(SimulationSettings)}
-    dist_keys = {"friction", "cogging"} | set(_FRICTION_KEYS) | set(_COGGING_KEYS)
+    dist_keys = {"friction", "cogging"} | set(FRICTION_KEYS) | set(COGGING_KEYS)
     if run == "paper":
         return {
             "arm": None,
@@ -411,14 +414,14 @@ def _check_key(key: str, run: str, base: dict) -> None:
             raise ValueError(f"{where}: the base arm is a URDF; only arm.urdf can vary")
         if name == "links" and len(rest) == 2:
             leaf, j = rest[1]
-            if j is not None or leaf not in _LINK_KEYS:
-                raise ValueError(f"{where}: unknown link key {leaf!r} (allowed: {', '.join(sorted(_LINK_KEYS))})")
+            if j is not None or leaf not in LINK_KEYS:
+                raise ValueError(f"{where}: unknown link key {leaf!r} (allowed: {', '.join(sorted(LINK_KEYS))})")
             n_links = len(arm.get("links", ArmParams().links))
             if i is not None and not 1 <= i <= n_links:
                 raise ValueError(f"{where}: the base arm has links [1] to [{n_links}]")
             return
         if name == "payload" and len(rest) == 2 and i is None and rest[1][1] is None:
-            if rest[1][0] not in _PAYLOAD_KEYS:
+            if rest[1][0] not in PAYLOAD_KEYS:
                 raise ValueError(f"{where}: unknown payload key {rest[1][0]!r} (allowed: mass, inertia)")
             return
         raise ValueError(f"{where}: arm keys are arm.links.<key>, arm.links[i].<key>, arm.payload.<key> or arm.urdf")
@@ -450,7 +453,7 @@ def _check_effective(parameters: tuple[Parameter, ...], base: dict) -> None:
     """A swept friction or cogging parameter while that disturbance is off (and not swept) changes nothing."""
     swept = {p.key for p in parameters}
     dist = base.get("disturbances", {})
-    for flag, keys in (("friction", _FRICTION_KEYS), ("cogging", _COGGING_KEYS)):
+    for flag, keys in (("friction", FRICTION_KEYS), ("cogging", COGGING_KEYS)):
         on = dist.get(flag, False) is True or f"disturbances.{flag}" in swept
         for p in parameters:
             parts = _parse_key(p.key)
@@ -499,7 +502,8 @@ class PointSpec:
 
     ``inputs`` names every input in scenario vocabulary (defaults filled in), a URDF
     file and a torque table as the SHA-256 digests of their contents; ``key`` is the
-    hash of ``inputs``.  The other fields carry what a worker needs (the contents).
+    hash of ``inputs`` and of ``code_fingerprint()``.  The other fields carry what a
+    worker needs (the contents).
     """
 
     run: str
@@ -537,12 +541,34 @@ def resolve(run: str, scenario: dict) -> PointSpec:
         spec = _resolve_paper(sc, scenario, control, inputs, urdf)
     else:
         spec = _resolve_simulate(sc, scenario, control, inputs, urdf)
-    # the inputs hold the parameters, or the digests of a given URDF and torque table: a
-    # URDF generated from parameters is left out, so that a change of the generator's
-    # formatting (visuals, comments) does not invalidate finished points
-    object.__setattr__(spec, "key", _hash({"format": FORMAT, "inputs": inputs}))
+    # the inputs hold the parameters, or the digests of a given URDF and torque table; a
+    # URDF generated from parameters is left out: its generator (urdf.py and the
+    # templates) is part of the code fingerprint, as is everything else that runs a point
+    object.__setattr__(spec, "key", _hash({"format": FORMAT, "code": code_fingerprint(), "inputs": inputs}))
     object.__setattr__(spec, "nv", int(nv))
     return spec
+
+
+@cache
+def code_fingerprint() -> str:
+    """SHA-256 (hex) of the simulation code: every .py file of the package and its URDF templates.
+
+    Part of every point's key, so that a point computed by another version of the code
+    is computed again rather than reused.  Files are taken in the order of their
+    relative paths (``flexarm_pin/...``, ``urdf_templates/...``), each as its path and
+    contents; computed once per process (an edit during a run does not change it).
+    """
+    from .urdf import template_dir
+
+    package = Path(__file__).resolve().parent
+    files = [(p.relative_to(package.parent).as_posix(), p.read_bytes()) for p in package.rglob("*.py")]
+    templates = template_dir()
+    files += [(f"urdf_templates/{t.name}", t.read_bytes()) for t in templates.iterdir() if t.is_file() and t.name.endswith(".xml")]
+    h = hashlib.sha256()
+    for rel, data in sorted(files):
+        h.update(f"{rel}\0{len(data)}\0".encode())
+        h.update(data)
+    return h.hexdigest()
 
 
 def _count_motors(urdf: str) -> int:
@@ -656,10 +682,10 @@ def _disturbance_inputs(d: Disturbances) -> dict:
     out: dict[str, Any] = {"friction": d.friction is not None, "cogging": d.cogging is not None}
     if d.friction is not None:
         f = asdict(d.friction)
-        out.update({key: f[name] for key, name in _FRICTION_KEYS.items()})
+        out.update({key: f[name] for key, name in FRICTION_KEYS.items()})
     if d.cogging is not None:
         c = asdict(d.cogging)
-        out.update({key: list(c[name]) if name == "coefficients" else c[name] for key, name in _COGGING_KEYS.items()})
+        out.update({key: list(c[name]) if name == "coefficients" else c[name] for key, name in COGGING_KEYS.items()})
     return out
 
 
@@ -889,6 +915,7 @@ def _write_point(out_dir: Path, point: Point, record: dict) -> None:
         "run": point.spec.run if point.spec is not None else None,
         "values": point.values,
         "inputs": point.spec.inputs if point.spec is not None else None,
+        "code_fingerprint": code_fingerprint(),  # part of the key (with format and inputs)
         "finished": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
     }
     write_text_atomic(out_dir / POINTS_DIR / f"{point.key}.json", json.dumps(rec, indent=1, default=_json_default) + "\n")
@@ -1069,6 +1096,7 @@ def _total_memory() -> float:
 def _study_json(study: Study, points: list[Point]) -> dict:
     return {
         "format": FORMAT,
+        "code_fingerprint": code_fingerprint(),
         "name": study.name,
         "run": study.run,
         "sample": study.sample,

@@ -43,10 +43,10 @@ VELOCITY_LIMIT = 1.0e3  # rad/s, informational
 
 @cache
 def _template(name: str) -> Template:
-    return Template(_templates().joinpath(f"{name}.xml").read_text())
+    return Template(template_dir().joinpath(f"{name}.xml").read_text())
 
 
-def _templates():
+def template_dir():
     """The installed ``flexarm_pin.urdf_templates`` (the wheel maps the top-level folder there);
     in a source checkout imported without installing, the top-level folder itself."""
     try:

@@ -47,9 +47,9 @@ def test_wheel_ships_templates_and_generates_outside_the_checkout(tmp_path):
 def test_installed_templates_are_found():
     from importlib import resources
 
-    from flexarm_pin.urdf import _templates
+    from flexarm_pin.urdf import template_dir
 
-    files = {p.name for p in _templates().iterdir() if p.name.endswith(".xml")}
+    files = {p.name for p in template_dir().iterdir() if p.name.endswith(".xml")}
     assert files == {p.name for p in (ROOT / "urdf_templates").glob("*.xml")}
     try:
         resources.files("flexarm_pin.urdf_templates")

@@ -151,6 +151,23 @@ def test_point_keys_hash_the_resolved_inputs(tmp_path):
     assert len(k) == 16 and int(k, 16) >= 0
 
 
+def test_point_keys_hash_the_code_fingerprint(tmp_path, monkeypatch):
+    fingerprint = sweep.code_fingerprint()
+    assert len(fingerprint) == 64 and int(fingerprint, 16) >= 0
+    sweep.code_fingerprint.cache_clear()
+    assert sweep.code_fingerprint() == fingerprint  # deterministic: the same files give the same digest
+
+    base = {"trajectory": {"kind": "linear"}}
+    s = study_of(tmp_path, '[parameters]\n"arm.payload.mass" = [0.1, -1.0]\n')  # a valid and an invalid point
+    k, keys = sweep.resolve("simulate", base).key, [p.key for p in s.points()]
+    monkeypatch.setattr(sweep, "code_fingerprint", lambda: "another version of the code")
+    k2, keys2 = sweep.resolve("simulate", base).key, [p.key for p in s.points()]
+    assert k2 != k and all(a != b for a, b in zip(keys, keys2))  # other code: other keys, recomputed
+    assert sweep.resolve("simulate", base).key == k2 and [p.key for p in s.points()] == keys2  # same inputs and code
+    monkeypatch.setattr(sweep, "code_fingerprint", lambda: fingerprint)
+    assert sweep.resolve("simulate", base).key == k
+
+
 def test_point_keys_follow_file_contents_not_names(tmp_path):
     (tmp_path / "a.csv").write_text("t,tau_1,tau_2\n0,1,0\n1,1,0\n")
     (tmp_path / "b.csv").write_text("t,tau_1,tau_2\n0,1,0\n1,1,0\n")
@@ -255,6 +272,7 @@ def test_study_killed_midway_resumes_without_recomputing_and_records_bad_points(
     assert report.reused == len(before) and report.computed == 10 - len(before)
     after = {f.name: (f.stat().st_mtime_ns, f.read_bytes()) for f in points_dir.glob("*.json")}
     assert len(after) == 10 and all(after[name] == before[name] for name in before)  # not rewritten
+    assert {json.loads(b)["code_fingerprint"] for _, b in after.values()} == {sweep.code_fingerprint()}
     assert lines[-2].startswith("[10/10]")
 
     import csv
