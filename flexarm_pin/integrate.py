@@ -201,10 +201,7 @@ class ImexBdf:
         return float(self.T[0])
 
     def accept(self, t1: float, y1: np.ndarray) -> None:
-        self.T[1:] = self.T[:-1]
-        self.Y[1:] = self.Y[:-1]
-        self.T[0] = t1
-        self.Y[0] = y1
+        kernels.push(self.T, self.Y, t1, y1)
         self.count = min(self.count + 1, self.order + 1)
 
     @property

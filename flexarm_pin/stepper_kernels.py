@@ -139,6 +139,18 @@ def correct(yb, a, g, motor, z10, sigma, friction_on, T, Y, m, t1, weights, h):
     return s
 
 
+@njit(cache=True)
+def push(T, Y, t1, y1):
+    """Shift the history (newest first) by one and put (t1, y1) in front."""
+    for j in range(T.shape[0] - 1, 0, -1):
+        T[j] = T[j - 1]
+        for i in range(Y.shape[1]):
+            Y[j, i] = Y[j - 1, i]
+    T[0] = t1
+    for i in range(Y.shape[1]):
+        Y[0, i] = y1[i]
+
+
 def friction_vector(friction) -> np.ndarray:
     """FrictionParams (or None) as the kernel's float array."""
     if friction is None:
