@@ -148,14 +148,17 @@ def scaling(rods: list[int]) -> dict:
             f"{n:9d} {row['nv']:6d} {row['wall_per_sim_s']:10.3f} {row['steps']:6d} {row['aba_us']:7.1f} "
             f"{row['wall_per_sim_s'] * DURATION / row['steps'] / row['nv'] * 1e6:24.3f} {row['model_and_data_bytes'] / 1e9:18.3f}"
         )
-    if len(out) >= 3:
-        x = np.log([r["rods"] for r in out])
-        fit = np.polyfit(x, np.log([r["wall_per_sim_s"] for r in out]), 1)[0]
-        fit_step = np.polyfit(x, np.log([r["wall_per_sim_s"] * DURATION / r["steps"] for r in out]), 1)[0]
-        mem = np.polyfit(x, np.log([max(r["model_and_data_bytes"], 1) for r in out]), 1)[0]
-        print(f"fitted exponents against rods: wall time {fit:.2f}, cost per step {fit_step:.2f}, memory {mem:.2f}")
-        return {"rows": out, "wall_exponent": fit, "per_step_exponent": fit_step, "memory_exponent": mem}
-    return {"rows": out}
+    fits = {}
+    for label, rows in (("10..200", [r for r in out if 10 <= r["rods"] <= 200]), ("all sizes", out)):
+        if len(rows) < 3:
+            continue
+        x = np.log([r["rods"] for r in rows])
+        fit = np.polyfit(x, np.log([r["wall_per_sim_s"] for r in rows]), 1)[0]
+        fit_step = np.polyfit(x, np.log([r["wall_per_sim_s"] * DURATION / r["steps"] for r in rows]), 1)[0]
+        mem = np.polyfit(x, np.log([max(r["model_and_data_bytes"], 1) for r in rows]), 1)[0]
+        print(f"fitted exponents against rods ({label}): wall time {fit:.2f}, cost per step {fit_step:.2f}, memory {mem:.2f}")
+        fits[label] = {"wall_exponent": fit, "per_step_exponent": fit_step, "memory_exponent": mem}
+    return {"rows": out, "fits": fits}
 
 
 def main() -> None:
