@@ -17,10 +17,11 @@ import numpy as np
 DISCRETIZATIONS = ("paper", "second_order")
 
 
-def _check_real(owner: str, name: str, value, *, positive: bool | None) -> None:
-    """Raise a ValueError naming ``owner.name`` unless value is a finite real number,
-    positive (``positive=True``), non-negative (``False``) or of any sign (``None``)."""
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
+def check_real(owner: str, name: str, value, *, positive: bool | None) -> None:
+    """Raise a ValueError naming ``owner.name`` unless value is a finite real number
+    (Python or numpy scalar), positive (``positive=True``), non-negative (``False``)
+    or of any sign (``None``)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
         raise ValueError(f"{owner}.{name} must be a number, got {value!r}")
     if not math.isfinite(value):
         raise ValueError(f"{owner}.{name} must be finite, got {value!r}")
@@ -58,9 +59,9 @@ class LinkParams:
         if self.segments < 1:
             raise ValueError(f"{owner}.segments must be at least 1, got {self.segments!r}")
         for name in ("length", "mass", "EI", "width", "thickness"):
-            _check_real(owner, name, getattr(self, name), positive=True)
+            check_real(owner, name, getattr(self, name), positive=True)
         for name in ("damping", "hub_mass", "hub_inertia"):
-            _check_real(owner, name, getattr(self, name), positive=False)
+            check_real(owner, name, getattr(self, name), positive=False)
         if self.discretization not in DISCRETIZATIONS:
             raise ValueError(
                 f"{owner}.discretization must be one of {DISCRETIZATIONS}, got {self.discretization!r}"
@@ -103,7 +104,7 @@ class PayloadParams:
 
     def __post_init__(self) -> None:
         for name in ("mass", "inertia"):
-            _check_real("payload", name, getattr(self, name), positive=False)
+            check_real("payload", name, getattr(self, name), positive=False)
 
 
 @dataclass(frozen=True)

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .params import _check_real
+from .params import check_real
 
 PAPER_COGGING_COEFFICIENTS = (-0.7937, -0.3586, -0.0341, 0.0039, -0.0016, -0.0064)
 
@@ -42,7 +42,7 @@ class FrictionParams:
 
     def __post_init__(self) -> None:
         for name in ("stiffness", "static_torque", "coulomb_torque", "stribeck_velocity"):
-            _check_real("friction", name, getattr(self, name), positive=True)
+            check_real("friction", name, getattr(self, name), positive=True)
 
 
 def friction_limit(p: FrictionParams, w: np.ndarray) -> np.ndarray:
@@ -77,14 +77,14 @@ class CoggingParams:
     coefficients: tuple[float, ...] = PAPER_COGGING_COEFFICIENTS  # B_k, k = 1..
 
     def __post_init__(self) -> None:
-        _check_real("cogging", "amplitude", self.amplitude, positive=False)
+        check_real("cogging", "amplitude", self.amplitude, positive=False)
         if isinstance(self.poles, bool) or not isinstance(self.poles, (int, np.integer)) or self.poles < 1:
             raise ValueError(f"cogging.poles must be a positive integer, got {self.poles!r}")
         object.__setattr__(self, "coefficients", tuple(self.coefficients))
         if not self.coefficients:
             raise ValueError("cogging.coefficients must not be empty")
         for b in self.coefficients:
-            _check_real("cogging", "coefficients", b, positive=None)
+            check_real("cogging", "coefficients", b, positive=None)
 
     @property
     def period(self) -> float:

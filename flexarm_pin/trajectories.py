@@ -28,6 +28,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .params import check_real
+
 KINDS = ("linear", "parabolic")
 
 # |sin theta_2| below which the joint rates take their limit 0.  Near t = 0,
@@ -35,18 +37,6 @@ KINDS = ("linear", "parabolic")
 # theta_2 = 1e-100 both are ~1e-20 of their peak values, and above it every
 # intermediate of the Jacobian solve is a normal float (no underflow).
 _SIN_FLOOR = 1e-100
-
-
-def _check_number(owner: str, name: str, value, *, positive: bool | None) -> None:
-    """Finite real ``value``; ``positive`` True: > 0, False: >= 0, None: any sign."""
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise ValueError(f"{owner}.{name} must be a number, got {value!r}")
-    if not math.isfinite(value):
-        raise ValueError(f"{owner}.{name} must be finite, got {value!r}")
-    if positive and value <= 0:
-        raise ValueError(f"{owner}.{name} must be positive, got {value!r}")
-    if positive is False and value < 0:
-        raise ValueError(f"{owner}.{name} must be non-negative, got {value!r}")
 
 
 def peisekah(t, *, t_f: float, amplitude: float):
@@ -70,8 +60,8 @@ def peisekah(t, *, t_f: float, amplitude: float):
     s, ds, dds, ddds : ndarray, shaped like ``t``
         s and its time derivatives (units of s per s^k).
     """
-    _check_number("peisekah", "t_f", t_f, positive=True)
-    _check_number("peisekah", "amplitude", amplitude, positive=None)
+    check_real("peisekah", "t_f", t_f, positive=True)
+    check_real("peisekah", "amplitude", amplitude, positive=None)
     r = np.clip(np.asarray(t, dtype=float) / t_f, 0.0, 1.0)
     q = 1.0 - r
     # Factored derivatives vanish at r = 0 and r = 1, so clamping r holds the law flat outside.
@@ -111,8 +101,8 @@ class TipPath:
         if self.kind not in KINDS:
             raise ValueError(f"{owner}.kind must be one of {KINDS}, got {self.kind!r}")
         for name in ("l1", "l2", "t_f"):
-            _check_number(owner, name, getattr(self, name), positive=True)
-        _check_number(owner, "extension", self.extension, positive=False)
+            check_real(owner, name, getattr(self, name), positive=True)
+        check_real(owner, "extension", self.extension, positive=False)
         is_int = isinstance(self.elbow, (int, np.integer)) and not isinstance(self.elbow, bool)
         if not is_int or self.elbow not in (1, -1):
             raise ValueError(f"{owner}.elbow must be +1 or -1, got {self.elbow!r}")
