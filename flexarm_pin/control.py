@@ -6,29 +6,23 @@ joints (``JointPD`` on a tabulated ``JointReference``) and their sums
 ``ControllerSum((TorqueTable(t, tau_d), JointPD(...)))``.  Each is a small
 frozen object with one call signature, returning a new array.
 
-``simulate_pd`` runs such a loop with the PD's rate feedback -K_D dtheta moved
-into the plant's motor-joint dampers.  The integrator treats dampers
-implicitly and controllers explicitly, and the rate feedback of motor i acts
-across the joint between link i's first rod and the rod before it; for motor
-2 that is the last rod of link 1, whose inertia about the elbow is of order
-1e-7 kg m^2 on the paper's arm (one rod's node mass at eta = 5 mm).  Explicit
-K_D dtheta there needs steps of ~K_D / 1e-7 kg m^2 ~ 1e-7 s: the paper's
-closed loops would take minutes per run, or diverge with fixed steps.  As a
-damper the same term is exact and unconditionally stable.
+The integrator treats the PD's feedback implicitly (``JointPD.feedback_gains``),
+like the springs and dampers: the rate feedback of motor i acts across the joint
+between link i's first rod and the rod before it; for motor 2 that is the last rod
+of link 1, whose inertia about the elbow is of order 1e-7 kg m^2 on the paper's arm
+(one rod's node mass at eta = 5 mm).  Explicit K_D dtheta there would need steps
+of ~K_D / 1e-7 kg m^2 ~ 1e-7 s; implicit, it is unconditionally stable.
 """
 
 from __future__ import annotations
 
-import dataclasses
 from bisect import bisect_right
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from .integrate import Controller, Trajectory, simulate
-from .model import ArmModel
-from .torques import Disturbances
+from .integrate import Controller
 
 
 class _Linear:
@@ -164,15 +158,12 @@ class JointPD:
     """Collocated PD on the motor joints: u = K_P (theta_d - theta) + K_D (dtheta_d - dtheta) (eq. 19).
 
     theta = q[motor_v], dtheta = v[motor_v] are what the motor encoders measure.
-    With ``rate_feedback=False`` the term -K_D dtheta is left out (``simulate_pd``
-    puts it into the plant as a damper).
     """
 
     reference: JointReference
     motor_v: np.ndarray  # (N,), velocity indices of the motors (ArmModel.motor_v)
     kp: np.ndarray  # (N,), N m/rad
     kd: np.ndarray  # (N,), N m s/rad
-    rate_feedback: bool = True
 
     def __post_init__(self) -> None:
         n = self.reference.n_motors
@@ -185,8 +176,11 @@ class JointPD:
 
     def __call__(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         theta_d, dtheta_d = self.reference(t)
-        u = self.kp * (theta_d - q[self.motor_v]) + self.kd * dtheta_d
-        return u - self.kd * v[self.motor_v] if self.rate_feedback else u
+        return self.kp * (theta_d - q[self.motor_v]) + self.kd * (dtheta_d - v[self.motor_v])
+
+    def feedback_gains(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(motor_v, K_P, K_D): du/dtheta = -K_P, du/ddtheta = -K_D, for the implicit step (``integrate``)."""
+        return self.motor_v, self.kp, self.kd
 
 
 @dataclass(frozen=True, eq=False)
@@ -203,6 +197,16 @@ class ControllerSum:
     def __call__(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         return sum(part(t, q, v) for part in self.parts)
 
+    def feedback_gains(self) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """The parts' declared motor feedback, summed; None if no part declares any."""
+        gains = [g for g in (getattr(p, "feedback_gains", lambda: None)() for p in self.parts) if g is not None]
+        if not gains:
+            return None
+        motor_v = gains[0][0]
+        if any(not np.array_equal(g[0], motor_v) for g in gains):
+            raise ValueError("the parts of a controller sum feed back on different motor joints")
+        return motor_v, sum(g[1] for g in gains), sum(g[2] for g in gains)
+
 
 INTEGRATOR_OPTIONS = ("tol", "dt", "order")  # keywords of integrate.simulate that choose the stepping
 
@@ -214,53 +218,3 @@ def check_integrator_options(options) -> dict:
     if unknown:
         raise ValueError(f"unknown integrator option {unknown[0]!r} (allowed: {', '.join(INTEGRATOR_OPTIONS)})")
     return options
-
-
-def simulate_pd(
-    arm: ArmModel,
-    pd: JointPD,
-    *,
-    duration: float,
-    feedforward: Controller | None = None,
-    disturbances: Disturbances = Disturbances(),
-    output_dt: float = 1e-3,
-    integrator=None,
-) -> Trajectory:
-    """Simulate u = feedforward + PD (eq. 19) with the rate feedback as implicit motor dampers.
-
-    The plant is integrated with damping c + B K_D on the motor joints and the
-    controller feedforward + PD without -K_D dtheta (see the module docstring):
-    the same closed loop, exactly.  The returned ``u`` is the full commanded
-    torque of eq. 19 at every sample.
-
-    Parameters
-    ----------
-    arm : ArmModel
-    pd : JointPD
-        Its ``motor_v`` must be ``arm.motor_v``.
-    duration : float
-        Simulated time, s.
-    feedforward : callable (t, q, v) -> u, optional
-        tau_d of eq. 19, (N,), N m; none (plain PD) if omitted.
-    disturbances : Disturbances
-        Friction and cogging acting on the motors.
-    output_dt : float
-        Sampling of the trajectory, s.
-    integrator : mapping, optional
-        ``tol``, ``dt``, ``order`` for ``integrate.simulate``; its defaults (adaptive steps) otherwise.
-    """
-    if not np.array_equal(pd.motor_v, arm.motor_v):
-        raise ValueError(f"PD motor_v {pd.motor_v.tolist()} are not the arm's motors {arm.motor_v.tolist()}")
-    damped = dataclasses.replace(arm, damping=arm.damping + arm.B @ pd.kd)
-    vars(damped)["data"] = arm.data  # same pin.Model: share the (large) Data instead of building a second one
-    split = dataclasses.replace(pd, rate_feedback=False)
-    controller = split if feedforward is None else ControllerSum((feedforward, split))
-    traj = simulate(
-        damped,
-        duration=duration,
-        controller=controller,
-        disturbances=disturbances,
-        output_dt=output_dt,
-        **check_integrator_options(integrator),
-    )
-    return dataclasses.replace(traj, u=traj.u - pd.kd * traj.v[:, arm.motor_v])

@@ -8,11 +8,12 @@ f is linearized about the extrapolated state yhat in its stiff terms only:
 * springs  -kappa sin(q1) ~ -kappa [sin(qhat) + cos(qhat) (q1 - qhat)]   (eq. 9)
 * dampers  -c v1                                                         (eq. 10, exact)
 * friction tau_f1 from eq. 14 linearized (implicit in tau_f and in the motor rate)
+* a controller's declared PD feedback u1 ~ u(yhat) - kp (theta1 - thetahat) - kd (w1 - what)
 
 With q1 = qbar + gamma v1 and v1 = vbar + gamma a1 the step reduces to
 
     (M(qhat) + D) a1 = rhs - nle(qhat, vhat),
-    D = gamma^2 kappa cos(qhat) + gamma c + B sigma B^T,
+    D = gamma^2 kappa cos(qhat) + gamma c + B (sigma + gamma^2 kp + gamma kd) B^T,
 
 with D diagonal, which Pinocchio's ABA solves in O(n) through ``model.armature``.
 Since y1 - yhat = O(h^k), the linearization error is O(h^{k+1}) per step and
@@ -42,7 +43,13 @@ from .model import ArmModel
 from .torques import Disturbances, cogging_slope, friction_rate_jacobian
 
 Controller = Callable[[float, np.ndarray, np.ndarray], np.ndarray]
-"""u = controller(t, q, v): commanded motor torques (N,), N m."""
+"""u = controller(t, q, v): commanded motor torques (N,), N m.
+
+A controller may also declare its linear feedback on the motors with a method
+``feedback_gains()`` returning None or (motor_v, kp, kd), (N,) each, meaning
+du/dtheta = -diag(kp) and du/ddtheta = -diag(kd) on the joints motor_v (the arm's
+motors); the stepper then treats that feedback implicitly (``control.JointPD``).
+"""
 
 Progress = Callable[[float, float], None]
 """progress(t, duration), called about twice a second of wall time."""
@@ -65,6 +72,18 @@ class SimulationDiverged(RuntimeError):
 
     def __reduce__(self):  # picklable, for worker processes
         return (type(self), (self.t, self.reason))
+
+
+def feedback_gains(controller: Controller, arm: ArmModel) -> tuple[np.ndarray, np.ndarray]:
+    """(kp, kd) (N,) of the controller's declared motor feedback (``Controller``), zeros if none."""
+    declare = getattr(controller, "feedback_gains", None)
+    gains = None if declare is None else declare()
+    if gains is None:
+        return np.zeros(arm.n_motors), np.zeros(arm.n_motors)
+    motor_v, kp, kd = (np.asarray(x) for x in gains)
+    if not np.array_equal(motor_v, arm.motor_v):
+        raise ValueError(f"feedback on joints {motor_v.tolist()}, but the arm's motors are {arm.motor_v.tolist()}")
+    return kp.astype(float), kd.astype(float)
 
 
 def zero_input(n_motors: int) -> Controller:
@@ -189,6 +208,8 @@ class ImexBdf:
         self._yh = np.empty(size)
         self._rhs, self._diag = np.empty(nv), np.empty(nv)
         self._z10, self._sigma = np.zeros(arm.n_motors), np.zeros(arm.n_motors)
+        self._controller = None  # the controller whose feedback_gains are in _kp, _kd
+        self._kp, self._kd = np.zeros(arm.n_motors), np.zeros(arm.n_motors)
 
     def reset(self, t0: float, q, v, z) -> None:
         self.T[0] = t0
@@ -220,10 +241,12 @@ class ImexBdf:
         k = self.current_order
         yb, yh = np.empty(self.Y.shape[1]), self._yh
         g = kernels.predict(self.T, self.Y, k, t1, yb, yh)
+        if controller is not self._controller:
+            self._controller, (self._kp, self._kd) = controller, feedback_gains(controller, self.arm)
         u = np.asarray(controller(t1, yh[:nv], yh[nv : 2 * nv]), dtype=float)
         rhs, diag, z10, sigma = self._rhs, self._diag, self._z10, self._sigma
         kernels.stiff_terms(
-            yh, yb, g, self.arm.stiffness, self.arm.damping, self.motor, u,
+            yh, yb, g, self.arm.stiffness, self.arm.damping, self.motor, u, self._kp, self._kd,
             self._friction, self._cogging_amplitude, self._cogging_poles, self._cogging_coefficients,
             rhs, diag, z10, sigma,
         )  # fmt: skip
@@ -291,8 +314,11 @@ def simulate(
         Simulated time, s.
     controller : callable (t, q, v) -> u, optional
         Commanded motor torques (N,), N m; zero input if omitted.  Called once
-        per step at t_{n+1} with the extrapolated state (explicit feedback), and
-        at every output sample with the interpolated state.
+        per step at t_{n+1} with the extrapolated state, and at every output
+        sample with the interpolated state.  Feedback it declares through
+        ``feedback_gains()`` (``control.JointPD`` does) is linearized into the
+        implicit step like a spring and damper, any other dependence on (q, v)
+        is explicit.
     disturbances : Disturbances
         Friction (eq. 14) and cogging (eq. 15) acting on the motors.
     output_dt : float

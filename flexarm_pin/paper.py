@@ -12,8 +12,8 @@ output directory, writes there: ``summary.json``, the runs ``open_loop.npz``
 is recomputable from the saved runs (tests/test_paper.py recomputes them).
 
 All runs use the same integrator settings (the adaptive defaults unless
-``integrator`` says otherwise); the closed loops put the PD's rate feedback into
-implicit motor dampers (``control.simulate_pd``).  The relative tip error is
+``integrator`` says otherwise); the integrator treats the closed loops' PD feedback
+implicitly (``control.JointPD.feedback_gains``).  The relative tip error is
 |tip - tip_desired| / (l1 + l2) over the whole run, [0, t_f + extension].
 """
 
@@ -28,8 +28,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .control import JointPD, JointReference, TorqueTable, check_gains, simulate_pd
+from .control import ControllerSum, JointPD, JointReference, TorqueTable, check_gains, check_integrator_options
 from .fileio import write_text_atomic
+from .integrate import simulate
 from .model import ArmModel
 from .optimize import IterationLog, ShapingProblem, optimize_shaping
 from .params import ArmParams
@@ -215,14 +216,13 @@ def _simulate_runs(model, problem: ShapingProblem, x, path: TipPath, gains, dist
     runs = {"open_loop": open_loop}
     runs["preshaped_pd"] = RunResult.from_trajectory(
         model,
-        simulate_pd(
+        simulate(
             model,
-            closed,
-            feedforward=TorqueTable(t, tau_d),
+            controller=ControllerSum((TorqueTable(t, tau_d), closed)),
             duration=t[-1],
             disturbances=disturbances,
             output_dt=output_dt,
-            integrator=problem.integrator,
+            **check_integrator_options(problem.integrator),
         ),
         ends_desired=problem.ends_desired,
         meta={**meta, "run": "preshaped_pd", "kp": gains["kp"], "kd": gains["kd"], "disturbances": asdict(disturbances)},
@@ -231,9 +231,10 @@ def _simulate_runs(model, problem: ShapingProblem, x, path: TipPath, gains, dist
     baseline = JointPD(JointReference(t, theta, dtheta), motor, kp=gains["kp"], kd=gains["kd_pd"])
     runs["pd"] = RunResult.from_trajectory(
         model,
-        simulate_pd(
-            model, baseline, duration=t[-1], disturbances=disturbances, output_dt=output_dt, integrator=problem.integrator
-        ),
+        simulate(
+            model, controller=baseline, duration=t[-1], disturbances=disturbances, output_dt=output_dt,
+            **check_integrator_options(problem.integrator),
+        ),  # fmt: skip
         ends_desired=problem.ends_desired,
         meta={**meta, "run": "pd", "kp": gains["kp"], "kd": gains["kd_pd"], "disturbances": asdict(disturbances)},
     )

@@ -61,12 +61,14 @@ def predict(T, Y, k, t1, yb, yh):
 
 
 @njit(cache=True)
-def stiff_terms(yh, yb, g, kappa, damping, motor, u, friction, cogging_amp, cogging_poles, cogging_coef, rhs, diag, z10, sigma):
+def stiff_terms(yh, yb, g, kappa, damping, motor, u, kp, kd, friction, cogging_amp, cogging_poles, cogging_coef, rhs, diag, z10, sigma):
     """Right-hand side and armature of (M + D) a1 = rhs - nle (module docstring of ``integrate``).
 
-    ``friction`` is empty when friction is off, else (k_f, tau_S, tau_C, nu_s);
-    ``cogging_coef`` is empty when cogging is off.  Fills rhs, diag (nv,) and the
-    friction prediction tau_f1 = z10 + sigma * a1[motor].
+    ``u`` (N,) is the controller's output at yhat and ``kp``, ``kd`` (N,) its declared
+    linear feedback (du/dtheta = -kp, du/ddtheta = -kd, zeros if none), linearized
+    about yhat like the springs.  ``friction`` is empty when friction is off, else
+    (k_f, tau_S, tau_C, nu_s); ``cogging_coef`` is empty when cogging is off.  Fills rhs,
+    diag (nv,) and the friction prediction tau_f1 = z10 + sigma * a1[motor].
     """
     nv = kappa.shape[0]
     for i in range(nv):
@@ -76,7 +78,9 @@ def stiff_terms(yh, yb, g, kappa, damping, motor, u, friction, cogging_amp, cogg
         diag[i] = g * g * kappa[i] * max(c, 0.0) + g * damping[i]
     for m in range(motor.shape[0]):
         j = motor[m]
-        tau = u[m]
+        # u(y1) = u(yhat) - kp (theta1 - thetahat) - kd (w1 - what), theta1 = qbar + g vbar + g^2 a1
+        tau = u[m] - kp[m] * (yb[j] + g * yb[nv + j] - yh[j]) - kd[m] * (yb[nv + j] - yh[nv + j])
+        diag[j] += g * g * kp[m] + g * kd[m]
         if cogging_coef.shape[0] > 0:
             th = yh[j]
             s = 0.0

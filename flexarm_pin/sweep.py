@@ -34,8 +34,8 @@ What a point runs:
 
 * ``simulate``: the scenario as ``flexarm simulate`` reads it, plus a ``[control]``
   table: ``feedforward = "rigid"`` (the rigid torques tau_0 of the desired path) and
-  ``kp``, ``kd`` (collocated PD on the path's rigid joint angles, as
-  ``control.simulate_pd``), summed with the torque table if any.  With a
+  ``kp``, ``kd`` (collocated PD on the path's rigid joint angles, its feedback
+  implicit in the integrator), summed with the torque table if any.  With a
   ``[trajectory]`` and no ``simulation.duration`` the run lasts t_f + extension.
   Figures: ``max_rel_tip_error`` (with a trajectory), ``final_rel_tip_error``,
   ``peak_tau_<i>`` (max |commanded torque|, N m), ``steps``.
@@ -757,7 +757,7 @@ def _peaks(prefix: str, tau: np.ndarray) -> dict:
 
 def _run_simulate(spec: PointSpec, runs_dir: str | None) -> dict:
     from .commands.simulate import desired_path
-    from .control import ControllerSum, JointPD, JointReference, TorqueTable, simulate_pd
+    from .control import ControllerSum, JointPD, JointReference, TorqueTable
     from .integrate import simulate
     from .results import RunResult
     from .rigid import rigid_torques
@@ -780,18 +780,11 @@ def _run_simulate(spec: PointSpec, runs_dir: str | None) -> dict:
         if "kp" in spec.control:
             theta, dtheta, _ = joint_desired(path, t)
             pd = JointPD(JointReference(t, theta, dtheta), arm.motor_v, kp=spec.control["kp"], kd=spec.control["kd"])
-    ff = ControllerSum(tuple(feedforward)) if feedforward else None
-    if pd is not None:
-        # as the paper's closed loops: the rate feedback becomes an implicit motor damper
-        traj = simulate_pd(
-            arm, pd, duration=sim.duration, feedforward=ff, disturbances=spec.disturbances,
-            output_dt=sim.output_dt, integrator=spec.integrator,
-        )  # fmt: skip
-    else:
-        traj = simulate(
-            arm, duration=sim.duration, controller=ff, disturbances=spec.disturbances,
-            output_dt=sim.output_dt, **spec.integrator,
-        )  # fmt: skip
+    parts = tuple(feedforward) + (() if pd is None else (pd,))
+    traj = simulate(
+        arm, duration=sim.duration, controller=ControllerSum(parts) if parts else None,
+        disturbances=spec.disturbances, output_dt=sim.output_dt, **spec.integrator,
+    )  # fmt: skip
     if traj.status != "ok":
         raise RuntimeError(f"simulation {traj.status} at t = {traj.t[-1]:.3f} s")
     result = RunResult.from_trajectory(

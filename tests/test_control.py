@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from flexarm_pin.control import ControllerSum, JointPD, JointReference, TorqueTable, simulate_pd
-from flexarm_pin.integrate import simulate, simulate_reference
+from flexarm_pin.control import ControllerSum, JointPD, JointReference, TorqueTable
+from flexarm_pin.integrate import SimulationDiverged, simulate, simulate_reference
 from flexarm_pin.model import ArmModel
 from flexarm_pin.params import ArmParams, LinkParams, PayloadParams, paper_arm
 from flexarm_pin.torques import Disturbances
@@ -69,29 +69,51 @@ def test_pd_on_a_rigid_one_link_arm_is_the_damped_oscillator():
     np.testing.assert_allclose(traj.u[:, 0], kp * (step - traj.q[:, 0]) - kd * traj.v[:, 0], atol=1e-2 * kp * step)
 
 
-def test_pd_without_rate_feedback_leaves_out_only_kd_dtheta():
-    t = np.linspace(0, 1, 3)
-    pd = JointPD(JointReference(t, np.ones((3, 2)), np.full((3, 2), 2.0)), [0, 1], kp=(2.0, 3.0), kd=(0.5, 0.25))
-    q, v = np.array([0.5, -1.0]), np.array([4.0, -8.0])
-    split = JointPD(pd.reference, pd.motor_v, kp=pd.kp, kd=pd.kd, rate_feedback=False)
-    np.testing.assert_allclose(split(0.3, q, v) - pd.kd * v, pd(0.3, q, v), rtol=1e-15)
-
-
-def test_simulate_pd_is_the_explicit_closed_loop_of_eq_19():
-    """Rate feedback as implicit dampers vs the plain controller under scipy's Radau, friction and cogging on."""
+def test_implicit_pd_is_the_explicit_closed_loop_of_eq_19():
+    """The stepper's implicit PD feedback vs the plain controller under scipy's Radau, friction and cogging on."""
     arm = ArmModel.from_params(paper_arm(segments=4))
     t = np.linspace(0, 0.3, 31)
     ff = TorqueTable(t, np.stack([3 * np.sin(8 * t), np.sin(11 * t)], axis=1))
     ref = JointReference(t, np.stack([0.5 * t, -0.3 * t], axis=1), np.tile([0.5, -0.3], (31, 1)))
     pd = JointPD(ref, arm.motor_v, kp=(25.0, 22.0), kd=(0.42, 0.22))
     dist = Disturbances.paper()
-    fast = simulate_pd(arm, pd, feedforward=ff, duration=0.3, disturbances=dist)
-    slow = simulate_reference(arm, duration=0.3, controller=ControllerSum((ff, pd)), disturbances=dist, rtol=1e-9, atol=1e-9)
+    loop = ControllerSum((ff, pd))
+    fast = simulate(arm, controller=loop, duration=0.3, disturbances=dist)
+    slow = simulate_reference(arm, duration=0.3, controller=loop, disturbances=dist, rtol=1e-9, atol=1e-9)
     np.testing.assert_allclose(arm.ends_trajectory(fast.q), arm.ends_trajectory(slow.q), atol=2e-6)
     np.testing.assert_allclose(fast.u, slow.u, atol=2e-3)
     # the recorded torque is eq. 19 itself at every sample
     want = np.array([ff(tk) + pd(tk, qk, vk) for tk, qk, vk in zip(fast.t, fast.q, fast.v)])
     np.testing.assert_allclose(fast.u, want, rtol=1e-12, atol=1e-12)
+
+
+def test_declared_feedback_keeps_large_steps_stable():
+    """The paper's gains on a 2 x 20 arm, fixed 1 ms steps: the rate feedback across link 1's light
+    last rod diverges when the stepper cannot see it (a plain callable), not when JointPD declares it."""
+    arm = ArmModel.from_params(paper_arm(segments=20))
+    t = np.linspace(0, 0.3, 31)
+    ref = JointReference(t, np.stack([0.5 * t, -0.3 * t], axis=1), np.tile([0.5, -0.3], (31, 1)))
+    pd = JointPD(ref, arm.motor_v, kp=(25.0, 22.0), kd=(4.2, 2.2))
+    implicit = simulate(arm, controller=ControllerSum((pd,)), duration=0.3, tol=None, dt=1e-3)
+    assert implicit.status == "ok" and np.max(np.abs(implicit.v)) < 1.0  # rad/s; the motors follow 0.5 and -0.3
+    adaptive = simulate(arm, controller=pd, duration=0.3, tol=1e-7)  # tight, and itself checked against Radau above
+    np.testing.assert_allclose(arm.ends_trajectory(implicit.q), arm.ends_trajectory(adaptive.q), atol=1e-4)
+    with pytest.raises(SimulationDiverged):
+        simulate(arm, controller=lambda t, q, v: pd(t, q, v), duration=0.3, tol=None, dt=1e-3)
+
+
+def test_feedback_gains_of_sums_add_up():
+    t = np.linspace(0, 1, 3)
+    ref = JointReference(t, np.zeros((3, 2)), np.zeros((3, 2)))
+    a = JointPD(ref, [0, 2], kp=(1.0, 2.0), kd=(0.5, 0.25))
+    b = JointPD(ref, [0, 2], kp=(3.0, 4.0), kd=(1.0, 1.0))
+    motor_v, kp, kd = ControllerSum((TorqueTable(t, np.zeros((3, 2))), a, b)).feedback_gains()
+    np.testing.assert_array_equal(motor_v, [0, 2])
+    np.testing.assert_allclose(kp, [4.0, 6.0])
+    np.testing.assert_allclose(kd, [1.5, 1.25])
+    assert ControllerSum((TorqueTable(t, np.zeros((3, 2))),)).feedback_gains() is None
+    with pytest.raises(ValueError, match="different motor joints"):
+        ControllerSum((a, JointPD(ref, [0, 1], kp=(1.0, 1.0), kd=(1.0, 1.0)))).feedback_gains()
 
 
 def test_user_errors_are_value_errors():
@@ -110,5 +132,5 @@ def test_user_errors_are_value_errors():
     with pytest.raises(ValueError, match="at least one part"):
         ControllerSum(())
     arm = ArmModel.from_params(paper_arm(segments=2))
-    with pytest.raises(ValueError, match="are not the arm's motors"):
-        simulate_pd(arm, JointPD(ref, [0, 1], kp=(1.0, 1.0), kd=(1.0, 1.0)), duration=0.1)  # motors are 0, 2
+    with pytest.raises(ValueError, match="but the arm's motors are"):
+        simulate(arm, controller=JointPD(ref, [0, 1], kp=(1.0, 1.0), kd=(1.0, 1.0)), duration=0.1)  # motors are 0, 2
