@@ -8,6 +8,8 @@ Prints, in one run (ratios within the run are what counts on a shared machine):
    wall time per simulated second, steps, cost per step as a multiple of one ABA, and the
    largest tip error at every 10 ms sample against scipy's Radau at rtol = atol = 1e-9
    (about 20 min to compute once; cached under ``--cache``), for several settings;
+   and where the default's steps go (per 0.1 s, with and without friction and cogging),
+   beside the largest step a fixed-step BDF3 is stable at on the arm's linearized modes;
 3. the scaling of wall time and memory with rods per link (default settings), with the
    fitted exponent of wall time against rods.
 
@@ -45,7 +47,27 @@ SETTINGS = (  # label, simulate keywords
     ("tol 1e-6 m", {"tol": 1e-6}),
     ("BDF2, tol 5e-6 m", {"order": 2}),
     ("BDF2, fixed 1 ms", {"order": 2, "tol": None, "dt": 1e-3}),
+    ("BDF3, fixed 0.77 ms", {"order": 3, "tol": None, "dt": OUTPUT_DT / 13}),
 )
+
+
+def bdf3_stability_limit(arm: ArmModel) -> tuple[float, np.ndarray]:
+    """Largest fixed BDF3 step stable on the arm's linearized modes at the straight configuration, s,
+    and those modes' eigenvalues (motors free, no friction: Pinocchio's ABA derivatives)."""
+    nv, q = arm.nv, arm.neutral()
+    da_dq, da_dv, minv = pin.computeABADerivatives(arm.model, arm.model.createData(), q, np.zeros(nv), np.zeros(nv))
+    minv = np.triu(minv) + np.triu(minv, 1).T
+    jac = np.block([[np.zeros((nv, nv)), np.eye(nv)], [da_dq - minv * arm.stiffness, da_dv - minv * arm.damping]])
+    lam = np.linalg.eigvals(jac)
+
+    def stable(h: float) -> bool:  # roots of (11/6 - h lambda) z^3 - 3 z^2 + 3/2 z - 1/3 inside the unit circle
+        return all(np.max(np.abs(np.roots([11 / 6 - h * x, -3.0, 1.5, -1 / 3]))) <= 1 + 1e-12 for x in lam)
+
+    lo, hi = 1e-5, 1e-2
+    for _ in range(40):  # bisection on a geometric scale
+        mid = np.sqrt(lo * hi)
+        lo, hi = (mid, hi) if stable(mid) else (lo, mid)
+    return lo, lam[lam.imag > 1e-9]
 
 
 def paper_table(arm: ArmModel) -> TorqueTable:
@@ -89,6 +111,13 @@ def accuracy_table(cache: Path | None, with_reference: bool) -> dict:
     dist = Disturbances.paper()
     aba = aba_seconds(arm)
     print(f"paper arm: {arm.nv} joints; one pin.aba: {aba * 1e6:.1f} us")
+    limit, modes = bdf3_stability_limit(arm)
+    zeta = -modes.real / np.abs(modes)
+    light = np.abs(modes)[zeta < 0.1]
+    print(
+        f"linearized modes with damping ratio < 0.1: {light.size}, {light.min():.1f} .. {light.max():.1f} rad/s; "
+        f"fixed-step BDF3 is stable on all modes up to {limit * 1e3:.3f} ms"
+    )
     ref = reference_ends(arm, table, dist, cache) if with_reference else None
     simulate(arm, duration=0.05, controller=table, disturbances=dist)  # compile the kernels
     print(f"{'setting':28s} {'wall/sim s':>10s} {'steps':>6s} {'rejected':>8s} {'step/ABA':>8s} {'max tip err m':>13s}")
@@ -102,9 +131,18 @@ def accuracy_table(cache: Path | None, with_reference: bool) -> dict:
             f"{label:28s} {run.wall_time_s / DURATION:10.3f} {run.steps:6d} {run.info['rejected']:8d} "
             f"{per_step / aba:8.2f} {err:13.2e}"
         )
-    q = arm.ends_trajectory(simulate(arm, duration=DURATION, controller=table, disturbances=dist, output_dt=OUTPUT_DT).q)
+    run = simulate(arm, duration=DURATION, controller=table, disturbances=dist, output_dt=1e-4)
+    q = arm.ends_trajectory(run.q[:: int(round(OUTPUT_DT / 1e-4))])
     print(f"tip excursion: x {q[:, -1, 0].min():.3f} .. {q[:, -1, 0].max():.3f} m, y {q[:, -1, 1].min():.3f} .. {q[:, -1, 1].max():.3f} m")
-    return {"aba_us": aba * 1e6, "settings": rows}
+    w = run.v[:, arm.motor_v]
+    print("motor rate sign changes (stick-slip):", [int(np.sum(np.diff(np.sign(w[:, i])) != 0)) for i in range(w.shape[1])])
+    steps = {}
+    for label, d in (("with friction and cogging", dist), ("without them", Disturbances())):
+        times = simulate(arm, duration=DURATION, controller=table, disturbances=d, output_dt=OUTPUT_DT).step_times
+        counts = np.histogram(times, bins=np.arange(0.0, DURATION + 0.05, 0.1))[0]
+        steps[label] = counts.tolist()
+        print(f"default steps per 0.1 s, {label} ({len(times)} in all): {' '.join(str(c) for c in counts)}")
+    return {"aba_us": aba * 1e6, "bdf3_stability_limit_s": limit, "steps_per_0.1s": steps, "settings": rows}
 
 
 _CHILD = """

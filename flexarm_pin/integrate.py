@@ -29,6 +29,7 @@ tests compare the two.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -104,6 +105,7 @@ class Trajectory:
     wall_time_s: float = 0.0
     steps: int = 0
     info: dict = field(default_factory=dict)
+    step_times: np.ndarray = field(default_factory=lambda: np.zeros(0))  # s, ends of the accepted steps (fast path)
 
 
 def _sample_times(duration: float, output_dt: float) -> np.ndarray:
@@ -368,6 +370,7 @@ def simulate(
     else:
         h = min(dt, INITIAL_DT)
     steps = rejected = 0
+    accepted: list[float] = []  # times of the accepted steps, s
     status = "ok"
     k = 1
     t_end = times[-1]
@@ -396,6 +399,7 @@ def simulate(
             if tol is None and abs(t1 - times[k]) < 1e-9 * output_dt:
                 t1 = times[k]
             stepper.accept(t1, y1)
+            accepted.append(t1)
             steps += 1
             while k < len(times) and times[k] <= t1 + 1e-12 * output_dt:
                 y = y1 if times[k] >= t1 else stepper.interpolate(times[k])
@@ -406,7 +410,7 @@ def simulate(
         status = "interrupted"
     wall = time.perf_counter() - wall0
     info = {"method": f"imex-bdf{order}", "tol": tol, "max_dt": dt, "rejected": rejected}
-    return sampler.result(status, wall, steps, info)
+    return dataclasses.replace(sampler.result(status, wall, steps, info), step_times=np.array(accepted))
 
 
 def simulate_reference(
