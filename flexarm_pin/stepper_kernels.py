@@ -14,8 +14,6 @@ import math
 import numpy as np
 from numba import njit
 
-FRICTION_FIELDS = 4  # stiffness, static_torque, coulomb_torque, stribeck_velocity
-
 
 @njit(cache=True)
 def _lagrange_weights(t, T, m, out):
@@ -31,7 +29,7 @@ def _lagrange_weights(t, T, m, out):
 @njit(cache=True)
 def predict(T, Y, k, t1, yb, yh):
     """Variable-step BDF-k on (t1, T[:k]): y1 = ybar + g f(y1); fills ybar (yb) and the
-    extrapolation yhat (yh) of the last k states to t1, returns g, s.
+    extrapolation yhat (yh) of the last k states to t1; returns g.
 
     From the derivative at t1 of the Lagrange polynomial through (t1, T[:k]) (newest first).
     """
