@@ -219,12 +219,8 @@ def study_from_dict(d: dict, base_dir: Path, *, name: str = "study", source: str
     """A study dict -> Study, or a one-line ValueError naming the bad key."""
     _check_table(d, {"study", "base", "parameters"}, "")
     s = _check_table(d.get("study", {}), STUDY_KEYS, "study")
-    run = s.get("run", "simulate")
-    if run not in RUNS:
-        raise ValueError(f"study.run must be one of {RUNS}, got {run!r}")
-    sample = s.get("sample", "grid")
-    if sample not in SAMPLES:
-        raise ValueError(f"study.sample must be one of {SAMPLES}, got {sample!r}")
+    run = _choice(s, "run", "simulate", RUNS, "study")
+    sample = _choice(s, "sample", "grid", SAMPLES, "study")
     name = s.get("name", name)
     if not isinstance(name, str) or not name:
         raise ValueError("study.name must be a non-empty string")
@@ -587,10 +583,7 @@ def _resolve_control(run: str, c: dict, n_motors: int) -> dict:
                 g = [g] * n_motors
             out[name] = check_gains(f"control.{name}", g, n_motors).tolist()
     if run == "simulate":
-        ff = c.get("feedforward", "none")
-        if ff not in FEEDFORWARDS:
-            raise ValueError(f"control.feedforward must be one of {FEEDFORWARDS}, got {ff!r}")
-        out["feedforward"] = ff
+        out["feedforward"] = _choice(c, "feedforward", "none", FEEDFORWARDS, "control")
         if ("kp" in out) != ("kd" in out):
             raise ValueError("control.kp and control.kd go together")
     return out
@@ -657,13 +650,10 @@ def _resolve_paper(sc, scenario: dict, control: dict, inputs: dict, urdf: str) -
         raise ValueError(f"run = 'paper' needs a two-link arm, got {sc.arm.n_links} links")
     traj = _resolve_trajectory(sc)
     p = _check_table(scenario.get("paper", {}), PAPER_KEYS, "paper")
-    basis = p.get("basis", "legendre")
-    if basis not in BASES:
-        raise ValueError(f"paper.basis must be one of {BASES}, got {basis!r}")
-    optimizer = p.get("optimizer", "least_squares")
-    if optimizer not in METHODS:
-        raise ValueError(f"paper.optimizer must be one of {METHODS}, got {optimizer!r}")
-    paper = {"basis": basis, "optimizer": optimizer}
+    paper = {
+        "basis": _choice(p, "basis", "legendre", BASES, "paper"),
+        "optimizer": _choice(p, "optimizer", "least_squares", METHODS, "paper"),
+    }
     for name, default, low in (("degree", PAPER_DEGREE[traj.kind], 0), ("max_evaluations", None, 1)):
         x = p.get(name, default)
         if x is not None and (isinstance(x, bool) or not isinstance(x, int) or x < low):
@@ -1371,6 +1361,14 @@ def _check_table(table: Any, allowed: set[str] | None, where: str) -> dict:
             name = f"{where}.{unknown[0]}" if where else unknown[0]
             raise ValueError(f"unknown key {name} (allowed: {', '.join(sorted(allowed))})")
     return table
+
+
+def _choice(table: dict, key: str, default: str, allowed: tuple, where: str) -> str:
+    """table[key] (default if absent), or a ValueError unless it is one of ``allowed``."""
+    value = table.get(key, default)
+    if value not in allowed:
+        raise ValueError(f"{where}.{key} must be one of {allowed}, got {value!r}")
+    return value
 
 
 def _finite(x: Any, where: str) -> float:
