@@ -9,14 +9,18 @@ scenario's own inputs (torque table, ``[control]``).
 
 This one sums the package's PD on the rigid joint path of the scenario's ``[trajectory]``
 (eqs. 20-22; the paper's plain-PD gains, eq. 19 without feedforward) and a feedback of
-each link's root bending moment M_i = kappa_i q_i1, the spring moment (eq. 9, linearized)
-at the link's first pseudo-joint, as a strain gauge at the link root would measure it.
+each link's root bending moment, as a strain gauge at the link root measures it
+(``flexarm_pin.sensors.root_moment``: the spring moments kappa sin(phi) of eq. 9 at the root,
+the package's one definition, the same as the ``root_moment`` of every run file).
 The moment feedback acts on pseudo-joints, which the integrator treats explicitly: keep
 its gain moderate (0.3 lowers the paper arm's largest tip error under plain PD slightly;
 far larger gains make the steps collapse, and the run stops with a diagnosis).
 """
 
+import numpy as np
+
 from flexarm_pin.scenario import desired_path, scenario_controller
+from flexarm_pin.sensors import root_moment
 
 KP = [25.0, 22.0]  # N m/rad, the paper's
 KD = [4.2, 2.2]  # N m s/rad, the paper's plain-PD baseline
@@ -31,10 +35,8 @@ def make(arm, scenario):
         arm, path=desired_path(scenario.trajectory, arm), control={"kp": KP, "kd": KD},
         duration=sim.duration, output_dt=sim.output_dt,
     )  # fmt: skip
-    roots = arm.motor_v + 1  # each link's first pseudo-joint (the joint after its motor)
-    kappa = arm.stiffness[roots]  # N m/rad
 
     def moment_feedback(t, q, v):
-        return K_MOMENT * kappa * q[roots]  # N m, from the root bending moments kappa q
+        return K_MOMENT * np.nan_to_num(root_moment(arm, q)[0])  # N m; a rigid link (no gauge) feeds back nothing
 
     return pd + moment_feedback  # controllers add

@@ -55,12 +55,11 @@ def test_example_with_root_moment_feedback_adds_the_moment_term(work):
     assert simulate(work) == 0
     pd = RunResult.load(work / "run.npz")  # the same PD from the scenario's [control], recorded on its own
     arm = ArmModel.from_urdf(run.urdf)
-    roots = arm.motor_v + 1
-    # the recorded torque is that PD's law on this run's states plus K_M kappa q at each link's first pseudo-joint
+    # the recorded torque is that PD's law on this run's states plus K_M times the run file's root moments
     theta_err = run.q[:, arm.motor_v] - pd.q[:, arm.motor_v]
     rate_err = run.v[:, arm.motor_v] - pd.v[:, arm.motor_v]
     want = pd.u - np.array([25.0, 22.0]) * theta_err - np.array([4.2, 2.2]) * rate_err
-    want += example.K_MOMENT * arm.stiffness[roots] * run.q[:, roots]
+    want += example.K_MOMENT * run.root_moment
     np.testing.assert_allclose(run.u, want, rtol=1e-9, atol=1e-9)
     assert np.max(np.abs(run.u - pd.u)) > 1e-3  # the moment feedback changed the motion
 
