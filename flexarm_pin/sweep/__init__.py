@@ -73,6 +73,7 @@ The package, by concern:
 """
 
 from .execute import StudyReport, default_workers, estimate_worker_bytes, run_study
+from .models import arm_model
 from .points import FORMAT, PointSpec, code_fingerprint, resolve
 from .storage import POINTS_DIR, read_points
 from .study import (
@@ -85,7 +86,7 @@ from .study import (
     study_from_dict,
 )
 from .table import flatten, table_rows, write_results
-from .worker import arm_model, run_point
+from .worker import run_point
 
 __all__ = [
     "FORMAT",

@@ -25,6 +25,7 @@ from ..params import ArmParams
 from ..provenance import code_fingerprint
 from ..torques import Disturbances
 from .common import check_table, choice, digest, sha256
+from .models import arm_model
 from .study import CONTROL_KEYS, INTEGRATOR_KEYS, PAPER_KEYS
 
 FORMAT = "flexarm-sweep/1"  # part of every point's hash: bump when a point's meaning changes
@@ -60,7 +61,6 @@ class PointSpec:
 def resolve(run: str, scenario: dict) -> PointSpec:
     """A scenario dict (paths absolute) -> PointSpec; ValueError naming the bad value."""
     from ..urdf import arm_to_urdf
-    from .worker import arm_model
 
     extra = frozenset({"control", "paper"} & set(scenario))
     sc = scenario_from_dict(scenario, Path("/"), extra_sections=extra)

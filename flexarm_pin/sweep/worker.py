@@ -12,32 +12,9 @@ from typing import Any
 
 import numpy as np
 
-from .common import one_line, sha256
+from .common import one_line
+from .models import arm_and_data
 from .points import PointSpec
-
-_MODELS: dict[str, Any] = {}  # this process's ArmModel, by URDF digest (one kept)
-_DATA: dict[str, Any] = {}  # and its pin.Data (a 2 x 99 Data is 0.27 GB), built when a point simulates
-
-
-def arm_model(urdf: str):
-    """This worker process's ArmModel for ``urdf``, built once and reused while the arm stays the same."""
-    from ..model import ArmModel
-
-    digest = sha256(urdf)
-    if digest not in _MODELS:
-        _MODELS.clear()
-        _DATA.clear()
-        _MODELS[digest] = ArmModel.from_urdf(urdf)
-    return _MODELS[digest]
-
-
-def _arm_and_data(urdf: str):
-    """``arm_model(urdf)`` and this process's one scratch Data for it."""
-    arm = arm_model(urdf)
-    digest = sha256(urdf)
-    if digest not in _DATA:
-        _DATA[digest] = arm.create_data()
-    return arm, _DATA[digest]
 
 
 def run_point(spec: PointSpec, *, runs_dir: str | None = None) -> dict:
@@ -104,7 +81,7 @@ def _run_simulate(spec: PointSpec, runs_dir: str | None) -> tuple[dict, dict]:
         disturbances=spec.disturbances,
         trajectory=spec.trajectory,
     )
-    arm, data = _arm_and_data(spec.urdf)
+    arm, data = arm_and_data(spec.urdf)
     result = run_scenario(
         scenario,
         arm=arm,
