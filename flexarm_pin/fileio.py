@@ -34,20 +34,31 @@ def _umask() -> int:
     return mask
 
 
-def read_csv_table(path: str | Path, what: str) -> tuple[list[str], np.ndarray]:
-    """Header names and the rows (K, C) of a numeric CSV file, or a ValueError naming the problem."""
+def read_csv_table(path: str | Path, what: str, *, missing: float | None = None) -> tuple[list[str], np.ndarray]:
+    """Header names and the rows (K, C) of a numeric CSV file, or a ValueError naming the problem.
+
+    ``missing``: the value of an empty cell (e.g. NaN for measured records); None makes it an error.
+    """
     path = Path(path)
     try:
         lines = path.read_text().splitlines()
     except OSError as e:
         raise ValueError(f"cannot read {what} {path}: {e.strerror}") from e
-    if not lines:
+    if not lines or not lines[0].strip():
         raise ValueError(f"{what} {path} is empty")
     header = [h.strip() for h in lines[0].split(",")]
+    rows = [ln for ln in lines[1:] if ln.strip()]
+    if not rows:
+        raise ValueError(f"{what} {path} has a header but no rows")
+
+    def cell(x: str) -> float:
+        return missing if missing is not None and not x.strip() else float(x)
+
+    cells = [ln.split(",") for ln in rows]
+    if any(len(c) != len(header) for c in cells):
+        raise ValueError(f"{what} {path}: every row needs {len(header)} values")
     try:
-        data = np.array([[float(x) for x in ln.split(",")] for ln in lines[1:] if ln.strip()])
+        data = np.array([[cell(x) for x in c] for c in cells], dtype=float)
     except ValueError as e:
         raise ValueError(f"{what} {path}: {e}") from e
-    if data.ndim != 2 or data.shape[1] != len(header):
-        raise ValueError(f"{what} {path}: every row needs {len(header)} values")
     return header, data

@@ -1,0 +1,101 @@
+"""The measurement map of one signal: what a rig's sensor makes of the model's signal.
+
+results -> ``sensors`` (model signals) -> (this module) y_measured = gain * F(y) + bias -> residuals
+
+F is a continuous low-pass filter, as rigs log filtered strain: none (order 0), first order
+wc / (s + wc) or second order wc^2 / (s^2 + 2 zeta wc s + wc^2), wc = 2 pi cutoff_hz.  It is
+discretized exactly for piecewise-linear input (a first-order hold: scipy
+``cont2discrete(..., method="foh")``, cached per filter and grid) and run as a difference
+equation (``lfilter``, one C loop: about 0.1 ms for 1e4 samples) on the deviation from the
+first sample, so that it starts at rest there.  ``lsim`` would redo the discretization and
+a matrix recursion at every call.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+from scipy import signal
+
+
+@dataclass(frozen=True)
+class SensorModel:
+    """y_measured = gain * F(y) + bias (module docstring); ``dataclasses.replace`` changes a value.
+
+    Attributes
+    ----------
+    gain : float
+        Sensor gain (measured unit per model unit), finite and non-zero.
+    bias : float
+        Offset, in the signal's unit, finite.
+    filter_order : int
+        0 (no filter), 1 or 2 (low-pass).
+    cutoff_hz : float or None
+        Hz, the filter's corner (order 1) or natural frequency (order 2); required with a filter.
+    damping_ratio : float
+        zeta of the second-order filter, positive (1/sqrt(2): Butterworth).
+    """
+
+    gain: float = 1.0
+    bias: float = 0.0
+    filter_order: int = 0
+    cutoff_hz: float | None = None
+    damping_ratio: float = 1.0 / math.sqrt(2.0)
+
+    def __post_init__(self) -> None:
+        for name in ("gain", "bias", "damping_ratio"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+                raise ValueError(f"sensor model {name} must be a finite number, got {value!r}")
+        if self.gain == 0.0:
+            raise ValueError("sensor model gain must be non-zero")
+        if self.damping_ratio <= 0.0:
+            raise ValueError(f"sensor model damping_ratio must be positive, got {self.damping_ratio!r}")
+        if isinstance(self.filter_order, bool) or self.filter_order not in (0, 1, 2):
+            raise ValueError(f"sensor model filter_order must be 0, 1 or 2, got {self.filter_order!r}")
+        c = self.cutoff_hz
+        if self.filter_order == 0:
+            if c is not None:
+                raise ValueError("sensor model cutoff_hz needs a filter (filter_order 1 or 2)")
+        elif isinstance(c, bool) or not isinstance(c, int | float) or not math.isfinite(c) or c <= 0.0:
+            raise ValueError(f"sensor model cutoff_hz must be a positive number with filter_order {self.filter_order}, got {c!r}")
+
+    def apply(self, t: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """The measured signal gain * F(y) + bias, (K,), of the model signal y (K,) on the uniform grid t (K,), s.
+
+        y must be finite (NaN-free: leave out samples after filtering, not before); the filter
+        starts at rest at y[0] (its output equals y[0] at t[0]).
+        """
+        y = np.asarray(y, dtype=float)
+        if self.filter_order == 0:
+            return self.gain * y + self.bias
+        t = np.asarray(t, dtype=float)
+        if t.ndim != 1 or t.shape != y.shape or t.size < 2:
+            raise ValueError(f"sensor model needs t and y of one shape (K,), K >= 2, got {t.shape} and {y.shape}")
+        dt = (t[-1] - t[0]) / (t.size - 1)
+        if not dt > 0.0 or np.max(np.abs(np.diff(t) - dt)) > 1e-6 * dt:
+            raise ValueError("sensor model needs a uniform, increasing time grid")
+        assert self.cutoff_hz is not None  # __post_init__
+        b, a = _discrete_filter(self.filter_order, float(self.cutoff_hz), float(self.damping_ratio), float(dt))
+        # the deviation from y[0] through the filter at rest: a steady start, exactly
+        return self.gain * (signal.lfilter(b, a, y - y[0]) + y[0]) + self.bias
+
+
+@lru_cache(maxsize=256)
+def _discrete_filter(order: int, cutoff_hz: float, zeta: float, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """(b, a) of the low-pass discretized by first-order hold, its DC gain one to rounding."""
+    wc = 2.0 * math.pi * cutoff_hz
+    if order == 1:
+        A, B = np.array([[-wc]]), np.array([[wc]])
+        C, D = np.array([[1.0]]), np.array([[0.0]])
+    else:
+        A = np.array([[0.0, 1.0], [-(wc**2), -2.0 * zeta * wc]])
+        B, C, D = np.array([[0.0], [wc**2]]), np.array([[1.0, 0.0]]), np.array([[0.0]])
+    Ad, Bd, Cd, Dd, _ = signal.cont2discrete((A, B, C, D), dt, method="foh")
+    b, a = signal.ss2tf(Ad, Bd, Cd, Dd)
+    b, a = np.ravel(b), np.ravel(a)
+    # sum(a) = (1 - p)^2 for poles p near 1 cancels: scale b so that sum(b) / sum(a) is 1 as computed
+    return b * (np.sum(a) / np.sum(b)), a
