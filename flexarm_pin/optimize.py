@@ -57,7 +57,7 @@ from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 from scipy.optimize import OptimizeResult, least_squares, minimize
@@ -226,6 +226,20 @@ class ShapingProblem:
             raise KeyboardInterrupt
         return self.residuals_of(run.ends)
 
+    @property
+    def n_residuals(self) -> int:
+        return len(self.t) * self.weights.size
+
+    def workspace(self, arm: ArmModel | None = None) -> tuple[ArmModel, object]:
+        """(arm, Data): the problem's arm (built from ``urdf`` if omitted) and scratch space for its runs."""
+        arm = ArmModel.from_urdf(self.urdf) if arm is None else arm
+        return arm, arm.create_data()
+
+    def evaluate(self, workspace: tuple[ArmModel, object], x) -> np.ndarray:
+        """``residuals`` with a ``workspace()``."""
+        arm, data = workspace
+        return self.residuals(arm, x, data=data)
+
     def fd_steps(self) -> np.ndarray:
         """Finite-difference step per parameter, (N (n_d + 1),): a peak torque change of FD_TORQUE_STEP."""
         return np.tile(FD_TORQUE_STEP / self.peak_correction(), self.n_motors)
@@ -258,6 +272,26 @@ def check_max_torque(max_torque, n_motors: int) -> np.ndarray | None:
     if bound.shape != (n_motors,) or not np.all(np.isfinite(bound)) or np.any(bound <= 0):
         raise ValueError(f"max_torque must be {n_motors} positive finite torques (N m), got {np.atleast_1d(max_torque).tolist()}")
     return bound
+
+
+class ResidualProblem(Protocol):
+    """What ``_Evaluator`` and ``_Tracker`` need of a least-squares problem (``ShapingProblem``,
+    ``identify.IdentifyProblem``): residuals r(x), their finite-difference steps, a fingerprint."""
+
+    @property
+    def n_residuals(self) -> int: ...
+
+    def workspace(self) -> object:
+        """Process-local scratch space (a model and its Data), built once in each worker process."""
+        ...
+
+    def evaluate(self, workspace: object, x: np.ndarray) -> np.ndarray:
+        """r(x), (n_residuals,), with this process's workspace; raises SimulationDiverged or KeyboardInterrupt."""
+        ...
+
+    def fd_steps(self) -> np.ndarray: ...
+
+    def fingerprint(self) -> str: ...
 
 
 @dataclass(frozen=True)
@@ -314,7 +348,7 @@ class ShapingResult(OptimizeResult):
 class _Tracker:
     """Counts simulations, keeps the best point and the log, writes checkpoints."""
 
-    problem: ShapingProblem
+    problem: ResidualProblem
     method: str
     checkpoint: Path | None
     progress: Progress | None
@@ -379,28 +413,30 @@ def _resume(tracker: _Tracker) -> None:
 # fork: no re-import of the caller's main module (scripts need no __main__ guard) and a fast start;
 # the workers build their own Data and never touch the parent's.
 _START_METHOD = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
-_WORKER: tuple[ShapingProblem, ArmModel, object] | None = None
+_WORKER: tuple[ResidualProblem, object] | None = None
 
 
-def _init_worker(problem: ShapingProblem) -> None:
+def _init_worker(problem: ResidualProblem) -> None:
     global _WORKER
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C and stops the pool
-    arm = ArmModel.from_urdf(problem.urdf)
-    _WORKER = (problem, arm, arm.create_data())  # the one Data of this process, built once
+    _WORKER = (problem, problem.workspace())  # e.g. the one Data of this process, built once
 
 
 def _worker_residuals(x: np.ndarray) -> np.ndarray:
     assert _WORKER is not None, "_init_worker runs first in every worker"
-    problem, arm, data = _WORKER
-    return problem.residuals(arm, x, data=data)
+    problem, workspace = _WORKER
+    return problem.evaluate(workspace, x)
 
 
 class _Evaluator:
-    """Residuals and their forward-difference Jacobian; columns in worker processes if any."""
+    """Residuals and their forward-difference Jacobian; columns in worker processes if any.
 
-    def __init__(self, problem: ShapingProblem, arm: ArmModel, workers: int):
-        self.problem, self.arm = problem, arm
-        self.data = arm.create_data()  # this process's one Data (large: DATA_BYTES_PER_NV3 nv^3 bytes)
+    ``workspace`` is this process's scratch space (``problem.workspace()`` if omitted).
+    """
+
+    def __init__(self, problem: ResidualProblem, workers: int, *, workspace: object = None):
+        self.problem = problem
+        self.workspace = problem.workspace() if workspace is None else workspace
         self.steps = problem.fd_steps()
         self.pool = None
         if workers > 1:
@@ -419,17 +455,17 @@ class _Evaluator:
     def residuals(self, x: np.ndarray) -> np.ndarray:
         key = np.asarray(x, dtype=float).tobytes()
         if self._last is None or self._last[0] != key:
-            self._last = (key, self.problem.residuals(self.arm, x, data=self.data))
+            self._last = (key, self.problem.evaluate(self.workspace, x))
         return self._last[1]
 
     def jacobian(self, x: np.ndarray) -> np.ndarray:
-        """Forward differences dr/dx, (K * 2N, N (n_d + 1)); x must simulate without diverging."""
+        """Forward differences dr/dx, (n_residuals, len(x)); x must evaluate without diverging."""
         r0 = self.residuals(x)
         if not np.all(np.isfinite(r0)):
             raise SimulationDiverged(float("nan"), "the Jacobian's base point diverges")
         points = [x + h * e for h, e in zip(self.steps, np.eye(len(x)), strict=True)]
         if self.pool is None:
-            columns = [self.problem.residuals(self.arm, p, data=self.data) for p in points]
+            columns = [self.problem.evaluate(self.workspace, p) for p in points]
         else:
             columns = list(self.pool.map(_worker_residuals, points))
         return np.stack([(c - r0) / h for c, h in zip(columns, self.steps, strict=True)], axis=1)
@@ -547,7 +583,8 @@ def optimize_shaping(
         except KeyboardInterrupt:
             pass
     else:
-        evaluator = _Evaluator(problem, arm, workers if method == "least_squares" else 0)
+        workers = workers if method == "least_squares" else 0
+        evaluator = _Evaluator(problem, workers, workspace=problem.workspace(arm))
         try:
             if method == "least_squares":
                 scipy_result = _least_squares(problem, evaluator, tracker, x_start, max_evaluations or LS_EVALUATIONS, tolerance)
@@ -585,12 +622,16 @@ def optimize_shaping(
     )
 
 
-def _least_squares(problem, evaluator: _Evaluator, tracker: _Tracker, x0, max_nfev: int, tolerance: float):
+def _least_squares(
+    problem: ResidualProblem, evaluator: _Evaluator, tracker: _Tracker, x0, max_nfev: int, tolerance: float, *, bounds=None
+):
+    """scipy's trust-region reflective least squares on the evaluator's residuals, every evaluation tracked."""
+
     def fun(x):
         try:
             r = evaluator.residuals(x)
         except SimulationDiverged:
-            r = np.full(len(problem.t) * problem.weights.size, np.inf)  # trf shrinks its trust region
+            r = np.full(problem.n_residuals, np.inf)  # trf shrinks its trust region
         tracker.evaluated(x, float(r @ r) if np.all(np.isfinite(r)) else np.inf)
         return r
 
@@ -609,6 +650,7 @@ def _least_squares(problem, evaluator: _Evaluator, tracker: _Tracker, x0, max_nf
         xtol=LS_XTOL,
         gtol=1e-12,
         max_nfev=max_nfev,
+        bounds=(-np.inf, np.inf) if bounds is None else bounds,
         callback=lambda intermediate_result: tracker.iteration(),
     )
 

@@ -53,8 +53,8 @@ def test_parallel_fd_jacobian_matches_a_direct_difference(arm, problem):
     from flexarm_pin.optimize import _Evaluator
 
     x = np.array([0.5, -0.2, 0.1, 0.05, 0.3, -0.1])
-    serial = _Evaluator(problem, arm, workers=0)
-    parallel = _Evaluator(problem, arm, workers=2)
+    serial = _Evaluator(problem, 0, workspace=problem.workspace(arm))
+    parallel = _Evaluator(problem, 2, workspace=problem.workspace(arm))
     try:
         jac = serial.jacobian(x)
         np.testing.assert_array_equal(parallel.jacobian(x), jac)  # same simulations, same numbers

@@ -230,7 +230,7 @@ def _sections(run: str) -> dict[str, set[str] | None]:
 
 def _parameter(key: str, spec: Any, sample: str, run: str, base: dict, base_dir: Path) -> Parameter:
     where = f"parameters.{key}"
-    _check_key(key, run, base)
+    check_key(key, run, base)
     if isinstance(spec, list):
         spec = {"values": spec}
     if not isinstance(spec, dict):
@@ -297,7 +297,7 @@ def _value_list(values: Any, where: str, key: str, base_dir: Path) -> tuple:
     return tuple(values)
 
 
-def _parse_key(key: str) -> list[tuple[str, int | None]]:
+def parse_key(key: str) -> list[tuple[str, int | None]]:
     parts = []
     for part in key.split("."):
         m = _KEY_PART.match(part)
@@ -308,18 +308,18 @@ def _parse_key(key: str) -> list[tuple[str, int | None]]:
 
 
 def _leaf(key: str) -> str:
-    return _parse_key(key)[-1][0]
+    return parse_key(key)[-1][0]
 
 
 def _path_key(key: str) -> bool:
-    parts = _parse_key(key)
+    parts = parse_key(key)
     return len(parts) == 2 and (parts[0][0], parts[1][0]) in PATH_KEYS
 
 
-def _check_key(key: str, run: str, base: dict) -> None:
+def check_key(key: str, run: str, base: dict) -> None:
     """Raise a ValueError naming ``key`` unless it addresses a scenario value of this run."""
     where = f"parameters.{key}"
-    parts = _parse_key(key)
+    parts = parse_key(key)
     sections = _sections(run)
     (section, idx), rest = parts[0], parts[1:]
     if section not in sections:
@@ -380,10 +380,10 @@ def _check_effective(parameters: tuple[Parameter, ...], base: dict) -> None:
     for flag, keys in (("friction", FRICTION_KEYS), ("cogging", COGGING_KEYS)):
         on = dist.get(flag, False) is True or f"disturbances.{flag}" in swept
         for p in parameters:
-            parts = _parse_key(p.key)
+            parts = parse_key(p.key)
             if parts[0][0] == "disturbances" and parts[1][0] in keys and not on:
                 raise ValueError(f"parameters.{p.key} has no effect: disturbances.{flag} is off (set it in [base] or sweep it)")
-    if any(_parse_key(p.key)[:2] == [("arm", None), ("urdf", None)] for p in parameters):
+    if any(parse_key(p.key)[:2] == [("arm", None), ("urdf", None)] for p in parameters):
         if any(p.key.startswith("arm.") and p.key != "arm.urdf" for p in parameters):
             raise ValueError("parameters: arm.urdf cannot vary together with other arm keys")
 
@@ -392,7 +392,7 @@ def apply_values(base: dict, values: dict) -> dict:
     """The base scenario with the swept values set (a new dict; keys already checked)."""
     d = copy.deepcopy(base)
     for key, value in values.items():
-        parts = _parse_key(key)
+        parts = parse_key(key)
         section = d.setdefault(parts[0][0], {})
         if parts[0][0] == "arm":
             name, i = parts[1]
