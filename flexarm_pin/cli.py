@@ -13,7 +13,7 @@ import argparse
 import importlib
 import sys
 
-COMMANDS = ("generate", "simulate", "paper", "view", "modes", "linearize", "validate", "sweep", "export", "plot")
+COMMANDS = ("generate", "simulate", "paper", "view", "modes", "linearize", "validate", "sweep", "export", "plot", "identify")
 
 
 class UserError(Exception):

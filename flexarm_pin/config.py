@@ -145,6 +145,42 @@ def arm_from_dict(d: dict, where: str = "arm") -> ArmParams:
     return ArmParams(links=link_params, payload=payload, gravity=gravity)
 
 
+def arm_to_dict(arm: ArmParams) -> dict:
+    """ArmParams -> an arm-file dict (every key written out) that ``arm_from_dict`` reads back to the same arm."""
+    links = []
+    for link in arm.links:
+        d = {f.name: getattr(link, f.name) for f in fields(link)}
+        if link.rigid:
+            d = {k: v for k, v in d.items() if k not in RIGID_EXCLUDED}
+        links.append(d)
+    out: dict[str, Any] = {"links": links, "payload": {f.name: getattr(arm.payload, f.name) for f in fields(arm.payload)}}
+    if arm.gravity is not None:
+        out["gravity"] = arm.gravity
+    return out
+
+
+def arm_to_toml(arm: ArmParams, *, header: str = "") -> str:
+    """The arm file (TOML) of ``arm``, every key written out; ``header`` lines become comments on top."""
+
+    def value(x) -> str:
+        if isinstance(x, bool):
+            return "true" if x else "false"
+        if isinstance(x, str):
+            return '"' + x.replace("\\", "\\\\").replace('"', '\\"') + '"'
+        if isinstance(x, (tuple, list)):
+            return "[" + ", ".join(value(a) for a in x) + "]"
+        return repr(float(x)) if isinstance(x, float) else str(int(x))
+
+    d = arm_to_dict(arm)
+    lines = [f"# {line}" if line else "#" for line in header.splitlines()]
+    if "gravity" in d:
+        lines.append(f"gravity = {value(d['gravity'])}")
+    for link in d["links"]:
+        lines += ["", "[[links]]", *(f"{k} = {value(v)}" for k, v in link.items())]
+    lines += ["", "[payload]", *(f"{k} = {value(v)}" for k, v in d["payload"].items())]
+    return "\n".join(lines).lstrip("\n") + "\n"
+
+
 def load_arm(path: str | Path | None) -> ArmParams:
     """Read an arm TOML; None means the paper's arm."""
     return ArmParams() if path is None else arm_from_dict(read_toml(path), where=Path(path).name)

@@ -1,0 +1,43 @@
+"""``flexarm identify CONFIG.toml -o DIR``: fit arm and sensor parameters to measured records.
+
+Writes DIR/identified.toml (the fitted arm), DIR/fit.json and DIR/report.md with its figures
+(``identify_outputs``); a rerun after Ctrl-C resumes from DIR/identify_checkpoint.json.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from ..identify_config import load_identify
+from ..identify_outputs import CHECKPOINT, identify_to_dir
+
+HELP = "fit the arm's parameters (EI, damping, payload, sensor gains) to measured records"
+
+
+def configure(p: argparse.ArgumentParser) -> None:
+    p.add_argument("config", type=Path, help="identification config (TOML)")
+    p.add_argument("-o", "--output", required=True, type=Path, metavar="DIR", help="directory to write")
+    p.add_argument("--quiet", action="store_true", help="no progress lines")
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.output.exists() and not args.output.is_dir():
+        raise ValueError(f"output {args.output} exists and is not a directory")
+    spec = load_identify(args.config)
+    say = None if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
+    try:
+        summary = identify_to_dir(spec, args.output, progress=say)
+    except KeyboardInterrupt:
+        if (args.output / CHECKPOINT).exists():
+            print(f"flexarm identify: rerun the same command to resume from {args.output / CHECKPOINT}", file=sys.stderr)
+        raise
+    for line in summary["warnings"]:
+        print(f"warning: {line}", file=sys.stderr)
+    values = ", ".join(
+        f"{p['key']} = {p['value']:.5g} ({100 * p['relative_standard_error']:.2g} %)" for p in summary["parameters"]
+    )
+    fit = summary["fit"]
+    print(f"{fit['status']}: {values}; {fit['evaluations']} evaluations, {fit['wall_time_s']:.0f} s; wrote {args.output}")
+    return 0

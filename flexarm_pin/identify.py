@@ -1,0 +1,488 @@
+"""Identification: fit arm and sensor parameters to measured records (least squares over simulated runs).
+
+identify config (``identify_config``) -> IdentifyProblem: coordinates z -> arm, sensors -> one run per
+record (its measured motor angles prescribed, or its torques applied) -> sensor models -> residuals
+-> scipy ``least_squares`` (``optimize``'s evaluator: parallel Jacobian, checkpoint) -> ``IdentifyResult``
+
+Residuals: r = (measured - sensor(simulated)) / sigma per sample, over every record's fit window,
+samples where the measurement is NaN left out.  sigma, per record and signal, is the noise level:
+the one the config gives, or estimated from the record's high-frequency content, the fourth
+differences of the measured samples (``noise_level``).  Coordinates: ln(value) for positive
+parameters, value / (upper - lower) for the others, bounds mapped alike.  The fit's runs take
+fixed steps (a smooth cost for the finite-difference Jacobian); ``discretization_check`` reruns the
+fit with tight adaptive steps and compares.
+
+Statistics (``statistics``): Cov(z) = s^2 (J^T J)^-1 with J the Jacobian of r at the optimum and
+s^2 = |r|^2 / (m - p) the residual variance; log coordinates give relative standard errors
+directly.  A parameter is "unidentifiable" when its relative standard error exceeds
+MAX_RELATIVE_SE or its correlation with another exceeds MAX_CORRELATION in magnitude.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from .control import TorqueTable
+from .identify_config import IdentifySpec, RecordInput, arm_with
+from .integrate import SimulationDiverged, simulate
+from .model import ArmModel
+from .modes import natural_modes
+from .optimize import IterationLog, _Evaluator, _least_squares, _resume, _Tracker
+from .params import ArmParams
+from .prescribed import AngleTable, PrescribedMotion
+from .records import window_slice
+from .results import RunResult
+from .run_inputs import initial_state
+from .sensor_model import SensorModel
+from .stepping import Adaptive, Stepping
+
+FD_STEP = 1e-6  # step of the forward differences in the coordinates z (relative for log-scale parameters)
+MAX_RELATIVE_SE = 0.25  # a parameter whose standard error exceeds this fraction of its value is unidentifiable
+MAX_CORRELATION = 0.999  # ... or whose correlation with another exceeds this in magnitude (practically collinear)
+STRONG_CORRELATION = 0.99  # noted (not a verdict): the pair is known mostly through a combination
+NOISE_DIFFERENCE = np.array([1.0, -4.0, 6.0, -4.0, 1.0])  # fourth difference: white noise of std s -> std sqrt(70) s
+MAD_TO_STD = 1.4826  # std / median absolute deviation of a normal distribution
+CHECK_TOL = 1e-8  # m, local tip error of the discretization check's adaptive runs
+DISCRETIZATION_LIMIT = 0.2  # discretization error (RMS) above this fraction of the noise: a warning
+
+
+def signal_of(run: RunResult, name: str) -> np.ndarray:
+    """The simulated signal ``name`` (records' names: root_moment_<i>, tip_x, ...) of a run, (K,)."""
+    if name in ("tip_x", "tip_y"):
+        return run.ends[:, -1, "xy".index(name[-1])]
+    if name.startswith("tip_acceleration_"):
+        assert run.tip_acceleration is not None
+        return run.tip_acceleration[:, "xy".index(name[-1])]
+    field, i = name.rsplit("_", 1)
+    values = getattr(run, field)
+    if int(i) > values.shape[1]:
+        raise ValueError(f"signal {name}: the arm has {values.shape[1]} motors")
+    return values[:, int(i) - 1]
+
+
+def noise_level(y: np.ndarray) -> float:
+    """White-noise standard deviation of samples y (NaN left out): the robust spread of their fourth differences.
+
+    A smooth signal's fourth difference is (2 pi f dt)^4 of it (1e-2 at a twentieth of the
+    sampling rate), white noise's sqrt(70) times the noise: MAD / sqrt(70) estimates it.
+    """
+    d = np.convolve(np.asarray(y, dtype=float), NOISE_DIFFERENCE, mode="valid")
+    d = d[np.isfinite(d)]
+    if d.size < 10:
+        return float("nan")
+    return float(MAD_TO_STD * np.median(np.abs(d - np.median(d))) / np.sqrt(70.0))
+
+
+@dataclass(frozen=True, eq=False)
+class IdentifyProblem:
+    """The least-squares problem of a config: r(z) over every record's fit window (module docstring)."""
+
+    spec: IdentifySpec
+    sigma: tuple[dict[str, float], ...]  # per record: signal -> noise level (signal units)
+    noise_source: dict[str, str]  # signal -> "given" | "estimated"
+
+    @classmethod
+    def from_spec(cls, spec: IdentifySpec) -> IdentifyProblem:
+        sigma, source = [], {}
+        for rec in spec.records:
+            levels = {}
+            for name in spec.sensors:
+                if name not in rec.record.signals:
+                    continue
+                if name in spec.noise:
+                    levels[name], source[name] = spec.noise[name], "given"
+                    continue
+                y = rec.record.signals[name][window_slice(rec.record, rec.fit_window, what="fit window")]
+                level = noise_level(y)
+                if not (np.isfinite(level) and level > 0):
+                    raise ValueError(
+                        f"{rec.record.name}: cannot estimate the noise of {name} (noise-free or too few samples): "
+                        f"give it as sensors.{name}.noise"
+                    )
+                levels[name], source[name] = level, "estimated"
+            sigma.append(levels)
+        return cls(spec, tuple(sigma), source)
+
+    # ---------------------------------------------------------------- coordinates
+    @property
+    def keys(self) -> list[str]:
+        return [p.key for p in self.spec.parameters]
+
+    def _unit(self, p) -> float:
+        return p.upper - p.lower
+
+    def to_z(self, values) -> np.ndarray:
+        return np.array([np.log(v) if p.log else v / self._unit(p) for p, v in zip(self.spec.parameters, values, strict=True)])
+
+    def values(self, z) -> np.ndarray:
+        """Physical values of coordinates z, (p,)."""
+        return np.array([np.exp(x) if p.log else x * self._unit(p) for p, x in zip(self.spec.parameters, z, strict=True)])
+
+    @property
+    def z_start(self) -> np.ndarray:
+        return self.to_z([p.start for p in self.spec.parameters])
+
+    @property
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        return self.to_z([p.lower for p in self.spec.parameters]), self.to_z([p.upper for p in self.spec.parameters])
+
+    def arm_params(self, values) -> ArmParams:
+        arm_values = {k: v for k, v in zip(self.keys, values, strict=True) if k.startswith("arm.")}
+        return arm_with(self.spec.start, arm_values)
+
+    def sensors(self, values) -> dict[str, SensorModel]:
+        out = dict(self.spec.sensors)
+        for key, v in zip(self.keys, values, strict=True):
+            if key.startswith("sensors."):
+                _, name, field = key.split(".")
+                out[name] = replace(out[name], **{field: float(v)})
+        return out
+
+    # ---------------------------------------------------------------- runs and residuals
+    def runs(self, values, *, stepping: Stepping | None = None) -> list[RunResult]:
+        """One run per record at physical ``values``, sampled at the record's rate up to its last window's end."""
+        arm = ArmModel.from_params(self.arm_params(values))
+        return [run_record(arm, rec, stepping=stepping or self.spec.stepping) for rec in self.spec.records]
+
+    def predicted(self, values, runs: list[RunResult]) -> list[dict[str, np.ndarray]]:
+        """Per record: fitted signal -> what its sensor reads of the run, (K_run,)."""
+        sensors = self.sensors(values)
+        out = []
+        for rec, run in zip(self.spec.records, runs, strict=True):
+            out.append({n: sensors[n].apply(run.t, signal_of(run, n)) for n in sensors if n in rec.record.signals})
+        return out
+
+    def residual_parts(self, predicted, *, window: str = "fit") -> list[dict[str, np.ndarray]]:
+        """Per record: signal -> (measured - predicted) / sigma over the window's non-NaN samples."""
+        out = []
+        for rec, sigma, pred in zip(self.spec.records, self.sigma, predicted, strict=True):
+            w = rec.fit_window if window == "fit" else rec.validation_window
+            parts = {}
+            if w is not None:
+                sl = window_slice(rec.record, w, what=f"{window} window")
+                for name, y in pred.items():
+                    measured = rec.record.signals[name][sl]
+                    keep = np.isfinite(measured)
+                    parts[name] = (measured[keep] - y[sl][keep]) / sigma[name]
+            out.append(parts)
+        return out
+
+    def residuals_at(self, values) -> np.ndarray:
+        parts = self.residual_parts(self.predicted(values, self.runs(values)))
+        return np.concatenate([r for rec in parts for r in rec.values()])
+
+    @property
+    def n_residuals(self) -> int:
+        n = 0
+        for rec in self.spec.records:
+            sl = window_slice(rec.record, rec.fit_window, what="fit window")
+            n += sum(int(np.isfinite(rec.record.signals[s][sl]).sum()) for s in self.spec.sensors if s in rec.record.signals)
+        return n
+
+    # the optimizer's protocol (optimize.ResidualProblem)
+    def workspace(self) -> None:
+        return None  # every evaluation builds its own arm: the parameters change it
+
+    def evaluate(self, workspace: None, z) -> np.ndarray:
+        return self.residuals_at(self.values(np.asarray(z, dtype=float)))
+
+    def fd_steps(self) -> np.ndarray:
+        return np.full(len(self.spec.parameters), FD_STEP)
+
+    def fingerprint(self) -> str:
+        h = hashlib.sha256(self.spec.source.encode())
+        h.update(json.dumps([self.keys, repr(self.spec.start), repr(self.spec.stepping)]).encode())
+        for rec in self.spec.records:
+            h.update(rec.record.t.tobytes())
+            for name in sorted(rec.record.signals):
+                h.update(name.encode() + np.ascontiguousarray(rec.record.signals[name]).tobytes())
+        return h.hexdigest()
+
+
+def run_record(arm: ArmModel, rec: RecordInput, *, stepping: Stepping) -> RunResult:
+    """The run of ``arm`` under a record's inputs, from its first sample (t = 0 of the run) to its last window's end.
+
+    Motor angles are prescribed (a C2 spline through them); torques are applied as a table.
+    The arm starts at rest, at its static equilibrium under gravity if it has any.
+    """
+    r = rec.record
+    dt = 1.0 / r.rate_hz
+    t_end = max(w[1] for w in (rec.fit_window, rec.validation_window) if w is not None)
+    k_end = min(int(np.ceil((t_end - r.t[0]) * r.rate_hz - 1e-9)), len(r.t) - 1)
+    t = r.t - r.t[0]
+    prescribed = controller = None
+    if rec.inputs == "motor_angles":
+        assert r.motor_angles is not None
+        prescribed = PrescribedMotion(tuple(range(arm.n_motors)), AngleTable(t, r.motor_angles))
+    else:
+        assert r.torques is not None
+        controller = TorqueTable(t, r.torques)
+    q0, v0 = initial_state(arm, equilibrium=arm.has_gravity, prescribed=prescribed, controller=controller)
+    run = simulate(arm, controller, duration=k_end * dt, output_dt=dt, stepping=stepping, q0=q0, v0=v0, prescribed=prescribed)
+    if run.status == "interrupted":
+        raise KeyboardInterrupt
+    if len(run.t) != k_end + 1:
+        raise RuntimeError(f"the run of {r.name} has {len(run.t)} samples, expected {k_end + 1}")
+    return run
+
+
+# -------------------------------------------------------------------- modal pre-fit
+def rest_segment(rec: RecordInput, *, min_s: float) -> slice | None:
+    """The longest stretch of the record (at least ``min_s`` long) where the motors are at rest, or None."""
+    r = rec.record
+    if rec.inputs != "motor_angles" or r.motor_angles is None:
+        return None
+    rates = np.abs(np.gradient(r.motor_angles, r.t, axis=0)).max(axis=1)
+    still = rates <= 1e-3 * max(float(rates.max()), 1e-12)
+    best, start = (0, 0), None
+    for k, s in enumerate([*still, False]):
+        if s and start is None:
+            start = k
+        elif not s and start is not None:
+            best = max(best, (k - start, start))
+            start = None
+    length, first = best
+    return slice(first, first + length) if length * (r.t[1] - r.t[0]) >= min_s else None
+
+
+def spectrum(t: np.ndarray, y: np.ndarray, *, pad: int = 8) -> tuple[np.ndarray, np.ndarray]:
+    """Frequencies (Hz) and amplitude spectrum of y (NaN filled by interpolation, detrended, Hann window)."""
+    y = np.asarray(y, dtype=float)
+    good = np.isfinite(y)
+    y = np.interp(t, t[good], y[good]) if not good.all() else y
+    y = y - np.polyval(np.polyfit(t - t[0], y, 1), t - t[0])
+    n = len(y) * pad
+    amplitude = np.abs(np.fft.rfft(y * np.hanning(len(y)), n=n))
+    return np.fft.rfftfreq(n, d=t[1] - t[0]), amplitude
+
+
+def modal_prefit(problem: IdentifyProblem) -> dict:
+    """A start for the EI parameters: the measured lowest vibration frequency against the model's.
+
+    With the motors held (prescribed) the arm vibrates in its locked-motor modes; the peak of a
+    signal's spectrum (where the motors rest, else the whole fit window) between a quarter and
+    four times the start model's lowest frequency f_model is f_measured, and every fitted EI is
+    scaled by (f_measured / f_model)^2 (the frequencies scale with sqrt(EI)), within its bounds.
+    Returns what it found and did (``applied``) for fit.json.
+    """
+    spec = problem.spec
+    ei = [i for i, p in enumerate(spec.parameters) if p.key.endswith(".EI")]
+    if not ei:
+        return {"applied": False, "reason": "no EI parameter is fitted"}
+    arm = ArmModel.from_params(spec.start)
+    q = None
+    if arm.has_gravity:
+        from .statics import static_equilibrium
+
+        q = static_equilibrium(arm, motors="locked").q
+    f_model = float(natural_modes(arm, count=1, motors="locked", q=q).frequencies_hz[0])
+    candidates = [s for s in spec.sensors if s.startswith(("root_moment", "deflection", "tip_acceleration"))]
+    for rec in spec.records:
+        for name in candidates:
+            if name not in rec.record.signals:
+                continue
+            seg = rest_segment(rec, min_s=3.0 / f_model)
+            where = "motors at rest"
+            if seg is None:
+                seg, where = window_slice(rec.record, rec.fit_window, what="fit window"), "fit window"
+            t = rec.record.t[seg]
+            f, a = spectrum(t, rec.record.signals[name][seg])
+            band = (f >= f_model / 4) & (f <= 4 * f_model)
+            if not band.any():
+                continue
+            f_measured = float(f[band][np.argmax(a[band])])
+            factor = (f_measured / f_model) ** 2
+            out = {
+                "applied": True, "record": rec.record.name, "signal": name, "segment": where,
+                "segment_s": [float(t[0]), float(t[-1])], "f_model_hz": f_model, "f_measured_hz": f_measured,
+                "ei_factor": factor,
+            }  # fmt: skip
+            return out
+    return {"applied": False, "reason": "no record holds a root moment, deflection or tip acceleration", "f_model_hz": f_model}
+
+
+def prefit_start(problem: IdentifyProblem, prefit: dict) -> np.ndarray:
+    """z_start with every EI scaled by the pre-fit's factor (clipped to its bounds)."""
+    values = np.array([p.start for p in problem.spec.parameters])
+    if prefit.get("applied"):
+        for i, p in enumerate(problem.spec.parameters):
+            if p.key.endswith(".EI"):
+                values[i] = float(np.clip(values[i] * prefit["ei_factor"], p.lower, p.upper))
+    return problem.to_z(values)
+
+
+# -------------------------------------------------------------------- the fit
+@dataclass(frozen=True, eq=False)
+class IdentifyResult:
+    """A fit: values, statistics, the runs at the start and at the fit, and how the optimizer fared."""
+
+    keys: tuple[str, ...]
+    start: np.ndarray  # (p,), physical values the fit started from (after the pre-fit)
+    nominal: np.ndarray  # (p,), the config's start values (before the pre-fit)
+    values: np.ndarray  # (p,), fitted
+    z: np.ndarray  # (p,), fitted coordinates
+    jacobian: np.ndarray  # (m, p), dr/dz at the fit
+    cost: float  # |r|^2 at the fit
+    cost_start: float
+    status: str  # "converged" | "max_evaluations" | "interrupted"
+    message: str
+    nfev: int  # simulations of every record (Jacobian columns included) / records
+    n_iterations: int
+    wall_time_s: float
+    prefit: dict
+    log: tuple[IterationLog, ...]
+
+
+def fit(
+    problem: IdentifyProblem,
+    *,
+    checkpoint=None,
+    progress: Callable[[IterationLog], None] | None = None,
+    z0: np.ndarray | None = None,
+) -> IdentifyResult:
+    """Least squares of r(z) from the pre-fit start (or z0), within the bounds; resumes from ``checkpoint``."""
+    spec = problem.spec
+    prefit = modal_prefit(problem) if spec.prefit == "modal" and z0 is None else {"applied": False, "reason": "off"}
+    start = prefit_start(problem, prefit) if z0 is None else np.asarray(z0, dtype=float)
+    lower, upper = problem.bounds
+    tracker = _Tracker(problem, "identify", checkpoint, progress, start)
+    _resume(tracker)
+    tracker.start = time.perf_counter()
+    evaluator = _Evaluator(problem, spec.workers)
+    res = None
+    try:
+        try:
+            evaluator.residuals(np.clip(tracker.x_best, lower, upper))
+        except SimulationDiverged as e:
+            raise ValueError(diverged_message(e)) from e
+        res = _least_squares(
+            problem, evaluator, tracker, np.clip(tracker.x_best, lower, upper), spec.max_evaluations, spec.tolerance,
+            bounds=(lower, upper),
+        )  # fmt: skip
+    except KeyboardInterrupt:
+        pass
+    finally:
+        evaluator.close()
+    if res is None:
+        status, message, z, jac = "interrupted", "interrupted by the user", tracker.x_best, np.zeros((0, len(start)))
+    else:
+        status = "converged" if res.success else "max_evaluations"
+        message, z, jac = str(res.message), res.x, res.jac
+    return IdentifyResult(
+        keys=tuple(problem.keys),
+        start=problem.values(start),
+        nominal=np.array([p.start for p in spec.parameters]),
+        values=problem.values(z),
+        z=np.array(z),
+        jacobian=np.asarray(jac),
+        cost=float(tracker.cost_best if res is None else 2.0 * res.cost),
+        cost_start=tracker.cost_start,
+        status=status,
+        message=message,
+        nfev=tracker.nfev,
+        n_iterations=len(tracker.log),
+        wall_time_s=time.perf_counter() - tracker.start,
+        prefit=prefit,
+        log=tuple(tracker.log),
+    )
+
+
+def statistics(problem: IdentifyProblem, result: IdentifyResult) -> dict:
+    """Standard errors, correlations and identifiability from J^T J and the residual variance (module docstring)."""
+    J, p = result.jacobian, len(result.keys)
+    m = J.shape[0]
+    s2 = result.cost / max(m - p, 1)
+    JTJ = J.T @ J
+    d = np.sqrt(np.diag(JTJ))
+    cov_z = np.full((p, p), np.inf)
+    live = d > 0
+    if live.any():
+        C = JTJ[np.ix_(live, live)] / np.outer(d[live], d[live])
+        lam, V = np.linalg.eigh(C)
+        tiny = lam <= 1e-12 * lam.max()
+        inv = (V[:, ~tiny] / lam[~tiny]) @ V[:, ~tiny].T / np.outer(d[live], d[live])
+        block = s2 * inv
+        flat = np.any(np.abs(V[:, tiny]) > 1e-3, axis=1) if tiny.any() else np.zeros(live.sum(), bool)
+        block[flat, :] = np.inf
+        block[:, flat] = np.inf
+        cov_z[np.ix_(live, live)] = block
+    se_z = np.sqrt(np.diag(cov_z))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        corr = cov_z / np.outer(se_z, se_z)
+    corr[~np.isfinite(corr)] = np.nan
+    np.fill_diagonal(corr, 1.0)
+    out = []
+    for i, (key, par) in enumerate(zip(result.keys, problem.spec.parameters, strict=True)):
+        value = float(result.values[i])
+        if par.log:
+            se, rel = value * se_z[i], se_z[i]
+        else:
+            se = (par.upper - par.lower) * se_z[i]
+            rel = se / abs(value) if value != 0 else np.inf
+            rel = min(rel, se / (par.upper - par.lower)) if not np.isfinite(rel) or abs(value) < 1e-12 else rel
+        others = np.delete(np.abs(corr[i]), i)
+        worst = float(np.nanmax(others)) if others.size and np.isfinite(others).any() else 0.0
+        reasons, notes = [], []
+        if worst > STRONG_CORRELATION:
+            partner = result.keys[[j for j in range(p) if j != i][int(np.nanargmax(others))]]
+            notes.append(f"strongly correlated with {partner} ({worst:.4f})")
+        if not np.isfinite(se) or rel > MAX_RELATIVE_SE:
+            reasons.append(f"relative standard error {rel:.3g} > {MAX_RELATIVE_SE}")
+        if worst > MAX_CORRELATION or (others.size and np.isnan(others).any()):
+            partner = result.keys[[j for j in range(p) if j != i][int(np.nanargmax(others))]] if worst > 0 else "?"
+            reasons.append(f"|correlation| with {partner} {worst:.4f} > {MAX_CORRELATION}")
+        out.append({
+            "key": key, "value": value, "standard_error": float(se), "relative_standard_error": float(rel),
+            "max_abs_correlation": worst, "identifiable": not reasons, "reasons": reasons, "notes": notes,
+        })  # fmt: skip
+    thresholds = {"max_relative_standard_error": MAX_RELATIVE_SE, "max_abs_correlation": MAX_CORRELATION}
+    return {
+        "residual_variance": float(s2), "n_residuals": int(m), "thresholds": thresholds, "parameters": out,
+        "correlation": np.where(np.isfinite(corr), corr, None).tolist(),
+    }  # fmt: skip
+
+
+def rms_by_signal(problem: IdentifyProblem, predicted, *, window: str) -> list[dict]:
+    """Per record and signal: residual RMS in the signal's units and over its noise level, on a window."""
+    out = []
+    for rec, sigma, parts in zip(
+        problem.spec.records, problem.sigma, problem.residual_parts(predicted, window=window), strict=True
+    ):
+        for name, r in parts.items():
+            if r.size:
+                rms = float(np.sqrt(np.mean(r**2)))
+                out.append(
+                    {
+                        "record": rec.record.name,
+                        "signal": name,
+                        "rms": rms * sigma[name],
+                        "rms_over_noise": rms,
+                        "noise": sigma[name],
+                        "samples": int(r.size),
+                    }
+                )
+    return out
+
+
+def discretization_check(problem: IdentifyProblem, values, runs: list[RunResult]) -> list[dict]:
+    """The fit's fixed-step runs against adaptive ones (tip tolerance CHECK_TOL): RMS differences of the
+    sensors' readings over each fit window, in units of the noise level."""
+    reference = problem.predicted(values, problem.runs(values, stepping=Adaptive(CHECK_TOL)))
+    fixed = problem.predicted(values, runs)
+    out = []
+    for rec, sigma, a, b in zip(problem.spec.records, problem.sigma, fixed, reference, strict=True):
+        sl = window_slice(rec.record, rec.fit_window, what="fit window")
+        for name in a:
+            e = float(np.sqrt(np.mean((a[name][sl] - b[name][sl]) ** 2)) / sigma[name])
+            out.append({"record": rec.record.name, "signal": name, "error_over_noise": e})
+    return out
+
+
+def diverged_message(e: SimulationDiverged) -> str:
+    return f"the start arm's run diverges ({e}): check the start values and the simulation step"

@@ -1,0 +1,133 @@
+"""Figures and markdown of an identification (``flexarm identify``): never simulates.
+
+fit (identify) -> measured, nominal-model and fitted-model signals -> overlays, spectra, report.md
+"""
+
+from __future__ import annotations
+
+import io
+from pathlib import Path
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from ..fileio import write_bytes_atomic
+from ..provenance import markdown as provenance_markdown
+
+FIGURE_DPI = 110
+
+
+def _save(fig: Figure, path: Path) -> None:
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=FIGURE_DPI)
+    write_bytes_atomic(path, buf.getvalue())
+
+
+def plot_overlays(t, measured: dict, nominal: dict, fitted: dict, *, fit_window, validation_window, title: str) -> Figure:
+    """One axis per signal: measured, nominal-model and fitted-model readings against time, windows shaded."""
+    names = list(fitted)
+    fig = Figure(figsize=(9, 2.3 * len(names) + 0.6), layout="constrained")
+    axes = fig.subplots(len(names), 1, sharex=True, squeeze=False)[:, 0]
+    for ax, name in zip(axes, names, strict=True):
+        k = len(fitted[name])
+        ax.plot(t[:k], measured[name][:k], color="0.6", lw=0.8, label="measured")
+        ax.plot(t[:k], nominal[name], "--", color="tab:orange", lw=1.0, label="nominal model")
+        ax.plot(t[:k], fitted[name], color="tab:blue", lw=1.0, label="fitted model")
+        ax.axvspan(*fit_window, color="tab:green", alpha=0.08, label="fit window")
+        if validation_window is not None:
+            ax.axvspan(*validation_window, color="tab:purple", alpha=0.08, label="validation window")
+        ax.set_ylabel(name)
+    axes[0].legend(loc="upper right", fontsize=7, ncol=3)
+    axes[0].set_title(title)
+    axes[-1].set_xlabel("t (s)")
+    return fig
+
+
+def plot_spectra(spectra: dict[str, dict[str, tuple[np.ndarray, np.ndarray]]], *, title: str, f_max: float) -> Figure:
+    """One axis per signal: amplitude spectra (fit window) of the measured, nominal and fitted readings."""
+    names = list(spectra)
+    fig = Figure(figsize=(9, 2.3 * len(names) + 0.6), layout="constrained")
+    axes = fig.subplots(len(names), 1, sharex=True, squeeze=False)[:, 0]
+    styles = {"measured": ("0.5", "-"), "nominal model": ("tab:orange", "--"), "fitted model": ("tab:blue", "-")}
+    for ax, name in zip(axes, names, strict=True):
+        for label, (f, a) in spectra[name].items():
+            color, ls = styles[label]
+            keep = (f > 0) & (f <= f_max)
+            ax.semilogy(f[keep], a[keep], ls, color=color, lw=1.0, label=label)
+        ax.set_ylabel(f"|{name}|")
+    axes[0].legend(loc="upper right", fontsize=7, ncol=3)
+    axes[0].set_title(title)
+    axes[-1].set_xlabel("frequency (Hz)")
+    return fig
+
+
+def write_figures(out_dir: Path, figures: dict[str, Figure]) -> None:
+    for name, fig in figures.items():
+        _save(fig, out_dir / name)
+
+
+def report_markdown(summary: dict, figures: list[str]) -> str:
+    """report.md of a fit: status, parameters with standard errors and verdicts, residuals, figures, provenance."""
+    lines = ["# Identification", ""]
+    fit = summary["fit"]
+    lines += [
+        f"Status: **{fit['status']}** ({fit['message']}); {fit['evaluations']} evaluations "
+        f"({fit['simulations']} simulations), {fit['iterations']} iterations, {fit['wall_time_s']:.1f} s.",
+        f"Cost |r|^2: start {fit['cost_start']:.6g}, fitted {fit['cost']:.6g}; residual variance "
+        f"{summary['statistics']['residual_variance']:.4g} (1 when the residuals are at the noise level).",
+        "",
+    ]
+    for w in summary["warnings"]:
+        lines.append(f"> **warning:** {w}")
+    if summary["warnings"]:
+        lines.append("")
+    th = summary["statistics"]["thresholds"]
+    lines += [
+        "## Parameters",
+        "",
+        f"Unidentifiable: relative standard error above {th['max_relative_standard_error']} or |correlation| "
+        f"with another parameter above {th['max_abs_correlation']}.",
+        "",
+        "| parameter | nominal | start | fitted | standard error | relative | identifiable |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for p in summary["parameters"]:
+        verdict = "yes" if p["identifiable"] else "**NO**: " + "; ".join(p["reasons"])
+        lines.append(
+            f"| `{p['key']}` | {p['nominal']:.6g} | {p['start']:.6g} | {p['value']:.6g} | {p['standard_error']:.3g} "
+            f"| {p['relative_standard_error']:.3g} | {verdict} |"
+        )
+    pre = summary["prefit"]
+    lines += ["", "## Modal pre-fit", ""]
+    if pre.get("applied"):
+        lines.append(
+            f"{pre['signal']} of {pre['record']} ({pre['segment']}, {pre['segment_s'][0]:.3g} .. {pre['segment_s'][1]:.3g} s): "
+            f"measured {pre['f_measured_hz']:.4g} Hz, start model {pre['f_model_hz']:.4g} Hz: EI scaled by {pre['ei_factor']:.4g}."
+        )
+    else:
+        lines.append(f"Not applied: {pre.get('reason', '')}.")
+    lines += [
+        "",
+        "## Residual RMS",
+        "",
+        "| record | signal | window | RMS | RMS / noise | noise | noise from |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for window in ("fit", "validation"):
+        for r in summary["residual_rms"][window]:
+            src = summary["noise_source"][r["signal"]]
+            lines.append(
+                f"| {r['record']} | {r['signal']} | {window} | {r['rms']:.4g} | {r['rms_over_noise']:.3f} | {r['noise']:.3g} | {src} |"
+            )
+    lines += ["", "## Discretization of the fit's runs", ""]
+    for d in summary["discretization_check"]:
+        lines.append(f"- {d['record']} {d['signal']}: RMS error {d['error_over_noise']:.3g} of the noise level")
+    lines += ["", "## Records", ""]
+    for r in summary["records"]:
+        lines.append(
+            f"- {r['name']} ({r['path']}): {r['rate_hz']:g} Hz, inputs {r['inputs']}" + "".join(f"; {n}" for n in r["notes"])
+        )
+    lines += ["", "## Figures", ""]
+    lines += [f"![{f}]({f})" for f in figures]
+    lines += ["", *provenance_markdown(summary["provenance"])]
+    return "\n".join(lines) + "\n"
