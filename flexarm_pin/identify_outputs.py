@@ -103,7 +103,7 @@ def identify_to_dir(spec: IdentifySpec, out_dir: Path, *, progress: Callable[[st
                 "notes": list(r.record.notes),
             }
             for r in spec.records
-        ],  # fmt: skip
+        ],
         "warnings": warnings,
         "provenance": provenance(integrator=resolved_stepping(ArmModel.from_params(fitted_arm), spec.stepping)),
     }

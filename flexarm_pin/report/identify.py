@@ -101,8 +101,9 @@ def report_markdown(summary: dict, figures: list[str]) -> str:
     lines += ["", "## Modal pre-fit", ""]
     if pre.get("applied"):
         lines.append(
-            f"{pre['signal']} of {pre['record']} ({pre['segment']}, {pre['segment_s'][0]:.3g} .. {pre['segment_s'][1]:.3g} s): "
-            f"measured {pre['f_measured_hz']:.4g} Hz, start model {pre['f_model_hz']:.4g} Hz: EI scaled by {pre['ei_factor']:.4g}."
+            f"{pre['signal']} of {pre['record']} ({pre['segment']}, "
+            f"{pre['segment_s'][0]:.3g} .. {pre['segment_s'][1]:.3g} s): measured {pre['f_measured_hz']:.4g} Hz, "
+            f"start model {pre['f_model_hz']:.4g} Hz: EI scaled by {pre['ei_factor']:.4g}."
         )
     else:
         lines.append(f"Not applied: {pre.get('reason', '')}.")
@@ -116,9 +117,8 @@ def report_markdown(summary: dict, figures: list[str]) -> str:
     for window in ("fit", "validation"):
         for r in summary["residual_rms"][window]:
             src = summary["noise_source"][r["signal"]]
-            lines.append(
-                f"| {r['record']} | {r['signal']} | {window} | {r['rms']:.4g} | {r['rms_over_noise']:.3f} | {r['noise']:.3g} | {src} |"
-            )
+            cells = [r["record"], r["signal"], window, f"{r['rms']:.4g}", f"{r['rms_over_noise']:.3f}", f"{r['noise']:.3g}", src]
+            lines.append("| " + " | ".join(cells) + " |")
     lines += ["", "## Discretization of the fit's runs", ""]
     for d in summary["discretization_check"]:
         lines.append(f"- {d['record']} {d['signal']}: RMS error {d['error_over_noise']:.3g} of the noise level")
