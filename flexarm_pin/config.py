@@ -153,9 +153,10 @@ def arm_to_dict(arm: ArmParams) -> dict:
         if link.rigid:
             d = {k: v for k, v in d.items() if k not in RIGID_EXCLUDED}
         links.append(d)
-    out: dict[str, Any] = {"links": links, "payload": {f.name: getattr(arm.payload, f.name) for f in fields(arm.payload)}}
+    payload = {f.name: getattr(arm.payload, f.name) for f in fields(arm.payload)}
+    out: dict[str, Any] = {"links": links, "payload": {**payload, "offset": list(arm.payload.offset)}}
     if arm.gravity is not None:
-        out["gravity"] = arm.gravity
+        out["gravity"] = list(arm.gravity)
     return out
 
 

@@ -49,6 +49,8 @@ STRONG_CORRELATION = 0.99  # noted (not a verdict): the pair is known mostly thr
 NOISE_DIFFERENCE = np.array([1.0, -4.0, 6.0, -4.0, 1.0])  # fourth difference: white noise of std s -> std sqrt(70) s
 MAD_TO_STD = 1.4826  # std / median absolute deviation of a normal distribution
 CHECK_TOL = 1e-8  # m, local tip error of the discretization check's adaptive runs
+PREFIT_PERIODS = 3.0  # the modal pre-fit needs the motors at rest for this many periods of the model's lowest mode
+PREFIT_PROMINENCE = 5.0  # ... and a spectral peak this many times the band's median amplitude
 DISCRETIZATION_LIMIT = 0.2  # discretization error (RMS) above this fraction of the noise: a warning
 
 
@@ -266,8 +268,9 @@ def modal_prefit(problem: IdentifyProblem) -> dict:
     """A start for the EI parameters: the measured lowest vibration frequency against the model's.
 
     With the motors held (prescribed) the arm vibrates in its locked-motor modes; the peak of a
-    signal's spectrum (where the motors rest, else the whole fit window) between a quarter and
-    four times the start model's lowest frequency f_model is f_measured, and every fitted EI is
+    signal's spectrum where the motors rest (for at least PREFIT_PERIODS periods of the start
+    model's lowest frequency f_model), between f_model / 4 and 4 f_model and PREFIT_PROMINENCE
+    times above the band's median, is f_measured, and every fitted EI is
     scaled by (f_measured / f_model)^2 (the frequencies scale with sqrt(EI)), within its bounds.
     Returns what it found and did (``applied``) for fit.json.
     """
@@ -283,28 +286,29 @@ def modal_prefit(problem: IdentifyProblem) -> dict:
         q = static_equilibrium(arm, motors="locked").q
     f_model = float(natural_modes(arm, count=1, motors="locked", q=q).frequencies_hz[0])
     candidates = [s for s in spec.sensors if s.startswith(("root_moment", "deflection", "tip_acceleration"))]
+    reason = "no record holds a root moment, deflection or tip acceleration"
     for rec in spec.records:
+        seg = rest_segment(rec, min_s=PREFIT_PERIODS / f_model)
+        if seg is None:
+            reason = f"no record has the motors at rest for {PREFIT_PERIODS} periods of the start model's {f_model:.3g} Hz"
+            continue
         for name in candidates:
             if name not in rec.record.signals:
                 continue
-            seg = rest_segment(rec, min_s=3.0 / f_model)
-            where = "motors at rest"
-            if seg is None:
-                seg, where = window_slice(rec.record, rec.fit_window, what="fit window"), "fit window"
             t = rec.record.t[seg]
             f, a = spectrum(t, rec.record.signals[name][seg])
             band = (f >= f_model / 4) & (f <= 4 * f_model)
-            if not band.any():
+            peak = int(np.argmax(a[band]))
+            if a[band][peak] < PREFIT_PROMINENCE * np.median(a[band]):
+                reason = f"no clear spectral peak in {name} of {rec.record.name} near {f_model:.3g} Hz"
                 continue
-            f_measured = float(f[band][np.argmax(a[band])])
-            factor = (f_measured / f_model) ** 2
-            out = {
-                "applied": True, "record": rec.record.name, "signal": name, "segment": where,
+            f_measured = float(f[band][peak])
+            return {
+                "applied": True, "record": rec.record.name, "signal": name, "segment": "motors at rest",
                 "segment_s": [float(t[0]), float(t[-1])], "f_model_hz": f_model, "f_measured_hz": f_measured,
-                "ei_factor": factor,
+                "ei_factor": (f_measured / f_model) ** 2,
             }  # fmt: skip
-            return out
-    return {"applied": False, "reason": "no record holds a root moment, deflection or tip acceleration", "f_model_hz": f_model}
+    return {"applied": False, "reason": reason, "f_model_hz": f_model}
 
 
 def prefit_start(problem: IdentifyProblem, prefit: dict) -> np.ndarray:
