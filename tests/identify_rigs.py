@@ -26,7 +26,10 @@ def rigid_flexible(segments: int = 4) -> ArmParams:
 def two_flexible(segments: int = 3) -> ArmParams:
     """Two flexible links with a payload (the true arm)."""
     return ArmParams(
-        links=(LinkParams(segments=segments, length=0.4, EI=8.0, damping=0.08), LinkParams(segments=segments, EI=4.0, damping=0.08)),
+        links=(
+            LinkParams(segments=segments, length=0.4, EI=8.0, damping=0.08),
+            LinkParams(segments=segments, EI=4.0, damping=0.08),
+        ),
         payload=PayloadParams(mass=0.12, inertia=0.002),
     )
 
@@ -59,9 +62,7 @@ def write_rig(
 ) -> tuple[Path, dict[str, float]]:
     """record.csv, arm.toml (the start values) and identify.toml in ``folder``: the config path and the true noise levels."""
     folder.mkdir(parents=True, exist_ok=True)
-    header, rows, levels = synthetic_record(
-        true, motion or moves(), duration=duration, sensors=sensors, noise=noise, seed=seed
-    )
+    header, rows, levels = synthetic_record(true, motion or moves(), duration=duration, sensors=sensors, noise=noise, seed=seed)
     write_record(folder / "record.csv", header, rows)
     (folder / "arm.toml").write_text(arm_to_toml(start))
     lines = [

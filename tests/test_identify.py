@@ -1,0 +1,205 @@
+"""Identification: synthetic round trips (records made by the model with known parameters), honest
+standard errors, unidentifiable parameters reported, the modal pre-fit, messy inputs through the CLI."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from identify_rigs import STRAIN_FILTER, moves, off, rigid_flexible, two_flexible, write_rig
+
+from flexarm_pin.cli import main
+from flexarm_pin.config import load_arm
+from flexarm_pin.identify import MAX_RELATIVE_SE, IdentifyProblem, fit, modal_prefit, noise_level, statistics
+from flexarm_pin.identify_config import load_identify
+from flexarm_pin.model import ArmModel
+from flexarm_pin.modes import natural_modes
+from flexarm_pin.sensor_model import SensorModel
+
+SENSORS = {"root_moment_2": STRAIN_FILTER, "tip_acceleration_y": SensorModel()}
+PARAMETERS = {"arm.links[2].EI": (0.5, 50.0), "arm.links.damping": (0.01, 1.0), "arm.payload.mass": (0.01, 1.0)}
+
+
+def cli(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "flexarm_pin.cli", *map(str, args)], capture_output=True, text=True, cwd=cwd)
+
+
+def fitted(config):
+    problem = IdentifyProblem.from_spec(load_identify(config))
+    result = fit(problem)
+    return problem, result, statistics(problem, result)
+
+
+def test_noise_level_of_white_noise_on_a_smooth_signal():
+    rng = np.random.default_rng(0)
+    t = np.arange(0, 20, 1e-3)  # the estimate's own scatter: about 2 % at 20 000 samples
+    y = np.sin(2 * np.pi * 3 * t) + 0.5 * np.sin(2 * np.pi * 11 * t)
+    for sigma in (1e-3, 1e-2):
+        noisy = y + rng.normal(0, sigma, t.size)
+        noisy[100:130] = np.nan  # a gap
+        assert noise_level(noisy) == pytest.approx(sigma, rel=0.05)
+
+
+def test_round_trip_rigid_then_flexible_link_through_the_command(tmp_path):
+    """EI within 1 %, damping within 10 %, payload mass within 2 %; the validation residual at the noise
+    level; identified.toml loads with the arm loader and simulates."""
+    true = rigid_flexible()
+    config, levels = write_rig(
+        tmp_path / "rig", true, off(true, ei=1.6, damping=2.0, mass=0.7), sensors=SENSORS, parameters=PARAMETERS
+    )
+    out = tmp_path / "out"
+    done = cli("identify", config, "-o", out, "--quiet")
+    assert done.returncode == 0, done.stderr
+    summary = json.loads((out / "fit.json").read_text())
+    assert summary["fit"]["status"] == "converged"
+    got = {p["key"]: p["value"] for p in summary["parameters"]}
+    assert got["arm.links[2].EI"] == pytest.approx(5.0, rel=0.01)
+    assert got["arm.links.damping"] == pytest.approx(0.1, rel=0.1)
+    assert got["arm.payload.mass"] == pytest.approx(0.15, rel=0.02)
+    assert all(p["identifiable"] for p in summary["parameters"])
+    for r in summary["residual_rms"]["validation"]:
+        assert r["rms"] / levels[r["signal"]] == pytest.approx(1.0, abs=0.15)  # at the true noise level
+    nominal = {r["signal"]: r["rms"] for r in summary["residual_rms_nominal"]["validation"]}
+    assert all(nominal[r["signal"]] > 3 * r["rms"] for r in summary["residual_rms"]["validation"])
+    assert summary["records"][0]["notes"] is not None and "provenance" in summary
+    report = (out / "report.md").read_text()
+    assert "record1_signals.png" in report and (out / "record1_signals.png").stat().st_size > 0
+    assert (out / "record1_spectra.png").exists() and not (out / "identify_checkpoint.json").exists()
+
+    arm = load_arm(out / "identified.toml")  # the fitted arm, as every command loads it
+    assert arm.links[1].EI == got["arm.links[2].EI"] and arm.payload.mass == got["arm.payload.mass"]
+    assert arm.links[0].rigid and arm.links[1].segments == true.links[1].segments
+    scenario = tmp_path / "sc.toml"
+    scenario.write_text(
+        f"[arm]\n{(out / 'identified.toml').read_text()}".replace("[[links]]", "[[arm.links]]").replace(
+            "[payload]", "[arm.payload]"
+        )
+        + "\n[simulation]\nduration = 0.05\n"
+    )
+    ran = cli("simulate", scenario, "-o", tmp_path / "run.npz", "--quiet")
+    assert ran.returncode == 0, ran.stderr
+
+
+def test_round_trip_two_flexible_links(tmp_path):
+    true = two_flexible()
+    sensors = {"root_moment_1": STRAIN_FILTER, "root_moment_2": STRAIN_FILTER, "tip_acceleration_y": SensorModel()}
+    params = {
+        "arm.links[1].EI": (0.5, 50.0),
+        "arm.links[2].EI": (0.5, 50.0),
+        "arm.links.damping": (0.01, 1.0),
+        "arm.payload.mass": (0.01, 1.0),
+    }
+    config, _ = write_rig(tmp_path, true, off(true, ei=1.5, damping=2.0, mass=0.7), sensors=sensors, parameters=params)
+    _, result, stats = fitted(config)
+    got = dict(zip(result.keys, result.values, strict=True))
+    assert result.status == "converged"
+    assert got["arm.links[1].EI"] == pytest.approx(8.0, rel=0.01)
+    assert got["arm.links[2].EI"] == pytest.approx(4.0, rel=0.01)
+    assert got["arm.links.damping"] == pytest.approx(0.08, rel=0.1)
+    assert got["arm.payload.mass"] == pytest.approx(0.12, rel=0.02)
+    assert stats["residual_variance"] == pytest.approx(1.0, abs=0.1)
+
+
+def test_modal_prefit_finds_the_true_arms_lowest_frequency(tmp_path):
+    """EI four times too high: the record's free vibration sits at the true model's lowest locked-motor
+    frequency, and the pre-fit's EI start lands within 10 % of the truth (payload mass right)."""
+    true = rigid_flexible()
+    config, _ = write_rig(tmp_path, true, off(true, ei=4.0), sensors=SENSORS, parameters=PARAMETERS)
+    pre = modal_prefit(IdentifyProblem.from_spec(load_identify(config)))
+    assert pre["applied"] and pre["segment"] == "motors at rest"
+    f_true = natural_modes(ArmModel.from_params(true), count=1, motors="locked").frequencies_hz[0]
+    f_start = natural_modes(ArmModel.from_params(off(true, ei=4.0)), count=1, motors="locked").frequencies_hz[0]
+    assert pre["f_model_hz"] == pytest.approx(f_start, rel=1e-12)
+    assert pre["f_measured_hz"] == pytest.approx(f_true, rel=0.03)
+    assert 4.0 * 5.0 * pre["ei_factor"] == pytest.approx(5.0, rel=0.1)
+
+
+def test_payload_inertia_of_a_quasi_static_record_is_reported_unidentifiable(tmp_path):
+    """Under gravity, a slow small move (the tip's angular acceleration below 0.1 rad/s^2): the payload
+    inertia's torques are far below the noise, its relative standard error above MAX_RELATIVE_SE."""
+    true = replace(rigid_flexible(), gravity=(0.0, -9.81))
+    params = {"arm.links[2].EI": (0.5, 50.0), "arm.payload.mass": (0.01, 1.0), "arm.payload.inertia": (1e-5, 0.1)}
+    sensors = {"root_moment_2": STRAIN_FILTER, "deflection_2": SensorModel()}
+    config, _ = write_rig(
+        tmp_path / "rig", true, off(true, ei=1.3, mass=0.7), sensors=sensors, parameters=params,
+        motion=moves(angles=(0.15, 0.0), t0=0.2, t1=2.8, lag=0.0),
+    )  # fmt: skip
+    out = tmp_path / "out"
+    done = cli("identify", config, "-o", out, "--quiet")
+    assert done.returncode == 0, done.stderr
+    assert "warning: arm.payload.inertia is unidentifiable" in done.stderr
+    summary = json.loads((out / "fit.json").read_text())
+    verdict = {p["key"]: p for p in summary["parameters"]}
+    assert not verdict["arm.payload.inertia"]["identifiable"]
+    assert verdict["arm.payload.inertia"]["relative_standard_error"] > MAX_RELATIVE_SE
+    assert verdict["arm.links[2].EI"]["identifiable"] and verdict["arm.payload.mass"]["identifiable"]
+    assert "**NO**" in (out / "report.md").read_text()
+    assert "UNIDENTIFIABLE" in (out / "identified.toml").read_text()
+
+
+@pytest.fixture(scope="module")
+def rig(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("rig")
+    true = rigid_flexible(segments=3)
+    config, _ = write_rig(
+        folder, true, off(true, ei=1.3), sensors=SENSORS, parameters={"arm.links[2].EI": (0.5, 50.0)}, duration=1.5,
+        fit_window=(0.0, 1.0), validation_window=(1.0, 1.5),
+    )  # fmt: skip
+    return folder, config.read_text()
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        (lambda s: s + "\n[fit]\nspeed = 3\n", "unknown key fit.speed"),
+        (lambda s: s.replace('key = "arm.links[2].EI"', 'key = "arm.links[2].stiffness"'), "unknown link key 'stiffness'"),
+        (lambda s: s.replace("validation_window = [1.0, 1.5]", "validation_window = [1.0, 4.0]"), "validation_window"),
+        (lambda s: s.replace('file = "record.csv"', 'file = "missing.csv"'), "missing.csv"),
+        (lambda s: s.replace('arm = "arm.toml"', 'arm = "nope.toml"'), "nope.toml"),
+        (lambda s: s.replace("bounds = [0.5, 50.0]", "bounds = [10.0, 50.0]"), "outside its bounds"),
+        (lambda s: s.replace("[sensors.tip_acceleration_y]", "[sensors.tip_speed]"), "unknown signal"),
+    ],
+)
+def test_bad_configs_fail_with_one_line_and_write_nothing(rig, tmp_path, capsys, change, message):
+    folder, text = rig
+    config = folder / f"bad_{abs(hash(message))}.toml"
+    config.write_text(change(text))
+    out = tmp_path / "out"
+    assert main(["identify", str(config), "-o", str(out)]) == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("flexarm identify: error:") and message in lines[0], lines
+    assert not out.exists()
+
+
+@pytest.mark.slow
+def test_the_modal_prefit_saves_most_of_the_evaluations_from_a_far_start(tmp_path):
+    """EI four times, damping twice too high, mass 30 % low: with the pre-fit the fit takes under half the
+    evaluations it takes from the raw start (measured 28 against 81), and both reach the same optimum."""
+    true = rigid_flexible()
+    config, _ = write_rig(tmp_path, true, off(true, ei=4.0, damping=2.0, mass=0.7), sensors=SENSORS, parameters=PARAMETERS)
+    problem = IdentifyProblem.from_spec(load_identify(config))
+    with_prefit = fit(problem)
+    plain = fit(IdentifyProblem.from_spec(replace(problem.spec, prefit="none")))
+    assert with_prefit.prefit["applied"] and not plain.prefit["applied"]
+    assert with_prefit.nfev < 0.5 * plain.nfev
+    np.testing.assert_allclose(with_prefit.values, [5.0, 0.1, 0.15], rtol=0.01)
+
+
+@pytest.mark.slow
+def test_standard_errors_are_honest_over_twenty_seeded_records(tmp_path):
+    """True errors within 3 standard errors in at least 18 of 20 trials, every parameter (fresh noise each)."""
+    true = rigid_flexible(segments=3)
+    inside = np.zeros(3, dtype=int)
+    for seed in range(20):
+        config, _ = write_rig(
+            tmp_path / f"t{seed}", true, off(true, ei=1.2, damping=1.5, mass=0.8), sensors=SENSORS, parameters=PARAMETERS,
+            duration=1.5, fit_window=(0.0, 1.5), validation_window=(1.0, 1.5), seed=100 + seed,
+        )  # fmt: skip
+        _, result, stats = fitted(config)
+        se = np.array([p["standard_error"] for p in stats["parameters"]])
+        inside += np.abs(result.values - np.array([5.0, 0.1, 0.15])) <= 3 * se
+    assert np.all(inside >= 18), inside
