@@ -25,6 +25,7 @@ import json
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 
@@ -143,7 +144,8 @@ class IdentifyProblem:
         for key, v in zip(self.keys, values, strict=True):
             if key.startswith("sensors."):
                 _, name, field = key.split(".")
-                out[name] = replace(out[name], **{field: float(v)})
+                change: dict[str, Any] = {field: float(v)}
+                out[name] = replace(out[name], **change)
         return out
 
     # ---------------------------------------------------------------- runs and residuals
@@ -448,7 +450,7 @@ def statistics(problem: IdentifyProblem, result: IdentifyResult) -> dict:
     thresholds = {"max_relative_standard_error": MAX_RELATIVE_SE, "max_abs_correlation": MAX_CORRELATION}
     return {
         "residual_variance": float(s2), "n_residuals": int(m), "thresholds": thresholds, "parameters": out,
-        "correlation": np.where(np.isfinite(corr), corr, None).tolist(),
+        "correlation": [[float(c) if np.isfinite(c) else None for c in row] for row in corr],
     }  # fmt: skip
 
 

@@ -57,7 +57,7 @@ from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 from scipy.optimize import OptimizeResult, least_squares, minimize
@@ -281,11 +281,11 @@ class ResidualProblem(Protocol):
     @property
     def n_residuals(self) -> int: ...
 
-    def workspace(self) -> object:
+    def workspace(self) -> Any:
         """Process-local scratch space (a model and its Data), built once in each worker process."""
         ...
 
-    def evaluate(self, workspace: object, x: np.ndarray) -> np.ndarray:
+    def evaluate(self, workspace: Any, x: Any, /) -> np.ndarray:
         """r(x), (n_residuals,), with this process's workspace; raises SimulationDiverged or KeyboardInterrupt."""
         ...
 

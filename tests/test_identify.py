@@ -7,6 +7,7 @@ import json
 import subprocess
 import sys
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -203,3 +204,13 @@ def test_standard_errors_are_honest_over_twenty_seeded_records(tmp_path):
         se = np.array([p["standard_error"] for p in stats["parameters"]])
         inside += np.abs(result.values - np.array([5.0, 0.1, 0.15])) <= 3 * se
     assert np.all(inside >= 18), inside
+
+
+def test_example_makes_its_record_and_its_config_loads(tmp_path):
+    example = Path(__file__).resolve().parents[1] / "examples" / "identify"
+    done = subprocess.run([sys.executable, str(example / "make_records.py"), str(tmp_path)], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    (tmp_path / "identify.toml").write_text((example / "identify.toml").read_text())
+    spec = load_identify(tmp_path / "identify.toml")
+    assert [p.key for p in spec.parameters] == ["arm.links[2].EI", "arm.links.damping", "arm.payload.mass"]
+    assert spec.records[0].record.motor_angles.shape == (3001, 2)

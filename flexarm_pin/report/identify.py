@@ -6,6 +6,7 @@ fit (identify) -> measured, nominal-model and fitted-model signals -> overlays, 
 from __future__ import annotations
 
 import io
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
@@ -23,7 +24,9 @@ def _save(fig: Figure, path: Path) -> None:
     write_bytes_atomic(path, buf.getvalue())
 
 
-def plot_overlays(t, measured: dict, nominal: dict, fitted: dict, *, fit_window, validation_window, title: str) -> Figure:
+def plot_overlays(
+    t, measured: Mapping, nominal: Mapping, fitted: Mapping, *, fit_window, validation_window, title: str
+) -> Figure:
     """One axis per signal: measured, nominal-model and fitted-model readings against time, windows shaded."""
     names = list(fitted)
     fig = Figure(figsize=(9, 2.3 * len(names) + 0.6), layout="constrained")
