@@ -75,9 +75,12 @@ def main() -> None:
         lines += [f'[[parameter]]\nkey = "{k}"\nbounds = [{v / 10}, {v * 10}]' for k, v in TRUE.items()]
         (folder / "identify.toml").write_text("\n".join(lines) + "\n")
         problem = IdentifyProblem.from_spec(load_identify(folder / "identify.toml"))
-        t0 = time.perf_counter()
-        problem.runs(problem.values(problem.z_start))
-        sim_wall = time.perf_counter() - t0
+        walls = []
+        for _ in range(3):  # the first loads the compiled kernels: best of three
+            t0 = time.perf_counter()
+            problem.runs(problem.values(problem.z_start))
+            walls.append(time.perf_counter() - t0)
+        sim_wall = min(walls)
         t0 = time.perf_counter()
         result = fit(
             problem,
@@ -90,7 +93,7 @@ def main() -> None:
         check = discretization_check(problem, result.values, problem.runs(result.values))
     print(f"arm 2 x {n} rods, nv = {2 * n}; fit: {result.status}, {result.n_iterations} iterations")
     print(f"fit wall {wall:.1f} s (target < 120 s); {result.nfev} evaluations = {result.nfev} simulations of the record")
-    print(f"one simulation of the record (fixed 1 ms BDF2): {sim_wall:.2f} s wall")
+    print(f"one simulation of the record (fixed 1 ms BDF2, best of 3): {sim_wall:.2f} s wall")
     print(f"fit wall / simulation wall = {wall / sim_wall:.1f}")
     print(f"modal pre-fit: {result.prefit}")
     for p in stats["parameters"]:

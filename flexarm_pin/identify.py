@@ -15,7 +15,9 @@ fit with tight adaptive steps and compares.
 Statistics (``statistics``): Cov(z) = s^2 (J^T J)^-1 with J the Jacobian of r at the optimum and
 s^2 = |r|^2 / (m - p) the residual variance; log coordinates give relative standard errors
 directly.  A parameter is "unidentifiable" when its relative standard error exceeds
-MAX_RELATIVE_SE or its correlation with another exceeds MAX_CORRELATION in magnitude.
+MAX_RELATIVE_SE (relative to its value, or for a linear parameter near zero to its bounds' width)
+or its correlation with another exceeds MAX_CORRELATION in magnitude (an infinite standard error:
+its column of J, or a combination of columns, is zero).
 """
 
 from __future__ import annotations
@@ -46,6 +48,7 @@ from .stepping import Adaptive, Stepping
 FD_STEP = 1e-6  # step of the forward differences in the coordinates z (relative for log-scale parameters)
 MAX_RELATIVE_SE = 0.25  # a parameter whose standard error exceeds this fraction of its value is unidentifiable
 MAX_CORRELATION = 0.999  # ... or whose correlation with another exceeds this in magnitude (practically collinear)
+NEAR_ZERO = 0.01  # a linear parameter within this fraction of its bounds' width of zero: SE relative to the width
 STRONG_CORRELATION = 0.99  # noted (not a verdict): the pair is known mostly through a combination
 NOISE_DIFFERENCE = np.array([1.0, -4.0, 6.0, -4.0, 1.0])  # fourth difference: white noise of std s -> std sqrt(70) s
 MAD_TO_STD = 1.4826  # std / median absolute deviation of a normal distribution
@@ -426,23 +429,24 @@ def statistics(problem: IdentifyProblem, result: IdentifyResult) -> dict:
     out = []
     for i, (key, par) in enumerate(zip(result.keys, problem.spec.parameters, strict=True)):
         value = float(result.values[i])
+        width = par.upper - par.lower
         if par.log:
             se, rel = value * se_z[i], se_z[i]
-        else:
-            se = (par.upper - par.lower) * se_z[i]
-            rel = se / abs(value) if value != 0 else np.inf
-            rel = min(rel, se / (par.upper - par.lower)) if not np.isfinite(rel) or abs(value) < 1e-12 else rel
+        else:  # relative to the value, or to the bounds' width for a value near zero (a bias, an offset)
+            se = width * se_z[i]
+            rel = se / max(abs(value), NEAR_ZERO * width)
         others = np.delete(np.abs(corr[i]), i)
-        worst = float(np.nanmax(others)) if others.size and np.isfinite(others).any() else 0.0
+        partners = [k for j, k in enumerate(result.keys) if j != i]
+        known = np.isfinite(others)
+        worst = float(others[known].max()) if known.any() else 0.0
+        partner = partners[int(np.argmax(np.where(known, others, -1.0)))] if known.any() else None
         reasons, notes = [], []
-        if worst > STRONG_CORRELATION:
-            partner = result.keys[[j for j in range(p) if j != i][int(np.nanargmax(others))]]
-            notes.append(f"strongly correlated with {partner} ({worst:.4f})")
         if not np.isfinite(se) or rel > MAX_RELATIVE_SE:
             reasons.append(f"relative standard error {rel:.3g} > {MAX_RELATIVE_SE}")
-        if worst > MAX_CORRELATION or (others.size and np.isnan(others).any()):
-            partner = result.keys[[j for j in range(p) if j != i][int(np.nanargmax(others))]] if worst > 0 else "?"
-            reasons.append(f"|correlation| with {partner} {worst:.4f} > {MAX_CORRELATION}")
+        if worst > MAX_CORRELATION:
+            reasons.append(f"|correlation| with {partner} {worst:.5f} > {MAX_CORRELATION}")
+        elif worst > STRONG_CORRELATION:
+            notes.append(f"strongly correlated with {partner} ({worst:.4f})")
         out.append({
             "key": key, "value": value, "standard_error": float(se), "relative_standard_error": float(rel),
             "max_abs_correlation": worst, "identifiable": not reasons, "reasons": reasons, "notes": notes,

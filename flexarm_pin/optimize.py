@@ -367,7 +367,7 @@ class _Tracker:
         self.fingerprint = self.problem.fingerprint()
 
     def evaluated(self, x: np.ndarray, cost: float, trajectory: RunResult | None = None) -> None:
-        if self.nfev == 0:
+        if np.isnan(self.cost_start):  # the first point of this run (a resumed run counts on from its checkpoint's nfev)
             self.cost_start, self.trajectory_start = cost, trajectory
         self.nfev += 1
         if cost < self.cost_best:

@@ -214,3 +214,55 @@ def test_example_makes_its_record_and_its_config_loads(tmp_path):
     spec = load_identify(tmp_path / "identify.toml")
     assert [p.key for p in spec.parameters] == ["arm.links[2].EI", "arm.links.damping", "arm.payload.mass"]
     assert spec.records[0].record.motor_angles.shape == (3001, 2)
+
+
+def test_nan_samples_are_left_out_and_the_fit_still_recovers_ei(rig, tmp_path):
+    folder, text = rig
+    lines = (folder / "record.csv").read_text().splitlines()
+    column = lines[0].split(",").index("root_moment_2")
+    for k in range(200, 260):  # a 60 ms dropout of the strain gauge
+        cells = lines[1 + k].split(",")
+        cells[column] = "nan"
+        lines[1 + k] = ",".join(cells)
+    (tmp_path / "record.csv").write_text("\n".join(lines) + "\n")
+    (tmp_path / "arm.toml").write_text((folder / "arm.toml").read_text())
+    (tmp_path / "identify.toml").write_text(text)
+    clean = IdentifyProblem.from_spec(load_identify(folder / "identify.toml"))
+    problem = IdentifyProblem.from_spec(load_identify(tmp_path / "identify.toml"))
+    assert problem.n_residuals == clean.n_residuals - 60
+    result = fit(problem)
+    assert result.status == "converged" and result.values[0] == pytest.approx(5.0, rel=0.01)
+
+
+def test_a_checkpoint_resumes_where_the_last_fit_stopped(rig, tmp_path):
+    folder, _ = rig
+    problem = IdentifyProblem.from_spec(replace(load_identify(folder / "identify.toml"), max_evaluations=2))
+    checkpoint = tmp_path / "checkpoint.json"
+    first = fit(problem, checkpoint=checkpoint)
+    assert first.status == "max_evaluations" and checkpoint.exists()
+    saved = json.loads(checkpoint.read_text())
+    again = fit(IdentifyProblem.from_spec(replace(problem.spec, max_evaluations=40)), checkpoint=checkpoint)
+    assert again.cost_start == pytest.approx(saved["cost"], rel=1e-12)  # started from the best point so far
+    assert again.nfev > saved["nfev"] and again.status == "converged"
+    assert again.values[0] == pytest.approx(5.0, rel=0.01)
+
+
+def test_sensor_gain_and_filter_cutoff_are_fitted_with_the_arm(tmp_path):
+    """The strain gauge reads 1.1 times the moment through its 2 Hz filter; started at gain 1 and 3 Hz."""
+    true = rigid_flexible(segments=3)
+    sensors = {"root_moment_2": replace(STRAIN_FILTER, gain=1.1), "tip_acceleration_y": SensorModel()}
+    params = {"arm.links[2].EI": (0.5, 50.0), "arm.payload.mass": (0.01, 1.0)}
+    config, _ = write_rig(
+        tmp_path, true, off(true, ei=1.3), sensors=sensors, parameters=params,
+        duration=2.0, fit_window=(0.0, 2.0), validation_window=(1.5, 2.0),
+    )  # fmt: skip
+    text = config.read_text().replace(
+        "cutoff_hz = 2.0\n", "cutoff_hz = { start = 3.0, bounds = [0.5, 10.0] }\ngain = { bounds = [0.5, 2.0] }\n"
+    )
+    config.write_text(text)
+    _, result, _ = fitted(config)
+    got = dict(zip(result.keys, result.values, strict=True))
+    assert result.status == "converged"
+    assert got["sensors.root_moment_2.gain"] == pytest.approx(1.1, rel=0.01)
+    assert got["sensors.root_moment_2.cutoff_hz"] == pytest.approx(2.0, rel=0.02)
+    assert got["arm.links[2].EI"] == pytest.approx(5.0, rel=0.01) and got["arm.payload.mass"] == pytest.approx(0.15, rel=0.02)
