@@ -59,8 +59,12 @@ def write_rig(
     seed: int = 1,
     noise: float = 0.01,
     extra: str = "",
+    dt: float | None = None,
 ) -> tuple[Path, dict[str, float]]:
-    """record.csv, arm.toml (the start values) and identify.toml in ``folder``: the config path and the true noise levels."""
+    """record.csv, arm.toml (the start values) and identify.toml in ``folder``: the config path and the true noise levels.
+
+    ``dt`` is the fit's fixed step (s; default the config's, 1 ms).
+    """
     folder.mkdir(parents=True, exist_ok=True)
     header, rows, levels = synthetic_record(true, motion or moves(), duration=duration, sensors=sensors, noise=noise, seed=seed)
     write_record(folder / "record.csv", header, rows)
@@ -70,6 +74,7 @@ def write_rig(
         f"fit_window = [{fit_window[0]}, {fit_window[1]}]",
         f"validation_window = [{validation_window[0]}, {validation_window[1]}]",
         extra,
+        f"[simulation]\ndt = {dt}" if dt is not None else "",
         "[[record]]",
         'file = "record.csv"',
     ]

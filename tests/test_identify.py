@@ -55,8 +55,10 @@ def test_round_trip_rigid_then_flexible_link_through_the_command(tmp_path):
     out = tmp_path / "out"
     done = cli("identify", config, "-o", out, "--quiet")
     assert done.returncode == 0, done.stderr
+    assert "warning" not in done.stderr, done.stderr
     summary = json.loads((out / "fit.json").read_text())
-    assert summary["fit"]["status"] == "converged"
+    assert summary["fit"]["status"] == "converged" and summary["warnings"] == []
+    assert all(d["error_over_noise"] < 0.2 for d in summary["discretization_check"])
     got = {p["key"]: p["value"] for p in summary["parameters"]}
     assert got["arm.links[2].EI"] == pytest.approx(5.0, rel=0.01)
     assert got["arm.links.damping"] == pytest.approx(0.1, rel=0.1)

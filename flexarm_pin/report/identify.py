@@ -33,7 +33,7 @@ def plot_overlays(
     axes = fig.subplots(len(names), 1, sharex=True, squeeze=False)[:, 0]
     for ax, name in zip(axes, names, strict=True):
         k = len(fitted[name])
-        ax.plot(t[:k], measured[name][:k], color="0.6", lw=0.8, label="measured")
+        ax.plot(t[:k], measured[name][:k], color="0.7", lw=2.4, label="measured")  # a band under the models
         ax.plot(t[:k], nominal[name], "--", color="tab:orange", lw=1.0, label="nominal model")
         ax.plot(t[:k], fitted[name], color="tab:blue", lw=1.0, label="fitted model")
         ax.axvspan(*fit_window, color="tab:green", alpha=0.08, label="fit window")
