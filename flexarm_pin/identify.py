@@ -162,7 +162,11 @@ class IdentifyProblem:
         sensors = self.sensors(values)
         out = []
         for rec, run in zip(self.spec.records, runs, strict=True):
-            out.append({n: sensors[n].apply(run.t, signal_of(run, n)) for n in sensors if n in rec.record.signals})
+            readings = {n: sensors[n].apply(run.t, signal_of(run, n)) for n in sensors if n in rec.record.signals}
+            if rec.bias_window is not None:  # the record's bias removal, done to the model's readings as well
+                sl = window_slice(rec.record, rec.bias_window, what="bias window")
+                readings = {n: y - np.mean(y[sl]) for n, y in readings.items()}
+            out.append(readings)
         return out
 
     def residual_parts(self, predicted, *, window: str = "fit") -> list[dict[str, np.ndarray]]:
@@ -215,12 +219,16 @@ class IdentifyProblem:
 def run_record(arm: ArmModel, rec: RecordInput, *, stepping: Stepping) -> RunResult:
     """The run of ``arm`` under a record's inputs, from its first sample (t = 0 of the run) to its last window's end.
 
+    With a ``bias_window`` the record's fitted signals had their mean over it removed: ``predicted``
+    removes the model readings' mean over the same window, so that any signal (a tip position, a
+    root moment under gravity) compares like with like.
+
     Motor angles are prescribed (a C2 spline through them); torques are applied as a table.
     The arm starts at rest, at its static equilibrium under gravity if it has any.
     """
     r = rec.record
     dt = 1.0 / r.rate_hz
-    t_end = max(w[1] for w in (rec.fit_window, rec.validation_window) if w is not None)
+    t_end = max(w[1] for w in rec.windows)
     k_end = min(int(np.ceil((t_end - r.t[0]) * r.rate_hz - 1e-9)), len(r.t) - 1)
     t = r.t - r.t[0]
     prescribed = controller = None

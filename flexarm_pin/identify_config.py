@@ -74,6 +74,12 @@ class RecordInput:
     inputs: str  # "motor_angles" | "torques"
     fit_window: tuple[float, float]
     validation_window: tuple[float, float] | None
+    bias_window: tuple[float, float] | None = None  # the fitted signals' mean over it removed, from the model's too
+
+    @property
+    def windows(self) -> list[tuple[float, float]]:
+        """The record's windows the fit simulates (fit, validation, bias)."""
+        return [w for w in (self.fit_window, self.validation_window, self.bias_window) if w is not None]
 
 
 @dataclass(frozen=True, eq=False)
@@ -268,13 +274,10 @@ def _record(r: Any, where: str, base: Path, arm: ArmParams, signals: set[str], f
     rate = _number(r, "rate_hz", where) if "rate_hz" in r else None
     if rate is not None and not (math.isfinite(rate) and rate > 0):
         raise ValueError(f"{where}.rate_hz must be positive, got {rate!r}")
-    record = load_record(
-        base / r["file"],
-        n_motors=arm.n_links,
-        rate_hz=rate,
-        bias_window=bias_window,
-        bias_signals=sorted(signals) if bias_window is not None else None,
-    )
+    record = load_record(base / r["file"], n_motors=arm.n_links, rate_hz=rate)
+    if bias_window is not None:  # read again, the bias of the fitted signals it holds removed (and said so in its notes)
+        present = sorted(s for s in signals if s in record.signals)
+        record = load_record(base / r["file"], n_motors=arm.n_links, rate_hz=rate, bias_window=bias_window, bias_signals=present)
     given = record.motor_angles if inputs == "motor_angles" else record.torques
     if given is None:
         column = "theta_<i>" if inputs == "motor_angles" else "tau_<i>"
@@ -290,7 +293,7 @@ def _record(r: Any, where: str, base: Path, arm: ArmParams, signals: set[str], f
         window_slice(record, val_w, what=f"{where} validation_window")
     if not any(name in record.signals for name in signals):
         raise ValueError(f"{where}: {record.path} holds none of the fitted signals ({', '.join(sorted(signals))})")
-    return RecordInput(record, inputs, fit_w, val_w)
+    return RecordInput(record, inputs, fit_w, val_w, bias_window)
 
 
 def _arm_parameters(d: dict, start: ArmParams) -> list[FitParameter]:

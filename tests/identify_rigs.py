@@ -60,13 +60,18 @@ def write_rig(
     noise: float = 0.01,
     extra: str = "",
     dt: float | None = None,
+    record_extra: str = "",
+    offsets: dict[str, float] | None = None,
 ) -> tuple[Path, dict[str, float]]:
     """record.csv, arm.toml (the start values) and identify.toml in ``folder``: the config path and the true noise levels.
 
-    ``dt`` is the fit's fixed step (s; default the config's, 1 ms).
+    ``dt`` is the fit's fixed step (s; default the config's, 1 ms); ``record_extra`` goes into the
+    [[record]] table; ``offsets`` (signal -> value) are added to the recorded signals (a sensor bias).
     """
     folder.mkdir(parents=True, exist_ok=True)
     header, rows, levels = synthetic_record(true, motion or moves(), duration=duration, sensors=sensors, noise=noise, seed=seed)
+    for name, offset in (offsets or {}).items():
+        rows[:, header.index(name)] += offset
     write_record(folder / "record.csv", header, rows)
     (folder / "arm.toml").write_text(arm_to_toml(start))
     lines = [
@@ -77,6 +82,7 @@ def write_rig(
         f"[simulation]\ndt = {dt}" if dt is not None else "",
         "[[record]]",
         'file = "record.csv"',
+        record_extra,
     ]
     for name, s in sensors.items():
         lines.append(f"[sensors.{name}]")

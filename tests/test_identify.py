@@ -268,3 +268,30 @@ def test_sensor_gain_and_filter_cutoff_are_fitted_with_the_arm(tmp_path):
     assert got["sensors.root_moment_2.gain"] == pytest.approx(1.1, rel=0.01)
     assert got["sensors.root_moment_2.cutoff_hz"] == pytest.approx(2.0, rel=0.02)
     assert got["arm.links[2].EI"] == pytest.approx(5.0, rel=0.01) and got["arm.payload.mass"] == pytest.approx(0.15, rel=0.02)
+
+
+def test_a_bias_window_removes_sensor_offsets_and_compares_like_with_like(tmp_path):
+    """Under gravity the root moment and the tip's y are far from zero at rest; the sensors add offsets
+    of 0.3 N m and 5 cm.  With bias_window = [0, 0.15] s both sides lose their mean there, and the fit
+    recovers the arm; without it the offsets bias the fit."""
+    true = replace(rigid_flexible(segments=3), gravity=(0.0, -9.81))
+    sensors = {"root_moment_2": STRAIN_FILTER, "tip_y": SensorModel()}
+    kw = {
+        "sensors": sensors,
+        "parameters": PARAMETERS,
+        "duration": 2.0,
+        "fit_window": (0.0, 2.0),
+        "validation_window": (1.5, 2.0),
+    }
+    offsets = {"root_moment_2": 0.3, "tip_y": 0.05}
+    config, _ = write_rig(
+        tmp_path / "a", true, off(true, ei=1.3), offsets=offsets, record_extra="bias_window = [0.0, 0.15]", **kw
+    )
+    spec = load_identify(config)
+    assert any("bias removed" in note for note in spec.records[0].record.notes)
+    _, result, _ = fitted(config)
+    error = np.abs(result.values / [5.0, 0.1, 0.15] - 1)
+    assert np.all(error <= [0.01, 0.1, 0.02]), error
+    biased, _ = write_rig(tmp_path / "b", true, off(true, ei=1.3), offsets=offsets, **kw)
+    _, wrong, _ = fitted(biased)
+    assert np.any(np.abs(wrong.values / [5.0, 0.1, 0.15] - 1) > [0.01, 0.1, 0.02]), wrong.values
