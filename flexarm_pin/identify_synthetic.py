@@ -45,11 +45,13 @@ def synthetic_record(
     noise: float,
     seed: int,
     rate_hz: float = 1000.0,
+    torques: bool = False,
 ) -> tuple[list[str], np.ndarray, dict[str, float]]:
     """A record of ``arm`` driven along ``motion`` (every motor prescribed): header, rows (K, C), noise levels.
 
     ``noise`` is the white noise's standard deviation as a fraction of each signal's RMS (e.g. 0.01);
-    returns the noise levels used, signal -> standard deviation (signal units).
+    returns the noise levels used, signal -> standard deviation (signal units).  ``torques``: the
+    record also holds ``tau_<i>``, the torques the drives applied (noise-free), for torque-driven fits.
     """
     from .identify import signal_of
 
@@ -62,11 +64,16 @@ def synthetic_record(
     rng = np.random.default_rng(seed)
     theta = np.array([prescribed(float(x))[0] for x in t])
     columns, levels = [t, *theta.T], {}
+    names = [f"theta_{i}" for i in range(1, model.n_motors + 1)]
+    if torques:
+        assert run.drive_torque is not None
+        columns += list(run.drive_torque.T)
+        names += [f"tau_{i}" for i in range(1, model.n_motors + 1)]
     for name, sensor in sensors.items():
         y = sensor.apply(run.t, signal_of(run, name))
         levels[name] = noise * float(np.sqrt(np.mean(y**2)))
         columns.append(y + rng.normal(0.0, levels[name], size=y.shape))
-    header = ["t", *(f"theta_{i}" for i in range(1, model.n_motors + 1)), *sensors]
+    header = ["t", *names, *sensors]
     return header, np.column_stack(columns), levels
 
 

@@ -62,14 +62,18 @@ def write_rig(
     dt: float | None = None,
     record_extra: str = "",
     offsets: dict[str, float] | None = None,
+    torques: bool = False,
 ) -> tuple[Path, dict[str, float]]:
     """record.csv, arm.toml (the start values) and identify.toml in ``folder``: the config path and the true noise levels.
 
     ``dt`` is the fit's fixed step (s; default the config's, 1 ms); ``record_extra`` goes into the
-    [[record]] table; ``offsets`` (signal -> value) are added to the recorded signals (a sensor bias).
+    [[record]] table; ``torques``: the record holds the drives' torques too;
+    ``offsets`` (signal -> value) are added to the recorded signals (a sensor bias).
     """
     folder.mkdir(parents=True, exist_ok=True)
-    header, rows, levels = synthetic_record(true, motion or moves(), duration=duration, sensors=sensors, noise=noise, seed=seed)
+    header, rows, levels = synthetic_record(
+        true, motion or moves(), duration=duration, sensors=sensors, noise=noise, seed=seed, torques=torques
+    )
     for name, offset in (offsets or {}).items():
         rows[:, header.index(name)] += offset
     write_record(folder / "record.csv", header, rows)

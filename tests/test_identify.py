@@ -295,3 +295,20 @@ def test_a_bias_window_removes_sensor_offsets_and_compares_like_with_like(tmp_pa
     biased, _ = write_rig(tmp_path / "b", true, off(true, ei=1.3), offsets=offsets, **kw)
     _, wrong, _ = fitted(biased)
     assert np.any(np.abs(wrong.values / [5.0, 0.1, 0.15] - 1) > [0.01, 0.1, 0.02]), wrong.values
+
+
+def test_a_torque_driven_record_is_fitted_with_its_torques_applied(tmp_path):
+    """inputs = "torques": the drives' recorded torques applied open loop reproduce the record (residual
+    at the noise level at the true values) and the fit recovers EI and the payload mass."""
+    true = rigid_flexible(segments=3)
+    params = {"arm.links[2].EI": (0.5, 50.0), "arm.payload.mass": (0.01, 1.0)}
+    config, _ = write_rig(
+        tmp_path, true, off(true, ei=1.3), sensors=SENSORS, parameters=params, duration=2.0, fit_window=(0.0, 1.5),
+        validation_window=(1.5, 2.0), torques=True, record_extra='inputs = "torques"',
+    )  # fmt: skip
+    problem = IdentifyProblem.from_spec(load_identify(config))
+    assert problem.spec.records[0].inputs == "torques"
+    at_truth = problem.residuals_at(np.array([5.0, 0.15]))
+    assert np.sqrt(np.mean(at_truth**2)) == pytest.approx(1.0, abs=0.1)
+    result = fit(problem)
+    assert result.values[0] == pytest.approx(5.0, rel=0.01) and result.values[1] == pytest.approx(0.15, rel=0.02)
