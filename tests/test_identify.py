@@ -312,3 +312,29 @@ def test_a_torque_driven_record_is_fitted_with_its_torques_applied(tmp_path):
     assert np.sqrt(np.mean(at_truth**2)) == pytest.approx(1.0, abs=0.1)
     result = fit(problem)
     assert result.values[0] == pytest.approx(5.0, rel=0.01) and result.values[1] == pytest.approx(0.15, rel=0.02)
+
+
+def test_an_interrupted_fit_keeps_its_checkpoint_writes_nothing_else_and_resumes(rig, tmp_path, monkeypatch):
+    import flexarm_pin.identify as identify
+    from flexarm_pin.identify_outputs import CHECKPOINT, identify_to_dir
+
+    folder, _ = rig
+    spec = replace(load_identify(folder / "identify.toml"), workers=0)
+    real, calls = identify.run_record, []
+
+    def interrupted_at_the_sixth(*args, **kw):
+        calls.append(1)
+        if len(calls) == 6:
+            raise KeyboardInterrupt
+        return real(*args, **kw)
+
+    monkeypatch.setattr(identify, "run_record", interrupted_at_the_sixth)
+    out = tmp_path / "out"
+    with pytest.raises(KeyboardInterrupt):
+        identify_to_dir(spec, out)
+    assert sorted(p.name for p in out.iterdir()) == [CHECKPOINT]
+    saved = json.loads((out / CHECKPOINT).read_text())
+    monkeypatch.setattr(identify, "run_record", real)
+    summary = identify_to_dir(spec, out)
+    assert summary["fit"]["evaluations"] > saved["nfev"] and summary["fit"]["cost_start"] == pytest.approx(saved["cost"])
+    assert (out / "fit.json").exists() and not (out / CHECKPOINT).exists()
