@@ -85,6 +85,9 @@ def test_round_trip_rigid_then_flexible_link_through_the_command(tmp_path):
     )
     ran = cli("simulate", scenario, "-o", tmp_path / "run.npz", "--quiet")
     assert ran.returncode == 0, ran.stderr
+    modes = cli("modes", out / "identified.toml", "--count", "1")
+    f_fitted = natural_modes(ArmModel.from_params(arm), count=1).frequencies_hz[0]
+    assert modes.returncode == 0 and json.loads(modes.stdout)["frequencies_hz"][0] == pytest.approx(f_fitted, rel=1e-9)
 
 
 def test_round_trip_two_flexible_links(tmp_path):
