@@ -47,11 +47,11 @@ def test_noise_level_of_white_noise_on_a_smooth_signal():
 
 def test_round_trip_rigid_then_flexible_link_through_the_command(tmp_path):
     """EI within 1 %, damping within 10 %, payload mass within 2 %; the validation residual at the noise
-    level; identified.toml loads with the arm loader and simulates."""
+    level; the fit's 0.5 ms steps within a fifth of the noise of tight adaptive ones (no warning);
+    identified.toml loads with the arm loader, simulates and gives its modes."""
     true = rigid_flexible()
-    config, levels = write_rig(
-        tmp_path / "rig", true, off(true, ei=1.6, damping=2.0, mass=0.7), sensors=SENSORS, parameters=PARAMETERS
-    )
+    start = off(true, ei=1.6, damping=2.0, mass=0.7)
+    config, levels = write_rig(tmp_path / "rig", true, start, sensors=SENSORS, parameters=PARAMETERS, dt=5e-4)
     out = tmp_path / "out"
     done = cli("identify", config, "-o", out, "--quiet")
     assert done.returncode == 0, done.stderr
