@@ -22,8 +22,9 @@ from pathlib import Path
 import numpy as np
 
 from flexarm_pin.config import arm_to_toml
-from flexarm_pin.identify import IdentifyProblem, discretization_check, fit, statistics
+from flexarm_pin.identify import IdentifyProblem, discretization_check, fit
 from flexarm_pin.identify_config import load_identify
+from flexarm_pin.identify_statistics import statistics
 from flexarm_pin.identify_synthetic import rest_to_rest, synthetic_record, write_record
 from flexarm_pin.params import ArmParams, LinkParams, PayloadParams
 from flexarm_pin.sensor_model import SensorModel

@@ -12,12 +12,10 @@ parameters, value / (upper - lower) for the others, bounds mapped alike.  The fi
 fixed steps (a smooth cost for the finite-difference Jacobian); ``discretization_check`` reruns the
 fit with tight adaptive steps and compares.
 
-Statistics (``statistics``): Cov(z) = s^2 (J^T J)^-1 with J the Jacobian of r at the optimum and
-s^2 = |r|^2 / (m - p) the residual variance; log coordinates give relative standard errors
-directly.  A parameter is "unidentifiable" when its relative standard error exceeds
-MAX_RELATIVE_SE (relative to its value, or for a linear parameter near zero to its bounds' width)
-or its correlation with another exceeds MAX_CORRELATION in magnitude (an infinite standard error:
-its column of J, or a combination of columns, is zero).
+The start: the modal pre-fit (``identify_prefit``).  Statistics (``identify_statistics``):
+Cov(z) = s^2 (J^T J)^-1 with J the Jacobian of r at the optimum and s^2 = |r|^2 / (m - p) the
+residual variance; log coordinates give relative standard errors directly; an identifiability
+verdict per parameter.
 """
 
 from __future__ import annotations
@@ -33,9 +31,9 @@ import numpy as np
 
 from .control import TorqueTable
 from .identify_config import IdentifySpec, RecordInput, arm_with
+from .identify_prefit import modal_prefit, prefit_start
 from .integrate import SimulationDiverged, simulate
 from .model import ArmModel
-from .modes import natural_modes
 from .optimize import IterationLog, _Evaluator, _least_squares, _resume, _Tracker
 from .params import ArmParams
 from .prescribed import AngleTable, PrescribedMotion
@@ -46,15 +44,9 @@ from .sensor_model import SensorModel
 from .stepping import Adaptive, Stepping
 
 FD_STEP = 1e-6  # step of the forward differences in the coordinates z (relative for log-scale parameters)
-MAX_RELATIVE_SE = 0.25  # a parameter whose standard error exceeds this fraction of its value is unidentifiable
-MAX_CORRELATION = 0.999  # ... or whose correlation with another exceeds this in magnitude (practically collinear)
-NEAR_ZERO = 0.01  # a linear parameter within this fraction of its bounds' width of zero: SE relative to the width
-STRONG_CORRELATION = 0.99  # noted (not a verdict): the pair is known mostly through a combination
 NOISE_DIFFERENCE = np.array([1.0, -4.0, 6.0, -4.0, 1.0])  # fourth difference: white noise of std s -> std sqrt(70) s
 MAD_TO_STD = 1.4826  # std / median absolute deviation of a normal distribution
 CHECK_TOL = 1e-8  # m, local tip error of the discretization check's adaptive runs
-PREFIT_PERIODS = 3.0  # the modal pre-fit needs the motors at rest for this many periods of the model's lowest mode
-PREFIT_PROMINENCE = 5.0  # ... and a spectral peak this many times the band's median amplitude
 DISCRETIZATION_LIMIT = 0.2  # discretization error (RMS) above this fraction of the noise: a warning
 
 
@@ -247,93 +239,6 @@ def run_record(arm: ArmModel, rec: RecordInput, *, stepping: Stepping) -> RunRes
     return run
 
 
-# -------------------------------------------------------------------- modal pre-fit
-def rest_segment(rec: RecordInput, *, min_s: float) -> slice | None:
-    """The longest stretch of the record (at least ``min_s`` long) where the motors are at rest, or None."""
-    r = rec.record
-    if rec.inputs != "motor_angles" or r.motor_angles is None:
-        return None
-    rates = np.abs(np.gradient(r.motor_angles, r.t, axis=0)).max(axis=1)
-    still = rates <= 1e-3 * max(float(rates.max()), 1e-12)
-    best, start = (0, 0), None
-    for k, s in enumerate([*still, False]):
-        if s and start is None:
-            start = k
-        elif not s and start is not None:
-            best = max(best, (k - start, start))
-            start = None
-    length, first = best
-    return slice(first, first + length) if length * (r.t[1] - r.t[0]) >= min_s else None
-
-
-def spectrum(t: np.ndarray, y: np.ndarray, *, pad: int = 8) -> tuple[np.ndarray, np.ndarray]:
-    """Frequencies (Hz) and amplitude spectrum of y (NaN filled by interpolation, detrended, Hann window)."""
-    y = np.asarray(y, dtype=float)
-    good = np.isfinite(y)
-    y = np.interp(t, t[good], y[good]) if not good.all() else y
-    y = y - np.polyval(np.polyfit(t - t[0], y, 1), t - t[0])
-    n = len(y) * pad
-    amplitude = np.abs(np.fft.rfft(y * np.hanning(len(y)), n=n))
-    return np.fft.rfftfreq(n, d=t[1] - t[0]), amplitude
-
-
-def modal_prefit(problem: IdentifyProblem) -> dict:
-    """A start for the EI parameters: the measured lowest vibration frequency against the model's.
-
-    With the motors held (prescribed) the arm vibrates in its locked-motor modes; the peak of a
-    signal's spectrum where the motors rest (for at least PREFIT_PERIODS periods of the start
-    model's lowest frequency f_model), between f_model / 4 and 4 f_model and PREFIT_PROMINENCE
-    times above the band's median, is f_measured, and every fitted EI is
-    scaled by (f_measured / f_model)^2 (the frequencies scale with sqrt(EI)), within its bounds.
-    Returns what it found and did (``applied``) for fit.json.
-    """
-    spec = problem.spec
-    ei = [i for i, p in enumerate(spec.parameters) if p.key.endswith(".EI")]
-    if not ei:
-        return {"applied": False, "reason": "no EI parameter is fitted"}
-    arm = ArmModel.from_params(spec.start)
-    q = None
-    if arm.has_gravity:
-        from .statics import static_equilibrium
-
-        q = static_equilibrium(arm, motors="locked").q
-    f_model = float(natural_modes(arm, count=1, motors="locked", q=q).frequencies_hz[0])
-    candidates = [s for s in spec.sensors if s.startswith(("root_moment", "deflection", "tip_acceleration"))]
-    reason = "no record holds a root moment, deflection or tip acceleration"
-    for rec in spec.records:
-        seg = rest_segment(rec, min_s=PREFIT_PERIODS / f_model)
-        if seg is None:
-            reason = f"no record has the motors at rest for {PREFIT_PERIODS} periods of the start model's {f_model:.3g} Hz"
-            continue
-        for name in candidates:
-            if name not in rec.record.signals:
-                continue
-            t = rec.record.t[seg]
-            f, a = spectrum(t, rec.record.signals[name][seg])
-            band = (f >= f_model / 4) & (f <= 4 * f_model)
-            peak = int(np.argmax(a[band]))
-            if a[band][peak] < PREFIT_PROMINENCE * np.median(a[band]):
-                reason = f"no clear spectral peak in {name} of {rec.record.name} near {f_model:.3g} Hz"
-                continue
-            f_measured = float(f[band][peak])
-            return {
-                "applied": True, "record": rec.record.name, "signal": name, "segment": "motors at rest",
-                "segment_s": [float(t[0]), float(t[-1])], "f_model_hz": f_model, "f_measured_hz": f_measured,
-                "ei_factor": (f_measured / f_model) ** 2,
-            }  # fmt: skip
-    return {"applied": False, "reason": reason, "f_model_hz": f_model}
-
-
-def prefit_start(problem: IdentifyProblem, prefit: dict) -> np.ndarray:
-    """z_start with every EI scaled by the pre-fit's factor (clipped to its bounds)."""
-    values = np.array([p.start for p in problem.spec.parameters])
-    if prefit.get("applied"):
-        for i, p in enumerate(problem.spec.parameters):
-            if p.key.endswith(".EI"):
-                values[i] = float(np.clip(values[i] * prefit["ei_factor"], p.lower, p.upper))
-    return problem.to_z(values)
-
-
 # -------------------------------------------------------------------- the fit
 @dataclass(frozen=True, eq=False)
 class IdentifyResult:
@@ -408,84 +313,6 @@ def fit(
         prefit=prefit,
         log=tuple(tracker.log),
     )
-
-
-def statistics(problem: IdentifyProblem, result: IdentifyResult) -> dict:
-    """Standard errors, correlations and identifiability from J^T J and the residual variance (module docstring)."""
-    J, p = result.jacobian, len(result.keys)
-    m = J.shape[0]
-    s2 = result.cost / max(m - p, 1)
-    JTJ = J.T @ J
-    d = np.sqrt(np.diag(JTJ))
-    cov_z = np.full((p, p), np.inf)
-    live = d > 0
-    if live.any():
-        C = JTJ[np.ix_(live, live)] / np.outer(d[live], d[live])
-        lam, V = np.linalg.eigh(C)
-        tiny = lam <= 1e-12 * lam.max()
-        inv = (V[:, ~tiny] / lam[~tiny]) @ V[:, ~tiny].T / np.outer(d[live], d[live])
-        block = s2 * inv
-        flat = np.any(np.abs(V[:, tiny]) > 1e-3, axis=1) if tiny.any() else np.zeros(live.sum(), bool)
-        block[flat, :] = np.inf
-        block[:, flat] = np.inf
-        cov_z[np.ix_(live, live)] = block
-    se_z = np.sqrt(np.diag(cov_z))
-    with np.errstate(invalid="ignore", divide="ignore"):
-        corr = cov_z / np.outer(se_z, se_z)
-    corr[~np.isfinite(corr)] = np.nan
-    np.fill_diagonal(corr, 1.0)
-    out = []
-    for i, (key, par) in enumerate(zip(result.keys, problem.spec.parameters, strict=True)):
-        value = float(result.values[i])
-        width = par.upper - par.lower
-        if par.log:
-            se, rel = value * se_z[i], se_z[i]
-        else:  # relative to the value, or to the bounds' width for a value near zero (a bias, an offset)
-            se = width * se_z[i]
-            rel = se / max(abs(value), NEAR_ZERO * width)
-        others = np.delete(np.abs(corr[i]), i)
-        partners = [k for j, k in enumerate(result.keys) if j != i]
-        known = np.isfinite(others)
-        worst = float(others[known].max()) if known.any() else 0.0
-        partner = partners[int(np.argmax(np.where(known, others, -1.0)))] if known.any() else None
-        reasons, notes = [], []
-        if not np.isfinite(se) or rel > MAX_RELATIVE_SE:
-            reasons.append(f"relative standard error {rel:.3g} > {MAX_RELATIVE_SE}")
-        if worst > MAX_CORRELATION:
-            reasons.append(f"|correlation| with {partner} {worst:.5f} > {MAX_CORRELATION}")
-        elif worst > STRONG_CORRELATION:
-            notes.append(f"strongly correlated with {partner} ({worst:.4f})")
-        out.append({
-            "key": key, "value": value, "standard_error": float(se), "relative_standard_error": float(rel),
-            "max_abs_correlation": worst, "identifiable": not reasons, "reasons": reasons, "notes": notes,
-        })  # fmt: skip
-    thresholds = {"max_relative_standard_error": MAX_RELATIVE_SE, "max_abs_correlation": MAX_CORRELATION}
-    return {
-        "residual_variance": float(s2), "n_residuals": int(m), "thresholds": thresholds, "parameters": out,
-        "correlation": [[float(c) if np.isfinite(c) else None for c in row] for row in corr],
-    }  # fmt: skip
-
-
-def rms_by_signal(problem: IdentifyProblem, predicted, *, window: str) -> list[dict]:
-    """Per record and signal: residual RMS in the signal's units and over its noise level, on a window."""
-    out = []
-    for rec, sigma, parts in zip(
-        problem.spec.records, problem.sigma, problem.residual_parts(predicted, window=window), strict=True
-    ):
-        for name, r in parts.items():
-            if r.size:
-                rms = float(np.sqrt(np.mean(r**2)))
-                out.append(
-                    {
-                        "record": rec.record.name,
-                        "signal": name,
-                        "rms": rms * sigma[name],
-                        "rms_over_noise": rms,
-                        "noise": sigma[name],
-                        "samples": int(r.size),
-                    }
-                )
-    return out
 
 
 def discretization_check(problem: IdentifyProblem, values, runs: list[RunResult]) -> list[dict]:

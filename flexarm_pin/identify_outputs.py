@@ -14,16 +14,10 @@ import numpy as np
 
 from .config import arm_to_toml
 from .fileio import write_text_atomic
-from .identify import (
-    DISCRETIZATION_LIMIT,
-    IdentifyProblem,
-    discretization_check,
-    fit,
-    rms_by_signal,
-    spectrum,
-    statistics,
-)
+from .identify import DISCRETIZATION_LIMIT, IdentifyProblem, discretization_check, fit
 from .identify_config import IdentifySpec
+from .identify_prefit import spectrum
+from .identify_statistics import rms_by_signal, statistics
 from .integrate import resolved_stepping
 from .model import ArmModel
 from .optimize import IterationLog

@@ -15,8 +15,10 @@ from identify_rigs import STRAIN_FILTER, moves, off, rigid_flexible, two_flexibl
 
 from flexarm_pin.cli import main
 from flexarm_pin.config import load_arm
-from flexarm_pin.identify import MAX_RELATIVE_SE, IdentifyProblem, fit, modal_prefit, noise_level, statistics
+from flexarm_pin.identify import IdentifyProblem, fit, noise_level
 from flexarm_pin.identify_config import load_identify
+from flexarm_pin.identify_prefit import modal_prefit
+from flexarm_pin.identify_statistics import MAX_RELATIVE_SE, statistics
 from flexarm_pin.model import ArmModel
 from flexarm_pin.modes import natural_modes
 from flexarm_pin.sensor_model import SensorModel
