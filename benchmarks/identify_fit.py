@@ -91,7 +91,7 @@ def main() -> None:
         )
         wall = time.perf_counter() - t0
         stats = statistics(problem, result)
-        check = discretization_check(problem, result.values, problem.runs(result.values))
+        check = discretization_check(problem, result, problem.runs(result.values))
     print(f"arm 2 x {n} rods, nv = {2 * n}; fit: {result.status}, {result.n_iterations} iterations")
     print(f"fit wall {wall:.1f} s (target < 120 s); {result.nfev} evaluations = {result.nfev} simulations of the record")
     print(f"one simulation of the record (fixed 1 ms BDF2, best of 3): {sim_wall:.2f} s wall")
@@ -104,8 +104,10 @@ def main() -> None:
             f"standard error {100 * p['relative_standard_error']:.3f} %  ({abs(err) / p['relative_standard_error']:.2f} sigma)"
         )
     print(f"residual variance {stats['residual_variance']:.3f} (1: residuals at the noise level)")
-    for d in check:
+    for d in check["signals"]:
         print(f"  discretization: {d['signal']} RMS error {d['error_over_noise']:.3f} of the noise level")
+    for d in check["parameters"]:
+        print(f"  discretization: {d['key']} moved by {d['shift_over_se']:+.2f} standard errors")
 
 
 if __name__ == "__main__":

@@ -47,7 +47,7 @@ FD_STEP = 1e-6  # step of the forward differences in the coordinates z (relative
 NOISE_DIFFERENCE = np.array([1.0, -4.0, 6.0, -4.0, 1.0])  # fourth difference: white noise of std s -> std sqrt(70) s
 MAD_TO_STD = 1.4826  # std / median absolute deviation of a normal distribution
 CHECK_TOL = 1e-8  # m, local tip error of the discretization check's adaptive runs
-DISCRETIZATION_LIMIT = 0.2  # discretization error (RMS) above this fraction of the noise: a warning
+SHIFT_LIMIT = 0.5  # a parameter moved by more than this many standard errors by the fit's fixed steps: a warning
 
 
 def signal_of(run: RunResult, name: str) -> np.ndarray:
@@ -315,18 +315,38 @@ def fit(
     )
 
 
-def discretization_check(problem: IdentifyProblem, values, runs: list[RunResult]) -> list[dict]:
-    """The fit's fixed-step runs against adaptive ones (tip tolerance CHECK_TOL): RMS differences of the
-    sensors' readings over each fit window, in units of the noise level."""
+def discretization_check(problem: IdentifyProblem, result: IdentifyResult, runs: list[RunResult]) -> dict:
+    """The fit's fixed-step runs against adaptive ones (tip tolerance CHECK_TOL) at the fitted values.
+
+    ``signals``: per record and signal, the RMS difference of the sensors' readings over the fit
+    window in noise levels.  ``parameters``: how far the fixed steps move each fitted parameter, in
+    its standard errors: with Delta = r_fixed - r_adaptive, the fixed-step optimum lies
+    -(J^T J)^-1 J^T Delta from the exact model's (to first order), a bias that no standard error
+    covers; above SHIFT_LIMIT it calls for a smaller simulation.dt.
+    """
+    from .identify_statistics import covariance
+
+    values = result.values
     reference = problem.predicted(values, problem.runs(values, stepping=Adaptive(CHECK_TOL)))
     fixed = problem.predicted(values, runs)
-    out = []
+    signals = []
     for rec, sigma, a, b in zip(problem.spec.records, problem.sigma, fixed, reference, strict=True):
         sl = window_slice(rec.record, rec.fit_window, what="fit window")
         for name in a:
             e = float(np.sqrt(np.mean((a[name][sl] - b[name][sl]) ** 2)) / sigma[name])
-            out.append({"record": rec.record.name, "signal": name, "error_over_noise": e})
-    return out
+            signals.append({"record": rec.record.name, "signal": name, "error_over_noise": e})
+    parameters = []
+    if result.jacobian.size:
+
+        def flat(parts):
+            return np.concatenate([r for rec in parts for r in rec.values()])
+
+        delta = flat(problem.residual_parts(fixed)) - flat(problem.residual_parts(reference))
+        shift = -np.linalg.lstsq(result.jacobian, delta, rcond=None)[0]
+        se_z = np.sqrt(np.diag(covariance(result.jacobian, result.cost)[0]))
+        for key, dz, se in zip(result.keys, shift, se_z, strict=True):
+            parameters.append({"key": key, "shift_over_se": float(dz / se) if np.isfinite(se) and se > 0 else 0.0})
+    return {"signals": signals, "parameters": parameters}
 
 
 def diverged_message(e: SimulationDiverged) -> str:

@@ -14,7 +14,7 @@ import numpy as np
 
 from .config import arm_to_toml
 from .fileio import write_text_atomic
-from .identify import DISCRETIZATION_LIMIT, IdentifyProblem, discretization_check, fit
+from .identify import SHIFT_LIMIT, IdentifyProblem, discretization_check, fit
 from .identify_config import IdentifySpec
 from .identify_prefit import spectrum
 from .identify_statistics import rms_by_signal, statistics
@@ -49,16 +49,16 @@ def identify_to_dir(spec: IdentifySpec, out_dir: Path, *, progress: Callable[[st
     nominal = problem.predicted(result.nominal, nominal_runs)
     fitted = problem.predicted(result.values, fitted_runs)
     say("  checking the fit's discretization against tight adaptive steps")
-    check = discretization_check(problem, result.values, fitted_runs)
+    check = discretization_check(problem, result, fitted_runs)
     warnings = []
     for p in stats["parameters"]:
         if not p["identifiable"]:
             warnings.append(f"{p['key']} is unidentifiable from these records: {'; '.join(p['reasons'])}")
-    for d in check:
-        if d["error_over_noise"] > DISCRETIZATION_LIMIT:
+    for d in check["parameters"]:
+        if abs(d["shift_over_se"]) > SHIFT_LIMIT:
             warnings.append(
-                f"the fit's fixed steps put {d['signal']} of {d['record']} {d['error_over_noise']:.2g} noise levels off "
-                f"(above {DISCRETIZATION_LIMIT}): lower simulation.dt"
+                f"the fit's fixed steps move {d['key']} by {d['shift_over_se']:+.2g} standard errors "
+                f"(beyond {SHIFT_LIMIT}): lower simulation.dt"
             )
     if result.status != "converged":
         warnings.append(f"the fit did not converge ({result.message}): raise fit.max_evaluations")

@@ -23,11 +23,15 @@ NEAR_ZERO = 0.01  # a linear parameter within this fraction of its bounds' width
 STRONG_CORRELATION = 0.99  # noted (not a verdict): the pair is known mostly through a combination
 
 
-def statistics(problem: IdentifyProblem, result: IdentifyResult) -> dict:
-    """Standard errors, correlations and identifiability from J^T J and the residual variance (module docstring)."""
-    J, p = result.jacobian, len(result.keys)
-    m = J.shape[0]
-    s2 = result.cost / max(m - p, 1)
+def covariance(J: np.ndarray, cost: float) -> tuple[np.ndarray, float]:
+    """Cov(z) = s^2 (J^T J)^-1 and s^2 = |r|^2 / (m - p) from the Jacobian J (m, p) of r and |r|^2.
+
+    Rows and columns of a parameter whose column of J is zero, or that takes part in a null
+    direction of J^T J (eigenvalue below 1e-12 of the largest, after scaling to unit diagonal),
+    are infinite.
+    """
+    m, p = J.shape
+    s2 = cost / max(m - p, 1)
     JTJ = J.T @ J
     d = np.sqrt(np.diag(JTJ))
     cov_z = np.full((p, p), np.inf)
@@ -42,6 +46,14 @@ def statistics(problem: IdentifyProblem, result: IdentifyResult) -> dict:
         block[flat, :] = np.inf
         block[:, flat] = np.inf
         cov_z[np.ix_(live, live)] = block
+    return cov_z, s2
+
+
+def statistics(problem: IdentifyProblem, result: IdentifyResult) -> dict:
+    """Standard errors, correlations and identifiability from J^T J and the residual variance (module docstring)."""
+    J = result.jacobian
+    m = J.shape[0]
+    cov_z, s2 = covariance(J, result.cost)
     se_z = np.sqrt(np.diag(cov_z))
     with np.errstate(invalid="ignore", divide="ignore"):
         corr = cov_z / np.outer(se_z, se_z)

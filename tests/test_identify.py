@@ -49,18 +49,19 @@ def test_noise_level_of_white_noise_on_a_smooth_signal():
 
 def test_round_trip_rigid_then_flexible_link_through_the_command(tmp_path):
     """EI within 1 %, damping within 10 %, payload mass within 2 %; the validation residual at the noise
-    level; the fit's 0.5 ms steps within a fifth of the noise of tight adaptive ones (no warning);
+    level; the fit's 0.25 ms steps move no parameter by half a standard error (no warning);
     identified.toml loads with the arm loader, simulates and gives its modes."""
     true = rigid_flexible()
     start = off(true, ei=1.6, damping=2.0, mass=0.7)
-    config, levels = write_rig(tmp_path / "rig", true, start, sensors=SENSORS, parameters=PARAMETERS, dt=5e-4)
+    config, levels = write_rig(tmp_path / "rig", true, start, sensors=SENSORS, parameters=PARAMETERS, dt=2.5e-4)
     out = tmp_path / "out"
     done = cli("identify", config, "-o", out, "--quiet")
     assert done.returncode == 0, done.stderr
     assert "warning" not in done.stderr, done.stderr
     summary = json.loads((out / "fit.json").read_text())
     assert summary["fit"]["status"] == "converged" and summary["warnings"] == []
-    assert all(d["error_over_noise"] < 0.2 for d in summary["discretization_check"])
+    assert all(d["error_over_noise"] < 0.2 for d in summary["discretization_check"]["signals"])
+    assert all(abs(d["shift_over_se"]) < 0.5 for d in summary["discretization_check"]["parameters"])
     got = {p["key"]: p["value"] for p in summary["parameters"]}
     assert got["arm.links[2].EI"] == pytest.approx(5.0, rel=0.01)
     assert got["arm.links.damping"] == pytest.approx(0.1, rel=0.1)
@@ -199,13 +200,18 @@ def test_the_modal_prefit_saves_most_of_the_evaluations_from_a_far_start(tmp_pat
 
 @pytest.mark.slow
 def test_standard_errors_are_honest_over_twenty_seeded_records(tmp_path):
-    """True errors within 3 standard errors in at least 18 of 20 trials, every parameter (fresh noise each)."""
+    """True errors within 3 standard errors in at least 18 of 20 trials, every parameter (fresh noise each).
+
+    At 0.5 ms steps (measured: 20, 20, 20 of 20; error / standard error RMS 0.87, 1.01, 0.90).  At 1 ms
+    the steps' own bias moves EI by +1.65 standard errors on average and only 18 of 20 stay inside
+    (error / standard error RMS 1.86): the discretization check reports that shift (tested below).
+    """
     true = rigid_flexible(segments=3)
     inside = np.zeros(3, dtype=int)
     for seed in range(20):
         config, _ = write_rig(
             tmp_path / f"t{seed}", true, off(true, ei=1.2, damping=1.5, mass=0.8), sensors=SENSORS, parameters=PARAMETERS,
-            duration=1.5, fit_window=(0.0, 1.5), validation_window=(1.0, 1.5), seed=100 + seed,
+            duration=1.5, fit_window=(0.0, 1.5), validation_window=(1.0, 1.5), seed=100 + seed, dt=5e-4,
         )  # fmt: skip
         _, result, stats = fitted(config)
         se = np.array([p["standard_error"] for p in stats["parameters"]])
@@ -343,3 +349,28 @@ def test_an_interrupted_fit_keeps_its_checkpoint_writes_nothing_else_and_resumes
     summary = identify_to_dir(spec, out)
     assert summary["fit"]["evaluations"] > saved["nfev"] and summary["fit"]["cost_start"] == pytest.approx(saved["cost"])
     assert (out / "fit.json").exists() and not (out / CHECKPOINT).exists()
+
+
+def test_the_discretization_check_predicts_how_far_the_fixed_steps_move_the_fit(tmp_path):
+    """Its first-order shift of each parameter at 1 ms steps against the actual difference between
+    the fits at 1 ms and at 0.25 ms steps of the same record, in standard errors."""
+    from flexarm_pin.identify import discretization_check
+
+    true = rigid_flexible(segments=3)
+    kw = {
+        "sensors": SENSORS,
+        "parameters": PARAMETERS,
+        "duration": 1.5,
+        "fit_window": (0.0, 1.5),
+        "validation_window": (1.0, 1.5),
+    }
+    coarse, _ = write_rig(tmp_path / "a", true, off(true, ei=1.2), dt=1e-3, **kw)
+    fine, _ = write_rig(tmp_path / "b", true, off(true, ei=1.2), dt=2.5e-4, **kw)
+    problem, result, stats = fitted(coarse)
+    _, reference, _ = fitted(fine)
+    check = discretization_check(problem, result, problem.runs(result.values))
+    predicted = np.array([d["shift_over_se"] for d in check["parameters"]])
+    se_z = np.array([p["relative_standard_error"] for p in stats["parameters"]])  # log-scale: SE of ln(value)
+    actual = np.log(result.values / reference.values) / se_z
+    assert abs(predicted[0]) > 1.0  # EI moves by more than a standard error at 1 ms on this rig
+    np.testing.assert_allclose(predicted, actual, atol=0.25)

@@ -123,8 +123,15 @@ def report_markdown(summary: dict, figures: list[str]) -> str:
             cells = [r["record"], r["signal"], window, f"{r['rms']:.4g}", f"{r['rms_over_noise']:.3f}", f"{r['noise']:.3g}", src]
             lines.append("| " + " | ".join(cells) + " |")
     lines += ["", "## Discretization of the fit's runs", ""]
-    for d in summary["discretization_check"]:
-        lines.append(f"- {d['record']} {d['signal']}: RMS error {d['error_over_noise']:.3g} of the noise level")
+    lines += [
+        "The fitted arm rerun with tight adaptive steps: the readings' RMS difference in noise levels, and how far",
+        "the fit's fixed steps move each parameter, in its standard errors (a bias no standard error covers).",
+        "",
+    ]
+    for d in summary["discretization_check"]["signals"]:
+        lines.append(f"- {d['record']} {d['signal']}: RMS difference {d['error_over_noise']:.3g} of the noise level")
+    for d in summary["discretization_check"]["parameters"]:
+        lines.append(f"- `{d['key']}` moved by {d['shift_over_se']:+.3g} standard errors")
     lines += ["", "## Records", ""]
     for r in summary["records"]:
         lines.append(
