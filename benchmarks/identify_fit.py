@@ -8,7 +8,7 @@ twice and the payload 20 % low.  Prints, from one run: the fit's wall time, its 
 simulations, the wall of one simulation of the record (the fit's fixed steps), their ratio, the
 recovered parameters' errors against their standard errors, and the discretization check.
 
-    python benchmarks/identify_fit.py [--segments 30] [--duration 10] [--workers 2]
+    python benchmarks/identify_fit.py [--segments 30] [--duration 10] [--workers 2] [--dt 0.0005]
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ import numpy as np
 
 from flexarm_pin.config import arm_to_toml
 from flexarm_pin.identify import IdentifyProblem, discretization_check, fit
-from flexarm_pin.identify_config import load_identify
+from flexarm_pin.identify_config import FIT_DT, load_identify
 from flexarm_pin.identify_statistics import statistics
 from flexarm_pin.identify_synthetic import rest_to_rest, synthetic_record, write_record
 from flexarm_pin.params import ArmParams, LinkParams, PayloadParams
@@ -48,6 +48,7 @@ def main() -> None:
     ap.add_argument("--segments", type=int, default=30)
     ap.add_argument("--duration", type=float, default=10.0)
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--dt", type=float, default=FIT_DT, help=f"the fit's fixed step, s (default {FIT_DT:g}, the command's)")
     args = ap.parse_args()
     n, T = args.segments, args.duration
     true = ArmParams(
@@ -71,7 +72,7 @@ def main() -> None:
         write_record(folder / "record.csv", header, rows)
         (folder / "arm.toml").write_text(arm_to_toml(start))
         lines = ['arm = "arm.toml"', f"fit_window = [0.0, {0.8 * T}]", f"validation_window = [{0.8 * T}, {T}]"]
-        lines += [f"[fit]\nworkers = {args.workers}", '[[record]]\nfile = "record.csv"']
+        lines += [f"[fit]\nworkers = {args.workers}", f"[simulation]\ndt = {args.dt}", '[[record]]\nfile = "record.csv"']
         lines += [f"[sensors.{s}]" + ("\nfilter_order = 2\ncutoff_hz = 2.0" if s.startswith("root") else "") for s in sensors]
         lines += [f'[[parameter]]\nkey = "{k}"\nbounds = [{v / 10}, {v * 10}]' for k, v in TRUE.items()]
         (folder / "identify.toml").write_text("\n".join(lines) + "\n")
@@ -94,7 +95,7 @@ def main() -> None:
         check = discretization_check(problem, result, problem.runs(result.values))
     print(f"arm 2 x {n} rods, nv = {2 * n}; fit: {result.status}, {result.n_iterations} iterations")
     print(f"fit wall {wall:.1f} s (target < 120 s); {result.nfev} evaluations = {result.nfev} simulations of the record")
-    print(f"one simulation of the record (fixed 1 ms BDF2, best of 3): {sim_wall:.2f} s wall")
+    print(f"one simulation of the record (fixed {1e3 * args.dt:g} ms BDF2, best of 3): {sim_wall:.2f} s wall")
     print(f"fit wall / simulation wall = {wall / sim_wall:.1f}")
     print(f"modal pre-fit: {result.prefit}")
     for p in stats["parameters"]:

@@ -59,14 +59,15 @@ def write_rig(
     seed: int = 1,
     noise: float = 0.01,
     extra: str = "",
-    dt: float | None = None,
+    dt: float | None = 1e-3,
     record_extra: str = "",
     offsets: dict[str, float] | None = None,
     torques: bool = False,
 ) -> tuple[Path, dict[str, float]]:
     """record.csv, arm.toml (the start values) and identify.toml in ``folder``: the config path and the true noise levels.
 
-    ``dt`` is the fit's fixed step (s; default the config's, 1 ms); ``record_extra`` goes into the
+    ``dt`` is the fit's fixed step (s; None: the config's default): 1 ms keeps the tests quick; its
+    bias (EI up 1-2 standard errors, about 0.05 %) is far inside their tolerances; ``record_extra`` goes into the
     [[record]] table; ``torques``: the record holds the drives' torques too;
     ``offsets`` (signal -> value) are added to the recorded signals (a sensor bias).
     """
