@@ -374,3 +374,38 @@ def test_the_discretization_check_predicts_how_far_the_fixed_steps_move_the_fit(
     actual = np.log(result.values / reference.values) / se_z
     assert abs(predicted[0]) > 1.0  # EI moves by more than a standard error at 1 ms on this rig
     np.testing.assert_allclose(predicted, actual, atol=0.25)
+
+
+def test_the_parallel_jacobian_is_the_serial_one_and_matches_central_differences(tmp_path):
+    from flexarm_pin.optimize import _Evaluator
+
+    true = rigid_flexible(segments=3)
+    config, _ = write_rig(
+        tmp_path, true, off(true, ei=1.2), sensors=SENSORS, parameters=PARAMETERS, duration=1.0,
+        fit_window=(0.0, 1.0), validation_window=(0.5, 1.0),
+    )  # fmt: skip
+    problem = IdentifyProblem.from_spec(load_identify(config))
+    z = problem.z_start
+    serial, parallel = _Evaluator(problem, 0), _Evaluator(problem, 2)
+    try:
+        jac = serial.jacobian(z)
+        np.testing.assert_array_equal(parallel.jacobian(z), jac)  # the same runs in other processes
+    finally:
+        parallel.close()
+    for j in range(len(z)):  # central differences, 100 times the step: O(h^2) accurate
+        h = 100 * problem.fd_steps()[j] * np.eye(len(z))[j]
+        central = (problem.evaluate(None, z + h) - problem.evaluate(None, z - h)) / (2 * h[j])
+        np.testing.assert_allclose(jac[:, j], central, atol=2e-5 * np.max(np.abs(central)))  # measured: 2e-7 .. 5e-6
+
+
+def test_a_record_with_missing_rows_is_resampled_said_so_and_still_fits(rig, tmp_path):
+    folder, text = rig
+    lines = (folder / "record.csv").read_text().splitlines()
+    kept = [lines[0]] + [row for k, row in enumerate(lines[1:]) if k % 3 != 1]  # every third sample lost
+    (tmp_path / "record.csv").write_text("\n".join(kept) + "\n")
+    (tmp_path / "arm.toml").write_text((folder / "arm.toml").read_text())
+    (tmp_path / "identify.toml").write_text(text.replace('file = "record.csv"', 'file = "record.csv"\nrate_hz = 1000'))
+    spec = load_identify(tmp_path / "identify.toml")
+    assert any("resampled" in note for note in spec.records[0].record.notes), spec.records[0].record.notes
+    result = fit(IdentifyProblem.from_spec(spec))
+    assert result.status == "converged" and result.values[0] == pytest.approx(5.0, rel=0.01)

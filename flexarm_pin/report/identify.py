@@ -100,6 +100,10 @@ def report_markdown(summary: dict, figures: list[str]) -> str:
             f"| `{p['key']}` | {p['nominal']:.6g} | {p['start']:.6g} | {p['value']:.6g} | {p['standard_error']:.3g} "
             f"| {p['relative_standard_error']:.3g} | {verdict} |"
         )
+    keys = [p["key"] for p in summary["parameters"]]
+    lines += ["", "Correlations:", "", "| | " + " | ".join(f"`{k}`" for k in keys) + " |", "|---" * (len(keys) + 1) + "|"]
+    for key, row in zip(keys, summary["statistics"]["correlation"], strict=True):
+        lines.append(f"| `{key}` | " + " | ".join("-" if c is None else f"{c:+.3f}" for c in row) + " |")
     pre = summary["prefit"]
     lines += ["", "## Modal pre-fit", ""]
     if pre.get("applied"):
