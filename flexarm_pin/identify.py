@@ -7,10 +7,10 @@ record (its measured motor angles prescribed, or its torques applied) -> sensor 
 Residuals: r = (measured - sensor(simulated)) / sigma per sample, over every record's fit window,
 samples where the measurement is NaN left out.  sigma, per record and signal, is the noise level:
 the one the config gives, or estimated from the record's high-frequency content, the fourth
-differences of the measured samples (``noise_level``).  Coordinates: ln(value) for positive
+differences of the measured samples (``identify_statistics.noise_level``).  Coordinates: ln(value) for positive
 parameters, value / (upper - lower) for the others, bounds mapped alike.  The fit's runs take
 fixed steps (a smooth cost for the finite-difference Jacobian); ``discretization_check`` reruns the
-fit with tight adaptive steps and compares.
+fitted arm with tight adaptive steps and compares.
 
 The start: the modal pre-fit (``identify_prefit``).  Statistics (``identify_statistics``):
 Cov(z) = s^2 (J^T J)^-1 with J the Jacobian of r at the optimum and s^2 = |r|^2 / (m - p) the
@@ -32,6 +32,7 @@ import numpy as np
 from .control import TorqueTable
 from .identify_config import IdentifySpec, RecordInput, arm_with
 from .identify_prefit import modal_prefit, prefit_start
+from .identify_statistics import noise_level
 from .integrate import SimulationDiverged, simulate
 from .model import ArmModel
 from .optimize import IterationLog, _Evaluator, _least_squares, _resume, _Tracker
@@ -44,8 +45,6 @@ from .sensor_model import SensorModel
 from .stepping import Adaptive, Stepping
 
 FD_STEP = 1e-6  # step of the forward differences in the coordinates z (relative for log-scale parameters)
-NOISE_DIFFERENCE = np.array([1.0, -4.0, 6.0, -4.0, 1.0])  # fourth difference: white noise of std s -> std sqrt(70) s
-MAD_TO_STD = 1.4826  # std / median absolute deviation of a normal distribution
 CHECK_TOL = 1e-8  # m, local tip error of the discretization check's adaptive runs
 SHIFT_LIMIT = 0.5  # a parameter moved by more than this many standard errors by the fit's fixed steps: a warning
 
@@ -62,19 +61,6 @@ def signal_of(run: RunResult, name: str) -> np.ndarray:
     if int(i) > values.shape[1]:
         raise ValueError(f"signal {name}: the arm has {values.shape[1]} motors")
     return values[:, int(i) - 1]
-
-
-def noise_level(y: np.ndarray) -> float:
-    """White-noise standard deviation of samples y (NaN left out): the robust spread of their fourth differences.
-
-    A smooth signal's fourth difference is (2 pi f dt)^4 of it (1e-2 at a twentieth of the
-    sampling rate), white noise's sqrt(70) times the noise: MAD / sqrt(70) estimates it.
-    """
-    d = np.convolve(np.asarray(y, dtype=float), NOISE_DIFFERENCE, mode="valid")
-    d = d[np.isfinite(d)]
-    if d.size < 10:
-        return float("nan")
-    return float(MAD_TO_STD * np.median(np.abs(d - np.median(d))) / np.sqrt(70.0))
 
 
 @dataclass(frozen=True, eq=False)

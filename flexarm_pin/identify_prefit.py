@@ -8,8 +8,10 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 import numpy as np
+from scipy.ndimage import maximum_filter1d, minimum_filter1d
 
 from .identify_config import RecordInput
+from .identify_statistics import noise_level
 from .model import ArmModel
 from .modes import natural_modes
 
@@ -18,15 +20,25 @@ if TYPE_CHECKING:
 
 PREFIT_PERIODS = 3.0  # the modal pre-fit needs the motors at rest for this many periods of the model's lowest mode
 PREFIT_PROMINENCE = 5.0  # ... and a spectral peak this many times the band's median amplitude
+REST_WINDOW_S = 0.05  # s, the window over which a motor at rest keeps its angle
+REST_NOISE = 8.0  # a motor at rest keeps its angle within this many noise levels (a 50-sample range of white noise: 4.5 on average)
 
 
 def rest_segment(rec: RecordInput, *, min_s: float) -> slice | None:
-    """The longest stretch of the record (at least ``min_s`` long) where the motors are at rest, or None."""
+    """The longest stretch of the record (at least ``min_s`` long) where the motors are at rest, or None.
+
+    At rest: within REST_WINDOW_S around the sample, every motor angle stays within
+    max(1e-3 of its range over the record, REST_NOISE times its noise level) (noisy encoders rest too).
+    """
     r = rec.record
     if rec.inputs != "motor_angles" or r.motor_angles is None:
         return None
-    rates = np.abs(np.gradient(r.motor_angles, r.t, axis=0)).max(axis=1)
-    still = rates <= 1e-3 * max(float(rates.max()), 1e-12)
+    width = max(3, int(round(REST_WINDOW_S * r.rate_hz)) | 1)
+    theta = r.motor_angles
+    spread = maximum_filter1d(theta, width, axis=0, mode="nearest") - minimum_filter1d(theta, width, axis=0, mode="nearest")
+    noise = np.array([noise_level(theta[:, i]) for i in range(theta.shape[1])])
+    tolerance = np.maximum(1e-3 * np.ptp(theta, axis=0), REST_NOISE * np.nan_to_num(noise))
+    still = np.all(spread <= np.maximum(tolerance, 1e-12), axis=1)
     best, start = (0, 0), None
     for k, s in enumerate([*still, False]):
         if s and start is None:

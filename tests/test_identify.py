@@ -15,10 +15,10 @@ from identify_rigs import STRAIN_FILTER, moves, off, rigid_flexible, two_flexibl
 
 from flexarm_pin.cli import main
 from flexarm_pin.config import load_arm
-from flexarm_pin.identify import IdentifyProblem, fit, noise_level
+from flexarm_pin.identify import IdentifyProblem, fit
 from flexarm_pin.identify_config import load_identify
 from flexarm_pin.identify_prefit import modal_prefit
-from flexarm_pin.identify_statistics import MAX_RELATIVE_SE, statistics
+from flexarm_pin.identify_statistics import MAX_RELATIVE_SE, noise_level, statistics
 from flexarm_pin.model import ArmModel
 from flexarm_pin.modes import natural_modes
 from flexarm_pin.sensor_model import SensorModel
@@ -125,6 +125,19 @@ def test_modal_prefit_finds_the_true_arms_lowest_frequency(tmp_path):
     assert pre["f_model_hz"] == pytest.approx(f_start, rel=1e-12)
     assert pre["f_measured_hz"] == pytest.approx(f_true, rel=0.03)
     assert 4.0 * 5.0 * pre["ei_factor"] == pytest.approx(5.0, rel=0.1)
+
+    # encoders with 1e-4 rad of white noise: the motors still count as at rest, the same peak is found
+    lines = (config.parent / "record.csv").read_text().splitlines()
+    rng = np.random.default_rng(5)
+    noisy = [lines[0]]
+    for row in lines[1:]:
+        cells = row.split(",")
+        cells[1:3] = [repr(float(c) + rng.normal(0, 1e-4)) for c in cells[1:3]]
+        noisy.append(",".join(cells))
+    (config.parent / "record.csv").write_text("\n".join(noisy) + "\n")
+    again = modal_prefit(IdentifyProblem.from_spec(load_identify(config)))
+    assert again["applied"] and again["segment_s"][0] < 1.2
+    assert again["f_measured_hz"] == pytest.approx(pre["f_measured_hz"], rel=0.01)
 
 
 def test_payload_inertia_of_a_quasi_static_record_is_reported_unidentifiable(tmp_path):
