@@ -21,7 +21,7 @@ if TYPE_CHECKING:
 PREFIT_PERIODS = 3.0  # the modal pre-fit needs the motors at rest for this many periods of the model's lowest mode
 PREFIT_PROMINENCE = 5.0  # ... and a spectral peak this many times the band's median amplitude
 REST_WINDOW_S = 0.05  # s, the window over which a motor at rest keeps its angle
-REST_NOISE = 8.0  # a motor at rest keeps its angle within this many noise levels (a 50-sample range of white noise: 4.5 on average)
+REST_NOISE = 8.0  # a motor at rest keeps its angle within this many noise levels (50 white samples span 4.5 on average)
 
 
 def rest_segment(rec: RecordInput, *, min_s: float) -> slice | None:
