@@ -17,8 +17,10 @@ import pinocchio as pin
 
 import flexarm_pin
 from flexarm_pin.control import TorqueTable
+from flexarm_pin.integrate import simulate
 from flexarm_pin.model import ArmModel
 from flexarm_pin.reference import simulate_reference
+from flexarm_pin.stepping import Adaptive
 from flexarm_pin.torques import Disturbances, spring_energy
 from flexarm_pin.validation import paper_linear_torques
 
@@ -61,6 +63,38 @@ def aba_seconds(arm: ArmModel, repeats: int = 300) -> float:
     return float(np.median(batches))
 
 
+def _cached_path(prefix: str, arm: ArmModel, table, dist: Disturbances, settings: tuple, key: str | None, cache: Path | None):
+    """Cache file of a reference run: a hash of the URDF, the disturbances, the settings, the package version and
+    the input (``key`` naming it, else the torque table's samples); None without a cache."""
+    h = hashlib.sha256()
+    for part in (arm.urdf, repr(dist), repr(settings), flexarm_pin.__version__):
+        h.update(part.encode())
+    if key is not None:
+        h.update(key.encode())
+    else:
+        h.update(np.ascontiguousarray(table.t).tobytes())
+        h.update(np.ascontiguousarray(table.tau).tobytes())
+    return None if cache is None else cache / f"{prefix}_{arm.nv}dof_{h.hexdigest()[:16]}.npz"
+
+
+def _load(path: Path | None) -> dict | None:
+    if path is None or not path.exists():
+        return None
+    with np.load(path) as f:
+        out = {k: f[k] for k in f.files}
+    log(f"reference: cached {path}")
+    return out
+
+
+def _save(path: Path | None, traj, **extra) -> dict:
+    out = {"t": traj.t, "q": traj.q, "v": traj.v, "z": traj.z, "wall_s": np.array(traj.wall_time_s), **extra}
+    if path is not None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        np.savez_compressed(path, **out)
+        log(f"reference: {traj.wall_time_s:.1f} s, saved {path}")
+    return out
+
+
 def radau_reference(
     arm: ArmModel,
     table: TorqueTable | Callable,
@@ -77,30 +111,34 @@ def radau_reference(
     """Radau reference samples (``t``, ``q``, ``v``, ``z``, ``wall_s``, ``nfev``) of ``simulate_reference``,
     cached as npz under a hash of its inputs (URDF, torque table or, for another controller, ``key``
     naming it, disturbances, tolerances, version); None if not cached and not ``compute``."""
-    h = hashlib.sha256()
-    for part in (arm.urdf, repr(dist), repr((duration, output_dt, rtol, atol)), flexarm_pin.__version__):
-        h.update(part.encode())
-    if key is not None:
-        h.update(key.encode())
-    else:
-        h.update(np.ascontiguousarray(table.t).tobytes())
-        h.update(np.ascontiguousarray(table.tau).tobytes())
-    path = None if cache is None else cache / f"radau_{arm.nv}dof_{h.hexdigest()[:16]}.npz"
-    if path is not None and path.exists():
-        with np.load(path) as f:
-            out = {k: f[k] for k in f.files}
-        log(f"reference: cached {path}")
+    path = _cached_path("radau", arm, table, dist, (duration, output_dt, rtol, atol), key, cache)
+    out = _load(path)
+    if out is not None or not compute:
         return out
-    if not compute:
-        return None
     log(f"reference: scipy Radau, rtol {rtol:g}, atol {atol:g}, {arm.nv} dof (minutes at 99 rods per link) ...")
     traj = simulate_reference(
         arm, duration=duration, controller=table, disturbances=dist, output_dt=output_dt, rtol=rtol, atol=atol
     )
-    out = {"t": traj.t, "q": traj.q, "v": traj.v, "z": traj.z, "wall_s": np.array(traj.wall_time_s)}
-    out["nfev"] = np.array(traj.meta["nfev"])
-    if path is not None:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        np.savez_compressed(path, **out)
-        log(f"reference: {traj.wall_time_s:.1f} s, saved {path}")
-    return out
+    return _save(path, traj, nfev=np.array(traj.meta["nfev"]))
+
+
+def fast_reference(
+    arm: ArmModel,
+    table: TorqueTable | Callable,
+    dist: Disturbances,
+    *,
+    duration: float,
+    output_dt: float,
+    stepping: Adaptive,
+    cache: Path | None = CACHE,
+    key: str | None = None,
+) -> dict:
+    """Samples (``t``, ``q``, ``v``, ``z``, ``wall_s``, ``steps``) of the fast path ``simulate`` at a tight
+    ``stepping``, cached like ``radau_reference`` (the cache key holds the stepping)."""
+    path = _cached_path("fast", arm, table, dist, (duration, output_dt, stepping), key, cache)
+    out = _load(path)
+    if out is not None:
+        return out
+    log(f"reference: fast path at {stepping}, {arm.nv} dof ...")
+    traj = simulate(arm, table, duration=duration, disturbances=dist, stepping=stepping, output_dt=output_dt)
+    return _save(path, traj, steps=np.array(traj.n_steps))

@@ -13,19 +13,21 @@ Prints, in one run (ratios within the run are what counts on a shared machine):
 3. the stick-slip family: low-torque motions (sines near the friction level, one motor at
    rest, a PD regulating to a point) on which the motors stick and slip again and again;
    for each, the largest link-end error at every 10 ms sample against scipy's Radau
-   (``--stick-rtol``, cached under ``--cache``) at the default and at tighter tolerances,
-   the cost in ABA-equivalents per simulated second, and its ratio to the large-deflection
-   case on the same arm in the same run;
+   (``--stick-rtol``, cached under ``--cache``; with ``--stick-fast-reference``, where none is
+   cached, the fast path at tol 3e-11 m, its distance to tol 1e-10 m and to any cached Radau
+   printed) at the default and at tighter tolerances, the cost in ABA-equivalents per simulated
+   second, and its ratio to the large-deflection case on the same arm in the same run (also
+   in ABA calls, which do not depend on the machine's load);
 4. the scaling of wall time and memory with rods per link (default settings), with the
    fitted exponent of wall time against rods.
 
 MuJoCo, side by side, is ``benchmarks/mujoco_compare.py``.
 
     python benchmarks/simulate_paper_arm.py [--cache DIR] [--no-reference] [--rods 10,25,...]
-        [--stick-rods 99] [--stick-rtol 1e-7] [--quick]
+        [--stick-rods 99] [--stick-rtol 1e-7] [--stick-fast-reference] [--stick-only] [--quick]
 
 ``--quick`` computes no stick-slip reference (motions without a cached one are listed as
-such) and skips the scaling study.
+such) and skips the scaling study; ``--stick-only`` runs the stick-slip family alone.
 """
 
 from __future__ import annotations
@@ -39,7 +41,7 @@ from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
-from common import aba_seconds, paper_motion, radau_reference
+from common import aba_seconds, fast_reference, paper_motion, radau_reference
 
 from flexarm_pin.control import JointPD, JointReference, TorqueTable
 from flexarm_pin.integrate import simulate
@@ -174,10 +176,23 @@ STICK_SLIP = (  # label, motion; friction and cogging on, 1.5 s from rest, strai
     ("PD to (0.2, 0.3) rad", PointPD((0.2, 0.3))),
 )
 STICK_TOLS = (None, 1e-7, 1e-9)  # tol of simulate; None: the default
+# the fast path as a tight reference (--stick-fast-reference): steps of at most 0.1 ms, so that the smallest step
+# allowed (1e-6 of the largest) passes the PD motion's start, which at 1 ms stalls below tol 1e-9
+FAST_REFERENCE = Adaptive(tol=3e-11, max_dt=1e-4)
+FAST_CHECK = Adaptive(tol=1e-10, max_dt=1e-4)  # its distance to FAST_REFERENCE is printed: the reference's level
 
 
-def stick_slip_table(rods: int, rtol: float, cache: Path, *, quick: bool) -> dict:
-    """Error and cost of ``simulate`` on the stick-slip family, cost also relative to the large-deflection case."""
+def _distance(a: np.ndarray, b: np.ndarray) -> float:
+    """Largest link-end distance between two (K, N, 2) samplings, m."""
+    return float(np.max(np.linalg.norm(a - b, axis=-1)))
+
+
+def stick_slip_table(rods: int, rtol: float, cache: Path, *, quick: bool, fast: bool = False) -> dict:
+    """Error and cost of ``simulate`` on the stick-slip family, cost also relative to the large-deflection case.
+
+    The reference of a motion is Radau at ``rtol``; with ``fast``, where no Radau reference is cached,
+    the fast path at FAST_REFERENCE instead (and, for every motion, its distance to FAST_CHECK and to Radau).
+    """
     arm = ArmModel.from_params(paper_arm(segments=rods))
     dist = Disturbances.paper()
     aba = aba_seconds(arm, 1000)
@@ -186,34 +201,63 @@ def stick_slip_table(rods: int, rtol: float, cache: Path, *, quick: bool) -> dic
     simulate(arm, table, duration=0.05, disturbances=dist, data=data)  # compile the kernels
     large = simulate(arm, table, duration=DURATION, disturbances=dist, output_dt=OUTPUT_DT, data=data)
     base = large.wall_time_s / (aba * DURATION)
+    calls = large.n_steps + large.meta["rejected"]
     print(f"\nstick-slip family on the 2 x {rods} arm (one pin.aba {aba * 1e6:.1f} us; Radau at rtol = atol = {rtol:g})")
-    print(f"large-deflection case, default settings: {base:.0f} ABA-equivalents per simulated second, {large.n_steps} steps")
+    print(
+        f"large-deflection case, default settings: {base:.0f} ABA-equivalents per simulated second, "
+        f"{large.n_steps} steps + {large.meta['rejected']} rejected"
+    )
     head = "".join(f" {'err m' if t is None else f'err @{t:g}':>11s}" for t in STICK_TOLS)
-    print(f"{'motion':52s} {'sign changes':>12s}{head} {'ABA/sim s':>10s} {'x large':>8s} {'steps':>6s}")
-    rows = []
+    print(
+        f"{'motion':52s} {'ref':>5s} {'sign changes':>12s}{head} {'ABA/sim s':>10s} {'x large':>8s} {'steps':>6s} "
+        f"{'rej':>4s} {'calls x large':>13s}"
+    )
+    rows, checks = [], []
     for label, motion in STICK_SLIP:
         control = motion.controller(arm)
-        ref = radau_reference(arm, control, dist, duration=DURATION, output_dt=OUTPUT_DT, rtol=rtol, atol=rtol,
-                              cache=cache, key=f"stick-slip {motion!r}", compute=not quick)  # fmt: skip
-        ends = None if ref is None else arm.ends_trajectory(ref["q"])
+        key = f"stick-slip {motion!r}"
+        radau = radau_reference(arm, control, dist, duration=DURATION, output_dt=OUTPUT_DT, rtol=rtol, atol=rtol,
+                                cache=cache, key=key, compute=not (quick or fast))  # fmt: skip
+        ends, source = (None, "none") if radau is None else (arm.ends_trajectory(radau["q"]), "radau")
+        if fast:
+            tight = fast_reference(arm, control, dist, duration=DURATION, output_dt=OUTPUT_DT, stepping=FAST_REFERENCE,
+                                   cache=cache, key=key)  # fmt: skip
+            tight_ends = arm.ends_trajectory(tight["q"])
+            check = simulate(arm, control, duration=DURATION, disturbances=dist, stepping=FAST_CHECK, output_dt=OUTPUT_DT,
+                             data=data)  # fmt: skip
+            checks.append({"motion": label, "fast_check_m": _distance(check.ends, tight_ends),
+                           "fast_vs_radau_m": None if ends is None else _distance(tight_ends, ends)})  # fmt: skip
+            if ends is None:
+                ends, source = tight_ends, "fast"
         errors, run0 = [], None
         for tol in STICK_TOLS:
             stepping = Adaptive() if tol is None else Adaptive(tol=tol)
             run = simulate(arm, control, duration=DURATION, disturbances=dist, stepping=stepping, output_dt=OUTPUT_DT, data=data)
             run0 = run if run0 is None else run0
-            errors.append(float("nan") if ends is None else float(np.max(np.linalg.norm(run.ends - ends, axis=-1))))
+            errors.append(float("nan") if ends is None else _distance(run.ends, ends))
         fine = simulate(
             arm, control, duration=DURATION, disturbances=dist, stepping=Adaptive(tol=1e-9), output_dt=1e-4, data=data
         )
         w = fine.v[:, arm.motor_v]
         changes = [int(np.sum(np.diff(np.sign(w[:, i])) != 0)) for i in range(w.shape[1])]
         cost = run0.wall_time_s / (aba * DURATION)
+        rej = run0.meta["rejected"]
         by_tol = dict(zip(map(str, STICK_TOLS), errors, strict=True))
-        rows.append({"motion": label, "sign_changes": changes, "max_end_error_m": by_tol,
-                     "aba_per_sim_s": cost, "ratio_to_large": cost / base, "steps": run0.n_steps})  # fmt: skip
+        rows.append({"motion": label, "reference": source, "sign_changes": changes, "max_end_error_m": by_tol,
+                     "aba_per_sim_s": cost, "ratio_to_large": cost / base, "steps": run0.n_steps, "rejected": rej,
+                     "calls_ratio_to_large": (run0.n_steps + rej) / calls})  # fmt: skip
         errs = "".join(f" {e:11.2e}" for e in errors) if ends is not None else f" {'(no cached reference)':>35s}"
-        print(f"{label:52s} {changes!s:>12s}{errs} {cost:10.0f} {cost / base:8.2f} {run0.n_steps:6d}", flush=True)
-    return {"rods": rods, "rtol": rtol, "large_aba_per_sim_s": base, "cases": rows}
+        print(
+            f"{label:52s} {source:>5s} {changes!s:>12s}{errs} {cost:10.0f} {cost / base:8.2f} {run0.n_steps:6d} {rej:4d} "
+            f"{(run0.n_steps + rej) / calls:13.2f}",
+            flush=True,
+        )
+    for c in checks:
+        radau_text = "" if c["fast_vs_radau_m"] is None else f", to Radau {c['fast_vs_radau_m']:.1e} m"
+        print(f"fast reference (tol {FAST_REFERENCE.tol:g}) of {c['motion']}: to tol {FAST_CHECK.tol:g} "
+              f"{c['fast_check_m']:.1e} m{radau_text}")  # fmt: skip
+    return {"rods": rods, "rtol": rtol, "large_aba_per_sim_s": base, "large_steps": large.n_steps,
+            "large_rejected": large.meta["rejected"], "cases": rows, "fast_reference_checks": checks}  # fmt: skip
 
 
 _CHILD = """
@@ -284,10 +328,18 @@ def main() -> None:
     p.add_argument("--stick-rods", type=int, default=99, help="rods per link of the arm for the stick-slip family")
     p.add_argument("--stick-rtol", type=float, default=1e-7, help="Radau rtol = atol of the stick-slip references")
     p.add_argument("--quick", action="store_true", help="cached stick-slip references only, no scaling study")
+    p.add_argument(
+        "--stick-fast-reference",
+        action="store_true",
+        help=f"stick-slip motions without a cached Radau reference: the fast path at tol {FAST_REFERENCE.tol:g} instead",
+    )
+    p.add_argument("--stick-only", action="store_true", help="the stick-slip family only")
     args = p.parse_args()
-    figures = accuracy_table(args.cache, not args.no_reference)
-    figures["stick_slip"] = stick_slip_table(args.stick_rods, args.stick_rtol, args.cache, quick=args.quick)
-    if not args.quick:
+    figures = {} if args.stick_only else accuracy_table(args.cache, not args.no_reference)
+    figures["stick_slip"] = stick_slip_table(
+        args.stick_rods, args.stick_rtol, args.cache, quick=args.quick, fast=args.stick_fast_reference
+    )
+    if not (args.quick or args.stick_only):
         figures["scaling"] = scaling([int(x) for x in args.rods.split(",") if x])
     print(json.dumps(figures))
 
