@@ -15,9 +15,9 @@ Prints, in one run (ratios within the run are what counts on a shared machine):
    for each, the largest link-end error at every 10 ms sample against scipy's Radau
    (``--stick-rtol``, cached under ``--cache``; with ``--stick-fast-reference``, where none is
    cached, the fast path at tol 3e-11 m, its distance to tol 1e-10 m and to any cached Radau
-   printed) at the default and at tighter tolerances, the cost in ABA-equivalents per simulated
-   second, and its ratio to the large-deflection case on the same arm in the same run (also
-   in ABA calls, which do not depend on the machine's load);
+   printed) at the default, at tighter tolerances and at steps of at most 0.1 ms, the cost
+   in ABA-equivalents per simulated second, and its ratio to the large-deflection case on the
+   same arm in the same run (also in ABA calls, which do not depend on the machine's load);
 4. the scaling of wall time and memory with rods per link (default settings), with the
    fitted exponent of wall time against rods.
 
@@ -175,7 +175,12 @@ STICK_SLIP = (  # label, motion; friction and cogging on, 1.5 s from rest, strai
     ("motor 2 at rest: 1 sin 2 pi t, 0", SineTorque((1.0, 0.0), (1.0, 1.0))),
     ("PD to (0.2, 0.3) rad", PointPD((0.2, 0.3))),
 )
-STICK_TOLS = (None, 1e-7, 1e-9)  # tol of simulate; None: the default
+STICK_SETTINGS = (  # label, stepping of simulate; the first is the default, whose cost the table gives
+    ("err m", Adaptive()),
+    ("err @1e-7", Adaptive(tol=1e-7)),
+    ("err @1e-9", Adaptive(tol=1e-9)),
+    ("err <=0.1ms", Adaptive(max_dt=1e-4)),  # the default tol, steps of at most 0.1 ms (docs/integrator.md)
+)
 # the fast path as a tight reference (--stick-fast-reference): steps of at most 0.1 ms, so that the smallest step
 # allowed (1e-6 of the largest) passes the PD motion's start, which at 1 ms stalls below tol 1e-9
 FAST_REFERENCE = Adaptive(tol=3e-11, max_dt=1e-4)
@@ -207,7 +212,7 @@ def stick_slip_table(rods: int, rtol: float, cache: Path, *, quick: bool, fast: 
         f"large-deflection case, default settings: {base:.0f} ABA-equivalents per simulated second, "
         f"{large.n_steps} steps + {large.meta['rejected']} rejected"
     )
-    head = "".join(f" {'err m' if t is None else f'err @{t:g}':>11s}" for t in STICK_TOLS)
+    head = "".join(f" {label:>11s}" for label, _ in STICK_SETTINGS)
     print(
         f"{'motion':52s} {'ref':>5s} {'sign changes':>12s}{head} {'ABA/sim s':>10s} {'x large':>8s} {'steps':>6s} "
         f"{'rej':>4s} {'calls x large':>13s}"
@@ -230,8 +235,7 @@ def stick_slip_table(rods: int, rtol: float, cache: Path, *, quick: bool, fast: 
             if ends is None:
                 ends, source = tight_ends, "fast"
         errors, run0 = [], None
-        for tol in STICK_TOLS:
-            stepping = Adaptive() if tol is None else Adaptive(tol=tol)
+        for _, stepping in STICK_SETTINGS:
             run = simulate(arm, control, duration=DURATION, disturbances=dist, stepping=stepping, output_dt=OUTPUT_DT, data=data)
             run0 = run if run0 is None else run0
             errors.append(float("nan") if ends is None else _distance(run.ends, ends))
@@ -242,11 +246,11 @@ def stick_slip_table(rods: int, rtol: float, cache: Path, *, quick: bool, fast: 
         changes = [int(np.sum(np.diff(np.sign(w[:, i])) != 0)) for i in range(w.shape[1])]
         cost = run0.wall_time_s / (aba * DURATION)
         rej = run0.meta["rejected"]
-        by_tol = dict(zip(map(str, STICK_TOLS), errors, strict=True))
-        rows.append({"motion": label, "reference": source, "sign_changes": changes, "max_end_error_m": by_tol,
+        by_setting = dict(zip((label for label, _ in STICK_SETTINGS), errors, strict=True))
+        rows.append({"motion": label, "reference": source, "sign_changes": changes, "max_end_error_m": by_setting,
                      "aba_per_sim_s": cost, "ratio_to_large": cost / base, "steps": run0.n_steps, "rejected": rej,
                      "calls_ratio_to_large": (run0.n_steps + rej) / calls})  # fmt: skip
-        errs = "".join(f" {e:11.2e}" for e in errors) if ends is not None else f" {'(no cached reference)':>35s}"
+        errs = "".join(f" {e:11.2e}" for e in errors) if ends is not None else f" {'(no cached reference)':>47s}"
         print(
             f"{label:52s} {source:>5s} {changes!s:>12s}{errs} {cost:10.0f} {cost / base:8.2f} {run0.n_steps:6d} {rej:4d} "
             f"{(run0.n_steps + rej) / calls:13.2f}",
