@@ -4,13 +4,16 @@
                                         [--tolerance 1e-3] [--no-outputs]
 
 For each case, on the paper's arm: the wall time of one simulation (the open-loop
-run under tau_0 with the integrator's defaults, after a warm-up run), then the whole
+run under tau_0 with the integrator's defaults, the shortest of three after a warm-up
+run), then the whole
 pipeline of ``flexarm paper`` (``paper.run_case``: rigid torques, optimization,
 open loop, pre-shaped + PD and plain PD with friction and cogging, and, unless
 ``--no-outputs``, the figures, report and replay).  Prints the wall times, the
 machine-independent ratio pipeline wall / one simulation, the optimizer's
-simulations and Jacobians, the tip errors, and the load average (the machine is
-shared: walls are inflated by the load, the ratio much less).
+simulations and Jacobians, the tip errors, where the wall went (set-up, rigid run and
+optimization; the runs after it, with the figures and saved runs; the replay), and the
+load average before each case (the machine is shared: walls are inflated by the load,
+the ratio much less).
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ import tempfile
 import time
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from flexarm_pin.model import ArmModel
 from flexarm_pin.optimize import METHODS, ShapingProblem
@@ -30,16 +34,23 @@ from flexarm_pin.params import paper_arm
 from flexarm_pin.shaping import make_basis
 
 
-def one_simulation(arm: ArmModel, params, case: str) -> float:
-    """Wall of one open-loop run of the case under tau_0 (the second of two), s."""
+@threadpool_limits.wrap(limits=1, user_api="blas")  # as in run_case
+def one_simulation(arm: ArmModel, params, case: str, *, repeats: int = 3) -> float:
+    """Wall of one open-loop run of the case under tau_0: the shortest of ``repeats`` after a warm-up run, s.
+
+    The shortest, because the machine is shared: the others carry more of its load.
+    """
     path = case_path(case, params)
     problem = ShapingProblem.from_path(arm, path, make_basis("legendre", degree=DEFAULT_DEGREE[case], t_f=path.t_f))
     x = np.zeros(problem.n_parameters)
     data = arm.create_data()
     problem.simulate(arm, x, data=data)
-    start = time.perf_counter()
-    problem.simulate(arm, x, data=data)
-    return time.perf_counter() - start
+    walls = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        problem.simulate(arm, x, data=data)
+        walls.append(time.perf_counter() - start)
+    return min(walls)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -62,27 +73,44 @@ def main(argv: list[str] | None = None) -> int:
         f"outputs {'off' if args.no_outputs else 'on'}"
     )
     print(f"load average at start: {' '.join(f'{x:.2f}' for x in os.getloadavg())} (2 cores)")
-    header = f"{'case':10s} {'sim [s]':>8s} {'pipeline [s]':>12s} {'optimize [s]':>12s} {'ratio':>6s} {'sims':>5s} {'jacs':>5s}"
-    print(header + f" {'pre-shaped+PD':>13s} {'open loop':>9s} {'tau_0':>7s} {'plain PD':>8s}  status")
-    total = 0.0
+    header = f"{'case':10s} {'load':>5s} {'sim [s]':>8s} {'pipeline [s]':>12s} {'optimize [s]':>12s} {'ratio':>6s}"
+    header += f" {'sims':>5s} {'jacs':>5s} {'pre-shaped+PD':>13s} {'open loop':>9s} {'tau_0':>7s} {'plain PD':>8s}"
+    print(header + f" {'to runs [s]':>11s} {'runs+figs [s]':>13s} {'replay [s]':>10s}  status")
+    total, ratios = 0.0, []
     for case in cases:
+        load = os.getloadavg()[0]
         sim = one_simulation(arm, params, case)
+        marks: dict[str, float] = {}
+
+        def mark(line: str, marks=marks) -> None:
+            for stage in ("simulating", "writing the replay"):
+                if line.startswith(stage):
+                    marks.setdefault(stage, time.perf_counter())
+
         with tempfile.TemporaryDirectory() as tmp:
             start = time.perf_counter()
             s = run_case(
-                case, arm=params, optimizer=args.optimizer, tolerance=args.tolerance, out_dir=None if args.no_outputs else tmp
-            )
+                case, arm=params, optimizer=args.optimizer, tolerance=args.tolerance, out_dir=None if args.no_outputs else tmp,
+                progress=mark,
+            )  # fmt: skip
             wall = time.perf_counter() - start
         total += wall
+        ratios.append(wall / sim)
+        runs_at = marks.get("simulating", start + wall)
+        replay_at = marks.get("writing the replay", start + wall)
         opt = s["optimization"]
         print(
-            f"{case:10s} {sim:8.3f} {wall:12.2f} {opt['wall_time_s']:12.2f} {wall / sim:6.1f} "
+            f"{case:10s} {load:5.2f} {sim:8.3f} {wall:12.2f} {opt['wall_time_s']:12.2f} {wall / sim:6.1f} "
             f"{opt['simulations']:5d} {opt['jacobians']:5d}"
             f" {100 * s['max_rel_tip_error_preshaped_pd']:12.2f}% {100 * s['max_rel_tip_error_open_loop']:8.2f}%"
-            f" {100 * s['max_rel_tip_error_rigid_open_loop']:6.2f}% {100 * s['max_rel_tip_error_pd']:7.2f}%  {opt['status']}",
+            f" {100 * s['max_rel_tip_error_rigid_open_loop']:6.2f}% {100 * s['max_rel_tip_error_pd']:7.2f}%"
+            f" {runs_at - start:11.2f} {replay_at - runs_at:13.2f} {start + wall - replay_at:10.2f}  {opt['status']}",
             flush=True,
         )
-    print(f"all cases: {total:.1f} s; load average at the end: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
+    print(
+        f"all cases: {total:.1f} s together, ratios {', '.join(f'{r:.1f}' for r in ratios)}; "
+        f"load average at the end: {' '.join(f'{x:.2f}' for x in os.getloadavg())}"
+    )
     return 0
 
 

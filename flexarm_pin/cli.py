@@ -39,6 +39,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from threadpoolctl import threadpool_limits
+
     from .integrate import SimulationDiverged
     from .provenance import set_command_line
     from .user_code import UserCodeError
@@ -46,7 +48,11 @@ def main(argv: list[str] | None = None) -> int:
     set_command_line(["flexarm", *(sys.argv[1:] if argv is None else argv)])
     args = build_parser().parse_args(argv)
     try:
-        return int(args._run(args) or 0)
+        # One BLAS thread: the matrices are small (at most a few hundred rows), and on a shared
+        # 2-core machine a second thread mostly waits (a 396 x 396 eigenvalue problem: 0.05 s on
+        # one thread, 0.3-3 s on two at a load of 3; benchmarks/optimize_paper.py).
+        with threadpool_limits(limits=1, user_api="blas"):
+            return int(args._run(args) or 0)
     except UserCodeError as e:  # the user's own code: its traceback, then the one line
         print(e.traceback, end="", file=sys.stderr)
         print(f"flexarm {args.command}: error: {e}", file=sys.stderr)

@@ -174,12 +174,15 @@ class _Model:
     in the offset's change).  Without a cheap problem the model is the problem itself.
     """
 
-    def __init__(self, problem: ShapingProblem, cheap: ShapingProblem | None, arm: ArmModel, tracker: _Tracker, data=None):
+    def __init__(
+        self, problem: ShapingProblem, cheap: ShapingProblem | None, arm: ArmModel, tracker: _Tracker, data=None, known=None
+    ):
         self.problem, self.cheap, self.arm, self.tracker = problem, cheap, arm, tracker
         self.data = arm.create_data() if data is None else data  # large: DATA_BYTES_PER_NV3 nv^3 bytes
         self.stride = 1 if cheap is None else round(cheap.output_dt / problem.output_dt)
         self.offset = 0.0
         self._last: tuple[bytes, np.ndarray | None] | None = None
+        self._known = known  # (x, the problem's run at x) simulated before the search, or None
 
     @property
     def target(self) -> ShapingProblem:
@@ -200,13 +203,24 @@ class _Model:
         return r
 
     def accurate(self, x) -> tuple[np.ndarray | None, float]:
-        """The problem's residuals and J at x (one run), recorded by the tracker (inf beyond the torque bound)."""
-        run = self._run(self.problem, x)
+        """The problem's residuals and J at x (one run), recorded by the tracker (inf beyond the torque bound).
+
+        The run known before the search is used, not repeated, if x is its point (counted all the same).
+        """
+        key = np.asarray(x, dtype=float).tobytes()
+        if self._known is not None and self._known[0].tobytes() == key:
+            run, self._known = self._known[1], None
+            if run.status == "interrupted":
+                raise KeyboardInterrupt
+        else:
+            run = self._run(self.problem, x)
         ends = None if run is None else run.ends
         r = None if ends is None else self.problem.residuals_of(ends)
         cost = float(r @ r) if r is not None and np.all(np.isfinite(r)) else np.inf
         self.tracker.evaluated(x, cost if self.problem.torque_excess(x) <= TORQUE_SLACK else np.inf, run)
-        if self.cheap is not None and ends is not None:
+        if self.cheap is None:
+            self._last = (key, r)  # the model's residuals at x too: not run again
+        elif ends is not None:
             self.tracker.nfev += 1
             cheap = self._run(self.cheap, x)
             if cheap is not None:

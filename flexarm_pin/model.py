@@ -193,7 +193,7 @@ class ArmModel:
         """Total weight in the plane times the straight arm's reach, N m: the size of gravity's
         joint torques (0 for a horizontal arm), for tolerances where they vanish (hanging at rest)."""
         weight = sum(inertia.mass for inertia in self.model.inertias) * float(np.linalg.norm(self.model.gravity.linear[:2]))
-        return weight * float(np.max(np.linalg.norm(self.nodes(self.neutral())[:, :2], axis=1)))
+        return weight * float(np.max(np.linalg.norm(self._straight[0][:, :2], axis=1)))
 
     def neutral(self) -> np.ndarray:
         """The straight configuration along +x, (nv,)."""
@@ -230,17 +230,23 @@ class ArmModel:
         return [nodes[s] for s in self.link_slices]
 
     @cached_property
+    def _straight(self) -> tuple[np.ndarray, np.ndarray]:
+        """``nodes`` and ``ends`` of the straight arm (``neutral``), on one scratch Data, freed after."""
+        data = self.create_data()
+        return self.nodes(self.neutral(), data), self.ends(self.neutral(), data)
+
+    @cached_property
     def reach(self) -> float:
         """Distance from the base to the tip of the straight arm (l1 + ... + lN for a flexarm URDF), m.
 
         Without ``link{i}_end`` frames, to the last joint.
         """
-        return float(np.linalg.norm(self.nodes(self.neutral())[-1]))
+        return float(np.linalg.norm(self._straight[0][-1]))
 
     @cached_property
     def link_lengths(self) -> tuple[float, ...]:
         """Distance from each link's start to its end in the straight arm, N values, m."""
-        ends = np.vstack([np.zeros((1, 2)), self.ends(self.neutral())])
+        ends = np.vstack([np.zeros((1, 2)), self._straight[1]])
         return tuple(float(x) for x in np.linalg.norm(np.diff(ends, axis=0), axis=1))
 
     def ends(self, q: np.ndarray, data: pin.Data | None = None) -> np.ndarray:

@@ -25,9 +25,9 @@ Optimizers, behind ``optimize_shaping(problem, method=...)``:
 * ``"gauss_newton"`` (the default): Levenberg-Marquardt whose Jacobians come from
   the linearized dynamics (``sensitivity``, Pinocchio's ABA derivatives) of the
   arm or of coarser copies of it (``Linearization``: 2 x 20 and 2 x 30 rods,
-  extrapolated in 1/n), Broyden-updated between refreshes; its iterates run on a
-  fixed-step copy of the problem (``cheap_problem``) shifted onto the problem's
-  own runs, which check every converged result.  Optional torque bounds
+  extrapolated in 1/n), Broyden-updated between refreshes; its iterates are runs
+  of the problem (optionally of a fixed-step copy, ``cheap_problem``, shifted onto
+  the problem's own runs: ``fixed_step_model``).  Optional torque bounds
   (``max_torque``) are linear in the coefficients; each step solves its bounded
   least-squares subproblem as a least-distance program (NNLS).  Measured on the
   paper's 2 x 99 arm: a Jacobian costs about 2 simulation walls (finite
@@ -492,8 +492,9 @@ def optimize_shaping(
     workers: int = MAX_WORKERS,
     progress: Progress | None = None,
     checkpoint: str | Path | None = None,
-    fixed_step_model: bool = True,
+    fixed_step_model: bool = False,
     data=None,
+    start_run: RunResult | None = None,
 ) -> ShapingResult:
     """Minimize J (eq. 16) over the pre-shaping coefficients (eq. 17).
 
@@ -536,11 +537,19 @@ def optimize_shaping(
     fixed_step_model : bool
         Gauss-Newton with an adaptive-step problem: iterate on its fixed-step copy
         (``cheap_problem``, about half the wall per run) shifted onto the problem's
-        own runs, which check every converged model result.  Off: every iterate is
-        a run of the problem (better for violent motions, where the fixed-step runs
-        drift from the adaptive ones).
+        own runs, which check every converged model result.  Off (the default): every
+        iterate is a run of the problem.  On the paper's 2 x 99 arm the copy costs more
+        than it saves: its link ends are a few mm off, more than the optimum's, and the
+        shift moves with the coefficients, so the search needs three rounds of shifts,
+        each breaking the Broyden-updated Jacobian (linear case: 35 runs and 7 Jacobians
+        against 15 runs and 2 Jacobians of the problem, same J to 1e-4; parabola: 37 and
+        7 against 19 and 2).
     data : pinocchio.Data, optional
         Gauss-Newton: scratch Data of ``arm`` for its runs (one is created if omitted).
+    start_run : RunResult, optional
+        Gauss-Newton: the run of ``problem.simulate(arm, x0)`` if already simulated
+        (e.g. tau_0 alone for a zero x0), used instead of simulating x0 again (it is
+        still counted in ``nfev``); ignored when a checkpoint moves the start.
 
     Returns
     -------
@@ -576,7 +585,8 @@ def optimize_shaping(
     if method == "gauss_newton":
         from .gauss_newton import GN_EVALUATIONS, Linearization, _gauss_newton, _Model, cheap_problem
 
-        model = _Model(problem, cheap_problem(problem) if fixed_step_model else None, arm, tracker, data)
+        known = None if start_run is None else (_checked_x0(problem, x0), start_run)
+        model = _Model(problem, cheap_problem(problem) if fixed_step_model else None, arm, tracker, data, known)
         try:
             budget, source = max_evaluations or GN_EVALUATIONS, linearization or Linearization.of_model(arm)
             scipy_result = _gauss_newton(problem, model, tracker, x_start, budget, tolerance, source)

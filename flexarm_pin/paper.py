@@ -27,6 +27,7 @@ from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from .control import JointPD, JointReference, TorqueTable, check_gains
 from .fileio import write_text_atomic
@@ -117,6 +118,7 @@ def max_rel_tip_error(run: RunResult) -> float:
     return float(np.max(run.relative_tip_error()))
 
 
+@threadpool_limits.wrap(limits=1, user_api="blas")  # small matrices: a second BLAS thread only waits on a busy machine
 def run_case(
     case: str,
     *,
@@ -138,7 +140,7 @@ def run_case(
     out_dir: str | Path | None = None,
     progress: Progress | None = None,
 ) -> dict:
-    """Run one paper case end to end and return its summary.
+    """Run one paper case end to end and return its summary (with single-threaded BLAS, see ``cli.main``).
 
     Parameters
     ----------
@@ -237,7 +239,7 @@ def run_case(
         if result.status == "infeasible":
             out_dir.mkdir(parents=True, exist_ok=True)
         else:
-            _write_outputs(out_dir, summary, runs, model, say)
+            _write_outputs(out_dir, summary, runs, model, say, data=data)
         (out_dir / CHECKPOINT).unlink(missing_ok=True)
         for saved in out_dir.glob(f"{Path(CHECKPOINT).stem}_rung*{Path(CHECKPOINT).suffix}"):
             saved.unlink()
@@ -290,17 +292,17 @@ def _preshape(
         run = rung.simulate(model, res.x, data=data) if run is None else run
         return _rel_tip_error(rung, run, params.reach) <= CONTINUATION_ON_TRACK
 
-    def search(rung: ShapingProblem, x0, *, tolerance: float, checkpoint: Path | None, fixed_step_model: bool) -> ShapingResult:
+    def search(rung: ShapingProblem, x0, *, tolerance: float, checkpoint: Path | None, start_run=None) -> ShapingResult:
         res = optimize_shaping(
-            rung, x0=x0, max_evaluations=max_evaluations, tolerance=tolerance, checkpoint=checkpoint,
-            fixed_step_model=fixed_step_model, **kw,
-        )  # fmt: skip
+            rung, x0=x0, max_evaluations=max_evaluations, tolerance=tolerance, checkpoint=checkpoint, start_run=start_run, **kw
+        )
         if res.status == "interrupted":
             raise KeyboardInterrupt
         return res
 
-    def final(x0, *, fixed_step_model: bool) -> ShapingResult:
-        res = search(problem, x0, tolerance=tolerance, checkpoint=checkpoint, fixed_step_model=fixed_step_model)
+    def final(x0) -> ShapingResult:
+        start_run = rigid_open_loop if x0 is None and gauss_newton else None  # tau_0 alone: simulated already
+        res = search(problem, x0, tolerance=tolerance, checkpoint=checkpoint, start_run=start_run)
         say(f"  {res.status}: J = {res.cost:.6g} after {res.nit} iterations, {res.wall_time_s:.1f} s")
         return res
 
@@ -308,7 +310,7 @@ def _preshape(
     cost_rigid = problem.cost_of(rigid_open_loop.ends)
     rungs, result = [], None
     if not gauss_newton or resumed or _rel_tip_error(problem, rigid_open_loop, params.reach) <= CONTINUATION_ERROR:
-        result = final(None, fixed_step_model=True)
+        result = final(None)
         rungs.append(_rung_record(problem, result))
         if gauss_newton and not resumed and result.cost > CONTINUATION_RETRY * cost_rigid:
             say(f"the direct search left J above {CONTINUATION_RETRY:g} of tau_0's: continuing down from slower task times")
@@ -328,10 +330,10 @@ def _preshape(
         x0 = None if x is None else _rescaled(kept, x, faster)
         say(f"continuation: t_f = {faster.basis.t_f:.4g} s")
         if is_final:
-            res = final(x0, fixed_step_model=False)
+            res = final(x0)
         else:
             saved = None if checkpoint is None else rung_checkpoint(checkpoint, len(rungs) + 1)
-            res = search(faster, x0, tolerance=RUNG_TOLERANCE, checkpoint=saved, fixed_step_model=False)
+            res = search(faster, x0, tolerance=RUNG_TOLERANCE, checkpoint=saved)
         rungs.append(_rung_record(faster, res))
         if is_final and (best is None or res.cost < best.cost):
             best = res
@@ -562,9 +564,9 @@ def _settings(path: TipPath, problem: ShapingProblem, result, params: ArmParams)
     }
 
 
-def _write_outputs(out_dir: Path, summary: dict, runs: dict[str, RunResult], model: ArmModel, say: Progress) -> None:
+def _write_outputs(out_dir: Path, summary: dict, runs: dict[str, RunResult], model: ArmModel, say: Progress, *, data) -> None:
     from .report.paper import write_case_report
 
     for name, run in runs.items():
         run.save(out_dir / f"{name}.npz")
-    write_case_report(out_dir, summary, runs, arm=model, progress=say)
+    write_case_report(out_dir, summary, runs, arm=model, progress=say, data=data)

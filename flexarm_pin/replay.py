@@ -66,13 +66,15 @@ def _meshcat():
     return meshcat
 
 
-def _checked_arm(run: RunResult, *, strobe: int, speed: float) -> ArmModel:
-    """The run's arm, once the options and the run's shapes are checked."""
+def _checked_arm(run: RunResult, *, strobe: int, speed: float, arm: ArmModel | None = None) -> ArmModel:
+    """The run's arm (``arm`` if given: it must be that arm), once the options and the run's shapes are checked."""
     if isinstance(strobe, bool) or not isinstance(strobe, (int, np.integer)) or strobe < 0:
         raise ValueError(f"strobe must be a non-negative integer, got {strobe!r}")
     if isinstance(speed, bool) or not isinstance(speed, (int, float)) or not (np.isfinite(speed) and speed > 0):
         raise ValueError(f"speed must be a positive number, got {speed!r}")
-    arm = ArmModel.from_urdf(run.urdf)
+    arm = ArmModel.from_urdf(run.urdf) if arm is None else arm
+    if arm.urdf != run.urdf:
+        raise ValueError("arm is not the run's arm (their URDFs differ)")
     if not arm.end_frames:
         raise ValueError("the run's URDF has no link{i}_end frames: nothing marks where the links end")
     t = np.asarray(run.t)
@@ -192,7 +194,7 @@ def _thicken_strips(visual_model) -> None:
             g.geometry = coal.Box(x, max(y, STRIP_DISPLAY_THICKNESS), z)
 
 
-def build_scene(run: RunResult, vis, *, strobe: int = 0, speed: float = 1.0) -> None:
+def build_scene(run: RunResult, vis, *, strobe: int = 0, speed: float = 1.0, arm: ArmModel | None = None, data=None) -> None:
     """Draw ``run`` into a meshcat visualizer, animated in the browser.
 
     Parameters
@@ -206,6 +208,10 @@ def build_scene(run: RunResult, vis, *, strobe: int = 0, speed: float = 1.0) -> 
         sample to the last, more opaque the later they are.
     speed : float
         Playback rate: 1 is real time, 0.25 four times slower.
+    arm : ArmModel, optional
+        The run's arm (it must be), to save building it again.
+    data : pinocchio.Data, optional
+        Scratch Data of that arm, to save building a large one.
 
     Notes
     -----
@@ -219,7 +225,7 @@ def build_scene(run: RunResult, vis, *, strobe: int = 0, speed: float = 1.0) -> 
     _meshcat()  # fails early, with the install hint, if meshcat is missing
     from pinocchio.visualize import MeshcatVisualizer
 
-    arm = _checked_arm(run, strobe=strobe, speed=speed)
+    arm = _checked_arm(run, strobe=strobe, speed=speed, arm=arm)
     try:
         visual_model = pin.buildGeomFromUrdfString(arm.model, run.urdf, pin.GeometryType.VISUAL)
     except (RuntimeError, ValueError) as e:
@@ -231,7 +237,8 @@ def build_scene(run: RunResult, vis, *, strobe: int = 0, speed: float = 1.0) -> 
     desired = None if run.ends_desired is None else np.asarray(run.ends_desired, dtype=float)
 
     vis.delete()
-    viz = MeshcatVisualizer(arm.model, visual_model=visual_model, data=arm.create_data())  # one pin.Data: it is large
+    data = arm.create_data() if data is None else data  # the one pin.Data of the scene: it is large
+    viz = MeshcatVisualizer(arm.model, visual_model=visual_model, data=data)
     viz.initViewer(viewer=vis)
     viz.loadViewerModel(rootNodeName="arm")
     viz.display(q[0])
@@ -279,7 +286,9 @@ def meshcat_server() -> Iterator:
         vis.window.server_proc.wait()
 
 
-def write_html(run: RunResult, path: str | Path, *, strobe: int = 0, speed: float = 1.0) -> None:
+def write_html(
+    run: RunResult, path: str | Path, *, strobe: int = 0, speed: float = 1.0, arm: ArmModel | None = None, data=None
+) -> None:
     """Write the replay of ``run`` as one self-contained HTML page that opens offline.
 
     The page is meshcat's static HTML (the viewer's JavaScript inlined) of the
@@ -290,13 +299,13 @@ def write_html(run: RunResult, path: str | Path, *, strobe: int = 0, speed: floa
     run : RunResult
     path : str or Path
         The page to write, e.g. ``replay.html``.
-    strobe, speed
+    strobe, speed, arm, data
         As for :func:`build_scene`.
     """
     path = Path(path)
-    _checked_arm(run, strobe=strobe, speed=speed)  # before starting a server
+    arm = _checked_arm(run, strobe=strobe, speed=speed, arm=arm)  # before starting a server
     with meshcat_server() as vis:
-        build_scene(run, vis, strobe=strobe, speed=speed)
+        build_scene(run, vis, strobe=strobe, speed=speed, arm=arm, data=data)
         html = vis.static_html()
     path.parent.mkdir(parents=True, exist_ok=True)
     umask = os.umask(0)

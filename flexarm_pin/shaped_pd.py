@@ -30,10 +30,10 @@ from .torques import Disturbances
 from .trajectories import TipPath, joint_desired
 
 
-def zvd_design(arm: ArmModel, path: TipPath, *, kp, kd) -> tuple[Shaper, float, float]:
-    """The ZVD shaper of the module docstring, with its design mode (f Hz, zeta)."""
+def zvd_design(arm: ArmModel, path: TipPath, *, kp, kd, data: pin.Data | None = None) -> tuple[Shaper, float, float]:
+    """The ZVD shaper of the module docstring, with its design mode (f Hz, zeta); ``data``: scratch Data of ``arm``."""
     theta_mid = joint_desired(path, np.array([path.t_f / 2]))[0][0]
-    closed = with_motor_pd(linearize(arm, q=motor_configuration(arm, theta_mid)), arm, kp=kp, kd=kd)
+    closed = with_motor_pd(linearize(arm, q=motor_configuration(arm, theta_mid), data=data), arm, kp=kp, kd=kd)
     f, zeta = closed.oscillatory_modes()
     return zvd(f[0], zeta[0]), float(f[0]), float(zeta[0])
 
@@ -50,7 +50,7 @@ def shaped_pd_run(
     data: pin.Data | None = None,
 ) -> RunResult:
     """Simulate the shaped rigid reference under PD (gains kp, kd, (N,)) and return the run."""
-    shaper, f, zeta = zvd_design(arm, path, kp=kp, kd=kd)
+    shaper, f, zeta = zvd_design(arm, path, kp=kp, kd=kd, data=data)
     duration = path.t_f + shaper.duration + path.extension
     t = sample_times(duration, output_dt)
     theta, dtheta, _ = joint_desired(path, t)

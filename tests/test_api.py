@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
@@ -189,3 +190,21 @@ def test_a_measured_signal_field_is_saved_and_loaded_under_its_name(short_form, 
     back = WithSignal.load(tmp_path / "s.npz")
     np.testing.assert_array_equal(back.motor_current, signal)
     assert RunResult.load(tmp_path / "s.npz").reach == run.reach  # older readers ignore the field
+
+
+def test_the_straight_arm_measures_come_from_one_scratch_data_and_belong_to_their_own_arm(monkeypatch):
+    """reach, link_lengths and gravity_torque_scale share one forward-kinematics pass per arm, never another arm's."""
+    built = []
+    create = ArmModel.create_data
+    monkeypatch.setattr(ArmModel, "create_data", lambda self: built.append(self) or create(self))
+    short, long = (
+        ArmModel.from_params(fa.ArmParams(links=(fa.LinkParams(segments=3, length=a), fa.LinkParams(segments=2, length=b))))
+        for a, b in ((0.4, 0.7), (0.9, 0.2))
+    )
+    hanging = ArmModel.from_params(dataclasses.replace(paper_arm(segments=2), gravity=(0.0, -9.81)))
+    for arm, lengths in ((short, (0.4, 0.7)), (long, (0.9, 0.2)), (hanging, (0.5, 0.5))):
+        assert arm.link_lengths == pytest.approx(lengths, rel=1e-15)
+        assert arm.reach == pytest.approx(sum(lengths), rel=1e-15)
+    weight = 9.81 * sum(inertia.mass for inertia in hanging.model.inertias)
+    assert hanging.gravity_torque_scale == pytest.approx(weight * 1.0, rel=1e-12)  # the straight arm's farthest node: 1 m
+    assert built == [short, long, hanging]  # one Data per arm for all three measures

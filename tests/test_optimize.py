@@ -218,3 +218,23 @@ def test_constrained_step_matches_scipy_slsqp():
     np.testing.assert_allclose(d, ref.x, atol=1e-6)
     contradictory = (np.vstack([g_mat[:1], -g_mat[:1]]), np.array([-1.0, -1.0]))  # g.x <= -1 and -g.x <= -1
     assert _lm_step(jac.T @ jac, jac.T @ r, 1e-3, scale, x, contradictory) is None
+
+
+def test_the_start_is_simulated_once_or_not_at_all_when_its_run_is_given(arm, problem, monkeypatch):
+    """Gauss-Newton reuses the start's run for its model residuals, and a run handed over as ``start_run``."""
+    start_run = problem.simulate(arm, np.zeros(problem.n_parameters))
+    simulated = []
+    simulate = ShapingProblem.simulate
+
+    def spy(self, arm, x, **kw):
+        simulated.append(np.array(x))
+        return simulate(self, arm, x, **kw)
+
+    monkeypatch.setattr(ShapingProblem, "simulate", spy)
+    plain = optimize_shaping(problem, arm=arm)
+    starts = sum(not np.any(x) for x in simulated)
+    runs, simulated[:] = len(simulated), []
+    given = optimize_shaping(problem, arm=arm, start_run=start_run)
+    assert starts == 1 and not any(not np.any(x) for x in simulated) and len(simulated) == runs - 1
+    np.testing.assert_array_equal(given.x, plain.x)
+    assert given.cost == plain.cost and given.cost_start == plain.cost_start and given.nfev == plain.nfev

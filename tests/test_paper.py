@@ -284,3 +284,24 @@ def test_simulate_with_control_reproduces_the_plain_pd_baseline(case_dir, tmp_pa
     np.testing.assert_array_equal(ours.t, baseline.t)
     assert np.max(np.linalg.norm(ours.ends - baseline.ends, axis=-1)) < 1e-6  # m
     np.testing.assert_allclose(ours.ends_desired, baseline.ends_desired, rtol=0, atol=1e-12)
+
+
+def test_a_case_runs_on_one_blas_thread_and_restores_the_callers_setting(monkeypatch):
+    from threadpoolctl import threadpool_info, threadpool_limits
+
+    seen = []
+
+    class Seen(Exception):
+        pass
+
+    def record(*args, **kwargs):
+        seen.extend(p["num_threads"] for p in threadpool_info() if p["user_api"] == "blas")
+        raise Seen
+
+    monkeypatch.setattr(paper, "_preshape", record)
+    with threadpool_limits(limits=2, user_api="blas"):
+        with pytest.raises(Seen):
+            run_case("linear", **CASE)
+        after = [p["num_threads"] for p in threadpool_info() if p["user_api"] == "blas"]
+    assert seen and set(seen) == {1}
+    assert after and set(after) == {2}

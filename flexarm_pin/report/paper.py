@@ -15,19 +15,27 @@ from .runs import write_case_figures
 STROBE = 8  # ghost shapes in the replay
 
 
-def write_case_report(out_dir: Path, summary: dict, runs: dict[str, RunResult], *, arm: ArmModel, progress: Progress) -> None:
-    """The figures, ``replay.html`` and ``report.md`` of a case whose runs are ``runs`` (open_loop, preshaped_pd, pd)."""
-    figures = write_case_figures(out_dir, open_loop=runs["open_loop"], preshaped_pd=runs["preshaped_pd"], pd=runs["pd"], arm=arm)
-    replay = _write_replay(runs["preshaped_pd"], out_dir / "replay.html", progress)
+def write_case_report(
+    out_dir: Path, summary: dict, runs: dict[str, RunResult], *, arm: ArmModel, progress: Progress, data=None
+) -> None:
+    """The figures, ``replay.html`` and ``report.md`` of a case whose runs are ``runs`` (open_loop, preshaped_pd, pd).
+
+    ``data``: a scratch Data of ``arm`` for the figures and the replay (one is built if omitted).
+    """
+    data = arm.create_data() if data is None else data
+    figures = write_case_figures(
+        out_dir, open_loop=runs["open_loop"], preshaped_pd=runs["preshaped_pd"], pd=runs["pd"], arm=arm, data=data
+    )
+    replay = _write_replay(runs["preshaped_pd"], out_dir / "replay.html", progress, arm=arm, data=data)
     write_text_atomic(out_dir / "report.md", report_markdown(summary, figures=figures, replay=replay))
 
 
-def _write_replay(run: RunResult, path: Path, say: Progress) -> bool:
+def _write_replay(run: RunResult, path: Path, say: Progress, *, arm: ArmModel, data) -> bool:
     say("writing the replay")
     try:
         from ..replay import write_html
 
-        write_html(run, path, strobe=STROBE)
+        write_html(run, path, strobe=STROBE, arm=arm, data=data)
     except ImportError as e:  # the replay module, or meshcat, is missing
         print(f"warning: replay.html not written: {e}", file=sys.stderr)
         return False

@@ -60,11 +60,12 @@ def plot_reference_torques(open_loop: RunResult) -> Figure:
     return fig
 
 
-def plot_stroboscopic(run: RunResult, *, shapes: int = 9, arm: ArmModel | None = None) -> Figure:
+def plot_stroboscopic(run: RunResult, *, shapes: int = 9, arm: ArmModel | None = None, data=None) -> Figure:
     """Figs. 4 / 6: arm shapes at ``shapes`` evenly spaced times (stamped at the tip), the link-end paths, the desired path.
 
     The shapes come from ``run.q`` through the forward kinematics of the run's
-    URDF (``arm``, if given, must be that arm: it saves building a second model).
+    URDF (``arm``, if given, must be that arm: it saves building a second model;
+    ``data``, its scratch Data, saves building a large one).
     """
     if isinstance(shapes, bool) or not isinstance(shapes, int) or shapes < 2:
         raise ValueError(f"shapes must be an integer >= 2, got {shapes!r}")
@@ -73,7 +74,7 @@ def plot_stroboscopic(run: RunResult, *, shapes: int = 9, arm: ArmModel | None =
         raise ValueError("arm is not the run's arm (their URDFs differ)")
     fig = Figure(figsize=(6.4, 5.6), layout="constrained")
     ax = fig.subplots()
-    data = arm.create_data()
+    data = arm.create_data() if data is None else data
     for j, k in enumerate(np.linspace(0, len(run.t) - 1, shapes).round().astype(int)):
         alpha = 0.25 + 0.75 * j / (shapes - 1)
         for i, nodes in enumerate(arm.link_nodes(run.q[k], data)):
@@ -138,9 +139,9 @@ def save_figure(fig: Figure, path: str | Path) -> None:
 
 
 def write_case_figures(
-    out_dir: str | Path, *, open_loop: RunResult, preshaped_pd: RunResult, pd: RunResult, arm: ArmModel | None = None
+    out_dir: str | Path, *, open_loop: RunResult, preshaped_pd: RunResult, pd: RunResult, arm: ArmModel | None = None, data=None
 ) -> dict[str, str]:
-    """The figures of one paper case as PNG files in ``out_dir``.
+    """The figures of one paper case as PNG files in ``out_dir`` (``arm``, ``data`` as in ``plot_stroboscopic``).
 
     Returns
     -------
@@ -150,7 +151,10 @@ def write_case_figures(
     out_dir = Path(out_dir)
     figures = {
         "reference_torques.png": (plot_reference_torques(open_loop), "rigid torques and corrections (Figs. 2 / 3)"),
-        "stroboscopic.png": (plot_stroboscopic(preshaped_pd, arm=arm), "stroboscopic motion, pre-shaped + PD (Figs. 4 / 6)"),
+        "stroboscopic.png": (
+            plot_stroboscopic(preshaped_pd, arm=arm, data=data),
+            "stroboscopic motion, pre-shaped + PD (Figs. 4 / 6)",
+        ),
         "applied_torques_tip_error.png": (
             plot_applied_torques(preshaped_pd),
             "applied torques and relative tip error, pre-shaped + PD (Figs. 5 / 7)",
