@@ -23,6 +23,7 @@ from __future__ import annotations
 import json
 import time
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import asdict
 from pathlib import Path
 
@@ -567,6 +568,9 @@ def _settings(path: TipPath, problem: ShapingProblem, result, params: ArmParams)
 def _write_outputs(out_dir: Path, summary: dict, runs: dict[str, RunResult], model: ArmModel, say: Progress, *, data) -> None:
     from .report.paper import write_case_report
 
-    for name, run in runs.items():
-        run.save(out_dir / f"{name}.npz")
-    write_case_report(out_dir, summary, runs, arm=model, progress=say, data=data)
+    # zlib releases the GIL: the runs are compressed beside the figures (on the second core, if free)
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        saved = [pool.submit(run.save, out_dir / f"{name}.npz") for name, run in runs.items()]
+        write_case_report(out_dir, summary, runs, arm=model, progress=say, data=data)
+        for future in saved:
+            future.result()

@@ -18,8 +18,10 @@ from __future__ import annotations
 import contextlib
 import io
 import os
+import subprocess
 import tempfile
 from collections.abc import Iterator
+from concurrent.futures import Executor, Future
 from pathlib import Path
 
 import numpy as np
@@ -266,18 +268,50 @@ def build_scene(run: RunResult, vis, *, strobe: int = 0, speed: float = 1.0, arm
     vis.set_animation(animation, play=True, repetitions=np.inf)
 
 
+def start_server(pool: Executor) -> Future:
+    """Start a meshcat server process of our own on ``pool``: a future of (process, ZMQ URL).
+
+    The server takes about a second to come up, in its own process: a thread of
+    ``pool`` waits for it while this one goes on.  Hand the result to
+    ``meshcat_server`` or ``write_html`` (which stop it).  meshcat is imported here,
+    in the caller's thread (an import inside the thread would race the caller's own).
+    """
+    _meshcat()
+    from meshcat.servers.zmqserver import start_zmq_server_as_subprocess
+
+    def start() -> tuple[subprocess.Popen, str]:
+        process, zmq_url, _ = start_zmq_server_as_subprocess()
+        return process, zmq_url
+
+    return pool.submit(start)
+
+
 @contextlib.contextmanager
-def meshcat_server() -> Iterator:
+def meshcat_server(server: tuple[subprocess.Popen, str] | None = None) -> Iterator:
     """A meshcat server of our own, in a subprocess, stopped on exit.
+
+    Parameters
+    ----------
+    server : (process, ZMQ URL), optional
+        One from ``start_server`` to connect to; a new one is started if omitted.
 
     Yields
     ------
     meshcat.Visualizer
-        Connected to the new server; ``vis.url()`` is the page to open.
+        Connected to the server; ``vis.url()`` is the page to open.
     """
     meshcat = _meshcat()
     with contextlib.redirect_stdout(io.StringIO()):  # meshcat prints its URL; the caller decides whether to
-        vis = meshcat.Visualizer()
+        if server is None:
+            vis = meshcat.Visualizer()
+        else:
+            try:
+                vis = meshcat.Visualizer(zmq_url=server[1])
+            except BaseException:
+                server[0].kill()
+                server[0].wait()
+                raise
+            vis.window.server_proc = server[0]
     try:
         yield vis
     finally:
@@ -287,7 +321,14 @@ def meshcat_server() -> Iterator:
 
 
 def write_html(
-    run: RunResult, path: str | Path, *, strobe: int = 0, speed: float = 1.0, arm: ArmModel | None = None, data=None
+    run: RunResult,
+    path: str | Path,
+    *,
+    strobe: int = 0,
+    speed: float = 1.0,
+    arm: ArmModel | None = None,
+    data=None,
+    server: tuple[subprocess.Popen, str] | None = None,
 ) -> None:
     """Write the replay of ``run`` as one self-contained HTML page that opens offline.
 
@@ -301,10 +342,18 @@ def write_html(
         The page to write, e.g. ``replay.html``.
     strobe, speed, arm, data
         As for :func:`build_scene`.
+    server : (process, ZMQ URL), optional
+        A server from ``start_server`` (stopped when done, also on error); a new one otherwise.
     """
     path = Path(path)
-    arm = _checked_arm(run, strobe=strobe, speed=speed, arm=arm)  # before starting a server
-    with meshcat_server() as vis:
+    try:
+        arm = _checked_arm(run, strobe=strobe, speed=speed, arm=arm)  # before starting a server
+    except BaseException:
+        if server is not None:
+            server[0].kill()
+            server[0].wait()
+        raise
+    with meshcat_server(server) as vis:
         build_scene(run, vis, strobe=strobe, speed=speed, arm=arm, data=data)
         html = vis.static_html()
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -177,9 +177,14 @@ def test_frequency_orders_over_5_to_200_rods(discretization, payload):
 
 
 def test_cli_prints_the_contract_json(capsys):
+    from threadpoolctl import threadpool_limits
+
     assert main(["modes", "--count", "3"]) == 0
     out = json.loads(capsys.readouterr().out)
-    expected = natural_modes(ArmModel.from_params(ArmParams()), count=3).frequencies_hz
+    # as the CLI computes them, on one BLAS thread: the lowest of the 2 x 99 arm's frequencies move by
+    # about 2e-7 (relative) with the order of the round-offs, so another thread count gives other digits
+    with threadpool_limits(limits=1, user_api="blas"):
+        expected = natural_modes(ArmModel.from_params(ArmParams()), count=3).frequencies_hz
     np.testing.assert_allclose(out["frequencies_hz"], expected, rtol=1e-12)
     assert out["motors"] == "locked"
 

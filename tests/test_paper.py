@@ -305,3 +305,16 @@ def test_a_case_runs_on_one_blas_thread_and_restores_the_callers_setting(monkeyp
         after = [p["num_threads"] for p in threadpool_info() if p["user_api"] == "blas"]
     assert seen and set(seen) == {1}
     assert after and set(after) == {2}
+
+
+def test_without_disturbances_pre_shaped_pd_is_the_open_loop_that_j_was_minimized_on():
+    """J (eq. 16) is evaluated on the open loop without disturbances: eq. 19's PD then has nothing to correct,
+    and all the closed loop adds to the tip error comes from the friction and cogging it faces."""
+    from flexarm_pin.torques import Disturbances
+
+    calm = run_case("linear", **CASE, disturbances=Disturbances())
+    rough = run_case("linear", **CASE)
+    assert calm["basis_coefficients"] == rough["basis_coefficients"]  # the same optimization: disturbances play no part
+    assert calm["max_rel_tip_error_preshaped_pd"] == pytest.approx(calm["max_rel_tip_error_open_loop"], rel=1e-3)
+    assert rough["max_rel_tip_error_open_loop"] == calm["max_rel_tip_error_open_loop"]
+    assert abs(rough["max_rel_tip_error_preshaped_pd"] - calm["max_rel_tip_error_preshaped_pd"]) > 1e-4  # they act

@@ -262,3 +262,23 @@ def test_run_of_a_urdf_without_link_ends_is_rejected(tmp_path):
     with pytest.raises(ValueError, match="no link"):
         replay.write_html(run, tmp_path / "replay.html")
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_server_started_beforehand_draws_the_same_scene_and_is_stopped(run, page, tmp_path):
+    from concurrent.futures import ThreadPoolExecutor
+
+    path = tmp_path / "replay.html"
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        server = replay.start_server(pool)
+        process, _ = server.result()
+        assert process.poll() is None  # up before the page is written
+        replay.write_html(run, path, strobe=STROBE, speed=SPEED, arm=ArmModel.from_urdf(run.urdf))
+        replay.write_html(run, path, strobe=STROBE, speed=SPEED, server=server.result())
+    assert process.poll() is not None  # stopped with the page written
+
+    def without_ids(x):  # meshcat gives every object a new uuid
+        if isinstance(x, dict):
+            return {k: without_ids(v) for k, v in x.items() if k not in ("uuid", "geometry", "material")}
+        return [without_ids(v) for v in x] if isinstance(x, list) else x
+
+    assert without_ids(scene_commands(path.read_text())) == without_ids(page[1])

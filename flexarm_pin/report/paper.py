@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import sys
+from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 
 from .. import provenance
@@ -23,19 +24,43 @@ def write_case_report(
     ``data``: a scratch Data of ``arm`` for the figures and the replay (one is built if omitted).
     """
     data = arm.create_data() if data is None else data
-    figures = write_case_figures(
-        out_dir, open_loop=runs["open_loop"], preshaped_pd=runs["preshaped_pd"], pd=runs["pd"], arm=arm, data=data
-    )
-    replay = _write_replay(runs["preshaped_pd"], out_dir / "replay.html", progress, arm=arm, data=data)
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        server = _start_server(pool)  # meshcat's server process comes up (about 1 s) while the figures are drawn
+        try:
+            figures = write_case_figures(
+                out_dir, open_loop=runs["open_loop"], preshaped_pd=runs["preshaped_pd"], pd=runs["pd"], arm=arm, data=data
+            )
+        except BaseException:
+            _stop(server)
+            raise
+        replay = _write_replay(runs["preshaped_pd"], out_dir / "replay.html", progress, arm=arm, data=data, server=server)
     write_text_atomic(out_dir / "report.md", report_markdown(summary, figures=figures, replay=replay))
 
 
-def _write_replay(run: RunResult, path: Path, say: Progress, *, arm: ArmModel, data) -> bool:
+def _start_server(pool: ThreadPoolExecutor) -> Future | None:
+    """``replay.start_server`` on ``pool``; None without meshcat (``_write_replay`` then warns)."""
+    try:
+        from ..replay import start_server
+
+        return start_server(pool)
+    except ImportError:
+        return None
+
+
+def _stop(server: Future | None) -> None:
+    """Stop the server process of a ``_start_server`` future, if it came up."""
+    if server is not None and server.exception() is None:
+        process, _ = server.result()
+        process.kill()
+        process.wait()
+
+
+def _write_replay(run: RunResult, path: Path, say: Progress, *, arm: ArmModel, data, server: Future | None) -> bool:
     say("writing the replay")
     try:
         from ..replay import write_html
 
-        write_html(run, path, strobe=STROBE, arm=arm, data=data)
+        write_html(run, path, strobe=STROBE, arm=arm, data=data, server=None if server is None else server.result())
     except ImportError as e:  # the replay module, or meshcat, is missing
         print(f"warning: replay.html not written: {e}", file=sys.stderr)
         return False
