@@ -101,9 +101,9 @@ class Linearization:
         total: np.ndarray | float = 0.0
         for arm, weight in zip(self.arms, self.coefficients, strict=True):
             try:
-                traj = simulate(arm, table, duration=problem.t[-1], output_dt=stride * h, stepping=steps)
+                traj = simulate(arm, table, duration=problem.t[-1], output_dt=stride * h, stepping=steps, signals=False)
             except SimulationDiverged:  # too violent a run for these fixed steps: the problem's own stepping and sampling
-                traj = simulate(arm, table, duration=problem.t[-1], output_dt=h, stepping=problem.stepping)
+                traj = simulate(arm, table, duration=problem.t[-1], output_dt=h, stepping=problem.stepping, signals=False)
             if traj.status == "interrupted":
                 raise KeyboardInterrupt
             q, v = (np.array([np.interp(t, traj.t, y[:, j]) for j in range(arm.nv)]).T for y in (traj.q, traj.v))
@@ -230,7 +230,7 @@ class _Model:
 
     def _run(self, problem: ShapingProblem, x) -> RunResult | None:
         try:
-            run = problem.simulate(self.arm, x, data=self.data)
+            run = problem.simulate(self.arm, x, data=self.data, signals=False)  # only the link ends count
         except SimulationDiverged:
             return None
         if run.status == "interrupted":

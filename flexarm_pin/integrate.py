@@ -479,6 +479,7 @@ def simulate(
     data: pin.Data | None = None,
     progress: Progress | None = None,
     prescribed: PrescribedMotion | None = None,
+    signals: bool = True,
 ) -> RunResult:
     """Integrate the plant with the linearly implicit BDF stepper.
 
@@ -519,6 +520,10 @@ def simulate(
         it (q0 and v0 entries for them are replaced), the controller's torques for them
         are ignored, and ``u`` records the torque each drive needs.  The driven joints'
         angles, rates and accelerations are recorded from the motion itself.
+    signals : bool
+        False: the run's ``deflection`` and ``tip_acceleration`` are left None (about a fifth
+        of a 2 x 99 run's wall; ``RunResult.with_signals`` adds them later), for runs of
+        which only the link ends count (the pre-shaping's searches).
 
     Returns
     -------
@@ -578,7 +583,7 @@ def simulate(
     def result(status: str, **extra) -> RunResult:
         fields = {"status": status, "n_steps": steps, "wall_time_s": time.perf_counter() - wall0}
         meta_run = {**meta, "rejected": rejected, **extra}
-        return sampler.result(arm, data, desired=desired, step_times=np.array(accepted), meta=meta_run, **fields)
+        return sampler.result(arm, data, desired=desired, step_times=np.array(accepted), meta=meta_run, signals=signals, **fields)
 
     try:
         while k < len(times):

@@ -166,10 +166,12 @@ class ShapingProblem:
         """Pre-shaped torques tau_0 + w sum_h a_h p_h at the samples (eq. 17), (K, N), N m."""
         return self.tau_rigid + self.basis.correction(self.t, self.coefficients(x))
 
-    def simulate(self, arm: ArmModel, x, *, data=None) -> RunResult:
-        """The open-loop run under ``torques(x)``, no disturbances, sampled on ``t``; ``data`` as in ``simulate``."""
+    def simulate(self, arm: ArmModel, x, *, data=None, signals: bool = True) -> RunResult:
+        """The open-loop run under ``torques(x)``, no disturbances, sampled on ``t``; ``data``, ``signals`` as in ``simulate``."""
         table = TorqueTable(self.t, self.torques(x))
-        return simulate(arm, table, duration=self.t[-1], output_dt=self.output_dt, stepping=self.stepping, data=data)
+        return simulate(
+            arm, table, duration=self.t[-1], output_dt=self.output_dt, stepping=self.stepping, data=data, signals=signals
+        )
 
     def residual_scale(self) -> np.ndarray:
         """sqrt(R w_k / 2) per sample and link-end coordinate, (K, 2N): r = scale (x - x_d)."""
@@ -221,7 +223,7 @@ class ShapingProblem:
 
         Raises ``SimulationDiverged`` if the run diverges, ``KeyboardInterrupt`` if it was interrupted.
         """
-        run = self.simulate(arm, x, data=data)
+        run = self.simulate(arm, x, data=data, signals=False)  # only the link ends count
         if run.status == "interrupted":
             raise KeyboardInterrupt
         return self.residuals_of(run.ends)
@@ -336,7 +338,9 @@ class ShapingResult(OptimizeResult):
     jacobians : int
         Gauss-Newton: linearized Jacobians computed in this run.
     trajectory, trajectory_start : RunResult or None
-        Gauss-Newton: the problem's runs at x and at the start (None otherwise).
+        Gauss-Newton: the problem's runs at x and at the start (None otherwise); the
+        search's runs come without the lab signals that need the accelerations
+        (``simulate(signals=False)``: ``RunResult.with_signals`` adds them).
     log : tuple[IterationLog, ...]
         One entry per iteration.
     wall_time_s : float

@@ -282,7 +282,7 @@ def _preshape(
         return _problem_for(problem, case_path(case, params, t_f=t_f, extension=path.extension), model)
 
     def tracks(rung: ShapingProblem, x) -> bool:
-        return _rel_tip_error(rung, rung.simulate(model, x, data=data), params.reach) <= CONTINUATION_ERROR
+        return _rel_tip_error(rung, rung.simulate(model, x, data=data, signals=False), params.reach) <= CONTINUATION_ERROR
 
     def on_track(rung: ShapingProblem, res: ShapingResult, cost_kept: float) -> bool:
         if res.cost <= CONTINUATION_GROWTH * cost_kept:
@@ -290,7 +290,7 @@ def _preshape(
         if not np.isfinite(res.cost):
             return False
         run = res.get("trajectory")
-        run = rung.simulate(model, res.x, data=data) if run is None else run
+        run = rung.simulate(model, res.x, data=data, signals=False) if run is None else run
         return _rel_tip_error(rung, run, params.reach) <= CONTINUATION_ON_TRACK
 
     def search(rung: ShapingProblem, x0, *, tolerance: float, checkpoint: Path | None, start_run=None) -> ShapingResult:
@@ -425,7 +425,7 @@ def _simulate_runs(
     t, motor = problem.t, model.motor_v
     data = model.create_data() if data is None else data
     meta = {"case": path.kind, "t_f": path.t_f, "extension": path.extension}
-    open_run = problem.simulate(model, x, data=data) if open_run is None else open_run
+    open_run = problem.simulate(model, x, data=data) if open_run is None else open_run.with_signals(model, data)
     shaping = {"tau_rigid": problem.tau_rigid, "coefficients": problem.coefficients(x), "basis": problem.basis.name}
     open_loop = open_run.replace(ends_desired=problem.ends_desired, meta={**open_run.meta, **meta, "run": "open_loop", **shaping})
     # eq. 19: the desired joint path is the off-line (open-loop) run with the optimal torques

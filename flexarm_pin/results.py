@@ -81,13 +81,15 @@ class RunResult:
         a: np.ndarray | None = None,
         desired=None,
         data: pin.Data | None = None,
+        signals: bool = True,
         **fields,
     ) -> RunResult:
         """A run of ``arm`` from its samples; link ends and the lab signals (``sensors``) by the
         model's kinematics.
 
-        ``a`` (K, nv) are the joint accelerations (without them: no deflection and tip
-        acceleration); ``desired`` is a ``trajectories.TipPath`` (its ``ends_desired`` at
+        ``a`` (K, nv) are the joint accelerations (without them, or with ``signals`` False:
+        no deflection and tip acceleration, which ``with_signals`` adds later from ``a``);
+        ``desired`` is a ``trajectories.TipPath`` (its ``ends_desired`` at
         ``t``), or None; ``data`` is scratch space (``ArmModel.create_data``); further
         keyword arguments are fields (``status``, ``n_steps``, ``meta``, ...).  ``meta``
         gets the run's ``provenance``, with the integrator settings it holds.
@@ -97,7 +99,7 @@ class RunResult:
         meta = dict(fields.pop("meta", {}))
         meta["provenance"] = provenance(integrator={k: meta[k] for k in INTEGRATOR_KEYS if k in meta})
         data = arm.create_data() if data is None else data
-        deflection, tip_acceleration = (None, None) if a is None else kinematic_signals(arm, q, v, a, data)
+        deflection, tip_acceleration = (None, None) if a is None or not signals else kinematic_signals(arm, q, v, a, data)
 
         return cls(
             t=t,
@@ -117,6 +119,16 @@ class RunResult:
             tip_acceleration=tip_acceleration,
             **fields,
         )
+
+    def with_signals(self, arm: ArmModel, data: pin.Data | None = None) -> RunResult:
+        """The run with ``deflection`` and ``tip_acceleration`` from its ``a`` (of ``arm``, the run's arm),
+        as ``from_samples`` computes them; itself if it has them or has no ``a``."""
+        if self.a is None or (self.deflection is not None and self.tip_acceleration is not None):
+            return self
+        if arm.urdf != self.urdf:
+            raise ValueError("arm is not the run's arm (their URDFs differ)")
+        deflection, tip_acceleration = kinematic_signals(arm, self.q, self.v, self.a, data)
+        return self.replace(deflection=deflection, tip_acceleration=tip_acceleration)
 
     @property
     def tip(self) -> np.ndarray:

@@ -267,3 +267,25 @@ def test_stick_slip_at_random_low_torques_within_the_tolerance_bound(seed):
     for tol in (5e-6, 1e-7):
         run = simulate(arm, control, duration=1.0, disturbances=dist, output_dt=0.01, stepping=Adaptive(tol=tol))
         assert np.max(np.linalg.norm(run.ends - ref.ends, axis=-1)) < 20 * tol
+
+
+def test_a_run_without_its_lab_signals_gets_the_same_ones_later():
+    """simulate(signals=False) leaves deflection and tip acceleration out; with_signals adds exactly those of a full run."""
+    from flexarm_pin.stepping import Fixed
+
+    arm = ArmModel.from_params(paper_arm(segments=4))
+    t = np.linspace(0.0, 0.3, 31)
+    table = TorqueTable(t, np.stack([0.5 * np.sin(20 * t), -0.2 * np.sin(30 * t)], axis=1))
+    kw = dict(duration=0.3, output_dt=0.01, stepping=Fixed(2e-3, order=2))
+    full = simulate(arm, table, **kw)
+    bare = simulate(arm, table, **kw, signals=False)
+    assert bare.deflection is None and bare.tip_acceleration is None and full.deflection is not None
+    np.testing.assert_array_equal(bare.ends, full.ends)
+    np.testing.assert_array_equal(bare.a, full.a)
+    added = bare.with_signals(arm)
+    np.testing.assert_array_equal(added.deflection, full.deflection)
+    np.testing.assert_array_equal(added.tip_acceleration, full.tip_acceleration)
+    assert full.with_signals(arm) is full
+    other = ArmModel.from_params(paper_arm(segments=3))
+    with pytest.raises(ValueError, match="not the run's arm"):
+        bare.with_signals(other)
