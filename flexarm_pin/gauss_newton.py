@@ -19,7 +19,7 @@ from scipy.optimize import OptimizeResult, nnls
 from .control import TorqueTable
 from .integrate import SimulationDiverged, simulate
 from .model import ArmModel
-from .optimize import TORQUE_SLACK, ShapingProblem, _Tracker
+from .optimize import TORQUE_SLACK, ShapingProblem, Tracker
 from .params import ArmParams
 from .results import RunResult
 from .sensitivity import end_sensitivities
@@ -175,7 +175,7 @@ class _Model:
     """
 
     def __init__(
-        self, problem: ShapingProblem, cheap: ShapingProblem | None, arm: ArmModel, tracker: _Tracker, data=None, known=None
+        self, problem: ShapingProblem, cheap: ShapingProblem | None, arm: ArmModel, tracker: Tracker, data=None, known=None
     ):
         self.problem, self.cheap, self.arm, self.tracker = problem, cheap, arm, tracker
         self.data = arm.create_data() if data is None else data  # large: DATA_BYTES_PER_NV3 nv^3 bytes
@@ -238,7 +238,7 @@ class _Model:
         return run
 
 
-def _gauss_newton(problem, model: _Model, tracker: _Tracker, x0, max_nfev: int, tolerance: float, linearization: Linearization):
+def _gauss_newton(problem, model: _Model, tracker: Tracker, x0, max_nfev: int, tolerance: float, linearization: Linearization):
     """Levenberg-Marquardt on linearized Jacobians (refreshed, Broyden-updated in between) and model residuals.
 
     The iterations run on ``model`` (a cheap fixed-step problem shifted onto the

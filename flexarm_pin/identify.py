@@ -35,7 +35,7 @@ from .identify_prefit import modal_prefit, prefit_start
 from .identify_statistics import noise_level
 from .integrate import SimulationDiverged, simulate
 from .model import ArmModel
-from .optimize import IterationLog, _Evaluator, _least_squares, _resume, _Tracker
+from .optimize import Evaluator, IterationLog, Tracker, resume, trust_region
 from .params import ArmParams
 from .prescribed import AngleTable, PrescribedMotion
 from .records import window_slice
@@ -259,17 +259,17 @@ def fit(
     prefit = modal_prefit(problem) if spec.prefit == "modal" and z0 is None else {"applied": False, "reason": "off"}
     start = prefit_start(problem, prefit) if z0 is None else np.asarray(z0, dtype=float)
     lower, upper = problem.bounds
-    tracker = _Tracker(problem, "identify", checkpoint, progress, start)
-    _resume(tracker)
+    tracker = Tracker(problem, "identify", checkpoint, progress, start)
+    resume(tracker)
     tracker.start = time.perf_counter()
-    evaluator = _Evaluator(problem, spec.workers)
+    evaluator = Evaluator(problem, spec.workers)
     res = None
     try:
         try:
             evaluator.residuals(np.clip(tracker.x_best, lower, upper))
         except SimulationDiverged as e:
             raise ValueError(diverged_message(e)) from e
-        res = _least_squares(
+        res = trust_region(
             problem, evaluator, tracker, np.clip(tracker.x_best, lower, upper), spec.max_evaluations, spec.tolerance,
             bounds=(lower, upper),
         )  # fmt: skip

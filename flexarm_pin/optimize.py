@@ -277,7 +277,7 @@ def check_max_torque(max_torque, n_motors: int) -> np.ndarray | None:
 
 
 class ResidualProblem(Protocol):
-    """What ``_Evaluator`` and ``_Tracker`` need of a least-squares problem (``ShapingProblem``,
+    """What ``Evaluator`` and ``Tracker`` need of a least-squares problem (``ShapingProblem``,
     ``identify.IdentifyProblem``): residuals r(x), their finite-difference steps, a fingerprint."""
 
     @property
@@ -349,7 +349,7 @@ class ShapingResult(OptimizeResult):
 
 
 @dataclass
-class _Tracker:
+class Tracker:
     """Counts simulations, keeps the best point and the log, writes checkpoints."""
 
     problem: ResidualProblem
@@ -395,7 +395,7 @@ class _Tracker:
             self.progress(entry)
 
 
-def _resume(tracker: _Tracker) -> None:
+def resume(tracker: Tracker) -> None:
     """Load ``tracker.checkpoint`` into the tracker if it exists; a foreign one is a ValueError."""
     path = tracker.checkpoint
     if path is None or not path.exists():
@@ -432,7 +432,7 @@ def _worker_residuals(x: np.ndarray) -> np.ndarray:
     return problem.evaluate(workspace, x)
 
 
-class _Evaluator:
+class Evaluator:
     """Residuals and their forward-difference Jacobian; columns in worker processes if any.
 
     ``workspace`` is this process's scratch space (``problem.workspace()`` if omitted).
@@ -581,8 +581,8 @@ def optimize_shaping(
     if arm.urdf != problem.urdf:
         raise ValueError("arm is not the problem's arm (their URDFs differ)")
     n = problem.n_parameters
-    tracker = _Tracker(problem, method, None if checkpoint is None else Path(checkpoint), progress, _checked_x0(problem, x0))
-    _resume(tracker)
+    tracker = Tracker(problem, method, None if checkpoint is None else Path(checkpoint), progress, _checked_x0(problem, x0))
+    resume(tracker)
     x_start = tracker.x_best
     tracker.start = time.perf_counter()
     scipy_result = None
@@ -598,10 +598,10 @@ def optimize_shaping(
             pass
     else:
         workers = workers if method == "least_squares" else 0
-        evaluator = _Evaluator(problem, workers, workspace=problem.workspace(arm))
+        evaluator = Evaluator(problem, workers, workspace=problem.workspace(arm))
         try:
             if method == "least_squares":
-                scipy_result = _least_squares(problem, evaluator, tracker, x_start, max_evaluations or LS_EVALUATIONS, tolerance)
+                scipy_result = trust_region(problem, evaluator, tracker, x_start, max_evaluations or LS_EVALUATIONS, tolerance)
             else:
                 scipy_result = _nelder_mead(problem, evaluator, tracker, x_start, max_evaluations or 300 * n, tolerance)
         except KeyboardInterrupt:
@@ -636,8 +636,8 @@ def optimize_shaping(
     )
 
 
-def _least_squares(
-    problem: ResidualProblem, evaluator: _Evaluator, tracker: _Tracker, x0, max_nfev: int, tolerance: float, *, bounds=None
+def trust_region(
+    problem: ResidualProblem, evaluator: Evaluator, tracker: Tracker, x0, max_nfev: int, tolerance: float, *, bounds=None
 ):
     """scipy's trust-region reflective least squares on the evaluator's residuals, every evaluation tracked."""
 
@@ -669,7 +669,7 @@ def _least_squares(
     )
 
 
-def _nelder_mead(problem, evaluator: _Evaluator, tracker: _Tracker, x0, maxfev: int, tolerance: float):
+def _nelder_mead(problem, evaluator: Evaluator, tracker: Tracker, x0, maxfev: int, tolerance: float):
     def cost(x):
         try:
             r = evaluator.residuals(x)

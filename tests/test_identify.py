@@ -390,7 +390,7 @@ def test_the_discretization_check_predicts_how_far_the_fixed_steps_move_the_fit(
 
 
 def test_the_parallel_jacobian_is_the_serial_one_and_matches_central_differences(tmp_path):
-    from flexarm_pin.optimize import _Evaluator
+    from flexarm_pin.optimize import Evaluator
 
     true = rigid_flexible(segments=3)
     config, _ = write_rig(
@@ -399,7 +399,7 @@ def test_the_parallel_jacobian_is_the_serial_one_and_matches_central_differences
     )  # fmt: skip
     problem = IdentifyProblem.from_spec(load_identify(config))
     z = problem.z_start
-    serial, parallel = _Evaluator(problem, 0), _Evaluator(problem, 2)
+    serial, parallel = Evaluator(problem, 0), Evaluator(problem, 2)
     try:
         jac = serial.jacobian(z)
         np.testing.assert_array_equal(parallel.jacobian(z), jac)  # the same runs in other processes

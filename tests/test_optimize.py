@@ -50,11 +50,11 @@ def test_problem_grid_torques_and_rigid_start(arm, problem):
 
 
 def test_parallel_fd_jacobian_matches_a_direct_difference(arm, problem):
-    from flexarm_pin.optimize import _Evaluator
+    from flexarm_pin.optimize import Evaluator
 
     x = np.array([0.5, -0.2, 0.1, 0.05, 0.3, -0.1])
-    serial = _Evaluator(problem, 0, workspace=problem.workspace(arm))
-    parallel = _Evaluator(problem, 2, workspace=problem.workspace(arm))
+    serial = Evaluator(problem, 0, workspace=problem.workspace(arm))
+    parallel = Evaluator(problem, 2, workspace=problem.workspace(arm))
     try:
         jac = serial.jacobian(x)
         np.testing.assert_array_equal(parallel.jacobian(x), jac)  # same simulations, same numbers
@@ -152,13 +152,13 @@ def test_on_a_hard_case_the_result_is_never_worse_than_its_start_and_says_if_it_
     path = linear_path(0.5, 0.5, t_f=0.4, extension=0.4)
     hard = ShapingProblem.from_path(arm, path, make_basis("legendre", degree=4, t_f=0.4), output_dt=4e-3)
     seen = []
-    evaluated = optimize._Tracker.evaluated
+    evaluated = optimize.Tracker.evaluated
 
     def spy(self, x, cost, *rest):
         seen.append(cost)
         evaluated(self, x, cost, *rest)
 
-    monkeypatch.setattr(optimize._Tracker, "evaluated", spy)
+    monkeypatch.setattr(optimize.Tracker, "evaluated", spy)
 
     def run(x0, budget):
         seen.clear()
