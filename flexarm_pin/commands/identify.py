@@ -12,6 +12,7 @@ from pathlib import Path
 
 from ..identify_config import load_identify
 from ..identify_outputs import CHECKPOINT, identify_to_dir
+from .common import check_output_dir, progress_lines, resume_hint
 
 HELP = "fit the arm's parameters (EI, damping, payload, sensor gains) to measured records"
 
@@ -23,16 +24,10 @@ def configure(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    if args.output.exists() and not args.output.is_dir():
-        raise ValueError(f"output {args.output} exists and is not a directory")
+    check_output_dir(args.output)
     spec = load_identify(args.config)
-    say = None if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
-    try:
-        summary = identify_to_dir(spec, args.output, progress=say)
-    except KeyboardInterrupt:
-        if (args.output / CHECKPOINT).exists():
-            print(f"flexarm identify: rerun the same command to resume from {args.output / CHECKPOINT}", file=sys.stderr)
-        raise
+    with resume_hint("identify", args.output / CHECKPOINT):
+        summary = identify_to_dir(spec, args.output, progress=progress_lines(args.quiet))
     for line in summary["warnings"]:
         print(f"warning: {line}", file=sys.stderr)
     values = ", ".join(

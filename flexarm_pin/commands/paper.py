@@ -16,6 +16,7 @@ from ..config import load_arm, with_segments
 from ..optimize import METHODS
 from ..paper import CASES, CHECKPOINT, run_case
 from ..shaping import BASES
+from .common import check_output_dir, progress_lines, resume_hint
 from .generate import parse_segments
 
 HELP = "run a paper case end to end: optimal pre-shaping, PD with friction and cogging, plain-PD baseline"
@@ -43,10 +44,9 @@ def run(args: argparse.Namespace) -> int:
     arm = load_arm(args.arm)
     if args.segments is not None:
         arm = with_segments(arm, segments=parse_segments(args.segments))
-    if args.output.exists() and not args.output.is_dir():
-        raise ValueError(f"output {args.output} exists and is not a directory")
+    check_output_dir(args.output)
     max_torque = None if args.max_torque is None else parse_torques(args.max_torque)
-    try:
+    with resume_hint("paper", args.output / CHECKPOINT):
         summary = run_case(
             args.case,
             arm=arm,
@@ -59,12 +59,8 @@ def run(args: argparse.Namespace) -> int:
             max_torque=max_torque,
             workers=args.workers,
             out_dir=args.output,
-            progress=None if args.quiet else lambda line: print(line, file=sys.stderr, flush=True),
+            progress=progress_lines(args.quiet),
         )
-    except KeyboardInterrupt:
-        if (args.output / CHECKPOINT).exists():
-            print(f"flexarm paper: rerun the same command to resume from {args.output / CHECKPOINT}", file=sys.stderr)
-        raise
     for line in summary["warnings"]:
         print(f"warning: {line}", file=sys.stderr)
     if summary["max_rel_tip_error_preshaped_pd"] is None:

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..results import RunResult
+from .common import check_output_dir
 
 HELP = "plot a run: tip path, stroboscopic shapes, motor angles, deflections, torques (PNG)"
 
@@ -16,8 +17,7 @@ def configure(p) -> None:
 
 
 def run(args) -> int:
-    if args.output.exists() and not args.output.is_dir():
-        raise ValueError(f"output {args.output} exists and is not a directory")
+    check_output_dir(args.output)
     if args.shapes < 2:
         raise ValueError(f"--shapes must be at least 2, got {args.shapes}")
     run_result = RunResult.load(args.run)

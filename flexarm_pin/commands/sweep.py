@@ -9,10 +9,10 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from pathlib import Path
 
 from ..sweep import load_study, run_study
+from .common import check_output_dir, progress_lines
 
 HELP = "run a parameter sweep or Monte Carlo study (simulate or the paper's pipeline at every point) on Dask"
 
@@ -37,15 +37,18 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError("give --scheduler or --workers, not both (an existing cluster has its own workers)")
     if args.workers is not None and args.workers < 1:
         raise ValueError(f"--workers must be at least 1, got {args.workers}")
-    if args.output.exists() and not args.output.is_dir():
-        raise ValueError(f"output {args.output} exists and is not a directory")
+    check_output_dir(args.output)
     if args.dry_run:
         for p in study.points():
             print(json.dumps({"point": p.index, "key": p.key, "values": p.values, "error": p.error}))
         return 0
-    say = None if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
     report = run_study(
-        study, args.output, scheduler=args.scheduler, workers=args.workers, retry_failed=args.retry_failed, progress=say
+        study,
+        args.output,
+        scheduler=args.scheduler,
+        workers=args.workers,
+        retry_failed=args.retry_failed,
+        progress=progress_lines(args.quiet),
     )
     print(
         f"{study.name}: {report.total} points, {report.computed} computed, {report.reused} reused, "

@@ -1,0 +1,30 @@
+"""What the commands share: the output directory's check, progress lines, the resume hint after Ctrl-C."""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from pathlib import Path
+
+
+def check_output_dir(path: Path) -> None:
+    """An output directory may be new or an existing directory, not a file (ValueError naming it)."""
+    if path.exists() and not path.is_dir():
+        raise ValueError(f"output {path} exists and is not a directory")
+
+
+def progress_lines(quiet: bool) -> Callable[[str], None] | None:
+    """Progress lines to stderr, or None with ``--quiet``."""
+    return None if quiet else (lambda line: print(line, file=sys.stderr, flush=True))
+
+
+@contextmanager
+def resume_hint(command: str, checkpoint: Path) -> Iterator[None]:
+    """On Ctrl-C, tell the user how to resume from ``checkpoint`` if the run wrote one, then re-raise."""
+    try:
+        yield
+    except KeyboardInterrupt:
+        if checkpoint.exists():
+            print(f"flexarm {command}: rerun the same command to resume from {checkpoint}", file=sys.stderr)
+        raise
