@@ -20,7 +20,7 @@ of ~K_D / 1e-7 kg m^2 ~ 1e-7 s; implicit, it is unconditionally stable.
 from __future__ import annotations
 
 from bisect import bisect_right
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
 
@@ -56,19 +56,22 @@ def _parts(controller: Controller) -> tuple[Controller, ...]:
 class _Linear:
     """Piecewise-linear interpolation of columns on a grid: values[k] + (t - grid[k]) slope[k].
 
-    Called once per integration step, so kept to a bisection and two vector operations.
+    Called at every integration step and output sample, so kept to a bisection and float
+    arithmetic on Python lists (the same IEEE operations as numpy's, without its per-call cost).
     """
 
     def __init__(self, grid: np.ndarray, *columns: np.ndarray):
         self.grid = grid.tolist()
+        self.first, self.last = self.grid[0], self.grid[-1]  # s
         self.columns = columns
         self.slopes = tuple(np.diff(c, axis=0) / np.diff(grid)[:, None] for c in columns)
+        self._rows = tuple((c.tolist(), s.tolist()) for c, s in zip(self.columns, self.slopes, strict=True))
 
     def __call__(self, t: float) -> list[np.ndarray]:
         """The columns at grid[0] <= t <= grid[-1]."""
         k = min(bisect_right(self.grid, t) - 1, len(self.grid) - 2)
-        dt = t - self.grid[k]
-        return [c[k] + dt * s[k] for c, s in zip(self.columns, self.slopes, strict=True)]
+        dt = float(t) - self.grid[k]
+        return [np.array([x + dt * y for x, y in zip(c[k], s[k], strict=True)]) for c, s in self._rows]
 
 
 def _check_table(t, columns: dict[str, object], owner: str) -> tuple[np.ndarray, list[np.ndarray]]:
@@ -116,11 +119,12 @@ class TorqueTable(Summable):
         return self.tau.shape[1]
 
     def __call__(self, t: float, q=None, v=None) -> np.ndarray:
-        if t > self.t[-1] and self.after_end == "hold":
-            return self.tau[-1].copy()
-        if t < self.t[0] or t > self.t[-1]:
+        interp = self._interp
+        if t > interp.last:
+            return self.tau[-1].copy() if self.after_end == "hold" else np.zeros(self.n_motors)
+        if t < interp.first:
             return np.zeros(self.n_motors)
-        return self._interp(t)[0]
+        return interp(t)[0]
 
     def feedback_gains(self) -> None:
         """None: open loop, no feedback for the implicit step."""
@@ -167,7 +171,8 @@ class JointReference:
 
     def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """(theta_d, dtheta_d) at time t (s), each (N,)."""
-        theta, dtheta = self._interp(min(max(t, self.t[0]), self.t[-1]))
+        interp = self._interp
+        theta, dtheta = interp(min(max(t, interp.first), interp.last))
         return theta, dtheta
 
 
@@ -230,11 +235,13 @@ class ControllerSum(Summable):
     """u = sum of the parts' outputs, e.g. feedforward plus feedback (eq. 19)."""
 
     parts: tuple[Controller, ...]
+    _versioned: tuple = field(init=False, repr=False)  # the parts whose gains can change (read at every step)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "parts", tuple(self.parts))
         if not self.parts:
             raise ValueError("a controller sum needs at least one part")
+        object.__setattr__(self, "_versioned", tuple(p for p in self.parts if hasattr(p, "gains_version")))
 
     def __call__(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         return np.asarray(sum(part(t, q, v) for part in self.parts))  # parts is not empty: an array
@@ -252,7 +259,7 @@ class ControllerSum(Summable):
     @property
     def gains_version(self) -> int:
         """Changes whenever a part's feedback gains change (``FiniteDifferenceGains``)."""
-        return sum(getattr(p, "gains_version", 0) for p in self.parts)
+        return sum(p.gains_version for p in self._versioned)
 
 
 REFRESH_CALLS = 8  # controller calls between two finite-difference estimates of its motor feedback

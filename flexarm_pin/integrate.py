@@ -231,20 +231,20 @@ class _Sampler:
 
     def record(self, q, v, z, u, a):
         k = self.count
-        t = self.t[k]
-        if not (np.all(np.isfinite(v)) and np.all(np.isfinite(q)) and np.all(np.isfinite(z))):
-            raise SimulationDiverged(t, "non-finite state")
-        if np.max(np.abs(v)) > MAX_RATE:
+        found = kernels.record_sample(k, q, v, z, a, self.q, self.v, self.z, self.a, MAX_RATE)  # checks, then copies
+        if found == kernels.NON_FINITE:
+            raise SimulationDiverged(self.t[k], "non-finite state")
+        if found == kernels.RUNAWAY:
             raise SimulationDiverged(
-                t,
+                self.t[k],
                 f"a joint rate exceeds {MAX_RATE:g} rad/s "
                 "(the input drives the arm to runaway: check its size, and its feedback's sign and gains)",
             )
-        self.q[k], self.v[k], self.z[k], self.u[k], self.a[k] = q, v, z, u, a
+        self.u[k] = u
         self.count += 1
         if self.progress is not None and time.perf_counter() - self._last_report > 0.5:
             self._last_report = time.perf_counter()
-            self.progress(t, self.duration)
+            self.progress(self.t[k], self.duration)
 
     def result(self, arm: ArmModel, data: pin.Data, **fields) -> RunResult:
         k = self.count
@@ -256,16 +256,6 @@ class _Sampler:
 ERROR_CONSTANTS = {1: 1.0 / 2.0, 2: 2.0 / 9.0, 3: 3.0 / 22.0}  # |C_{k+1}| of BDF-k
 
 
-def _extrapolation_weights(t1: float, nodes: np.ndarray) -> np.ndarray:
-    """Lagrange weights of the polynomial through ``nodes`` evaluated at t1."""
-    w = np.ones(len(nodes))
-    for j, tj in enumerate(nodes):
-        for m, tm in enumerate(nodes):
-            if m != j:
-                w[j] *= (t1 - tm) / (tj - tm)
-    return w
-
-
 class ImexBdf:
     """Linearly implicit variable-step BDF stepper of order 1-3 (see the module docstring).
 
@@ -274,6 +264,7 @@ class ImexBdf:
     tip error estimate (m); ``accept`` takes it.  The order ramps up over the first steps.
     ``prescribed`` motors follow their motion exactly (module docstring); the accelerations
     and drive torques of the accepted states are kept for the output samples (``sample``).
+    A step allocates nothing: its candidate lives in a buffer that the next step overwrites.
     """
 
     def __init__(
@@ -323,8 +314,11 @@ class ImexBdf:
         self.A = np.zeros((order + 1, nv))  # accelerations of the accepted states, rows as T
         self.D = np.zeros((order + 1, self.driven.size))  # drive torques of the accepted states, rows as T
         self._a1, self._drive1 = np.zeros(nv), np.zeros(self.driven.size)  # of the last candidate
-        self._T_scratch = np.zeros(order + 1)  # kernels.push shifts a time row along with A and D
         self._u = np.zeros(arm.n_motors)  # commanded torques of a step with driven motors
+        self._yb = np.empty(size)  # the last candidate y1, which ``step`` returns
+        self._qh, self._vh = self._yh[:nv], self._yh[nv : 2 * nv]  # the extrapolation's angles and rates, views
+        self._friction_on = disturbances.friction is not None
+        self._w = np.empty(order + 1)  # interpolation weights of ``sample``
 
     def reset(self, t0: float, q, v, z, a=None, drive=None) -> None:
         """Start at (q, v, z); a (nv,) and drive (n,) are the outputs there (zeros if omitted;
@@ -341,10 +335,9 @@ class ImexBdf:
         return float(self.T[0])
 
     def accept(self, t1: float, y1: np.ndarray) -> None:
-        kernels.push(self.T, self.Y, t1, y1)
-        kernels.push(self._T_scratch, self.A, t1, self._a1)
-        kernels.push(self._T_scratch, self.D, t1, self._drive1)
-        self.count = min(self.count + 1, self.order + 1)
+        kernels.push_history(self.T, self.Y, self.A, self.D, t1, y1, self._a1, self._drive1)
+        if self.count <= self.order:
+            self.count += 1
 
     @property
     def current_order(self) -> int:
@@ -361,8 +354,8 @@ class ImexBdf:
         """
         nv = self.nv
         t1 = self.T[0] + h
-        k = self.current_order
-        yb, yh = np.empty(self.Y.shape[1]), self._yh
+        k = max(1, min(self.order, self.count - 1))  # current_order
+        yb, yh, qh, vh = self._yb, self._yh, self._qh, self._vh
         g = kernels.predict(self.T, self.Y, k, t1, yb, yh)
         driven, dv, prescribed = self.driven, self._driven_v, self.prescribed
         version = getattr(controller, "gains_version", 0)  # estimated gains change during a run
@@ -371,12 +364,12 @@ class ImexBdf:
             self._kp, self._kd = feedback_gains(controller, self.arm)
             self._kp[driven] = self._kd[driven] = 0.0  # the drive holds the driven motors, not the feedback
         if prescribed is None:
-            u = np.asarray(controller(t1, yh[:nv], yh[nv : 2 * nv]), dtype=float)
+            u = np.asarray(controller(t1, qh, vh), dtype=float)
         else:  # the driven joints are known at t1: linearize there, not at their extrapolation
             exact = prescribed.at(t1)
             u = self._u
             hold_driven(exact, dv, driven, nv, yh, u)  # the controller sees the driven joints where they are
-            u[:] = controller(t1, yh[:nv], yh[nv : 2 * nv])
+            u[:] = controller(t1, qh, vh)
             hold_driven(exact, dv, driven, nv, yh, u)  # and its torques on them give way to the drive's
         rhs, diag, z10, sigma = self._rhs, self._diag, self._z10, self._sigma
         kernels.stiff_terms(
@@ -387,13 +380,12 @@ class ImexBdf:
         if prescribed is not None:
             lock_driven(exact, dv, self._lock, diag, rhs)
         self.model.armature = diag
-        a = pin.aba(self.model, self.data, yh[:nv], yh[nv : 2 * nv], rhs)
-        self._a1[:] = a
+        a = self._a1
+        a[:] = pin.aba(self.model, self.data, qh, vh, rhs)
         m = k + 1 if self.count > k else 0
         deviation = kernels.correct(
-            yb, a, g, self.motor, z10, sigma, self.friction is not None, self.T, self.Y, m, t1, self.weights, h,
-            FRICTION_WEIGHT,
-        )  # fmt: skip
+            yb, a, g, self.motor, z10, sigma, self._friction_on, self.T, self.Y, m, t1, self.weights, h, FRICTION_WEIGHT
+        )
         if m == 0:  # the first step: implicit Euler against explicit Euler from the initial state
             deviation = self._first_step_deviation(yb, h, controller)
         if prescribed is not None:  # given, not integrated (their error weight is zero)
@@ -429,10 +421,11 @@ class ImexBdf:
 
     def sample(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """State (2 nv + N,), joint accelerations (nv,) and drive torques (n,) at t in [t_{n-1}, t_n],
-        from the polynomials through the last k + 1 accepted steps (at t_n: the step's own)."""
+        from the polynomials through the last k + 1 accepted steps (at t_n: the step's own); new arrays."""
         m = min(self.current_order + 1, self.count)
-        w = _extrapolation_weights(t, self.T[:m])
-        return w @ self.Y[:m], w @ self.A[:m], w @ self.D[:m]
+        w = self._w[:m]
+        kernels.lagrange_weights(t, self.T, m, w)
+        return w @ self.Y[:m], w @ self.A[:m], w @ self.D[:m] if self.D.shape[1] else np.zeros(0)
 
 
 def _lever_arms(arm: ArmModel, data: pin.Data) -> np.ndarray:
@@ -577,6 +570,7 @@ def simulate(
     status = "ok"
     k = 1
     t_end = times[-1]
+    sample_t, n_samples = times.tolist(), len(times)  # floats: a numpy scalar costs a lookup per use
     wall0 = time.perf_counter()
     watch = _StallWatch(dt)  # adaptive steps only: fixed ones cannot shrink
 
@@ -586,7 +580,7 @@ def simulate(
         return sampler.result(arm, data, desired=desired, step_times=np.array(accepted), meta=meta_run, signals=signals, **fields)
 
     try:
-        while k < len(times):
+        while k < n_samples:
             if tol is None:
                 h_try = h
             else:
@@ -609,23 +603,24 @@ def simulate(
                     continue
                 h = min(dt, h_try * factor)
             t1 = stepper.time + h_try
-            if tol is None and abs(t1 - times[k]) < 1e-9 * output_dt:
-                t1 = times[k]
+            if tol is None and abs(t1 - sample_t[k]) < 1e-9 * output_dt:
+                t1 = sample_t[k]
             stepper.accept(t1, y1)
             accepted.append(t1)
             steps += 1
             if tol is not None:
                 watch.accepted(t1, h_try, y1[nv : 2 * nv])
-            while k < len(times) and times[k] <= t1 + 1e-12 * output_dt:
-                if times[k] >= t1:
+            while k < n_samples and sample_t[k] <= t1 + 1e-12 * output_dt:
+                tk = sample_t[k]
+                if tk >= t1:
                     y, ak, drive = y1, stepper.A[0], stepper.D[0]
                 else:
-                    y, ak, drive = stepper.sample(times[k])
+                    y, ak, drive = stepper.sample(tk)
                     if prescribed is not None:  # between steps the driven joints are known exactly
                         dv = arm.motor_v[driven]
-                        y[dv], y[nv + dv], ak[dv] = prescribed.at(times[k])
+                        y[dv], y[nv + dv], ak[dv] = prescribed.at(tk)
                 qk, vk = y[:nv], y[nv : 2 * nv]
-                uk = _with_drive(np.asarray(controller(times[k], qk, vk), dtype=float), driven, drive)
+                uk = _with_drive(np.asarray(controller(tk, qk, vk), dtype=float), driven, drive)
                 sampler.record(qk, vk, y[2 * nv :], uk, ak)
                 k += 1
     except KeyboardInterrupt:

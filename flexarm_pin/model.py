@@ -231,9 +231,26 @@ class ArmModel:
 
     @cached_property
     def _straight(self) -> tuple[np.ndarray, np.ndarray]:
-        """``nodes`` and ``ends`` of the straight arm (``neutral``), on one scratch Data, freed after."""
-        data = self.create_data()
-        return self.nodes(self.neutral(), data), self.ends(self.neutral(), data)
+        """``nodes`` and ``ends`` of the straight arm (``neutral``), without a Data (one is 0.27 GB at nv = 198).
+
+        At q = 0 every joint's own motion is the identity, so each joint's placement is its
+        parent's times its ``jointPlacements`` entry, and a frame's its joint's times the
+        frame's placement: the products ``forwardKinematics`` and ``updateFramePlacement``
+        form (``tests/test_api.py`` checks them equal).
+        """
+        model = self.model
+        placements = [pin.SE3.Identity()]  # of the joints, universe first
+        nodes = np.empty((self.nv + len(self.end_frames[-1:]), 3))
+        for j in range(1, model.njoints):
+            parent = model.parents[j]
+            placement = model.jointPlacements[j] if parent == 0 else placements[parent] * model.jointPlacements[j]
+            placements.append(placement)
+            nodes[model.joints[j].idx_v] = placement.translation
+        frames = [model.frames[f] for f in self.end_frames]
+        ends = np.array([(placements[f.parentJoint] * f.placement).translation[:2] for f in frames]).reshape(-1, 2)
+        if frames:
+            nodes[-1] = (placements[frames[-1].parentJoint] * frames[-1].placement).translation
+        return nodes, ends
 
     @cached_property
     def reach(self) -> float:

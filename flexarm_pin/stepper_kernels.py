@@ -162,6 +162,60 @@ def push(T, Y, t1, y1):
         Y[0, i] = y1[i]
 
 
+@njit(cache=True)
+def push_history(T, Y, A, D, t1, y1, a1, drive1):
+    """``push`` of (t1, y1) onto (T, Y), a1 onto the accelerations A and drive1 onto the drive torques D
+    (rows as T), in one call: what ``ImexBdf.accept`` does per accepted step."""
+    for j in range(T.shape[0] - 1, 0, -1):
+        T[j] = T[j - 1]
+        for i in range(Y.shape[1]):
+            Y[j, i] = Y[j - 1, i]
+        for i in range(A.shape[1]):
+            A[j, i] = A[j - 1, i]
+        for i in range(D.shape[1]):
+            D[j, i] = D[j - 1, i]
+    T[0] = t1
+    for i in range(Y.shape[1]):
+        Y[0, i] = y1[i]
+    for i in range(A.shape[1]):
+        A[0, i] = a1[i]
+    for i in range(D.shape[1]):
+        D[0, i] = drive1[i]
+
+
+@njit(cache=True)
+def lagrange_weights(t, T, m, out):
+    """out[:m] = weights of the polynomial through (T[0..m-1], .) evaluated at t (``_lagrange_weights``)."""
+    _lagrange_weights(t, T, m, out)
+
+
+NON_FINITE, RUNAWAY = 1, 2  # what ``record_sample`` finds wrong with a sample
+
+
+@njit(cache=True)
+def _finite(x):
+    for i in range(x.shape[0]):
+        if not math.isfinite(x[i]):
+            return False
+    return True
+
+
+@njit(cache=True)
+def record_sample(k, q, v, z, a, Q, V, Z, A, max_rate):
+    """Row k of Q, V, Z, A := q, v, z, a and 0; or, writing nothing, NON_FINITE if q, v or z is not
+    finite, else RUNAWAY if a rate |v_i| exceeds max_rate."""
+    if not (_finite(v) and _finite(q) and _finite(z)):
+        return NON_FINITE
+    for i in range(v.shape[0]):
+        if abs(v[i]) > max_rate:
+            return RUNAWAY
+    Q[k] = q
+    V[k] = v
+    Z[k] = z
+    A[k] = a
+    return 0
+
+
 def friction_vector(friction) -> np.ndarray:
     """FrictionParams (or None) as the kernel's float array."""
     if friction is None:

@@ -192,8 +192,9 @@ def test_a_measured_signal_field_is_saved_and_loaded_under_its_name(short_form, 
     assert RunResult.load(tmp_path / "s.npz").reach == run.reach  # older readers ignore the field
 
 
-def test_the_straight_arm_measures_come_from_one_scratch_data_and_belong_to_their_own_arm(monkeypatch):
-    """reach, link_lengths and gravity_torque_scale share one forward-kinematics pass per arm, never another arm's."""
+def test_the_straight_arm_measures_need_no_data_and_belong_to_their_own_arm(monkeypatch):
+    """reach, link_lengths and gravity_torque_scale come from the joint placements, equal to Pinocchio's
+    forward kinematics of the straight arm, without a Data (0.27 GB at nv = 198), never another arm's."""
     built = []
     create = ArmModel.create_data
     monkeypatch.setattr(ArmModel, "create_data", lambda self: built.append(self) or create(self))
@@ -207,4 +208,15 @@ def test_the_straight_arm_measures_come_from_one_scratch_data_and_belong_to_thei
         assert arm.reach == pytest.approx(sum(lengths), rel=1e-15)
     weight = 9.81 * sum(inertia.mass for inertia in hanging.model.inertias)
     assert hanging.gravity_torque_scale == pytest.approx(weight * 1.0, rel=1e-12)  # the straight arm's farthest node: 1 m
-    assert built == [short, long, hanging]  # one Data per arm for all three measures
+    assert built == []
+    mixed = ArmModel.from_params(
+        fa.ArmParams(links=(fa.LinkParams(rigid=True), fa.LinkParams(segments=5, discretization="second_order")))
+    )
+    for arm in (short, hanging, mixed):  # the same products as forwardKinematics: equal, not close
+        data = arm.model.createData()
+        nodes, ends = arm.nodes(arm.neutral(), data), arm.ends(arm.neutral(), data)
+        assert arm.reach == float(np.linalg.norm(nodes[-1]))
+        lengths = np.linalg.norm(np.diff(np.vstack([[0.0, 0.0], ends]), axis=0), axis=1)
+        assert arm.link_lengths == tuple(float(x) for x in lengths)
+        weight = sum(i.mass for i in arm.model.inertias) * float(np.linalg.norm(arm.model.gravity.linear[:2]))
+        assert arm.gravity_torque_scale == weight * float(np.max(np.linalg.norm(nodes[:, :2], axis=1)))
