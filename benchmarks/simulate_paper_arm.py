@@ -2,6 +2,14 @@
 
 Prints, in one run (ratios within the run are what counts on a shared machine):
 
+0. (the default run, about two minutes) the step loop's cost and memory beside an earlier commit
+   (``--against``, d358669 by default: the last before the own-rig work), both trees measured by
+   the same code in child processes of this run, alternating: for the large-deflection case below,
+   one ``pin.aba`` call, the integration's (``wall_time_s``) and the whole ``simulate`` call's
+   ABA-equivalents per simulated second and per step, without and with the lab signals
+   (``simulate(signals=False)``; the earlier commit had none), the steps, and the wall and peak
+   resident memory of a whole ``flexarm simulate`` process on that case; ratios new / old.
+   The earlier commit is checked out with ``git worktree add`` in a temporary directory, removed after;
 1. the cost of one ``pin.aba`` call on the arm;
 2. for the paper's 2 x 99 arm driven 1.5 s by the rigid-robot torque of the straight-line
    case (a torque table; deflections as in the paper's open loop), friction and cogging on:
@@ -23,19 +31,24 @@ Prints, in one run (ratios within the run are what counts on a shared machine):
 
 MuJoCo, side by side, is ``benchmarks/mujoco_compare.py``.
 
-    python benchmarks/simulate_paper_arm.py [--cache DIR] [--no-reference] [--rods 10,25,...]
-        [--stick-rods 99] [--stick-rtol 1e-7] [--stick-fast-reference] [--stick-only] [--quick]
+    python benchmarks/simulate_paper_arm.py [--against COMMIT] [--repeats 3] [--all] [--cache DIR]
+        [--no-reference] [--rods 10,25,...] [--stick-rods 99] [--stick-rtol 1e-7] [--stick-fast-reference]
+        [--stick-only] [--quick]
 
-``--quick`` computes no stick-slip reference (motions without a cached one are listed as
-such) and skips the scaling study; ``--stick-only`` runs the stick-slip family alone.
+Without flags, part 0 alone; ``--all`` adds parts 1-4 (the Radau reference takes about 20 min
+when not cached); ``--quick`` runs parts 0-3 but computes no stick-slip reference (motions
+without a cached one are listed as such); ``--stick-only`` runs the stick-slip family alone.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import subprocess
 import sys
+import tempfile
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -324,6 +337,190 @@ def scaling(rods: list[int]) -> dict:
     return {"rows": out, "fits": fits}
 
 
+ROOT = Path(__file__).resolve().parents[1]
+AGAINST = "d358669"  # the last commit before the own-rig work
+# Child code, the same for both trees: it imports the tree on its PYTHONPATH, without the editable install's
+# finder (which would map flexarm_pin.urdf_templates to this checkout's); the API differences of the earlier
+# commit (simulate's keywords, a Trajectory with ``steps``, no signals) are told apart by inspection.
+_SPEED_CHILD = """
+import sys
+sys.meta_path[:] = [f for f in sys.meta_path if "editable" not in getattr(f, "__module__", "")]
+import inspect, json, time
+import numpy as np
+import pinocchio as pin
+import flexarm_pin
+from flexarm_pin.control import TorqueTable
+from flexarm_pin.integrate import simulate
+from flexarm_pin.model import ArmModel
+from flexarm_pin.params import paper_arm
+from flexarm_pin.torques import Disturbances
+assert flexarm_pin.__file__.startswith({tree!r}), flexarm_pin.__file__
+arm = ArmModel.from_params(paper_arm())
+table = TorqueTable.from_csv({table!r})
+dist = Disturbances.paper()
+data = arm.data if hasattr(arm, "data") else arm.create_data()
+params = inspect.signature(simulate).parameters
+has_signals = "signals" in params
+def run(duration, signals):
+    kw = dict(duration=duration, disturbances=dist, output_dt={output_dt!r})
+    if has_signals:
+        kw.update(data=data, signals=signals)
+    wall, cpu = time.perf_counter(), time.process_time()
+    out = simulate(arm, table, **kw) if has_signals else simulate(arm, controller=table, **kw)
+    wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
+    steps = out.n_steps if hasattr(out, "n_steps") else out.steps
+    meta = out.meta if hasattr(out, "meta") else out.info
+    return {{"call_s": wall, "call_cpu_s": cpu, "integration_s": out.wall_time_s, "steps": steps, "rejected": meta["rejected"]}}
+def aba_seconds(repeats=300):
+    rng = np.random.default_rng(1)
+    q, v, tau = rng.normal(size=(3, arm.nv)) * 0.1
+    walls, cpus = [], []
+    for _ in range(5):
+        wall, cpu = time.perf_counter(), time.process_time()
+        for _ in range(repeats):
+            pin.aba(arm.model, data, q, v, tau)
+        walls.append((time.perf_counter() - wall) / repeats)
+        cpus.append((time.process_time() - cpu) / repeats)
+    return float(np.median(walls)), float(np.median(cpus))
+run(0.05, True)  # compile and load the kernels
+rows = []
+for signals in ((False, True) if has_signals else (False,)):
+    aba, aba_cpu = aba_seconds()  # beside each run: the load changes
+    rows.append({{"signals": signals, "aba_s": aba, "aba_cpu_s": aba_cpu, **run({duration!r}, signals)}})
+print(json.dumps({{"nv": arm.nv, "has_signals": has_signals, "rows": rows}}))
+"""
+_CLI_LAUNCHER = (
+    "import sys; sys.meta_path[:] = [f for f in sys.meta_path if 'editable' not in getattr(f, '__module__', '')]; "
+    "from flexarm_pin.cli import main; sys.exit(main(sys.argv[1:]))"
+)
+CASE_TOML = f"""[simulation]
+duration = {DURATION}
+output_dt = 0.001
+
+[input]
+torque_table = "tau.csv"
+
+[disturbances]
+friction = true
+cogging = true
+"""
+
+
+def _tree_env(tree: Path) -> dict:
+    return {**os.environ, "PYTHONPATH": str(tree), "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
+
+
+def _in_process(tree: Path, case: Path) -> dict:
+    """One child process of ``tree``: its runs of the case without and with signals, each beside an ABA timing."""
+    code = _SPEED_CHILD.format(tree=str(tree), table=str(case / "tau.csv"), output_dt=1e-3, duration=DURATION)
+    res = subprocess.run([sys.executable, "-c", code], cwd=tree, env=_tree_env(tree), capture_output=True, text=True)
+    if res.returncode != 0:
+        raise RuntimeError(f"the measurement in {tree} failed:\n{res.stderr}")
+    return json.loads(res.stdout.strip().splitlines()[-1])
+
+
+def _cli_process(tree: Path, case: Path) -> tuple[float, float]:
+    """Wall (s) and peak resident memory (MiB) of one ``flexarm simulate`` process of ``tree`` on the case."""
+    args = [sys.executable, "-c", _CLI_LAUNCHER, "simulate", str(case / "case.toml"), "-o", str(case / "out.npz"), "--quiet"]
+    wall = time.perf_counter()
+    child = subprocess.Popen(args, cwd=tree, env=_tree_env(tree), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    _, status, usage = os.wait4(child.pid, 0)  # this child's own peak, not the largest of all children
+    wall = time.perf_counter() - wall
+    child.returncode = os.waitstatus_to_exitcode(status)
+    if child.returncode != 0:
+        raise RuntimeError(f"flexarm simulate of {tree} exited {child.returncode}: {child.stderr.read().decode()}")
+    return wall, usage.ru_maxrss / 1024.0  # ru_maxrss is in KiB on Linux
+
+
+def _speed_figures(measured: list[dict]) -> dict:
+    """Medians of the in-process rows: ABA time, and ABA-equivalents per simulated second and per step
+    (wall time over one ABA's wall; ``cpu``: the process's CPU time over one ABA's, steadier under load)."""
+    out = {}
+    for signals in (False, True):
+        rows = [r for r in measured if r["signals"] == signals]
+        if not rows:
+            continue
+        key = "with_signals" if signals else "without_signals"
+        out[key] = {
+            "aba_us": float(np.median([r["aba_s"] for r in rows])) * 1e6,
+            "steps": rows[0]["steps"],
+            "rejected": rows[0]["rejected"],
+            "integration_aba_per_sim_s": float(np.median([r["integration_s"] / r["aba_s"] / DURATION for r in rows])),
+            "integration_aba_per_step": float(np.median([r["integration_s"] / r["aba_s"] / r["steps"] for r in rows])),
+            "call_aba_per_sim_s": float(np.median([r["call_s"] / r["aba_s"] / DURATION for r in rows])),
+            "call_aba_per_step": float(np.median([r["call_s"] / r["aba_s"] / r["steps"] for r in rows])),
+            "call_s": float(np.median([r["call_s"] for r in rows])),
+            "call_cpu_aba_per_sim_s": float(np.median([r["call_cpu_s"] / r["aba_cpu_s"] / DURATION for r in rows])),
+            "call_cpu_aba_per_step": float(np.median([r["call_cpu_s"] / r["aba_cpu_s"] / r["steps"] for r in rows])),
+        }
+    return out
+
+
+def speed_against(commit: str, repeats: int) -> dict:
+    """Part 0 of the module docstring: this tree against ``commit``, measured alternately in one run."""
+    rev = subprocess.run(["git", "rev-parse", "--short", commit], cwd=ROOT, capture_output=True, text=True, check=True)
+    head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True, check=True)
+    dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=ROOT, capture_output=True, text=True)
+    with tempfile.TemporaryDirectory(prefix="flexarm_speed_") as tmp:
+        old_tree, case = Path(tmp) / f"flexarm_{rev.stdout.strip()}", Path(tmp) / "case"
+        subprocess.run(["git", "worktree", "add", "--detach", str(old_tree), commit], cwd=ROOT, capture_output=True, check=True)
+        try:
+            case.mkdir()
+            arm = ArmModel.from_params(paper_arm())
+            table, _ = paper_motion(arm, table_dt=TABLE_DT)  # the same table for both: CSV round-trips exactly
+            table.to_csv(case / "tau.csv")
+            (case / "case.toml").write_text(CASE_TOML)
+            trees = {"new": ROOT, "old": old_tree}
+            rows: dict[str, list] = {"new": [], "old": []}
+            cli: dict[str, list] = {"new": [], "old": []}
+            load = os.getloadavg()[0]
+            for _ in range(repeats):  # alternating, so that both see the same load
+                for name, tree in trees.items():
+                    rows[name] += _in_process(tree, case)["rows"]
+                    cli[name].append(_cli_process(tree, case))
+            load = (load, os.getloadavg()[0])
+        finally:
+            subprocess.run(["git", "worktree", "remove", "--force", str(old_tree)], cwd=ROOT, capture_output=True)
+            subprocess.run(["git", "worktree", "prune"], cwd=ROOT, capture_output=True)
+    measured = {name: _speed_figures(rows[name]) for name in trees}
+    for name in trees:
+        walls, peaks = zip(*cli[name], strict=True)
+        measured[name]["cli_wall_s"], measured[name]["cli_peak_mib"] = float(np.median(walls)), float(max(peaks))
+    new, old = measured["new"], measured["old"]
+    label = f"HEAD {head.stdout.strip()}" + (" + uncommitted changes" if dirty.stdout.strip() else "")
+    print(
+        f"large-deflection case (2 x 99 arm, {DURATION} s, friction and cogging, samples every 1 ms), medians of {repeats} "
+        f"alternating child processes per tree; load average {load[0]:.1f} at the start, {load[1]:.1f} at the end:"
+    )
+    print(f"{'':44s} {'new (' + label + ')':>34s} {'old (' + rev.stdout.strip() + ')':>16s} {'new/old':>8s}")
+
+    def row(text: str, a: float, b: float | None, fmt: str) -> None:
+        ratio = f"{a / b:8.2f}" if b else f"{'':8s}"
+        print(f"{text:44s} {format(a, fmt):>34s} {format(b, fmt) if b is not None else 'n/a':>16s} {ratio}")
+
+    base = old["without_signals"]
+    rows = (
+        ("aba_us", "one pin.aba, us", ".1f"),
+        ("steps", "accepted steps", "d"),
+        ("rejected", "rejected steps", "d"),
+        ("integration_aba_per_sim_s", "integration, ABA-eq. per simulated s", ".0f"),
+        ("integration_aba_per_step", "integration, ABA-eq. per step", ".2f"),
+        ("call_aba_per_sim_s", "simulate call, ABA-eq. per simulated s", ".0f"),
+        ("call_aba_per_step", "simulate call, ABA-eq. per step", ".2f"),
+        ("call_s", "simulate call, s", ".3f"),
+        ("call_cpu_aba_per_sim_s", "simulate call, CPU ABA-eq. per simulated s", ".0f"),
+        ("call_cpu_aba_per_step", "simulate call, CPU ABA-eq. per step", ".2f"),
+    )
+    for key, text in (("without_signals", "without signals"), ("with_signals", "with signals (old: none, its run above)")):
+        print(f"  {text}:")
+        for field, what, fmt in rows:
+            row(f"    {what}", new[key][field], base[field], fmt)
+    print(f"  whole flexarm simulate process (imports, arm, run, file; peak: the largest of {repeats}):")
+    row("    wall, s", new["cli_wall_s"], old["cli_wall_s"], ".2f")
+    row("    peak resident memory, MiB", new["cli_peak_mib"], old["cli_peak_mib"], ".0f")
+    return {"against": rev.stdout.strip(), "head": label, "new": new, "old": old}
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--cache", type=Path, default=Path(__file__).parent / ".cache", help="where the reference is kept")
@@ -338,12 +535,20 @@ def main() -> None:
         help=f"stick-slip motions without a cached Radau reference: the fast path at tol {FAST_REFERENCE.tol:g} instead",
     )
     p.add_argument("--stick-only", action="store_true", help="the stick-slip family only")
+    p.add_argument("--against", default=AGAINST, help="the commit whose step loop part 0 measures beside this tree's")
+    p.add_argument("--repeats", type=int, default=3, help="runs per tree and setting in part 0 (medians)")
+    p.add_argument("--all", action="store_true", help="parts 1-4 too: settings, stick-slip family, scaling")
     args = p.parse_args()
-    figures = {} if args.stick_only else accuracy_table(args.cache, not args.no_reference)
-    figures["stick_slip"] = stick_slip_table(
-        args.stick_rods, args.stick_rtol, args.cache, quick=args.quick, fast=args.stick_fast_reference
-    )
-    if not (args.quick or args.stick_only):
+    figures: dict = {}
+    if not args.stick_only:
+        figures["speed_against"] = speed_against(args.against, args.repeats)
+    if args.all or args.quick:
+        figures.update(accuracy_table(args.cache, not args.no_reference))
+    if args.all or args.quick or args.stick_only:
+        figures["stick_slip"] = stick_slip_table(
+            args.stick_rods, args.stick_rtol, args.cache, quick=args.quick, fast=args.stick_fast_reference
+        )
+    if args.all and not args.quick:
         figures["scaling"] = scaling([int(x) for x in args.rods.split(",") if x])
     print(json.dumps(figures))
 

@@ -174,9 +174,11 @@ class ArmModel:
         """New scratch space for the model's algorithms (the Pinocchio way: one per user).
 
         About ``DATA_BYTES_PER_NV3`` nv^3 bytes (0.27 GB at nv = 198) and 0.2 s to build
-        at that size: create one and pass it to repeated calls.
+        at that size: create one and pass it to repeated calls.  Built in place
+        (``pin.Data(model)``): ``model.createData()`` returns a copy, so that for a moment
+        there are two (0.5 GB more peak memory at nv = 198).
         """
-        return self.model.createData()
+        return pin.Data(self.model)
 
     @cached_property
     def spring_v(self) -> np.ndarray:
