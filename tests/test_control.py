@@ -28,6 +28,23 @@ def test_torque_table_interpolates_and_is_zero_outside(tmp_path):
     np.testing.assert_array_equal(back.tau, table.tau)
 
 
+def test_tables_interpolate_as_the_numpy_formula_bit_for_bit():
+    """tau[k] + (t - t[k]) slope[k] with numpy, equal to the table's float arithmetic to the bit, at
+    random times (floats and numpy scalars, as the integrator passes both), the knots and the ends."""
+    t = np.concatenate([[0.0], np.sort(RNG.uniform(0.0, 2.0, 48)), [2.0]])
+    tau, dtheta = RNG.normal(size=(50, 3)), RNG.normal(size=(50, 3))
+    table, reference = TorqueTable(t, tau), JointReference(t, tau, dtheta)
+    slope, rate = (np.diff(x, axis=0) / np.diff(t)[:, None] for x in (tau, dtheta))
+    for x in [*RNG.uniform(0.0, 2.0, 200), t[0], t[17], t[-1]]:
+        k = min(int(np.searchsorted(t, x, side="right")) - 1, len(t) - 2)
+        want = tau[k] + (x - t[k]) * slope[k]
+        np.testing.assert_array_equal(table(float(x)), want)
+        np.testing.assert_array_equal(table(np.float64(x)), want)
+        theta, w = reference(np.float64(x))
+        np.testing.assert_array_equal(theta, want)
+        np.testing.assert_array_equal(w, dtheta[k] + (x - t[k]) * rate[k])
+
+
 def test_joint_reference_interpolates_and_holds_its_ends():
     t = np.array([0.0, 0.5, 1.0])
     ref = JointReference(t, [[0.0, 1.0], [1.0, 1.0], [1.0, 3.0]], [[2.0, 0.0], [0.0, 0.0], [0.0, 4.0]])

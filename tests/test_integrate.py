@@ -289,3 +289,19 @@ def test_a_run_without_its_lab_signals_gets_the_same_ones_later():
     other = ArmModel.from_params(paper_arm(segments=3))
     with pytest.raises(ValueError, match="not the run's arm"):
         bare.with_signals(other)
+
+
+def test_a_run_builds_at_most_one_data(monkeypatch):
+    """A Data is 0.27 GB at nv = 198: simulate builds one when given none, and none when given one (the
+    stepper, its lever arms, the link ends, the signals and the straight arm's reach all use it or none)."""
+    built = []
+    create = ArmModel.create_data
+    monkeypatch.setattr(ArmModel, "create_data", lambda self: built.append(self) or create(self))
+    arm = ArmModel.from_params(paper_arm(segments=4))  # reach, link lengths: not computed yet
+    t = np.linspace(0.0, 0.1, 11)
+    table = TorqueTable(t, np.stack([0.5 * np.sin(20 * t), -0.2 * np.sin(30 * t)], axis=1))
+    run = simulate(arm, table, duration=0.1, disturbances=Disturbances.paper())
+    assert built == [arm] and run.deflection is not None and run.reach > 0.0
+    fresh = ArmModel.from_params(paper_arm(segments=4))
+    simulate(fresh, table, duration=0.1, disturbances=Disturbances.paper(), data=fresh.model.createData())
+    assert built == [arm]

@@ -177,3 +177,52 @@ def test_push_shifts_the_history():
     kernels.push(T, Y, 4.0, np.array([9.0, 8.0]))
     np.testing.assert_array_equal(T, [4.0, 3.0, 2.0])
     np.testing.assert_array_equal(Y, [[9.0, 8.0], [0.0, 1.0], [2.0, 3.0]])
+
+
+def test_push_history_is_push_on_each_array():
+    rng = np.random.default_rng(4)
+    T, Y, A, D = np.array([3.0, 2.0, 1.0]), rng.normal(size=(3, 5)), rng.normal(size=(3, 4)), rng.normal(size=(3, 1))
+    y1, a1, d1 = rng.normal(size=5), rng.normal(size=4), rng.normal(size=1)
+    want = []
+    for history, row in ((Y, y1), (A, a1), (D, d1)):
+        times, shifted = T.copy(), history.copy()
+        kernels.push(times, shifted, 4.0, row)
+        want.append(shifted)
+    kernels.push_history(T, Y, A, D, 4.0, y1, a1, d1)
+    np.testing.assert_array_equal(T, times)
+    for got, expected in zip((Y, A, D), want, strict=True):
+        np.testing.assert_array_equal(got, expected)
+    kernels.push_history(T, Y, A, np.zeros((3, 0)), 5.0, y1, a1, np.zeros(0))  # no prescribed motors: no drive torques
+    assert T[0] == 5.0
+
+
+def test_lagrange_weights_interpolate_the_history():
+    """The weights of m nodes reproduce every polynomial of degree m - 1 at t and sum to one."""
+    T, t = np.array([0.7, 0.4, 0.25, 0.1]), 0.55
+    w = np.empty(4)
+    for m in (1, 2, 3, 4):
+        kernels.lagrange_weights(t, T, m, w)
+        coefficients = [1.0, 1.0, -3.0, 2.0][-m:]  # t^3 + t^2 - 3 t + 2, its last m terms
+        assert w[:m] @ np.polyval(coefficients, T[:m]) == pytest.approx(np.polyval(coefficients, t), rel=1e-14)
+        assert np.sum(w[:m]) == pytest.approx(1.0, rel=1e-14)
+
+
+def test_record_sample_copies_a_finite_sample_and_refuses_a_bad_one():
+    rng = np.random.default_rng(5)
+    Q, V, A, Z = np.zeros((3, 4)), np.zeros((3, 4)), np.zeros((3, 4)), np.zeros((3, 2))
+    q, v, a, z = rng.normal(size=4), rng.normal(size=4), rng.normal(size=4), rng.normal(size=2)
+    assert kernels.record_sample(1, q, v, z, a, Q, V, Z, A, 1e5) == 0
+    for got, want in ((Q, q), (V, v), (Z, z), (A, a)):
+        np.testing.assert_array_equal(got[1], want)
+        assert not np.any(got[[0, 2]])
+    for bad, found in ((q, kernels.NON_FINITE), (v, kernels.NON_FINITE), (z, kernels.NON_FINITE)):
+        saved = bad[0]
+        bad[0] = np.nan
+        assert kernels.record_sample(2, q, v, z, a, Q, V, Z, A, 1e5) == found
+        bad[0] = saved
+    v[1] = -2e5
+    assert kernels.record_sample(2, q, v, z, a, Q, V, Z, A, 1e5) == kernels.RUNAWAY
+    assert not np.any(Q[2]) and not np.any(V[2])  # nothing written
+    a[0] = np.inf  # the accelerations are not checked (as the sampler did before)
+    v[1] = 0.0
+    assert kernels.record_sample(2, q, v, z, a, Q, V, Z, A, 1e5) == 0
