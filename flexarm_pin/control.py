@@ -66,12 +66,14 @@ class _Linear:
         self.columns = columns
         self.slopes = tuple(np.diff(c, axis=0) / np.diff(grid)[:, None] for c in columns)
         self._rows = tuple((c.tolist(), s.tolist()) for c, s in zip(self.columns, self.slopes, strict=True))
+        self._last_k = len(self.grid) - 2
 
     def __call__(self, t: float) -> list[np.ndarray]:
         """The columns at grid[0] <= t <= grid[-1]."""
-        k = min(bisect_right(self.grid, t) - 1, len(self.grid) - 2)
-        dt = float(t) - self.grid[k]
-        return [np.array([x + dt * y for x, y in zip(c[k], s[k], strict=True)]) for c, s in self._rows]
+        t = float(t)  # a numpy scalar makes every comparison of the bisection slower
+        k = min(bisect_right(self.grid, t) - 1, self._last_k)
+        dt = t - self.grid[k]
+        return [np.array([x + dt * y for x, y in zip(c[k], s[k], strict=False)]) for c, s in self._rows]  # rows of N
 
 
 def _check_table(t, columns: dict[str, object], owner: str) -> tuple[np.ndarray, list[np.ndarray]]:

@@ -264,7 +264,7 @@ class ImexBdf:
     tip error estimate (m); ``accept`` takes it.  The order ramps up over the first steps.
     ``prescribed`` motors follow their motion exactly (module docstring); the accelerations
     and drive torques of the accepted states are kept for the output samples (``sample``).
-    A step allocates nothing: its candidate lives in a buffer that the next step overwrites.
+    A step allocates no scratch of its own: its candidate lives in a buffer that the next step overwrites.
     """
 
     def __init__(
