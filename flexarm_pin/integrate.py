@@ -514,7 +514,7 @@ def simulate(
         are ignored, and ``u`` records the torque each drive needs.  The driven joints'
         angles, rates and accelerations are recorded from the motion itself.
     signals : bool
-        False: the run's ``deflection`` and ``tip_acceleration`` are left None (about a fifth
+        False: the run's ``deflection`` and ``tip_acceleration`` are left None (a few per cent
         of a 2 x 99 run's wall; ``RunResult.with_signals`` adds them later), for runs of
         which only the link ends count (the pre-shaping's searches).
 
