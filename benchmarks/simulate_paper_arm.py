@@ -542,13 +542,13 @@ def main() -> None:
     figures: dict = {}
     if not args.stick_only:
         figures["speed_against"] = speed_against(args.against, args.repeats)
-    if args.all or args.quick:
+    if (args.all or args.quick) and not args.stick_only:
         figures.update(accuracy_table(args.cache, not args.no_reference))
     if args.all or args.quick or args.stick_only:
         figures["stick_slip"] = stick_slip_table(
             args.stick_rods, args.stick_rtol, args.cache, quick=args.quick, fast=args.stick_fast_reference
         )
-    if args.all and not args.quick:
+    if args.all and not (args.quick or args.stick_only):
         figures["scaling"] = scaling([int(x) for x in args.rods.split(",") if x])
     print(json.dumps(figures))
 
