@@ -5,6 +5,12 @@ Each command module defines ``HELP`` (one line), ``configure(parser)`` and
 ``ValueError``/``SimulationDiverged``/``OSError``: they print one line on stderr
 and exit 2, never a traceback.  An exception of the user's own code (``--controller``)
 prints the user's traceback, then one line, and exits 1.
+
+Building the parser imports every command module, so their top level stays light
+(``HELP``, ``configure`` with argparse and plain constants): a command imports what it
+computes with inside ``run``, and ``flexarm --version``, ``--help`` and ``generate``
+start without numba, scipy, matplotlib, Dask, meshcat or Pinocchio
+(``tests/test_cli_startup.py``).
 """
 
 from __future__ import annotations
@@ -38,15 +44,23 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _user_error_types() -> tuple[type[BaseException], ...]:
+    """The exceptions printed as one line with exit 2: bad input, a diverging run, a file that cannot be
+    read or written.  ``SimulationDiverged`` counts only once ``integrate`` is imported (nothing else
+    raises it), so that a command that never simulates does not import the integrator to catch it."""
+    integrate = sys.modules.get(f"{__package__}.integrate")
+    diverged = () if integrate is None else (integrate.SimulationDiverged,)
+    return (UserError, ValueError, OSError, *diverged)
+
+
 def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)  # --version, --help and bad options exit here, having imported little
     from threadpoolctl import threadpool_limits
 
-    from .integrate import SimulationDiverged
     from .provenance import set_command_line
     from .user_code import UserCodeError
 
     set_command_line(["flexarm", *(sys.argv[1:] if argv is None else argv)])
-    args = build_parser().parse_args(argv)
     try:
         # One BLAS thread: the matrices are small (at most a few hundred rows), and on a shared
         # 2-core machine a second thread mostly waits (a 396 x 396 eigenvalue problem: 0.05 s on
@@ -57,7 +71,9 @@ def main(argv: list[str] | None = None) -> int:
         print(e.traceback, end="", file=sys.stderr)
         print(f"flexarm {args.command}: error: {e}", file=sys.stderr)
         return 1
-    except (UserError, ValueError, SimulationDiverged, OSError) as e:
+    except Exception as e:
+        if not isinstance(e, _user_error_types()):
+            raise
         msg = str(e).splitlines()[0] if str(e) else type(e).__name__
         print(f"flexarm {args.command}: error: {msg}", file=sys.stderr)
         return 2

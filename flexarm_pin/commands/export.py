@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from ..export import export_run
-
 HELP = "export a run file (npz) to MATLAB (.mat) or CSV"
 
 
@@ -13,6 +11,8 @@ def configure(p) -> None:
 
 
 def run(args) -> int:
+    from ..export import export_run
+
     out = export_run(args.run, args.output)
     print(f"wrote {out}")
     return 0

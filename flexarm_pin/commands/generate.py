@@ -2,10 +2,6 @@
 
 from __future__ import annotations
 
-from ..config import load_arm, with_segments
-from ..fileio import write_text_atomic
-from ..urdf import arm_to_urdf
-
 HELP = "write the URDF of an arm (the paper's two-link arm by default)"
 
 
@@ -28,6 +24,10 @@ def configure(p) -> None:
 
 
 def run(args) -> int:
+    from ..config import load_arm, with_segments
+    from ..fileio import write_text_atomic
+    from ..urdf import arm_to_urdf
+
     arm = load_arm(args.arm)
     segments = None if args.segments is None else parse_segments(args.segments)
     if args.links is not None and args.links < 1:

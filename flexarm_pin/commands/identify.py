@@ -10,8 +10,6 @@ import argparse
 import sys
 from pathlib import Path
 
-from ..identify_config import load_identify
-from ..identify_outputs import CHECKPOINT, identify_to_dir
 from .common import check_output_dir, progress_lines, resume_hint
 
 HELP = "fit the arm's parameters (EI, damping, payload, sensor gains) to measured records"
@@ -24,6 +22,9 @@ def configure(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..identify_config import load_identify
+    from ..identify_outputs import CHECKPOINT, identify_to_dir
+
     check_output_dir(args.output)
     spec = load_identify(args.config)
     with resume_hint("identify", args.output / CHECKPOINT):

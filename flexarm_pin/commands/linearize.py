@@ -4,15 +4,17 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from ..config import arm_from_dict, load_scenario, read_toml
-from ..linearize import DEFAULT_OUTPUTS, OUTPUTS, linearize, motor_configuration
-from ..model import ArmModel
-from ..scenario import scenario_arm
-from ..torques import Disturbances
+if TYPE_CHECKING:
+    from ..model import ArmModel
+    from ..torques import Disturbances
 
 HELP = "linear state-space model (A, B, C, D) of the arm about a static equilibrium"
 ARM_KEYS = {"links", "payload"}
+# as in flexarm_pin.linearize, which imports Pinocchio; a test checks that they agree
+OUTPUTS = ("motor_angles", "motor_rates", "root_moments", "end_positions", "tip_position", "deflections")
+DEFAULT_OUTPUTS = ("motor_angles", "tip_position")
 
 
 def configure(p: argparse.ArgumentParser) -> None:
@@ -33,6 +35,11 @@ def configure(p: argparse.ArgumentParser) -> None:
 
 def load_plant(path: str | None) -> tuple[ArmModel, Disturbances]:
     """The arm and disturbances of an arm TOML, a scenario TOML or a URDF file (the paper's arm if None)."""
+    from ..config import arm_from_dict, load_scenario, read_toml
+    from ..model import ArmModel
+    from ..scenario import scenario_arm
+    from ..torques import Disturbances
+
     if path is None:
         return ArmModel.from_params(arm_from_dict({})), Disturbances()
     if Path(path).suffix == ".urdf":
@@ -52,6 +59,9 @@ def parse_numbers(option: str, text: str) -> list[float]:
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..linearize import linearize, motor_configuration
+    from ..torques import Disturbances
+
     if args.output.suffix not in (".npz", ".mat"):
         raise ValueError(f"output must end in .npz or .mat, got {args.output.name!r}")
     outputs = [s.strip() for s in args.outputs.split(",") if s.strip()]

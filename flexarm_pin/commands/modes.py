@@ -5,14 +5,10 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from ..config import load_arm
-from ..model import ArmModel
-from ..modes import MOTORS, damping_ratios, natural_modes
-from ..statics import static_equilibrium
-
 HELP = "natural frequencies and damping ratios of the arm linearized about the straight configuration (or its equilibrium)"
 DEFAULT_COUNT = 5
 SHAPES_FILE = "mode_shapes.png"
+MOTORS = ("locked", "free")  # as in flexarm_pin.modes, which imports Pinocchio; a test checks that they agree
 
 
 def configure(p) -> None:
@@ -26,6 +22,11 @@ def configure(p) -> None:
 
 
 def run(args) -> int:
+    from ..config import load_arm
+    from ..model import ArmModel
+    from ..modes import damping_ratios, natural_modes
+    from ..statics import static_equilibrium
+
     if args.plot is not None and args.plot.exists() and not args.plot.is_dir():
         raise ValueError(f"--plot {args.plot} exists and is not a directory")
     arm = ArmModel.from_params(load_arm(args.arm))

@@ -12,14 +12,14 @@ import math
 import sys
 from pathlib import Path
 
-from ..config import load_arm, with_segments
-from ..optimize import METHODS
-from ..paper import CASES, CHECKPOINT, run_case
-from ..shaping import BASES
 from .common import check_output_dir, progress_lines, resume_hint
 from .generate import parse_segments
 
 HELP = "run a paper case end to end: optimal pre-shaping, PD with friction and cogging, plain-PD baseline"
+# as in flexarm_pin.paper, optimize and shaping, which import scipy and numba; a test checks that they agree
+CASES = ("linear", "parabolic")
+METHODS = ("gauss_newton", "least_squares", "nelder_mead")
+BASES = ("monomial", "legendre", "bspline")
 
 
 def configure(p: argparse.ArgumentParser) -> None:
@@ -41,6 +41,9 @@ def configure(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..config import load_arm, with_segments
+    from ..paper import CHECKPOINT, run_case
+
     arm = load_arm(args.arm)
     if args.segments is not None:
         arm = with_segments(arm, segments=parse_segments(args.segments))

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..results import RunResult
 from .common import check_output_dir
 
 HELP = "plot a run: tip path, stroboscopic shapes, motor angles, deflections, torques (PNG)"
@@ -20,8 +19,10 @@ def run(args) -> int:
     check_output_dir(args.output)
     if args.shapes < 2:
         raise ValueError(f"--shapes must be at least 2, got {args.shapes}")
+    from ..results import RunResult
+
     run_result = RunResult.load(args.run)
-    from ..report.run_figures import write_run_figures  # matplotlib only when plotting
+    from ..report.run_figures import write_run_figures  # matplotlib only once the run file has loaded
 
     figures = write_run_figures(run_result, args.output, shapes=args.shapes)
     print(f"wrote {len(figures)} figures to {args.output}: {', '.join(figures)}")

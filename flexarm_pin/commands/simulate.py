@@ -3,15 +3,10 @@
 from __future__ import annotations
 
 import sys
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import numpy as np
-
-from ..config import load_scenario
-from ..integrate import SimulationStalled
-from ..results import RunResult
-from ..scenario import run_scenario, scenario_arm
-from ..user_code import file_sha256, parse_spec, user_controller
+if TYPE_CHECKING:
+    from ..results import RunResult
 
 HELP = "simulate a scenario (arm, inputs, [control], disturbances), optionally with your own controller, and save the run"
 
@@ -44,6 +39,8 @@ class StderrProgress:
 
 def closing_line(path, result: RunResult) -> str:
     """One line on what a run wrote: file, simulated time, steps, wall time, max tip error."""
+    import numpy as np
+
     line = f"wrote {path}: {result.t[-1]:.4g} s simulated in {result.n_steps} steps, {result.wall_time_s:.3g} s wall"
     if result.ends_desired is not None:
         line += f", max tip error {float(np.max(result.tip_error)):.3g} m"
@@ -51,6 +48,11 @@ def closing_line(path, result: RunResult) -> str:
 
 
 def run(args) -> int:
+    from ..config import load_scenario
+    from ..integrate import SimulationStalled
+    from ..scenario import run_scenario, scenario_arm
+    from ..user_code import file_sha256, parse_spec, user_controller
+
     if not str(args.output).endswith(".npz"):
         raise ValueError(f"output {args.output} must end in .npz (flexarm export converts a run to .mat or .csv)")
     sc = load_scenario(args.scenario)

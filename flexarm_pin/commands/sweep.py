@@ -11,7 +11,6 @@ import argparse
 import json
 from pathlib import Path
 
-from ..sweep import load_study, run_study
 from .common import check_output_dir, progress_lines
 
 HELP = "run a parameter sweep or Monte Carlo study (simulate or the paper's pipeline at every point) on Dask"
@@ -32,6 +31,8 @@ def configure(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..sweep import load_study, run_study
+
     study = load_study(args.study)
     if args.scheduler is not None and args.workers is not None:
         raise ValueError("give --scheduler or --workers, not both (an existing cluster has its own workers)")

@@ -5,11 +5,12 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from ..report.validation import check_directory, write_report
-from ..validation import DEFAULT_REFERENCE_SEGMENTS, DEFAULT_SEGMENTS, ValidationSettings, run_validation
 from .generate import parse_segments
 
 HELP = "check the model against beam theory, the elastica and energy conservation; write a report"
+# as in flexarm_pin.validation, which imports the integrator; a test checks that they agree
+DEFAULT_SEGMENTS = (5, 10, 20, 40, 99, 200)
+DEFAULT_REFERENCE_SEGMENTS = 99
 
 
 def configure(p) -> None:
@@ -29,6 +30,9 @@ def configure(p) -> None:
 
 
 def run(args) -> int:
+    from ..report.validation import check_directory, write_report
+    from ..validation import ValidationSettings, run_validation
+
     check_directory(Path(args.output))
     settings = ValidationSettings(segments=tuple(parse_segments(args.segments)), reference_segments=args.reference_segments)
     say = None if args.quiet else (lambda msg: print(f"  {msg} ...", file=sys.stderr, flush=True))
