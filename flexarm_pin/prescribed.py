@@ -19,7 +19,6 @@ from pathlib import Path
 
 import numpy as np
 from numba import njit
-from scipy.interpolate import CubicSpline
 
 from .fileio import read_csv_table
 
@@ -60,6 +59,8 @@ class AngleTable:
             raise ValueError("motor angle table holds non-finite angles")
         if self.after_end not in (None, "hold", "zero"):
             raise ValueError(f"motor angle table after_end must be 'hold' or 'zero', got {self.after_end!r}")
+        from scipy.interpolate import CubicSpline  # scipy.interpolate (and scipy.optimize) only with an angle table
+
         spline = CubicSpline(t, theta, axis=0, bc_type="not-a-knot" if t.size > 3 else "natural")
         object.__setattr__(self, "t", t)
         object.__setattr__(self, "theta", theta)

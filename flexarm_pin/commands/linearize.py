@@ -35,9 +35,8 @@ def configure(p: argparse.ArgumentParser) -> None:
 
 def load_plant(path: str | None) -> tuple[ArmModel, Disturbances]:
     """The arm and disturbances of an arm TOML, a scenario TOML or a URDF file (the paper's arm if None)."""
-    from ..config import arm_from_dict, load_scenario, read_toml
+    from ..config import arm_from_dict, read_toml
     from ..model import ArmModel
-    from ..scenario import scenario_arm
     from ..torques import Disturbances
 
     if path is None:
@@ -47,6 +46,9 @@ def load_plant(path: str | None) -> tuple[ArmModel, Disturbances]:
     table = read_toml(path)
     if set(table) <= ARM_KEYS:
         return ArmModel.from_params(arm_from_dict(table)), Disturbances()
+    from ..config import load_scenario
+    from ..scenario import scenario_arm  # the integrator (numba) only for a scenario file
+
     scenario = load_scenario(path)
     return scenario_arm(scenario), scenario.disturbances
 
