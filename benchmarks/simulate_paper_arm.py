@@ -31,7 +31,7 @@ Prints, in one run (ratios within the run are what counts on a shared machine):
 
 MuJoCo, side by side, is ``benchmarks/mujoco_compare.py``.
 
-    python benchmarks/simulate_paper_arm.py [--against COMMIT] [--repeats 3] [--all] [--cache DIR]
+    python benchmarks/simulate_paper_arm.py [--against COMMIT] [--repeats 5] [--all] [--cache DIR]
         [--no-reference] [--rods 10,25,...] [--stick-rods 99] [--stick-rtol 1e-7] [--stick-fast-reference]
         [--stick-only] [--quick]
 
@@ -536,7 +536,7 @@ def main() -> None:
     )
     p.add_argument("--stick-only", action="store_true", help="the stick-slip family only")
     p.add_argument("--against", default=AGAINST, help="the commit whose step loop part 0 measures beside this tree's")
-    p.add_argument("--repeats", type=int, default=3, help="runs per tree and setting in part 0 (medians)")
+    p.add_argument("--repeats", type=int, default=5, help="runs per tree and setting in part 0 (medians)")
     p.add_argument("--all", action="store_true", help="parts 1-4 too: settings, stick-slip family, scaling")
     args = p.parse_args()
     figures: dict = {}
