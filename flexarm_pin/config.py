@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from .params import ArmParams, LinkParams, PayloadParams, check_real
-from .stepping import DEFAULT_DT, DEFAULT_TOL, ORDERS, Adaptive, Fixed, Stepping
+from .stepping import DEFAULT_DT, DEFAULT_TOL, MIN_STEP, ORDERS, Adaptive, Fixed, Stepping, check_times
 from .torques import CoggingParams, Disturbances, FrictionParams
 from .trajectories import KINDS
 from .urdf import UrdfText
@@ -263,7 +263,9 @@ def stepping_from_options(options, where: str = "simulation") -> Stepping:
         if options.get(key) is not None:
             check_real(where, key, options[key], positive=positive)
     tol, dt, order = (options.get(k) for k in ("tol", "dt", "order"))
-    if order is not None and (isinstance(order, bool) or order not in ORDERS):
+    if dt is not None and dt < MIN_STEP:
+        raise ValueError(f"{where}.dt = {dt:g} s is below the smallest step the integrator takes, {MIN_STEP:g} s")
+    if order is not None and (isinstance(order, bool) or not isinstance(order, int) or order not in ORDERS):
         raise ValueError(f"{where}.order must be 1, 2 or 3, got {order!r}")
     dt = DEFAULT_DT if dt is None else dt
     if tol == 0:
@@ -300,25 +302,38 @@ def control_from_dict(c: Any, n_motors: int, *, allowed: frozenset[str] = CONTRO
     return out
 
 
+SIMULATION_KEYS = {k: f"simulation.{k}" for k in ("duration", "output_dt", "dt", "tol")}  # names in messages
+
+
 @dataclass(frozen=True)
 class SimulationSettings:
+    """The ``[simulation]`` table; a ValueError names a bad key, or both keys that do not fit together
+    (``stepping.check_times``), as ``simulation.key``."""
+
     duration: float = 1.5  # s
     output_dt: float = 1e-3  # s
     dt: float | None = None  # s, largest (or, with tol = 0, fixed) step; None: the integrator's default
     tol: float | None = None  # m, local tip error tolerance; 0: fixed steps; None: the integrator's default
     order: int | None = None  # BDF order 1-3; None: the integrator's default
+    save: str = "all"  # what the run file keeps: "all", "ends" or "signals" (results.RunResult.save)
 
     def __post_init__(self) -> None:
+        where = "simulation"
         for name in ("duration", "output_dt"):
-            x = getattr(self, name)
-            if not (math.isfinite(x) and x > 0):
-                raise ValueError(f"simulation.{name} must be positive and finite, got {x!r}")
-        if self.dt is not None and not (math.isfinite(self.dt) and self.dt > 0):
-            raise ValueError(f"simulation.dt must be positive and finite, got {self.dt!r}")
-        if self.tol is not None and not (math.isfinite(self.tol) and self.tol >= 0):
-            raise ValueError(f"simulation.tol must be non-negative and finite, got {self.tol!r}")
-        if self.order is not None and (isinstance(self.order, bool) or self.order not in (1, 2, 3)):
-            raise ValueError(f"simulation.order must be 1, 2 or 3, got {self.order!r}")
+            check_real(where, name, getattr(self, name), positive=True)
+        if self.dt is not None:
+            check_real(where, "dt", self.dt, positive=True)
+        if self.tol is not None:
+            check_real(where, "tol", self.tol, positive=False)
+        order = self.order
+        if order is not None and (isinstance(order, bool) or not isinstance(order, int) or order not in ORDERS):
+            raise ValueError(f"{where}.order must be 1, 2 or 3, got {self.order!r}")
+        from .results import SAVE_MODES  # the run file's owner; pinocchio, which a scenario's run imports anyway
+
+        if self.save not in SAVE_MODES:
+            raise ValueError(f"{where}.save must be one of {', '.join(repr(m) for m in SAVE_MODES)}, got {self.save!r}")
+        stepping = self.stepping
+        check_times(self.duration, self.output_dt, stepping, keys=SIMULATION_KEYS, output_at_least_dt=True)
 
     @property
     def stepping(self) -> Stepping:
@@ -416,9 +431,10 @@ def scenario_from_dict(d: dict, base: Path, *, extra_sections: frozenset[str] = 
     else:
         arm = arm_from_dict(arm_d, "arm")
     sim_d = _check_keys(d.get("simulation", {}), {f.name for f in fields(SimulationSettings)}, "simulation")
-    sim_kw: dict[str, Any] = {k: _number(sim_d, k, "simulation") for k in sim_d if k != "order"}
-    if "order" in sim_d:
-        sim_kw["order"] = sim_d["order"]
+    sim_kw: dict[str, Any] = {k: _number(sim_d, k, "simulation") for k in sim_d if k not in ("order", "save")}
+    for key in ("order", "save"):
+        if key in sim_d:
+            sim_kw[key] = sim_d[key]
     sim = SimulationSettings(**sim_kw)
     inp = _check_keys(d.get("input", {}), INPUT_KEYS, "input")
     for key in ("torque_table", "motor_angles"):

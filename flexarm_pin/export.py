@@ -2,7 +2,8 @@
 
 * ``.mat`` (``scipy.io.savemat``): every array of the run file under its npz name
   (``t``, ``q``, ``v``, ``z``, ``tau``, ``ends``, ``ends_desired``, and any further
-  signal the run holds), 1-D arrays as columns (K x 1), ``urdf`` and ``meta`` (JSON)
+  signal the run holds; ``theta``, ``dtheta`` in place of ``q``, ``v`` for a run saved
+  with save = "ends"), 1-D arrays as columns (K x 1), ``urdf`` and ``meta`` (JSON)
   as strings.
 * ``.csv``: one row per sample, the columns of ``csv_columns``, a header of names
   carrying their units (``t_s,theta_1_rad,...``), full double precision.
@@ -49,7 +50,8 @@ def csv_columns(arrays: dict[str, np.ndarray]) -> tuple[list[str], np.ndarray]:
     """Column names (with units) and the (K, C) table of a run's CSV.
 
     Columns: ``t_s``; per motor i ``theta_i_rad``, ``dtheta_i_rad_s`` (relative motor
-    angles and rates, eq. 1), ``tau_i_Nm`` (commanded), ``tau_f_i_Nm`` (friction, eq. 14);
+    angles and rates, eq. 1; not in a run saved with save = "signals"), ``tau_i_Nm``
+    (commanded), ``tau_f_i_Nm`` (friction, eq. 14; not with "signals");
     per link i ``end_i_x_m``, ``end_i_y_m`` and, with a desired path, ``end_desired_i_x_m``,
     ``end_desired_i_y_m``; then ``drive_torque_i_Nm``, ``root_moment_i_Nm``,
     ``deflection_i_m`` and ``tip_acceleration_x_m_s2``, ``tip_acceleration_y_m_s2`` where
@@ -64,8 +66,12 @@ def csv_columns(arrays: dict[str, np.ndarray]) -> tuple[list[str], np.ndarray]:
         names.extend(f"{stem.format(i=i)}_{unit}" for i in motors)
         cols.append(block)
 
-    add("theta_{i}", "rad", arrays["q"][:, arm.motor_v])
-    add("dtheta_{i}", "rad_s", arrays["v"][:, arm.motor_v])
+    if "q" in arrays:
+        add("theta_{i}", "rad", arrays["q"][:, arm.motor_v])
+        add("dtheta_{i}", "rad_s", arrays["v"][:, arm.motor_v])
+    elif "theta" in arrays:  # a run saved with save = "ends"
+        add("theta_{i}", "rad", arrays["theta"])
+        add("dtheta_{i}", "rad_s", arrays["dtheta"])
     add("tau_{i}", "Nm", arrays["tau"])
     if "z" in arrays:
         add("tau_f_{i}", "Nm", arrays["z"])

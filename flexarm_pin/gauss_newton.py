@@ -106,7 +106,8 @@ class Linearization:
                 traj = simulate(arm, table, duration=problem.t[-1], output_dt=h, stepping=problem.stepping, signals=False)
             if traj.status == "interrupted":
                 raise KeyboardInterrupt
-            q, v = (np.array([np.interp(t, traj.t, y[:, j]) for j in range(arm.nv)]).T for y in (traj.q, traj.v))
+            states = traj.joint_states("the sensitivities")
+            q, v = (np.array([np.interp(t, traj.t, y[:, j]) for j in range(arm.nv)]).T for y in states)
             sens = end_sensitivities(arm, t, q, v, u[grid], du_dx)
             total = total + weight * sens
         if stride > 1:

@@ -53,7 +53,7 @@ from .dynamics import (
 from .model import ArmModel
 from .prescribed import PrescribedMotion, hold_driven, lock_driven, release_driven
 from .results import RunResult
-from .stepping import Adaptive, Stepping, check_stepping
+from .stepping import MAX_SAMPLES, MIN_STEP, Adaptive, Stepping, check_stepping, check_times
 from .torques import Disturbances
 
 Controller = Callable[[float, np.ndarray, np.ndarray], np.ndarray]
@@ -70,7 +70,6 @@ Progress = Callable[[float, float], None]
 
 INITIAL_DT = 1.0e-5  # s, first adaptive step
 SAFETY, MAX_GROWTH, MIN_SHRINK = 0.9, 2.0, 0.2  # step-size controller
-MIN_DT_FRACTION = 1e-6  # of dt: a step that must be smaller than this stalls the run (SimulationStalled)
 MAX_RATE = 1.0e5  # rad/s: a joint rate beyond this means the run has diverged
 FRICTION_WEIGHT = 0.02  # m per N m: a friction-state error's effect on the later tip in stick-slip (docs/integrator.md)
 # a rejected step shrinks as for an O(h^2) error: the friction states' error across a motor-rate
@@ -79,14 +78,19 @@ REJECTED_EXPONENT = 0.5
 
 
 class SimulationDiverged(RuntimeError):
-    """The integration produced a non-finite or runaway state."""
+    """The integration produced a non-finite or runaway state.
 
-    def __init__(self, t: float, reason: str):
+    ``result`` holds the run until the last finite sample (``RunResult``, status
+    "diverged", its ``meta["diagnosis"]`` the message), or None.
+    """
+
+    def __init__(self, t: float, reason: str, result: RunResult | None = None):
         super().__init__(f"simulation diverged at t = {t:.6g} s: {reason}")
         self.t = t
         self.reason = reason
+        self.result = result
 
-    def __reduce__(self):  # picklable, for worker processes
+    def __reduce__(self):  # picklable, for worker processes (without the run)
         return (type(self), (self.t, self.reason))
 
 
@@ -105,24 +109,35 @@ class SimulationStalled(SimulationDiverged):
 
 
 STALL_STEPS = 2000  # accepted steps over which the mean step is watched
-STALL_FRACTION = 1e-3  # of the largest step dt: a mean step below this is a stall
-STALL_WALL_S = 10.0  # s of wall time in which the run must advance by at least one largest step
-STALL_FIX = (
-    "the input changes faster than the arm can follow (feedback the integrator treats explicitly: positive, coupled "
-    "between motors or on pseudo-joints; a discontinuous input; or a torque far too large); declare the feedback "
-    "through feedback_gains() (see control.JointPD), feed back on motor angles and rates only, smooth the input, "
-    "or lower its gains or its size"
-)
+# a mean step below STALL_FRACTION of the largest step, and below STALL_MEAN_STEP, is a stall:
+# absolute, so that a large dt does not make ordinary steps a stall, and relative, so that a
+# small dt asked for is not one
+STALL_FRACTION = 1e-3
+STALL_MEAN_STEP = 1e-6  # s
+STALL_WALL_S = 10.0  # s of wall time in which the run must advance by at least STALL_ADVANCE
+STALL_ADVANCE = 1e-3  # s, or the largest step if smaller
+# What the state at a stall shows (``stall_cause``): a rate or an acceleration beyond these is a runaway
+RUNAWAY_RATE = 1.0e3  # rad/s: ten times the motor rates of the paper's fastest task, 100 times its pseudo-joints'
+RUNAWAY_ACCELERATION = 1.0e7  # rad/s^2: RUNAWAY_RATE within 0.1 ms
+JUMP_WINDOW = 1.0e-6  # s: an input that changes within it by a tenth of its change over DEFAULT_DT jumps
+SLOW_CALL_S = 1.0e-2  # s of wall per controller call beyond which a run that stops advancing is the controller's
+STALL_FIX = "smooth the input, or lower its gains or its size"  # when the state shows no likelier cause
 
 
 class _StallWatch:
-    """Raises SimulationStalled when the accepted steps shrink far below ``dt`` or the run stops advancing."""
+    """Raises SimulationStalled when the accepted steps shrink far below ``dt`` or the run stops advancing.
+
+    Its messages say what happened; ``simulate`` adds the likeliest cause (``stall_cause``).
+    """
 
     def __init__(self, dt: float):
         self.dt = dt
+        self.mean_limit = min(STALL_FRACTION * dt, STALL_MEAN_STEP)  # s
+        self.advance = min(STALL_ADVANCE, dt)  # s
         self.steps = np.zeros(STALL_STEPS)  # the last accepted steps, s (a ring)
         self.count = 0
         self.wall, self.t = time.perf_counter(), 0.0  # start of the wall-time window
+        self.slow = False  # the last stall was a window of wall time without progress
 
     def accepted(self, t1: float, h: float, v: np.ndarray) -> None:
         """After an accepted step of ``h`` (s) to ``t1`` (s) with joint rates ``v`` (rad/s)."""
@@ -130,19 +145,121 @@ class _StallWatch:
         self.count += 1
         if self.count >= STALL_STEPS and self.count % 100 == 0:
             mean = float(np.mean(self.steps))
-            if mean < STALL_FRACTION * self.dt:
+            if mean < self.mean_limit:
                 what = f"the last {STALL_STEPS} steps averaged {mean:.2g} s, far below the largest step {self.dt:g} s"
-                raise SimulationStalled(t1, f"{what}, joint rates up to {float(np.max(np.abs(v))):.3g} rad/s; {STALL_FIX}")
+                raise SimulationStalled(t1, what)
         self.check(t1)
+
+    def rejected(self, t: float, h: float) -> None:
+        """After a rejected step at ``t`` (s) whose next try is ``h`` (s)."""
+        if h < MIN_STEP:
+            raise SimulationStalled(t, f"the step fell below {MIN_STEP:g} s (the largest step is {self.dt:g} s)")
+        self.check(t)
 
     def check(self, t: float) -> None:
         now = time.perf_counter()
         if now - self.wall > STALL_WALL_S:
-            if t - self.t < self.dt:
-                raise SimulationStalled(
-                    t, f"{t - self.t:.2g} s simulated in the last {now - self.wall:.1f} s of wall time; {STALL_FIX}"
-                )
+            if t - self.t < self.advance:
+                self.slow = True
+                raise SimulationStalled(t, f"{t - self.t:.2g} s simulated in the last {now - self.wall:.1f} s of wall time")
             self.wall, self.t = now, t
+
+
+def _explicit_feedback(arm: ArmModel, u_at, t: float, q: np.ndarray, v: np.ndarray, u: np.ndarray, names) -> str:
+    """The strongest feedback of ``u_at(t, q, v)`` (forward differences at the state) that the step treats
+    explicitly, with its fix, in words; "" if none.
+
+    Each motor's own negative slopes are implicit (declared, or estimated by
+    ``control.FiniteDifferenceGains``); a slope on a pseudo-joint, on another motor, or a
+    positive own slope is explicit.  Slopes are ranked by the torque they give over one default
+    step (an angle's slope times DEFAULT_DT^2, a rate's times DEFAULT_DT): how hard each kicks it.
+    """
+    from .stepping import DEFAULT_DT
+
+    worst, what = 0.0, ""
+    for x, weight, unit in ((q, DEFAULT_DT**2, "N m/rad"), (v, DEFAULT_DT, "N m s/rad")):
+        for col in range(arm.nv):
+            x0 = x[col]
+            step = 1e-6 * (1.0 + abs(x0))
+            x[col] = x0 + step
+            slope = (u_at(t, q, v) - u) / step  # (N,), du/dx_col
+            x[col] = x0
+            for row in range(arm.n_motors):
+                own = col == arm.motor_v[row]
+                explicit = slope[row] if not own else max(slope[row], 0.0)
+                score = abs(explicit) * weight
+                if score > worst and abs(explicit) > 1e-8 * (1.0 + abs(u[row])) / step:  # above rounding
+                    worst = score
+                    rate, sym = ("rate", "v") if x is v else ("angle", "q")
+                    if own:
+                        what = (
+                            f"positive feedback on motor {row + 1} (du_{row + 1}/d{sym} = {explicit:+.3g} {unit}), which the "
+                            "integrator cannot treat implicitly: lower its gains or flip its sign"
+                        )
+                    elif col in arm.motor_v:
+                        what = (
+                            f"motor {row + 1} feeds back the {rate} of {names[col]} "
+                            f"(du_{row + 1}/d{sym} = {explicit:+.3g} {unit}): "
+                            "feedback coupled between motors is explicit; feed each motor back on its own angle and rate"
+                        )
+                    else:
+                        what = (
+                            f"motor {row + 1} feeds back the {rate} of the pseudo-joint {names[col]} (du_{row + 1}/d{sym} = "
+                            f"{explicit:+.3g} {unit}), which the integrator treats explicitly: feed back on motor angles and "
+                            "rates only (declare them through feedback_gains(), see control.JointPD), or lower its gains"
+                        )
+    return what
+
+
+def stall_cause(arm: ArmModel, controller: Controller, t: float, y: np.ndarray, a: np.ndarray, *, slow: bool = False) -> str:
+    """The likeliest cause of a stall at time ``t`` (s), state ``y`` (2 nv + N,) and joint accelerations
+    ``a`` (nv,), with its fix, in words; from what the state shows, first that holds:
+
+    * ``slow``, and one controller call takes over ``SLOW_CALL_S``: the controller's cost;
+    * the input depends on a pseudo-joint, on another motor, or grows with a motor's own angle or
+      rate (finite differences at the state): feedback the integrator treats explicitly, whose
+      instability makes the state run away;
+    * the input changes within ``JUMP_WINDOW`` by a tenth of its change over ``DEFAULT_DT``: a jump;
+    * a joint rate over ``RUNAWAY_RATE`` or an acceleration over ``RUNAWAY_ACCELERATION``: a runaway
+      (a torque far too large);
+    * else ``STALL_FIX``.
+    """
+    from .stepping import DEFAULT_DT
+
+    nv = arm.nv
+    q, v = np.array(y[:nv]), np.array(y[nv : 2 * nv])
+    names = list(arm.model.names)[1:]  # one revolute joint per velocity coordinate, in order
+
+    def u_at(tk: float, qk: np.ndarray, vk: np.ndarray) -> np.ndarray:
+        return np.asarray(controller(tk, qk, vk), dtype=float)
+
+    wall = time.perf_counter()
+    u = u_at(t, q, v)
+    call = time.perf_counter() - wall
+    if slow and call > SLOW_CALL_S:
+        return (
+            f"the controller takes {call:.3g} s of wall a call: make it faster, or declare its feedback "
+            "(feedback_gains()) so that no finite differences multiply its calls"
+        )
+    what = _explicit_feedback(arm, u_at, t, q, v, u, names)
+    if what:
+        return what
+    jump = np.abs(u_at(t + JUMP_WINDOW, q, v) - u)
+    wide = np.abs(u_at(t + DEFAULT_DT, q, v) - u)
+    i = int(np.argmax(jump))
+    if jump[i] > 1e-9 * (1.0 + abs(u[i])) and jump[i] > 0.1 * wide[i]:
+        return (
+            f"the input of motor {i + 1} jumps by {jump[i]:.3g} N m within {JUMP_WINDOW:g} s of t = {t:.6g} s: "
+            "smooth it (a ramp of a few ms)"
+        )
+    j = int(np.argmax(np.abs(v)))
+    k = int(np.argmax(np.abs(a)))
+    if abs(v[j]) > RUNAWAY_RATE or abs(a[k]) > RUNAWAY_ACCELERATION:
+        return (
+            f"the arm runs away ({names[j]} at {v[j]:.3g} rad/s, {names[k]} at {a[k]:.3g} rad/s^2): a torque far too large "
+            "or feedback of the wrong sign; check the input's size and its feedback's sign, or lower its gains"
+        )
+    return f"the state shows no explicit feedback, jump or runaway: {STALL_FIX}"
 
 
 def feedback_gains(controller: Controller, arm: ArmModel) -> tuple[np.ndarray, np.ndarray]:
@@ -172,8 +289,18 @@ def sample_times(duration: float, dt: float) -> np.ndarray:
         raise ValueError(f"duration must be positive and finite, got {duration!r}")
     if not (np.isfinite(dt) and dt > 0):
         raise ValueError(f"output_dt must be positive and finite, got {dt!r}")
+    if duration / dt >= MAX_SAMPLES:
+        raise ValueError(
+            f"duration = {duration:g} s at output_dt = {dt:g} s gives more than the {MAX_SAMPLES:.0e} samples "
+            "a run holds in memory"
+        )
     k = int(np.floor(duration / dt + 1e-9))  # a duration within rounding of a multiple of dt ends on it
     return np.arange(k + 1) * dt
+
+
+def sample_bytes(arm: ArmModel) -> int:
+    """Bytes one output sample of ``simulate`` takes in memory: q, v, a (nv,), z, u (N,) and t, float64."""
+    return 8 * (3 * arm.nv + 2 * arm.n_motors + 1)
 
 
 def _with_drive(u: np.ndarray, driven: np.ndarray, drive: np.ndarray) -> np.ndarray:
@@ -232,8 +359,8 @@ class _Sampler:
     def record(self, q, v, z, u, a):
         k = self.count
         t = self.t[k]
-        if not (np.all(np.isfinite(v)) and np.all(np.isfinite(q)) and np.all(np.isfinite(z))):
-            raise SimulationDiverged(t, "non-finite state")
+        if not all(np.all(np.isfinite(x)) for x in (q, v, z, u, a)):  # only finite samples are kept
+            raise SimulationDiverged(t, "non-finite state, input or acceleration")
         if np.max(np.abs(v)) > MAX_RATE:
             raise SimulationDiverged(
                 t,
@@ -543,6 +670,7 @@ def simulate(
         the run so far in its ``result``.
     """
     stepping = check_stepping(stepping)
+    check_times(duration, output_dt, stepping, reach=arm.reach, sample_bytes=sample_bytes(arm))
     disturbances = Disturbances() if disturbances is None else disturbances
     if isinstance(stepping, Adaptive):
         tol, dt = stepping.tol, stepping.max_dt
@@ -601,11 +729,7 @@ def simulate(
                 if err > 1.0:
                     rejected += 1
                     h = h_try * max(MIN_SHRINK, SAFETY * err**-REJECTED_EXPONENT)
-                    if h < MIN_DT_FRACTION * dt:
-                        rate = float(np.max(np.abs(stepper.Y[0, nv : 2 * nv])))
-                        what = f"the step fell below {MIN_DT_FRACTION * dt:.3g} s, far below the largest step {dt:g} s"
-                        raise SimulationStalled(stepper.time, f"{what}, joint rates up to {rate:.3g} rad/s; {STALL_FIX}")
-                    watch.check(stepper.time)
+                    watch.rejected(stepper.time, h)
                     continue
                 h = min(dt, h_try * factor)
             t1 = stepper.time + h_try
@@ -631,6 +755,11 @@ def simulate(
     except KeyboardInterrupt:
         status = "interrupted"
     except SimulationStalled as e:
-        e.result = result("stalled", diagnosis=str(e))
+        cause = stall_cause(arm, controller, stepper.time, stepper.Y[0], stepper.A[0], slow=watch.slow)
+        stall = SimulationStalled(e.t, f"{e.reason}; {cause}")
+        stall.result = result("stalled", diagnosis=str(stall))
+        raise stall from None
+    except SimulationDiverged as e:
+        e.result = result("diverged", diagnosis=str(e))  # the samples recorded are finite (_Sampler.record)
         raise
     return result(status)

@@ -74,6 +74,7 @@ def _checked_arm(run: RunResult, *, strobe: int, speed: float, arm: ArmModel | N
         raise ValueError(f"strobe must be a non-negative integer, got {strobe!r}")
     if isinstance(speed, bool) or not isinstance(speed, (int, float)) or not (np.isfinite(speed) and speed > 0):
         raise ValueError(f"speed must be a positive number, got {speed!r}")
+    run.joint_states("the replay")  # it poses every rod: a file without every joint cannot be replayed
     arm = ArmModel.from_urdf(run.urdf) if arm is None else arm
     if arm.urdf != run.urdf:
         raise ValueError("arm is not the run's arm (their URDFs differ)")
@@ -234,7 +235,7 @@ def build_scene(run: RunResult, vis, *, strobe: int = 0, speed: float = 1.0, arm
         raise ValueError(f"cannot read the run's visual geometry: {e}") from e
     _thicken_strips(visual_model)
     t = np.asarray(run.t, dtype=float)
-    q = np.asarray(run.q, dtype=float)
+    q = np.asarray(run.joint_states("the replay")[0], dtype=float)
     ends = np.asarray(run.ends, dtype=float)
     desired = None if run.ends_desired is None else np.asarray(run.ends_desired, dtype=float)
 

@@ -74,7 +74,7 @@ def simulate_move(
     run = simulate(arm, pd, duration=t[-1], output_dt=output_dt, stepping=Adaptive(tol=TOL), data=data)
     if run.status != "ok":
         raise KeyboardInterrupt
-    w = np.array([output_map(arm, ("deflections",), q, data=data)[1][0] for q in run.q])
+    w = np.array([output_map(arm, ("deflections",), q, data=data)[1][0] for q in run.joint_states("the deflections")[0]])
     after = run.t >= move_time + delay - 1e-12
     name = "unshaped" if shaper is None else shaper.name
     return MoveResult(name, delay, float(np.abs(w[after]).max()), float(np.abs(w).max()), run.t, w)

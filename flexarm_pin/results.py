@@ -5,10 +5,15 @@ plotting, replay and summaries take one; they never simulate.  Saved as npz with
 the keys of docs/formats.md (``t``, ``q``, ``v``, ``tau`` (the commanded motor torques
 ``u``), ``ends``, optionally ``ends_desired``) plus ``z`` (friction torques), any
 measured signal the run holds, ``urdf`` (the arm's URDF text) and ``meta`` (JSON:
-status, step count, reach, timings, the parameters used and ``provenance``: versions,
-code fingerprint, command line, time, integrator settings).  The signals a lab measures
-(``sensors``) are in every run of the integrators: ``drive_torque``, ``root_moment``,
+status, step count, reach, timings, the save mode, the parameters used and ``provenance``:
+versions, code fingerprint, command line, time, integrator settings).  The signals a lab
+measures (``sensors``) are in every run of the integrators: ``drive_torque``, ``root_moment``,
 ``deflection``, ``tip_acceleration``, beside the joint accelerations ``a``.
+
+A run is saved whole (``save_mode`` "all", the default) or without every joint (``SAVE_MODES``):
+"ends" keeps the motors' angles, rates and friction torques (``theta``, ``dtheta``, ``z``)
+instead of ``q`` and ``v``; "signals" keeps neither.  A run loaded from such a file has ``q``
+and ``v`` None; what needs them says so (``joint_states``).
 """
 
 from __future__ import annotations
@@ -29,6 +34,11 @@ from .provenance import provenance
 from .sensors import kinematic_signals, root_moment
 
 SIGNALS = ("drive_torque", "root_moment", "deflection", "tip_acceleration")  # sensors' signals
+# What a run file keeps (``RunResult.save``): every mode keeps t, tau, ends, ends_desired, the
+# SIGNALS, urdf and meta; "all" adds q, v, z (every joint); "ends" adds theta, dtheta, z (the motors)
+SAVE_MODES = ("all", "ends", "signals")
+KEPT = {"all": ("q", "v", "z"), "ends": ("theta", "dtheta", "z"), "signals": ()}  # beyond what every mode keeps
+JOINT_FIELDS = ("q", "v", "z", "theta", "dtheta")  # the fields a save mode keeps or leaves out
 IN_MEMORY = ("step_times", "a")  # array fields not saved: the integrator's steps, the joint accelerations
 NPZ_KEYS = {"u": "tau"}  # field -> npz key where they differ (CONTRACT.md names the motor torques tau)
 RECORD_FIELDS = (
@@ -36,6 +46,7 @@ RECORD_FIELDS = (
     "n_steps",
     "wall_time_s",
     "reach",
+    "save_mode",
 )  # scalar fields kept in the npz's meta
 INTEGRATOR_KEYS = ("method", "stepping", "tol", "max_dt", "dt", "order", "rtol", "atol")  # meta keys: how a run was stepped
 
@@ -49,9 +60,9 @@ class RunResult:
     """
 
     t: np.ndarray  # (K,), s
-    q: np.ndarray  # (K, nv), rad, relative joint angles in URDF joint order
-    v: np.ndarray  # (K, nv), rad/s
-    z: np.ndarray  # (K, N), N m, motor friction torques tau_f (eq. 14)
+    q: np.ndarray | None  # (K, nv), rad, relative joint angles in URDF joint order; None if saved without them
+    v: np.ndarray | None  # (K, nv), rad/s; None as q
+    z: np.ndarray | None  # (K, N), N m, motor friction torques tau_f (eq. 14); None if saved with "signals"
     u: np.ndarray  # (K, N), N m, commanded motor torques (before friction and cogging); npz key "tau"
     ends: np.ndarray  # (K, N, 2), m, (x, y) of every link's end
     urdf: str  # the arm's URDF text
@@ -67,6 +78,9 @@ class RunResult:
     root_moment: np.ndarray | None = None  # (K, N), N m, bending moment at each link's root; NaN for a rigid link
     deflection: np.ndarray | None = None  # (K, N), m, each link end off its hub's line, positive to the left
     tip_acceleration: np.ndarray | None = None  # (K, 2), m/s^2, world frame
+    save_mode: str = "all"  # what the run's file keeps, SAVE_MODES: "all" (every joint), "ends" or "signals"
+    theta: np.ndarray | None = None  # (K, N), rad, motor angles, in place of q in a run saved with "ends"
+    dtheta: np.ndarray | None = None  # (K, N), rad/s, motor rates, in place of v in a run saved with "ends"
 
     @classmethod
     def from_samples(
@@ -127,7 +141,8 @@ class RunResult:
             return self
         if arm.urdf != self.urdf:
             raise ValueError("arm is not the run's arm (their URDFs differ)")
-        deflection, tip_acceleration = kinematic_signals(arm, self.q, self.v, self.a, data)
+        q, v = self.joint_states("the deflection and tip acceleration")
+        deflection, tip_acceleration = kinematic_signals(arm, q, v, self.a, data)
         return self.replace(deflection=deflection, tip_acceleration=tip_acceleration)
 
     @property
@@ -150,8 +165,50 @@ class RunResult:
         """A copy with some fields changed (e.g. ``meta``)."""
         return dataclasses.replace(self, **changes)
 
-    def save(self, path: str | Path) -> None:
-        """Write an npz atomically: a failed write leaves no partial file."""
+    def joint_states(self, what: str) -> tuple[np.ndarray, np.ndarray]:
+        """(q, v) (K, nv) of every joint, or a ValueError saying that ``what`` (e.g. "the replay")
+        needs them and how to get a run that has them."""
+        if self.q is None or self.v is None:
+            raise ValueError(
+                f'{what} needs every joint\'s angle, and this run was saved with save = "{self.save_mode}": '
+                'simulate it again with [simulation] save = "all" (the default)'
+            )
+        return self.q, self.v
+
+    def motor_states(self, arm: ArmModel) -> tuple[np.ndarray, np.ndarray] | None:
+        """Motor angles and rates (K, N), rad and rad/s, of the run of ``arm``; None if saved with "signals"."""
+        if self.q is not None and self.v is not None:
+            return self.q[:, arm.motor_v], self.v[:, arm.motor_v]
+        if self.theta is not None and self.dtheta is not None:
+            return self.theta, self.dtheta
+        return None
+
+    def reduced(self, mode: str) -> RunResult:
+        """The run as a file of save mode ``mode`` keeps it (``SAVE_MODES``); the modes only drop arrays."""
+        if mode not in SAVE_MODES:
+            raise ValueError(f"save mode must be one of {', '.join(repr(m) for m in SAVE_MODES)}, got {mode!r}")
+        if mode == self.save_mode:
+            return self
+        if SAVE_MODES.index(mode) < SAVE_MODES.index(self.save_mode):
+            lacks = f'a run saved with save = "{self.save_mode}" cannot be saved with "{mode}": it lacks what that keeps'
+            raise ValueError(lacks)
+        kept = dict.fromkeys(JOINT_FIELDS)
+        if mode == "ends":
+            states = self.motor_states(ArmModel.from_urdf(self.urdf))
+            assert states is not None  # a run of mode "all" has q and v
+            kept.update(theta=states[0], dtheta=states[1], z=self.z)
+        return self.replace(**kept, save_mode=mode)
+
+    def save(self, path: str | Path, *, mode: str | None = None) -> None:
+        """Write an npz atomically: a failed write leaves no partial file.
+
+        ``mode`` (``SAVE_MODES``; default the run's own ``save_mode``) chooses what the file
+        keeps: "all" every joint, "ends" the motors and the link ends, "signals" the link ends
+        and the signals (module docstring); ``meta["save_mode"]`` records it.
+        """
+        run = self.reduced(self.save_mode if mode is None else mode)
+        if run is not self:
+            return run.save(path)
         arrays: dict[str, Any] = {}
         for f in dataclasses.fields(self):
             x = getattr(self, f.name)
@@ -176,10 +233,13 @@ class RunResult:
                 d = {k: f[k] for k in f.files}
         except (OSError, ValueError) as e:
             raise ValueError(f"cannot read run file {path}: {e}") from e
-        missing = {"t", "q", "v", "tau", "ends", "urdf"} - d.keys()
-        if missing:
-            raise ValueError(f"run file {path} lacks {', '.join(sorted(missing))}")
         meta = json.loads(str(d.pop("meta"))) if "meta" in d else {}
+        mode = meta.get("save_mode", "all")  # files written before save modes hold every joint
+        if mode not in SAVE_MODES:
+            raise ValueError(f"run file {path} has an unknown save_mode {mode!r} (known: {', '.join(SAVE_MODES)})")
+        missing = ({"t", "tau", "ends", "urdf"} | set(KEPT[mode]) - {"z"}) - d.keys()
+        if missing:
+            raise ValueError(f"run file {path} (save_mode {mode}) lacks {', '.join(sorted(missing))}")
         record = {name: meta.pop(name) for name in RECORD_FIELDS if name in meta}
         if "steps" in meta and "n_steps" not in record:  # files written before n_steps had its name
             record["n_steps"] = meta.pop("steps")
@@ -187,7 +247,10 @@ class RunResult:
         if "reach" not in record:
             record["reach"] = ArmModel.from_urdf(urdf).reach
         arrays = {f.name: d[NPZ_KEYS.get(f.name, f.name)] for f in dataclasses.fields(cls) if NPZ_KEYS.get(f.name, f.name) in d}
-        arrays.setdefault("z", np.zeros((len(d["t"]), d["tau"].shape[1])))
+        for name in ("q", "v", "z"):
+            arrays.setdefault(name, None)
+        if mode != "signals" and arrays["z"] is None:  # files written before z was saved: no friction
+            arrays["z"] = np.zeros((len(d["t"]), d["tau"].shape[1]))
         return cls(**arrays, urdf=urdf, **record, meta=meta)
 
 

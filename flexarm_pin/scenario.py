@@ -12,14 +12,15 @@ from typing import Any
 
 import pinocchio as pin
 
-from .config import Scenario, TrajectorySettings, control_from_dict
+from .config import SIMULATION_KEYS, Scenario, TrajectorySettings, control_from_dict
 from .control import ControllerSum, JointPD, TorqueTable
-from .integrate import Controller, Progress, SimulationStalled, simulate
+from .integrate import Controller, Progress, SimulationDiverged, sample_bytes, simulate
 from .model import ArmModel
 from .params import ArmParams
 from .results import RunResult
 from .rigid import RigidFeedforward
 from .run_inputs import scenario_initial_state, scenario_prescribed, scenario_torque_table
+from .stepping import check_times
 from .trajectories import TipPath, linear_path, parabolic_path
 
 
@@ -152,17 +153,20 @@ def run_scenario(
         ``after_end`` says what follows), a trajectory on a non-2R arm or with
         nothing that drives the arm, a bad [control] table.
     SimulationDiverged
+        Its ``result`` the run until the last finite sample, with the scenario's metadata.
     SimulationStalled
         Its ``result`` the run until the stall, with the scenario's metadata.
     """
     arm = scenario_arm(scenario) if arm is None else arm
+    sim = scenario.simulation
+    # before any table is built on the sampling: the checks that need the arm
+    check_times(sim.duration, sim.output_dt, sim.stepping, keys=SIMULATION_KEYS, reach=arm.reach, sample_bytes=sample_bytes(arm))
     if control is None:
         control = control_from_dict(scenario.control, arm.n_motors)
     prescribed = scenario_prescribed(scenario, arm)
     if torque_table is None:
         torque_table = scenario_torque_table(scenario, arm, prescribed)
     path = desired_path(scenario.trajectory, arm) if scenario.trajectory is not None else None
-    sim = scenario.simulation
     controller = scenario_controller(
         arm, torque_table=torque_table, path=path, control=control, controller=controller,
         duration=sim.duration, output_dt=sim.output_dt,
@@ -192,7 +196,7 @@ def run_scenario(
             data=data,
             progress=progress,
         )
-    except SimulationStalled as e:
+    except SimulationDiverged as e:  # stalled too
         if e.result is not None:
             e.result = e.result.replace(meta={**e.result.meta, **info})
         raise

@@ -142,8 +142,11 @@ def test_a_stalled_run_saves_what_it_computed(work, capsys):
         "    j = arm.motor_v[1] - 1  # the pseudo-joint before the elbow: no estimate sees it\n"
         "    return lambda t, q, v: [1.0, -100.0 * v[j]]\n"
     )
-    assert simulate(work, "--controller", f"{work / 'stiff.py'}:make") == 2
-    err = capsys.readouterr().err.strip().splitlines()
+    assert simulate(work, "--controller", f"{work / 'stiff.py'}:make") == 1  # a numerical failure
+    out, err = capsys.readouterr()
+    err = err.strip().splitlines()
     assert len(err) == 1 and "stalled" in err[0] and "feedback_gains()" in err[0] and "saved the" in err[0]
+    assert "pseudo-joint link1_joint" in err[0]  # the likeliest cause, from the controller's slopes at the state
+    assert "(partial: stalled at t = " in out  # the closing line says so too
     run = RunResult.load(work / "run.npz")
     assert run.status == "stalled" and run.t[-1] < 0.5 and "stalled" in run.meta["diagnosis"]

@@ -21,8 +21,12 @@ def run(args) -> int:
     if args.shapes < 2:
         raise ValueError(f"--shapes must be at least 2, got {args.shapes}")
     run_result = RunResult.load(args.run)
-    from ..report.run_figures import write_run_figures  # matplotlib only when plotting
+    from ..report.run_figures import missing_figures, write_run_figures  # matplotlib only when plotting
 
     figures = write_run_figures(run_result, args.output, shapes=args.shapes)
-    print(f"wrote {len(figures)} figures to {args.output}: {', '.join(figures)}")
+    line = f"wrote {len(figures)} figures to {args.output}: {', '.join(figures)}"
+    missing = missing_figures(run_result)
+    if missing:
+        line += f' (saved with save = "{run_result.save_mode}": ' + "; ".join(f"{k} {why}" for k, why in missing.items()) + ")"
+    print(line)
     return 0

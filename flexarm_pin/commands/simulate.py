@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 
 from ..config import load_scenario
-from ..integrate import SimulationStalled
+from ..integrate import SimulationDiverged
 from ..results import RunResult
 from ..scenario import run_scenario, scenario_arm
 from ..user_code import file_sha256, parse_spec, user_controller
@@ -43,8 +43,9 @@ class StderrProgress:
 
 
 def closing_line(path, result: RunResult) -> str:
-    """One line on what a run wrote: file, simulated time, steps, wall time, max tip error."""
-    line = f"wrote {path}: {result.t[-1]:.4g} s simulated in {result.n_steps} steps, {result.wall_time_s:.3g} s wall"
+    """One line on what a run wrote: file (and its status unless "ok"), simulated time, steps, wall time, max tip error."""
+    status = "" if result.status == "ok" else f" (partial: {result.status} at t = {result.t[-1]:.6g} s)"
+    line = f"wrote {path}{status}: {result.t[-1]:.4g} s simulated in {result.n_steps} steps, {result.wall_time_s:.3g} s wall"
     if result.ends_desired is not None:
         line += f", max tip error {float(np.max(result.tip_error)):.3g} m"
     return line
@@ -61,19 +62,21 @@ def run(args) -> int:
         controller = user_controller(args.controller, arm, sc)
         meta["controller"] = {"spec": args.controller, "sha256": file_sha256(parse_spec(args.controller)[0])}
     progress = None if args.quiet else StderrProgress()
+    mode = sc.simulation.save
     try:
         result = run_scenario(sc, arm=arm, controller=controller, meta=meta, progress=progress)
-    except SimulationStalled as e:
+    except SimulationDiverged as e:  # stalled too: the one partial output, saved and said so
         if progress is not None:
             progress.end()
         if e.result is None:
             raise
-        e.result.save(args.output)
+        e.result.save(args.output, mode=mode)
+        print(closing_line(args.output, e.result))
         print(f"flexarm simulate: {e}; saved the {len(e.result.t)} samples computed to {args.output}", file=sys.stderr)
-        return 2
+        return 1
     if progress is not None:
         progress.end()
-    result.save(args.output)
+    result.save(args.output, mode=mode)
     print(closing_line(args.output, result))
     if result.status == "interrupted":
         print(f"flexarm simulate: interrupted at t = {result.t[-1]:.3f} s; saved what was computed", file=sys.stderr)

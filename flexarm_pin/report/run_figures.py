@@ -6,6 +6,8 @@ parameters -> URDF -> model -> torques and controllers -> integrator -> results 
 shapes with time stamps (``runs.plot_stroboscopic``), the motor angles against the
 rigid reference of the desired path, the link deflections and the torques.  Like
 ``runs``, it uses ``matplotlib.figure.Figure`` only (headless) and never simulates.
+A run saved without every joint (``RunResult.save_mode``) gets the figures its file allows
+(``missing_figures`` says which it lacks, and why).
 """
 
 from __future__ import annotations
@@ -74,8 +76,11 @@ def _time_axes(title: str, ylabel: str):
 
 def plot_motor_angles(run: RunResult, arm: ArmModel) -> Figure:
     """Motor angles theta_i over time, against the rigid reference of the desired path if any."""
+    states = run.motor_states(arm)
+    if states is None:
+        raise ValueError(f'the motor angles figure needs the motor angles, which a run saved with save = "{run.save_mode}" lacks')
     fig, ax = _time_axes("motor angles", "angle [rad]")
-    theta = run.q[:, arm.motor_v]
+    theta = states[0]
     reference = None if run.ends_desired is None else rigid_motor_angles(run.ends_desired)
     for i in range(theta.shape[1]):
         color = MOTOR_COLORS[i % len(MOTOR_COLORS)]
@@ -87,9 +92,13 @@ def plot_motor_angles(run: RunResult, arm: ArmModel) -> Figure:
 
 
 def plot_deflections(run: RunResult, arm: ArmModel) -> Figure:
-    """Transverse deflection of every link's end (``link_deflections``) over time."""
+    """Transverse deflection of every link's end over time: the run's ``deflection`` signal, or
+    ``link_deflections`` of its joints if it has none (the same quantity)."""
     fig, ax = _time_axes("link end deflection (hub frame, left positive)", "deflection [mm]")
-    w = link_deflections(arm, run.q, run.ends)
+    if run.deflection is not None:
+        w = run.deflection
+    else:
+        w = link_deflections(arm, run.joint_states("the deflections figure of a run without the deflection signal")[0], run.ends)
     for i in range(w.shape[1]):
         ax.plot(run.t, 1e3 * w[:, i], color=LINK_COLORS[i % len(LINK_COLORS)], label=f"link {i + 1}")
     ax.legend(fontsize=8)
@@ -102,25 +111,40 @@ def plot_torques(run: RunResult) -> Figure:
     for i in range(run.u.shape[1]):
         color = MOTOR_COLORS[i % len(MOTOR_COLORS)]
         ax.plot(run.t, run.u[:, i], color=color, label=rf"$\tau_{i + 1}$ commanded")
-        if np.any(run.z[:, i] != 0):
+        if run.z is not None and np.any(run.z[:, i] != 0):
             ax.plot(run.t, run.z[:, i], color=color, ls=":", label=rf"$\tau_{{f,{i + 1}}}$ friction")
     ax.legend(fontsize=8)
     return fig
 
 
+def missing_figures(run: RunResult) -> dict[str, str]:
+    """The figures of ``write_run_figures`` that ``run``'s save mode leaves out or simplifies: name -> why."""
+    missing = {}
+    if run.q is None:
+        missing["stroboscopic.png"] = "drawn as straight link chords (no joint angles)"
+    if run.q is None and run.theta is None:
+        missing["motor_angles.png"] = "left out (no motor angles)"
+    if run.q is None and run.deflection is None:
+        missing["deflections.png"] = "left out (no joint angles, no deflection signal)"
+    return missing
+
+
 def write_run_figures(run: RunResult, out_dir: str | Path, *, shapes: int = 9) -> dict[str, str]:
-    """Every figure of one run as PNG files in ``out_dir``; returns file name -> what it shows.
+    """Every figure of one run its file allows as PNG files in ``out_dir``; returns file name -> what it shows.
 
     Everything is drawn before the first file is written.
     """
     arm = ArmModel.from_urdf(run.urdf)
+    missing = missing_figures(run)
     figures = {
         "tip_path.png": (plot_tip_path(run), "tip path against the desired one"),
         "stroboscopic.png": (plot_stroboscopic(run, shapes=shapes, arm=arm), "arm shapes with time stamps"),
-        "motor_angles.png": (plot_motor_angles(run, arm), "motor angles against the rigid reference"),
-        "deflections.png": (plot_deflections(run, arm), "link end deflections"),
-        "torques.png": (plot_torques(run), "commanded and friction torques"),
     }
+    if "motor_angles.png" not in missing:
+        figures["motor_angles.png"] = (plot_motor_angles(run, arm), "motor angles against the rigid reference")
+    if "deflections.png" not in missing:
+        figures["deflections.png"] = (plot_deflections(run, arm), "link end deflections")
+    figures["torques.png"] = (plot_torques(run), "commanded and friction torques")
     for name, (fig, _) in figures.items():
         save_figure(fig, Path(out_dir) / name)
     return {name: what for name, (_, what) in figures.items()}

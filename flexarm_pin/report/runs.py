@@ -65,7 +65,9 @@ def plot_stroboscopic(run: RunResult, *, shapes: int = 9, arm: ArmModel | None =
 
     The shapes come from ``run.q`` through the forward kinematics of the run's
     URDF (``arm``, if given, must be that arm: it saves building a second model;
-    ``data``, its scratch Data, saves building a large one).
+    ``data``, its scratch Data, saves building a large one).  A run saved without
+    every joint (``RunResult.save_mode`` "ends" or "signals") is drawn as straight
+    chords from each link's start to its end, which the title says.
     """
     if isinstance(shapes, bool) or not isinstance(shapes, int) or shapes < 2:
         raise ValueError(f"shapes must be an integer >= 2, got {shapes!r}")
@@ -77,7 +79,9 @@ def plot_stroboscopic(run: RunResult, *, shapes: int = 9, arm: ArmModel | None =
     data = arm.create_data() if data is None else data
     for j, k in enumerate(np.linspace(0, len(run.t) - 1, shapes).round().astype(int)):
         alpha = 0.25 + 0.75 * j / (shapes - 1)
-        for i, nodes in enumerate(arm.link_nodes(run.q[k], data)):
+        chords = np.vstack([np.zeros((1, 2)), run.ends[k]])  # base, then every link's end
+        links = arm.link_nodes(run.q[k], data) if run.q is not None else [chords[i : i + 2] for i in range(len(chords) - 1)]
+        for i, nodes in enumerate(links):
             ax.plot(nodes[:, 0], nodes[:, 1], color=LINK_COLORS[i % len(LINK_COLORS)], alpha=alpha, lw=1.6)
         stamp = (nodes[-1, 0], nodes[-1, 1])  # the tip of this shape
         ax.annotate(f"{run.t[k]:.2f} s", stamp, xytext=(4, 4), textcoords="offset points", fontsize=7, alpha=alpha)
@@ -91,7 +95,10 @@ def plot_stroboscopic(run: RunResult, *, shapes: int = 9, arm: ArmModel | None =
         ax.plot(*tip[0], "ko", mfc="none", ms=9, label="start")
         ax.plot(*tip[-1], "k*", ms=12, label="end")
     ax.plot(0.0, 0.0, "ks", ms=6)
-    ax.set(xlabel="x [m]", ylabel="y [m]", aspect="equal", title=f"stroboscopic motion, {shapes} shapes")
+    title = f"stroboscopic motion, {shapes} shapes"
+    if run.q is None:
+        title += f'\n(straight link chords: the run was saved with save = "{run.save_mode}", without every joint)'
+    ax.set(xlabel="x [m]", ylabel="y [m]", aspect="equal", title=title)
     ax.grid(alpha=0.3)
     ax.legend(loc="best", fontsize=8)
     return fig

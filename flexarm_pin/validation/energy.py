@@ -77,13 +77,14 @@ class EnergyBalance:
 
 def energy_balance(arm: ArmModel, trajectory: RunResult, *, disturbances: Disturbances) -> EnergyBalance:
     """Energy balance of a run of ``arm`` (simulated with ``disturbances``) from its samples."""
-    t, q, v, z, u = trajectory.t, trajectory.q, trajectory.v, trajectory.z, trajectory.u
+    q, v = trajectory.joint_states("the energy balance")
+    t, z, u = trajectory.t, trajectory.z, trajectory.u
     w = v[:, arm.motor_v]
     motor = np.sum(u * w, axis=1)
     cogging = np.zeros_like(motor)
     if disturbances.cogging is not None:
         cogging = np.sum(cogging_torque(disturbances.cogging, q[:, arm.motor_v]) * w, axis=1)
-    friction = np.sum(z * w, axis=1) if disturbances.friction is not None else np.zeros_like(motor)
+    friction = np.sum(z * w, axis=1) if disturbances.friction is not None and z is not None else np.zeros_like(motor)
     damping = np.sum(arm.damping * v**2, axis=1)
     data = arm.create_data()
 
