@@ -255,9 +255,10 @@ def stall_cause(arm: ArmModel, controller: Controller, t: float, y: np.ndarray, 
     j = int(np.argmax(np.abs(v)))
     k = int(np.argmax(np.abs(a)))
     if abs(v[j]) > RUNAWAY_RATE or abs(a[k]) > RUNAWAY_ACCELERATION:
+        shows = f"{names[j]} at {v[j]:.3g} rad/s" if abs(v[j]) > RUNAWAY_RATE else f"{names[k]} at {a[k]:.3g} rad/s^2"
         return (
-            f"the arm runs away ({names[j]} at {v[j]:.3g} rad/s, {names[k]} at {a[k]:.3g} rad/s^2): a torque far too large "
-            "or feedback of the wrong sign; check the input's size and its feedback's sign, or lower its gains"
+            f"the arm runs away ({shows}): a torque far too large or feedback of the wrong sign; "
+            "check the input's size and its feedback's sign, or lower its gains"
         )
     return f"the state shows no explicit feedback, jump or runaway: {STALL_FIX}"
 

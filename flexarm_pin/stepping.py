@@ -133,14 +133,15 @@ def check_times(
             f"{names['output_dt']} = {output_dt:g} s is below {names['dt']} = {dt:g} s: fixed steps "
             f"({names['tol']} = 0) would shrink to the sampling; lower {names['dt']} or raise {names['output_dt']}"
         )
-    samples = math.floor(duration / output_dt + 1e-9) + 1
-    if samples > MAX_SAMPLES or (sample_bytes is not None and samples * sample_bytes > MAX_SAMPLE_BYTES):
-        gib = "" if sample_bytes is None else f" ({samples * sample_bytes / 2**30:.3g} GiB)"
-        raise ValueError(
-            f"{duration_s} at {names['output_dt']} = {output_dt:g} s gives {samples:.3g} samples{gib}, more than a run "
-            f"holds in memory (at most {MAX_SAMPLES:.0e}, {MAX_SAMPLE_BYTES / 2**30:g} GiB): "
-            f"raise {names['output_dt']} or shorten the run"
-        )
+    ratio = duration / output_dt  # a float: inf for 1e300 / 1e-300, which math.floor cannot take
+    grid = f"{duration_s} at {names['output_dt']} = {output_dt:g} s gives {ratio + 1:.3g} samples"
+    fix = f"raise {names['output_dt']} or shorten the run"
+    if ratio >= MAX_SAMPLES:
+        raise ValueError(f"{grid}, more than the {MAX_SAMPLES:.0e} a run holds: {fix}")
+    samples = math.floor(ratio + 1e-9) + 1
+    if sample_bytes is not None and samples * sample_bytes > MAX_SAMPLE_BYTES:
+        size = f"{samples * sample_bytes / 2**30:.3g} GiB, more than the {MAX_SAMPLE_BYTES / 2**30:g} GiB"
+        raise ValueError(f"{grid} of {sample_bytes} bytes, {size} a run's samples may take: {fix}")
     if isinstance(stepping, Adaptive) and reach is not None and stepping.tol > reach:
         raise ValueError(
             f"{names['tol']} = {stepping.tol:g} m exceeds the arm's reach {reach:g} m: a local tip error per step "

@@ -86,3 +86,52 @@ def test_closing_line_and_output_extension(scenario):
     assert line.startswith("wrote run.npz: 0.6 s simulated in ") and " steps, " in line and "max tip error" in line
     res = flexarm("simulate", "sc.toml", "-o", "run.csv", cwd=scenario)
     assert res.returncode == 2 and ".npz" in res.stderr and not (scenario / "run.csv").exists()
+
+
+FUZZ_SCENARIO = (
+    "[arm]\n[[arm.links]]\nsegments = 5\n[[arm.links]]\nsegments = 5\n[simulation]\nduration = 0.05\noutput_dt = 0.01\n"
+)
+BAD_VALUES = ("0", "-1", "1e300", "inf", "nan", '"text"')
+FUZZ = [(key, value) for key in ("dt", "output_dt", "duration", "tol", "order") for value in BAD_VALUES]
+FUZZ.remove(("tol", "0"))  # valid: fixed steps of dt
+FUZZ += [("order", value) for value in ("4", "2.5", "true")]
+
+
+def _fuzz_scenario(directory, key, value):
+    lines = [line for line in FUZZ_SCENARIO.splitlines() if not line.startswith(f"{key} = ")]
+    (directory / "sc.toml").write_text("\n".join([*lines, f"{key} = {value}"]) + "\n")
+
+
+@pytest.mark.parametrize("key, value", FUZZ)
+def test_bad_settings_exit_2_with_one_line_naming_the_key_and_no_file(tmp_path, capsys, key, value):
+    from flexarm_pin.cli import main
+
+    _fuzz_scenario(tmp_path, key, value)
+    assert main(["simulate", str(tmp_path / "sc.toml"), "-o", str(tmp_path / "run.npz")]) == 2
+    out, err = capsys.readouterr()
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and f"simulation.{key}" in lines[0] and out == "", err
+    assert lines[0].startswith("flexarm simulate: error: ") and "Traceback" not in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["sc.toml"]
+
+
+def test_the_fuzz_scenario_itself_runs(tmp_path, capsys):
+    from flexarm_pin.cli import main
+
+    _fuzz_scenario(tmp_path, "tol", "0")  # fixed steps
+    assert main(["simulate", str(tmp_path / "sc.toml"), "-o", str(tmp_path / "run.npz"), "--quiet"]) == 0
+    assert (tmp_path / "run.npz").exists()
+
+
+@pytest.mark.parametrize(
+    "key, value, message",
+    [
+        ("dt", "1e300", "flexarm simulate: error: simulation.dt = 1e+300 s exceeds simulation.duration = 0.05 s"),
+        ("tol", "nan", "flexarm simulate: error: simulation.tol must be finite, got nan"),
+    ],
+)
+def test_bad_settings_in_a_real_process(tmp_path, key, value, message):
+    _fuzz_scenario(tmp_path, key, value)
+    res = flexarm("simulate", "sc.toml", "-o", "run.npz", cwd=tmp_path)
+    assert res.returncode == 2 and res.stderr.strip() == message and res.stdout == "", res.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["sc.toml"]

@@ -88,3 +88,38 @@ def test_segment_overrides_name_parameters_not_flags():
             with_segments(ArmParams(), **kw)
         assert "--" not in str(info.value)
     assert [link.segments for link in with_segments(ArmParams(), links=3, segments=[2]).links] == [2, 2, 2]
+
+
+@pytest.mark.parametrize(
+    "options, message",
+    [
+        ({"dt": 1e300}, r"^simulation\.dt = 1e\+300 s exceeds simulation\.duration = 1\.5 s$"),
+        ({"duration": 0.5, "output_dt": 0.6}, r"^simulation\.output_dt = 0\.6 s exceeds simulation\.duration = 0\.5 s"),
+        (
+            {"tol": 0, "dt": 1e-3, "output_dt": 5e-4},
+            r"^simulation\.output_dt = 0\.0005 s is below simulation\.dt = 0\.001 s: fixed steps \(simulation\.tol = 0\)",
+        ),
+        ({"duration": 1e5}, r"^simulation\.duration = 100000 s at simulation\.output_dt = 0\.001 s gives 1e\+08 samples"),
+        ({"dt": 1e-12}, r"^simulation\.dt = 1e-12 s is below the smallest step the integrator takes, 1e-09 s$"),
+        ({"duration": float("inf")}, r"^simulation\.duration must be finite"),
+        ({"tol": float("nan")}, r"^simulation\.tol must be finite"),
+        ({"order": 2.0}, r"^simulation\.order must be 1, 2 or 3"),
+        ({"save": "joints"}, r"^simulation\.save must be one of 'all', 'ends', 'signals'"),
+    ],
+)
+def test_settings_that_do_not_fit_together_name_both_keys(options, message):
+    with pytest.raises(ValueError, match=message):
+        SimulationSettings(**options)
+
+
+@pytest.mark.parametrize(
+    "options",
+    [
+        {"duration": 5e-4, "output_dt": 1e-4},  # shorter than the default largest step: that step just shrinks
+        {"dt": 5e-3, "output_dt": 1e-3},  # adaptive steps may be longer than the sampling
+        {"tol": 0, "dt": 1e-3, "output_dt": 1e-3},
+        {"duration": 9e3},  # 9e6 samples, below the 1e7 a run holds at most
+    ],
+)
+def test_settings_at_their_limits_are_accepted(options):
+    SimulationSettings(**options)

@@ -159,3 +159,59 @@ def test_benchmark_runs_on_a_small_arm():
     res = subprocess.run([sys.executable, str(script), "--segments", "4"], capture_output=True, text=True, timeout=300)
     assert res.returncode == 0, res.stderr
     assert "wall ratio plain / declared" in res.stdout and "stiff pseudo-joint feedback: stopped after" in res.stdout
+
+
+def test_a_large_largest_step_makes_no_ordinary_run_a_stall(arm):
+    """The stall limits are absolute (at most STALL_MEAN_STEP, MIN_STEP): with max_dt = the duration, a
+    tight tolerance's 2784 steps of about 0.5 ms are no stall, as they were when the limit was 1e-3 of max_dt."""
+    from flexarm_pin import integrate
+    from flexarm_pin.stepping import Adaptive
+    from flexarm_pin.validation import paper_linear_torques
+
+    table, _ = paper_linear_torques(arm)
+    kw = dict(duration=1.5, disturbances=Disturbances.paper(), stepping=Adaptive(tol=1e-7, max_dt=1.5))
+    run = simulate(arm, table, **kw)
+    assert run.status == "ok" and run.n_steps > integrate.STALL_STEPS
+    relative = integrate._StallWatch(1.5)
+    relative.mean_limit = integrate.STALL_FRACTION * 1.5  # the limit as a fraction of max_dt alone
+    with pytest.raises(SimulationStalled, match=r"far below the largest step 1\.5 s"):
+        for t1, h in zip(run.step_times[1:], np.diff(run.step_times), strict=True):
+            relative.accepted(t1, h, np.zeros(arm.nv))
+
+
+def test_the_smallest_step_is_absolute():
+    from flexarm_pin.integrate import _StallWatch
+
+    for dt in (1.0, 1e-3, 1e-6):
+        watch = _StallWatch(dt)
+        watch.rejected(0.1, 2e-9)  # above MIN_STEP whatever dt
+        with pytest.raises(SimulationStalled, match=r"^simulation stalled at t = 0\.1 s: the step fell below 1e-09 s "):
+            watch.rejected(0.1, 5e-10)
+
+
+@pytest.mark.parametrize(
+    "make, state, cause",
+    [
+        (lambda arm: lambda t, q, v: np.array([0.0, -100.0 * v[arm.motor_v[1] - 1]]), "rest", "pseudo-joint link1_joint9"),
+        (lambda arm: lambda t, q, v: np.array([-50.0 * q[arm.motor_v[1]], 0.0]), "rest", "feeds back the angle of link2_motor"),
+        (lambda arm: lambda t, q, v: 100.0 * q[arm.motor_v], "rest", "positive feedback on motor"),
+        (lambda arm: lambda t, q, v: np.array([1.0 if t > 0.2 else 0.0, 0.0]), "rest", "the input of motor 1 jumps by 1 N m"),
+        (lambda arm: lambda t, q, v: np.array([1.0, 0.0]), "runaway", "the arm runs away (link1_joint2 at 2e+03 rad/s)"),
+        (lambda arm: lambda t, q, v: np.array([np.sin(t), 0.0]), "rest", "the state shows no explicit feedback, jump or runaway"),
+        (
+            lambda arm: JointPD(JointReference(np.array([0.0, 1.0]), *np.zeros((2, 2, 2))), arm.motor_v, kp=KP, kd=KD),
+            "rest",
+            "the state shows no",  # a declared PD is implicit: no cause
+        ),
+    ],
+)
+def test_a_stall_names_the_likeliest_cause_from_the_state(arm, make, state, cause):
+    from flexarm_pin.control import with_feedback_gains
+    from flexarm_pin.integrate import stall_cause
+
+    y = np.zeros(2 * arm.nv + arm.n_motors)
+    if state == "runaway":
+        y[arm.nv + 2] = 2e3  # rad/s, the rate of link1_joint2
+    controller = with_feedback_gains(make(arm), arm.motor_v)  # as simulate wraps it
+    message = stall_cause(arm, controller, 0.2 - 1e-8, y, np.zeros(arm.nv))
+    assert cause in message and len(message.splitlines()) == 1, message

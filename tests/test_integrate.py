@@ -119,8 +119,11 @@ def test_divergence_stops_with_the_time(small_arm):
     # the steps collapse at once (a stall, a kind of divergence), naming the time and a torque far too large
     with pytest.raises(SimulationDiverged, match=r"stalled at t = 0 s: .*a torque far too large"):
         simulate(small_arm, duration=1.0, controller=lambda t, q, v: np.array([1e12, 0.0]), output_dt=0.01)
-    with pytest.raises(SimulationDiverged, match=r"diverged at t = "):  # fixed steps cannot shrink: the rates run away
+    with pytest.raises(SimulationDiverged, match=r"diverged at t = ") as info:  # fixed steps cannot shrink: the rates run away
         simulate(small_arm, duration=1.0, controller=lambda t, q, v: np.array([1e12, 0.0]), stepping=Fixed(1e-3), output_dt=0.01)
+    partial = info.value.result  # the samples before the divergence, finite, said so
+    assert partial.status == "diverged" and partial.meta["diagnosis"] == str(info.value)
+    assert partial.t[-1] < info.value.t and all(np.all(np.isfinite(x)) for x in (partial.q, partial.v, partial.u, partial.a))
 
 
 def test_interrupt_keeps_what_was_computed(small_arm):
@@ -187,6 +190,40 @@ def test_bad_arguments(small_arm):
     ):
         with pytest.raises(ValueError, match=word):
             make()
+
+
+@pytest.mark.parametrize(
+    "kw, message",
+    [
+        ({"stepping": Adaptive(max_dt=5.0)}, r"^Adaptive\.max_dt = 5 s exceeds duration = 1 s$"),
+        ({"stepping": Fixed(2.0), "output_dt": 0.5}, r"^Fixed\.dt = 2 s exceeds duration = 1 s$"),
+        ({"output_dt": 2.0}, r"^output_dt = 2 s exceeds duration = 1 s"),
+        ({"stepping": Adaptive(tol=2.0)}, r"^Adaptive\.tol = 2 m exceeds the arm's reach 1 m"),
+        ({"duration": 2e4}, r"^duration = 20000 s at output_dt = 0\.001 s gives 2e\+07 samples"),
+        ({"duration": float("inf")}, r"^duration must be a positive finite number"),
+    ],
+)
+def test_settings_that_do_not_fit_together_are_refused_before_the_run(small_arm, kw, message):
+    with pytest.raises(ValueError, match=message):
+        simulate(small_arm, **{"duration": 1.0, **kw})
+    with pytest.raises(ValueError, match=r"^Fixed\.dt = 1e-12 s is below the smallest step the integrator takes, 1e-09 s$"):
+        Fixed(1e-12)
+
+
+def test_a_run_too_large_for_memory_is_refused_by_its_bytes():
+    """1000 s at 1 ms is 1e6 samples, within MAX_SAMPLES, but 4.5 GiB on the paper's 2 x 99 arm."""
+    arm = ArmModel.from_params(paper_arm())
+    too_large = r"^duration = 1000 s at output_dt = 0\.001 s gives 1e\+06 samples of 4792 bytes, 4\.46 GiB"
+    with pytest.raises(ValueError, match=too_large):
+        simulate(arm, duration=1000.0)
+
+
+def test_fixed_steps_longer_than_the_sampling_shrink_to_it_in_python(small_arm):
+    """The Python API keeps the documented shrinking (the paper's fast tests rely on it); a scenario refuses it."""
+    coarse = simulate(small_arm, smooth_torque, duration=0.1, output_dt=0.01, stepping=Fixed(0.02))
+    fine = simulate(small_arm, smooth_torque, duration=0.1, output_dt=0.01, stepping=Fixed(0.01))
+    assert coarse.n_steps == fine.n_steps == 10
+    np.testing.assert_array_equal(coarse.q, fine.q)
 
 
 def test_friction_and_cogging_params_validated():

@@ -97,7 +97,7 @@ def plot_stroboscopic(run: RunResult, *, shapes: int = 9, arm: ArmModel | None =
     ax.plot(0.0, 0.0, "ks", ms=6)
     title = f"stroboscopic motion, {shapes} shapes"
     if run.q is None:
-        title += f'\n(straight link chords: the run was saved with save = "{run.save_mode}", without every joint)'
+        title += f'\n(straight link chords: saved with save = "{run.save_mode}")'
     ax.set(xlabel="x [m]", ylabel="y [m]", aspect="equal", title=title)
     ax.grid(alpha=0.3)
     ax.legend(loc="best", fontsize=8)
