@@ -274,7 +274,7 @@ def test_simulate_with_control_reproduces_the_plain_pd_baseline(case_dir, tmp_pa
     (tmp_path / "pd.toml").write_text(
         f"[arm]\n[[arm.links]]\nsegments = {ARM.links[0].segments}\n[[arm.links]]\nsegments = {ARM.links[1].segments}\n"
         f"[simulation]\nduration = {CASE['t_f'] + CASE['extension']}\noutput_dt = 0.001\n"
-        f"tol = 0\ndt = {FAST.dt}\norder = {FAST.order}\n"
+        f"tol = 0\ndt = 0.001\norder = {FAST.order}\n"  # FAST.dt shrinks to the 1 ms samples in Python; a scenario says so
         "[disturbances]\nfriction = true\ncogging = true\n"
         f'[trajectory]\nkind = "linear"\nt_f = {CASE["t_f"]}\nextension = {CASE["extension"]}\n'
         f"[control]\nkp = {summary['kp']}\nkd = {summary['kd_pd']}\n"
