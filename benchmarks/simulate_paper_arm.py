@@ -181,8 +181,8 @@ STICK_SETTINGS = (  # label, stepping of simulate; the first is the default, who
     ("err @1e-9", Adaptive(tol=1e-9)),
     ("err <=0.1ms", Adaptive(max_dt=1e-4)),  # the default tol, steps of at most 0.1 ms (docs/integrator.md)
 )
-# the fast path as a tight reference (--stick-fast-reference): steps of at most 0.1 ms, so that the smallest step
-# allowed (1e-6 of the largest) passes the PD motion's start, which at 1 ms stalls below tol 1e-9
+# the fast path as a tight reference (--stick-fast-reference): steps of at most 0.1 ms, chosen when the smallest step
+# was 1e-6 of the largest (the PD motion's start, whose steps go down to 1.9e-10 s, stalled at 1 ms below tol 1e-9)
 FAST_REFERENCE = Adaptive(tol=3e-11, max_dt=1e-4)
 FAST_CHECK = Adaptive(tol=1e-10, max_dt=1e-4)  # its distance to FAST_REFERENCE is printed: the reference's level
 

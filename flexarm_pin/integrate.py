@@ -118,7 +118,7 @@ STALL_WALL_S = 10.0  # s of wall time in which the run must advance by at least 
 STALL_ADVANCE = 1e-3  # s, or the largest step if smaller
 # What the state at a stall shows (``stall_cause``): a rate or an acceleration beyond these is a runaway
 RUNAWAY_RATE = 1.0e3  # rad/s: ten times the motor rates of the paper's fastest task, 100 times its pseudo-joints'
-RUNAWAY_ACCELERATION = 1.0e7  # rad/s^2: RUNAWAY_RATE within 0.1 ms
+RUNAWAY_ACCELERATION = 1.0e7  # rad/s^2 of a motor (a hub): RUNAWAY_RATE within 0.1 ms
 JUMP_WINDOW = 1.0e-6  # s: an input that changes within it by a tenth of its change over DEFAULT_DT jumps
 SLOW_CALL_S = 1.0e-2  # s of wall per controller call beyond which a run that stops advancing is the controller's
 STALL_FIX = "smooth the input, or lower its gains or its size"  # when the state shows no likelier cause
@@ -219,9 +219,10 @@ def stall_cause(arm: ArmModel, controller: Controller, t: float, y: np.ndarray, 
     * the input depends on a pseudo-joint, on another motor, or grows with a motor's own angle or
       rate (finite differences at the state): feedback the integrator treats explicitly, whose
       instability makes the state run away;
-    * the input changes within ``JUMP_WINDOW`` by a tenth of its change over ``DEFAULT_DT``: a jump;
-    * a joint rate over ``RUNAWAY_RATE`` or an acceleration over ``RUNAWAY_ACCELERATION``: a runaway
-      (a torque far too large);
+    * a joint rate over ``RUNAWAY_RATE`` or a motor's acceleration over ``RUNAWAY_ACCELERATION``: a
+      runaway (a torque far too large);
+    * the input changes within ``JUMP_WINDOW`` by a tenth of its change over ``DEFAULT_DT``, or
+      starts away from zero at t = 0: a jump;
     * else ``STALL_FIX``.
     """
     from .stepping import DEFAULT_DT
@@ -244,6 +245,14 @@ def stall_cause(arm: ArmModel, controller: Controller, t: float, y: np.ndarray, 
     what = _explicit_feedback(arm, u_at, t, q, v, u, names)
     if what:
         return what
+    j = int(np.argmax(np.abs(v)))
+    k = arm.motor_v[int(np.argmax(np.abs(a[arm.motor_v])))]  # a hub's, not a light rod's transient
+    if abs(v[j]) > RUNAWAY_RATE or abs(a[k]) > RUNAWAY_ACCELERATION:
+        shows = f"{names[j]} at {v[j]:.3g} rad/s" if abs(v[j]) > RUNAWAY_RATE else f"{names[k]} at {a[k]:.3g} rad/s^2"
+        return (
+            f"the arm runs away ({shows}): a torque far too large or feedback of the wrong sign; "
+            "check the input's size and its feedback's sign, or lower its gains"
+        )
     jump = np.abs(u_at(t + JUMP_WINDOW, q, v) - u)
     wide = np.abs(u_at(t + DEFAULT_DT, q, v) - u)
     i = int(np.argmax(jump))
@@ -252,13 +261,11 @@ def stall_cause(arm: ArmModel, controller: Controller, t: float, y: np.ndarray, 
             f"the input of motor {i + 1} jumps by {jump[i]:.3g} N m within {JUMP_WINDOW:g} s of t = {t:.6g} s: "
             "smooth it (a ramp of a few ms)"
         )
-    j = int(np.argmax(np.abs(v)))
-    k = int(np.argmax(np.abs(a)))
-    if abs(v[j]) > RUNAWAY_RATE or abs(a[k]) > RUNAWAY_ACCELERATION:
-        shows = f"{names[j]} at {v[j]:.3g} rad/s" if abs(v[j]) > RUNAWAY_RATE else f"{names[k]} at {a[k]:.3g} rad/s^2"
+    i = int(np.argmax(np.abs(u)))
+    if t < JUMP_WINDOW and abs(u[i]) > 0.0:  # from rest, a torque on at once is a jump too
         return (
-            f"the arm runs away ({shows}): a torque far too large or feedback of the wrong sign; "
-            "check the input's size and its feedback's sign, or lower its gains"
+            f"the input of motor {i + 1} starts at {u[i]:.3g} N m at t = 0, a jump from rest that sets off "
+            "microsecond transients at the light rods: ramp it up over a few ms, or loosen tol"
         )
     return f"the state shows no explicit feedback, jump or runaway: {STALL_FIX}"
 

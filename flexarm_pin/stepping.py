@@ -21,11 +21,13 @@ DEFAULT_TOL = 5.0e-6  # m, local tip error per step; see docs/integrator.md
 DEFAULT_DT = 1.0e-3  # s, largest adaptive step (friction transitions need it; see docs/integrator.md)
 ORDERS = (1, 2, 3)  # BDF orders of the stepper
 # s, the smallest step: a step the error control must make shorter stalls the run, and a step
-# asked for (dt) may not be shorter.  Four decades below the fastest motion the integrator has
-# to resolve on the paper's arm (its first adaptive step is 1e-5 s, its accepted steps 1e-5 to
-# 1e-3 s), and far above the time resolution of float64 at any run MAX_SAMPLES allows
-# (eps * t = 2.2e-16 * 1e4 s = 2.2e-12 s at 1 ms samples): below it the time itself stops advancing.
-MIN_STEP = 1.0e-9
+# asked for (dt) may not be shorter.  Absolute, not a fraction of dt (1e-6 of a dt of 1e300 s was
+# 1e294 s).  Five decades below the arm's own time scales (the paper's arm takes accepted steps
+# of 1e-5 to 1e-3 s at the default tolerance), yet below what the tightest reference the
+# benchmarks compute needs (tol 3e-11 m passes the PD motion's start with steps of 1e-10 to
+# 1e-9 s; 1e-9 s stalled it); and 45 times the time resolution of float64 at the longest run
+# MAX_SAMPLES allows (eps * t = 2.2e-16 * 1e4 s = 2.2e-12 s): below that, time stops advancing.
+MIN_STEP = 1.0e-10
 # output samples of one run: its grid alone is 80 MB, its q, v and accelerations (K, nv) already
 # 2.4 GB on the smallest flexible arm (nv = 10), and ten thousand seconds at the default 1 ms
 MAX_SAMPLES = 10_000_000

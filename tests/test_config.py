@@ -100,7 +100,7 @@ def test_segment_overrides_name_parameters_not_flags():
             r"^simulation\.output_dt = 0\.0005 s is below simulation\.dt = 0\.001 s: fixed steps \(simulation\.tol = 0\)",
         ),
         ({"duration": 1e5}, r"^simulation\.duration = 100000 s at simulation\.output_dt = 0\.001 s gives 1e\+08 samples"),
-        ({"dt": 1e-12}, r"^simulation\.dt = 1e-12 s is below the smallest step the integrator takes, 1e-09 s$"),
+        ({"dt": 1e-12}, r"^simulation\.dt = 1e-12 s is below the smallest step the integrator takes, 1e-10 s$"),
         ({"duration": float("inf")}, r"^simulation\.duration must be finite"),
         ({"tol": float("nan")}, r"^simulation\.tol must be finite"),
         ({"order": 2.0}, r"^simulation\.order must be 1, 2 or 3"),

@@ -184,9 +184,9 @@ def test_the_smallest_step_is_absolute():
 
     for dt in (1.0, 1e-3, 1e-6):
         watch = _StallWatch(dt)
-        watch.rejected(0.1, 2e-9)  # above MIN_STEP whatever dt
-        with pytest.raises(SimulationStalled, match=r"^simulation stalled at t = 0\.1 s: the step fell below 1e-09 s "):
-            watch.rejected(0.1, 5e-10)
+        watch.rejected(0.1, 2e-10)  # above MIN_STEP whatever dt
+        with pytest.raises(SimulationStalled, match=r"^simulation stalled at t = 0\.1 s: the step fell below 1e-10 s "):
+            watch.rejected(0.1, 5e-11)
 
 
 @pytest.mark.parametrize(
@@ -198,6 +198,7 @@ def test_the_smallest_step_is_absolute():
         (lambda arm: lambda t, q, v: np.array([1.0 if t > 0.2 else 0.0, 0.0]), "rest", "the input of motor 1 jumps by 1 N m"),
         (lambda arm: lambda t, q, v: np.array([1.0, 0.0]), "runaway", "the arm runs away (link1_joint2 at 2e+03 rad/s)"),
         (lambda arm: lambda t, q, v: np.array([np.sin(t), 0.0]), "rest", "the state shows no explicit feedback, jump or runaway"),
+        (lambda arm: lambda t, q, v: np.array([0.0, 5.0]), "start", "the input of motor 2 starts at 5 N m at t = 0"),
         (
             lambda arm: JointPD(JointReference(np.array([0.0, 1.0]), *np.zeros((2, 2, 2))), arm.motor_v, kp=KP, kd=KD),
             "rest",
@@ -213,5 +214,5 @@ def test_a_stall_names_the_likeliest_cause_from_the_state(arm, make, state, caus
     if state == "runaway":
         y[arm.nv + 2] = 2e3  # rad/s, the rate of link1_joint2
     controller = with_feedback_gains(make(arm), arm.motor_v)  # as simulate wraps it
-    message = stall_cause(arm, controller, 0.2 - 1e-8, y, np.zeros(arm.nv))
+    message = stall_cause(arm, controller, 0.0 if state == "start" else 0.2 - 1e-8, y, np.zeros(arm.nv))
     assert cause in message and len(message.splitlines()) == 1, message

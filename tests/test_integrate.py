@@ -116,8 +116,8 @@ def test_default_order_follows_the_damping():
 
 
 def test_divergence_stops_with_the_time(small_arm):
-    # the steps collapse at once (a stall, a kind of divergence), naming the time and a torque far too large
-    with pytest.raises(SimulationDiverged, match=r"stalled at t = 0 s: .*a torque far too large"):
+    # the steps collapse within microseconds (a stall, a kind of divergence), naming the time and a torque far too large
+    with pytest.raises(SimulationDiverged, match=r"stalled at t = \d\.\d+e-06 s: .*the arm runs away .*a torque far too large"):
         simulate(small_arm, duration=1.0, controller=lambda t, q, v: np.array([1e12, 0.0]), output_dt=0.01)
     with pytest.raises(SimulationDiverged, match=r"diverged at t = ") as info:  # fixed steps cannot shrink: the rates run away
         simulate(small_arm, duration=1.0, controller=lambda t, q, v: np.array([1e12, 0.0]), stepping=Fixed(1e-3), output_dt=0.01)
@@ -206,7 +206,7 @@ def test_bad_arguments(small_arm):
 def test_settings_that_do_not_fit_together_are_refused_before_the_run(small_arm, kw, message):
     with pytest.raises(ValueError, match=message):
         simulate(small_arm, **{"duration": 1.0, **kw})
-    with pytest.raises(ValueError, match=r"^Fixed\.dt = 1e-12 s is below the smallest step the integrator takes, 1e-09 s$"):
+    with pytest.raises(ValueError, match=r"^Fixed\.dt = 1e-12 s is below the smallest step the integrator takes, 1e-10 s$"):
         Fixed(1e-12)
 
 
