@@ -135,3 +135,20 @@ def test_bad_settings_in_a_real_process(tmp_path, key, value, message):
     res = flexarm("simulate", "sc.toml", "-o", "run.npz", cwd=tmp_path)
     assert res.returncode == 2 and res.stderr.strip() == message and res.stdout == "", res.stderr
     assert sorted(p.name for p in tmp_path.iterdir()) == ["sc.toml"]
+
+
+def test_a_diverged_run_saves_its_finite_samples_says_so_and_exits_1(tmp_path, capsys):
+    from flexarm_pin.cli import main
+    from flexarm_pin.results import RunResult
+
+    (tmp_path / "huge.csv").write_text("t,tau_1,tau_2\n0,1e12,0\n1,1e12,0\n")
+    (tmp_path / "sc.toml").write_text(
+        FUZZ_SCENARIO + 'tol = 0\nsave = "ends"\n[input]\ntorque_table = "huge.csv"\n'  # fixed steps cannot shrink
+    )
+    assert main(["simulate", str(tmp_path / "sc.toml"), "-o", str(tmp_path / "run.npz"), "--quiet"]) == 1
+    out, err = capsys.readouterr()
+    assert out.startswith(f"wrote {tmp_path / 'run.npz'} (partial: diverged at t = ")
+    assert len(err.strip().splitlines()) == 1 and "simulation diverged at t = " in err and "saved the" in err
+    run = RunResult.load(tmp_path / "run.npz")
+    assert run.status == "diverged" and run.save_mode == "ends" and run.meta["diagnosis"].startswith("simulation diverged")
+    assert run.t[-1] < 0.05 and all(np.all(np.isfinite(x)) for x in (run.theta, run.dtheta, run.z, run.u, run.ends))
