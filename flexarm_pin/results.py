@@ -36,7 +36,7 @@ from .sensors import kinematic_signals, root_moment
 SIGNALS = ("drive_torque", "root_moment", "deflection", "tip_acceleration")  # sensors' signals
 # What a run file keeps (``RunResult.save``): every mode keeps t, tau, ends, ends_desired, the
 # SIGNALS, urdf and meta; "all" adds q, v, z (every joint); "ends" adds theta, dtheta, z (the motors)
-SAVE_MODES = ("all", "ends", "signals")
+SAVE_MODES = ("all", "ends", "signals")  # each keeps a subset of what the one before keeps
 KEPT = {"all": ("q", "v", "z"), "ends": ("theta", "dtheta", "z"), "signals": ()}  # beyond what every mode keeps
 JOINT_FIELDS = ("q", "v", "z", "theta", "dtheta")  # the fields a save mode keeps or leaves out
 IN_MEMORY = ("step_times", "a")  # array fields not saved: the integrator's steps, the joint accelerations
@@ -237,7 +237,8 @@ class RunResult:
         mode = meta.get("save_mode", "all")  # files written before save modes hold every joint
         if mode not in SAVE_MODES:
             raise ValueError(f"run file {path} has an unknown save_mode {mode!r} (known: {', '.join(SAVE_MODES)})")
-        missing = ({"t", "tau", "ends", "urdf"} | set(KEPT[mode]) - {"z"}) - d.keys()
+        optional = {"z"} if mode == "all" else set()  # files written before z was saved hold every joint
+        missing = ({"t", "tau", "ends", "urdf"} | set(KEPT[mode])) - optional - d.keys()
         if missing:
             raise ValueError(f"run file {path} (save_mode {mode}) lacks {', '.join(sorted(missing))}")
         record = {name: meta.pop(name) for name in RECORD_FIELDS if name in meta}
