@@ -201,10 +201,11 @@ def _finite(x):
 
 
 @njit(cache=True)
-def record_sample(k, q, v, z, a, Q, V, Z, A, max_rate):
-    """Row k of Q, V, Z, A := q, v, z, a and 0; or, writing nothing, NON_FINITE if q, v or z is not
-    finite, else RUNAWAY if a rate |v_i| exceeds max_rate."""
-    if not (_finite(v) and _finite(q) and _finite(z)):
+def record_sample(k, q, v, z, a, Q, V, Z, U, A, max_rate):
+    """Row k of Q, V, Z, A := q, v, z, a and 0 (row k of U holds the sample's input already); or,
+    writing nothing, NON_FINITE if q, v, z, U[k] or a is not finite, else RUNAWAY if a rate |v_i|
+    exceeds max_rate."""
+    if not (_finite(v) and _finite(q) and _finite(z) and _finite(U[k]) and _finite(a)):
         return NON_FINITE
     for i in range(v.shape[0]):
         if abs(v[i]) > max_rate:

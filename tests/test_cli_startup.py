@@ -106,8 +106,9 @@ def test_the_commands_constants_agree_with_the_library():
     assert _option("validate", "reference_segments").default == validation.DEFAULT_REFERENCE_SEGMENTS
 
 
-def test_a_diverging_run_fails_with_one_line_and_no_output(tmp_path):
-    # SimulationDiverged is caught as a user's error only once the integrator is imported: simulate imports it
+def test_a_diverging_run_fails_with_one_line_and_saves_its_finite_samples(tmp_path):
+    # SimulationDiverged is caught only once the integrator is imported: simulate imports it, saves the
+    # samples computed (the one partial output, said so) and exits 1, a numerical failure
     from flexarm_pin.control import TorqueTable
 
     t = np.linspace(0.0, 0.2, 3)
@@ -122,7 +123,9 @@ def test_a_diverging_run_fails_with_one_line_and_no_output(tmp_path):
         capture_output=True,
         text=True,
     )
-    assert res.returncode == 2, res.stderr
+    assert res.returncode == 1, res.stderr
     (line,) = res.stderr.strip().splitlines()
-    assert line.startswith("flexarm simulate: error: ") and "diverged at t = " in line
-    assert not list(tmp_path.glob("*run.npz*"))
+    assert line.startswith("flexarm simulate: simulation diverged at t = ") and "saved the" in line
+    assert res.stdout.startswith("wrote run.npz (partial: diverged at t = ")
+    with np.load(tmp_path / "run.npz") as run:
+        assert '"status": "diverged"' in str(run["meta"]) and np.all(np.isfinite(run["q"]))

@@ -209,20 +209,19 @@ def test_lagrange_weights_interpolate_the_history():
 
 def test_record_sample_copies_a_finite_sample_and_refuses_a_bad_one():
     rng = np.random.default_rng(5)
-    Q, V, A, Z = np.zeros((3, 4)), np.zeros((3, 4)), np.zeros((3, 4)), np.zeros((3, 2))
+    Q, V, A, Z, U = np.zeros((3, 4)), np.zeros((3, 4)), np.zeros((3, 4)), np.zeros((3, 2)), np.zeros((3, 2))
     q, v, a, z = rng.normal(size=4), rng.normal(size=4), rng.normal(size=4), rng.normal(size=2)
-    assert kernels.record_sample(1, q, v, z, a, Q, V, Z, A, 1e5) == 0
+    U[1] = rng.normal(size=2)
+    assert kernels.record_sample(1, q, v, z, a, Q, V, Z, U, A, 1e5) == 0
     for got, want in ((Q, q), (V, v), (Z, z), (A, a)):
         np.testing.assert_array_equal(got[1], want)
         assert not np.any(got[[0, 2]])
-    for bad, found in ((q, kernels.NON_FINITE), (v, kernels.NON_FINITE), (z, kernels.NON_FINITE)):
+    U[2] = 1.0
+    for bad in (q, v, z, U[2], a):
         saved = bad[0]
         bad[0] = np.nan
-        assert kernels.record_sample(2, q, v, z, a, Q, V, Z, A, 1e5) == found
+        assert kernels.record_sample(2, q, v, z, a, Q, V, Z, U, A, 1e5) == kernels.NON_FINITE
         bad[0] = saved
     v[1] = -2e5
-    assert kernels.record_sample(2, q, v, z, a, Q, V, Z, A, 1e5) == kernels.RUNAWAY
-    assert not np.any(Q[2]) and not np.any(V[2])  # nothing written
-    a[0] = np.inf  # the accelerations are not checked (as the sampler did before)
-    v[1] = 0.0
-    assert kernels.record_sample(2, q, v, z, a, Q, V, Z, A, 1e5) == 0
+    assert kernels.record_sample(2, q, v, z, a, Q, V, Z, U, A, 1e5) == kernels.RUNAWAY
+    assert not np.any(Q[2]) and not np.any(V[2]) and not np.any(A[2])  # nothing written

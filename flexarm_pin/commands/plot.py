@@ -22,8 +22,12 @@ def run(args) -> int:
     from ..results import RunResult
 
     run_result = RunResult.load(args.run)
-    from ..report.run_figures import write_run_figures  # matplotlib only once the run file has loaded
+    from ..report.run_figures import missing_figures, write_run_figures  # matplotlib only once the run file has loaded
 
     figures = write_run_figures(run_result, args.output, shapes=args.shapes)
-    print(f"wrote {len(figures)} figures to {args.output}: {', '.join(figures)}")
+    line = f"wrote {len(figures)} figures to {args.output}: {', '.join(figures)}"
+    missing = missing_figures(run_result)
+    if missing:
+        line += f' (saved with save = "{run_result.save_mode}": ' + "; ".join(f"{k} {why}" for k, why in missing.items()) + ")"
+    print(line)
     return 0
