@@ -480,7 +480,8 @@ class ImexBdf:
         return max(1, min(self.order, self.count - 1))
 
     def step(self, h: float, controller: Controller) -> tuple[np.ndarray, np.ndarray]:
-        """Candidate state at t_n + h and the torque commanded for it, ((2 nv + N,), (N,)).
+        """Candidate state at t_n + h and the torque commanded for it, ((2 nv + N,), (N,)); the state is
+        the stepper's buffer, which the next step overwrites (``accept`` copies it).
 
         Sets ``last_error``: Milne's device, BDF-k's error constant times the lever-arm
         weighted deviation of the candidate from the extrapolation of the last k + 1
