@@ -93,6 +93,70 @@ class LQGDesign:
         return np.linalg.eigvals(np.vstack([top, bottom]))
 
 
+class LQGDesignError(ValueError):
+    """A design's arguments are invalid, or its model admits no LQG (see ``design_lqg``)."""
+
+
+MARGINAL = 1e-6  # |z| >= 1 - MARGINAL counts as unstable or marginal: it decays by e only after 10^6 samples
+RANK_TOL = 1e-9  # relative singular value under which the PBH test calls a direction unseen (unreached)
+
+
+def _positive(name: str, value) -> float:
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise LQGDesignError(f"{name} must be a positive number, got {value!r}") from None
+    if not (np.isfinite(x) and x > 0):
+        raise LQGDesignError(f"{name} must be positive and finite, got {value!r}")
+    return x
+
+
+def unseen_modes(A: np.ndarray, C: np.ndarray, *, margin: float = MARGINAL) -> np.ndarray:
+    """Eigenvalues of A with |z| >= 1 - margin whose modes the rows of C do not see (discrete time).
+
+    The PBH test at those eigenvalues, done on their invariant subspace at once: an
+    ordered Schur form A U1 = U1 T11 gives the marginal and unstable block, and (A, C)
+    is detectable if and only if (T11, C U1) is observable.  Observability does not change under T11 -> (T11 -
+    I) / s, which takes the near-identity block of a sampled model (I + O(T_s)) to
+    O(1), and every row of C is scaled to unit length, so that the rank test is free of
+    the sample time and of the outputs' units.  An empty result means detectable (with
+    C -> B^T and A -> A^T: stabilizable).
+    """
+    A = np.asarray(A, dtype=float)
+    T, U, k = scipy.linalg.schur(A, output="complex", sort=lambda z: abs(z) >= 1 - margin)
+    if k == 0:
+        return np.zeros(0, dtype=complex)
+    rows = np.linalg.norm(C, axis=1)
+    Cn = np.asarray(C, dtype=float)[rows > 0] / rows[rows > 0, None]
+    N = T[:k, :k] - np.eye(k)
+    scale = np.linalg.norm(N, 2)
+    if scale > 0:
+        N = N / scale
+    blocks = [Cn @ U[:, :k]]
+    for _ in range(k - 1):
+        blocks.append(blocks[-1] @ N)
+    O = np.vstack(blocks) if Cn.size else np.zeros((1, k))
+    _, sv, Vh = np.linalg.svd(O)  # Vh: (k, k)
+    sv = np.concatenate([sv, np.zeros(k - len(sv))])
+    unseen = sv <= RANK_TOL * sv[0] if sv[0] > 0 else np.ones(k, dtype=bool)
+    if not unseen.any():
+        return np.zeros(0, dtype=complex)
+    V = Vh[unseen].conj().T  # an orthonormal basis of the unseen subspace, which T11 leaves invariant
+    return np.linalg.eigvals(V.conj().T @ T[:k, :k] @ V)
+
+
+def _solve_riccati(which: str, cause: str, A, B, Q, R) -> np.ndarray:
+    try:
+        P = scipy.linalg.solve_discrete_are(A, B, Q, R)
+    except Exception as e:  # scipy versions differ in what they raise (LinAlgError, ValueError)
+        raise LQGDesignError(
+            f"the {which} Riccati equation failed to solve ({' '.join(str(e).split())}); likely cause: {cause}"
+        ) from e
+    if not np.all(np.isfinite(P)):
+        raise LQGDesignError(f"the {which} Riccati equation gave a non-finite solution; likely cause: {cause}")
+    return P
+
+
 def design_lqg(
     model: LinearModel,
     *,
@@ -111,39 +175,98 @@ def design_lqg(
     model : LinearModel
         Its first ``n_measured`` outputs are the measurements.
     n_measured : int
+        From 1 to the model's number of outputs.
     sample_time : float
         T_s, s.
     performance : dict
-        Output name -> weight W_z (per unit of the output squared): the performance
-        outputs z and the diagonal of W_z; any outputs, measured or not.
+        Output name -> weight W_z (per unit of the output squared, positive): the
+        performance outputs z and the diagonal of W_z; any outputs, measured or not.
     input_weight : float
-        R = input_weight I, 1/(N m)^2.
+        R = input_weight I, 1/(N m)^2, positive.
     torque_noise : float
-        Standard deviation of the torque disturbance on every motor, N m (per sample).
+        Standard deviation of the torque disturbance on every motor, N m (per sample), >= 0.
     measurement_noise : array_like, (n_measured,)
-        Standard deviation of every measurement (units of the output).
+        Standard deviation of every measurement (units of the output), positive.
     state_weight : float
-        Added to Q's diagonal, so that every state is weighted.
+        Added to Q's diagonal, so that every state is weighted; positive.
+
+    Raises
+    ------
+    LQGDesignError (a ValueError)
+        On an invalid argument (named in the message), checked before anything is
+        solved; when the model is not stabilizable by the motors or its measurements
+        do not see every unstable or marginal mode (the PBH test, ``unseen_modes``);
+        and when a Riccati solver fails or gives a non-finite solution.
     """
-    if not (np.isfinite(sample_time) and sample_time > 0):
-        raise ValueError(f"sample_time must be positive, got {sample_time!r}")
+    p = len(model.output_names)
+    if isinstance(n_measured, bool) or not isinstance(n_measured, int | np.integer) or not 1 <= n_measured <= p:
+        raise LQGDesignError(f"n_measured must be an integer from 1 to {p} (the model's outputs), got {n_measured!r}")
+    n_measured = int(n_measured)
+    sample_time = _positive("sample_time", sample_time)
+    input_weight = _positive("input_weight", input_weight)
+    state_weight = _positive("state_weight", state_weight)
+    try:
+        torque_noise = float(torque_noise)
+    except (TypeError, ValueError):
+        raise LQGDesignError(f"torque_noise must be a number, got {torque_noise!r}") from None
+    if not (np.isfinite(torque_noise) and torque_noise >= 0):
+        raise LQGDesignError(f"torque_noise must be finite and >= 0, got {torque_noise!r}")
+    try:
+        noise = np.asarray(measurement_noise, dtype=float)
+    except (TypeError, ValueError):
+        raise LQGDesignError(f"measurement_noise must be {n_measured} numbers, got {measurement_noise!r}") from None
+    if noise.shape != (n_measured,):
+        raise LQGDesignError(f"measurement_noise must have n_measured = {n_measured} entries, got shape {noise.shape}")
+    if not np.all(np.isfinite(noise) & (noise > 0)):
+        raise LQGDesignError(f"measurement_noise must be positive and finite, got {noise.tolist()}")
+    if not isinstance(performance, dict):
+        raise LQGDesignError(f"performance must be a dict of output name -> weight, got {type(performance).__name__}")
+    unknown = sorted(set(performance) - set(model.output_names), key=str)
+    if unknown:
+        raise LQGDesignError(f"performance names unknown output {unknown[0]!r} (the model has {', '.join(model.output_names)})")
+    weights = np.array([_positive(f"performance[{name!r}]", w) for name, w in performance.items()], dtype=float)
+
     n = model.n_states
     Ad, Bd, *_ = scipy.signal.cont2discrete((model.A, model.B, model.C, model.D), sample_time, method="zoh")
-    unknown = sorted(set(performance) - set(model.output_names))
-    if unknown:
-        raise ValueError(f"performance names unknown output {unknown[0]!r} (the model has {', '.join(model.output_names)})")
+    measured = ", ".join(model.output_names[:n_measured])
+    unreached = unseen_modes(Ad.T, Bd.T)
+    if unreached.size:
+        raise LQGDesignError(
+            f"the model is not stabilizable: the motor torques do not reach its mode(s) at z = {_eigenvalues(unreached)}"
+        )
+    unseen = unseen_modes(Ad, model.C[:n_measured])
+    if unseen.size:
+        raise LQGDesignError(
+            f"the model is not detectable: the measured outputs ({measured}) do not see its unstable or marginal "
+            f"mode(s) at z = {_eigenvalues(unseen)}; measure outputs that see every rigid and undamped mode"
+        )
     Cz = model.C[[model.output_names.index(name) for name in performance]]
-    Wz = np.diag(np.array(list(performance.values()), dtype=float))
-    Q = Cz.T @ Wz @ Cz + state_weight * np.eye(n)
+    Q = Cz.T @ np.diag(weights) @ Cz + state_weight * np.eye(n)
     R = input_weight * np.eye(model.B.shape[1])
-    P = scipy.linalg.solve_discrete_are(Ad, Bd, Q, R)
+    P = _solve_riccati(
+        "LQR (state feedback)",
+        "the motors do not reach every unstable or marginal mode (not stabilizable), or the model is too large and stiff "
+        "to solve: reduce it first (reduce.modal_truncation)",
+        Ad, Bd, Q, R,
+    )  # fmt: skip
     K = np.linalg.solve(R + Bd.T @ P @ Bd, Bd.T @ P @ Ad)
     measurement_matrix = model.C[:n_measured]
-    Vn = np.diag(np.asarray(measurement_noise, dtype=float) ** 2)
+    Vn = np.diag(noise**2)
     Wn = torque_noise**2 * Bd @ Bd.T + 1e-12 * np.eye(n)
-    S = scipy.linalg.solve_discrete_are(Ad.T, measurement_matrix.T, Wn, Vn)  # prior covariance
+    S = _solve_riccati(
+        "Kalman filter (estimator)",
+        f"the measured outputs ({measured}) do not see every unstable or marginal mode (not detectable), "
+        "or the model is too large and stiff to solve: reduce it first (reduce.modal_truncation)",
+        Ad.T, measurement_matrix.T, Wn, Vn,  # S: the prior covariance
+    )  # fmt: skip
     L = S @ measurement_matrix.T @ np.linalg.inv(measurement_matrix @ S @ measurement_matrix.T + Vn)
-    return LQGDesign(model, float(sample_time), Ad, Bd, K, L, n_measured)
+    if not (np.all(np.isfinite(K)) and np.all(np.isfinite(L))):
+        raise LQGDesignError("the LQG gains are not finite; reduce the model first (reduce.modal_truncation)")
+    return LQGDesign(model, sample_time, Ad, Bd, K, L, n_measured)
+
+
+def _eigenvalues(z: np.ndarray) -> str:
+    return ", ".join(f"{complex(v).real:.6g}{complex(v).imag:+.3g}j" for v in z)
 
 
 class LQGController:
