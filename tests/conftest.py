@@ -4,16 +4,25 @@ a payload."""
 
 from __future__ import annotations
 
+import os
 import sys
 from dataclasses import replace
 from pathlib import Path
 
+import numpy  # noqa: F401  (loads numpy's BLAS before the limit below)
 import pytest
+import scipy.linalg  # noqa: F401  (loads scipy's own BLAS)
+from threadpoolctl import threadpool_limits
 
 from flexarm_pin.params import ArmParams, LinkParams, PayloadParams
 
 # analytical.py sits beside the tests: importable whatever pytest's import mode
 sys.path.insert(0, str(Path(__file__).parent))
+
+if os.environ.get("PYTEST_XDIST_WORKER"):
+    # pytest-xdist runs one worker per core: a second BLAS thread per worker would only contend for
+    # the cores.  Only the BLAS libraries already loaded are limited: numpy's and scipy's, imported above.
+    threadpool_limits(limits=1, user_api="blas")
 
 THREE_LINKS = (
     LinkParams(length=0.62, segments=7, mass=0.47, EI=5.3, damping=0.11, hub_mass=1.3, hub_inertia=0.085),

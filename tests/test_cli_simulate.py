@@ -15,17 +15,25 @@ def flexarm(*args, cwd):
     return subprocess.run([sys.executable, "-m", "flexarm_pin.cli", *args], cwd=cwd, capture_output=True, text=True)
 
 
+@pytest.fixture(scope="module")
+def generated_urdf(tmp_path_factory):
+    """``flexarm generate`` of a 5 + 4 rod arm, once for the module (each test copies it)."""
+    folder = tmp_path_factory.mktemp("generated")
+    (folder / "arm.toml").write_text("[[links]]\nsegments = 5\n[[links]]\nsegments = 4\n")
+    assert flexarm("generate", "arm.toml", "-o", "arm.urdf", cwd=folder).returncode == 0
+    return (folder / "arm.urdf").read_text()
+
+
 @pytest.fixture
-def scenario(tmp_path):
+def scenario(tmp_path, generated_urdf):
     t = np.linspace(0.0, 0.5, 51)
     TorqueTable(t, np.column_stack([np.sin(2 * np.pi * t), 0.3 * np.sin(2 * np.pi * t)])).to_csv(tmp_path / "tau.csv")
-    (tmp_path / "arm.toml").write_text("[[links]]\nsegments = 5\n[[links]]\nsegments = 4\n")
+    (tmp_path / "arm.urdf").write_text(generated_urdf)
     (tmp_path / "sc.toml").write_text(
         '[arm]\nurdf = "arm.urdf"\n[simulation]\nduration = 0.6\noutput_dt = 0.01\n'
         '[input]\ntorque_table = "tau.csv"\nafter_end = "zero"\n[disturbances]\nfriction = true\ncogging = true\n'
         '[trajectory]\nkind = "linear"\n'
     )
-    assert flexarm("generate", "arm.toml", "-o", "arm.urdf", cwd=tmp_path).returncode == 0
     return tmp_path
 
 

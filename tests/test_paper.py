@@ -240,7 +240,7 @@ def test_user_errors_are_one_line_and_write_nothing(tmp_path, capsys):
         run_case("linear", arm=ARM, stepping={"rtol": 1e-3}, max_evaluations=1, workers=0)
 
 
-@pytest.mark.parametrize("case", ["linear", "parabolic"])
+@pytest.mark.parametrize("case", ["linear", pytest.param("parabolic", marks=pytest.mark.slow)])
 def test_scripts_run_a_small_case(case, tmp_path):
     out = tmp_path / case
     done = subprocess.run(
@@ -307,13 +307,13 @@ def test_a_case_runs_on_one_blas_thread_and_restores_the_callers_setting(monkeyp
     assert after and set(after) == {2}
 
 
-def test_without_disturbances_pre_shaped_pd_is_the_open_loop_that_j_was_minimized_on():
+def test_without_disturbances_pre_shaped_pd_is_the_open_loop_that_j_was_minimized_on(case_dir):
     """J (eq. 16) is evaluated on the open loop without disturbances: eq. 19's PD then has nothing to correct,
     and all the closed loop adds to the tip error comes from the friction and cogging it faces."""
     from flexarm_pin.torques import Disturbances
 
     calm = run_case("linear", **CASE, disturbances=Disturbances())
-    rough = run_case("linear", **CASE)
+    _, rough = case_dir  # run_case("linear", **CASE), the paper's disturbances on (its files change no number)
     assert calm["basis_coefficients"] == rough["basis_coefficients"]  # the same optimization: disturbances play no part
     assert calm["max_rel_tip_error_preshaped_pd"] == pytest.approx(calm["max_rel_tip_error_open_loop"], rel=1e-3)
     assert rough["max_rel_tip_error_open_loop"] == calm["max_rel_tip_error_open_loop"]

@@ -249,6 +249,7 @@ def test_paper_point_on_a_small_arm(tmp_path):
 # --- a study on Dask: killed midway, resumed ------------------------------------------------
 
 
+@pytest.mark.slow  # five interpreters (the sweep, its 2 workers, a 2-worker cluster): 25 s, and it crowds the test workers
 def test_study_killed_midway_resumes_without_recomputing_and_records_bad_points(tmp_path):
     # 10 points: 4 run ~1 s each; a negative payload mass (2 points) is invalid, and a
     # 1e7 N m torque table (4 points) diverges on the worker.
