@@ -98,7 +98,7 @@ class LQGDesignError(ValueError):
 
 
 MARGINAL = 1e-6  # |z| >= 1 - MARGINAL counts as unstable or marginal: it decays by e only after 10^6 samples
-RANK_TOL = 1e-9  # relative singular value under which the PBH test calls a direction unseen (unreached)
+RANK_TOL = 1e-9  # singular value (of unit-scaled rows) under which the PBH test calls a direction unseen (unreached)
 
 
 def _positive(name: str, value) -> float:
@@ -138,7 +138,7 @@ def unseen_modes(A: np.ndarray, C: np.ndarray, *, margin: float = MARGINAL) -> n
     O = np.vstack(blocks) if Cn.size else np.zeros((1, k))
     _, sv, Vh = np.linalg.svd(O)  # Vh: (k, k)
     sv = np.concatenate([sv, np.zeros(k - len(sv))])
-    unseen = sv <= RANK_TOL * sv[0] if sv[0] > 0 else np.ones(k, dtype=bool)
+    unseen = sv <= RANK_TOL  # O's rows are unit rows of C on orthonormal U1, times powers of a unit-norm N
     if not unseen.any():
         return np.zeros(0, dtype=complex)
     V = Vh[unseen].conj().T  # an orthonormal basis of the unseen subspace, which T11 leaves invariant
@@ -196,7 +196,8 @@ def design_lqg(
         On an invalid argument (named in the message), checked before anything is
         solved; when the model is not stabilizable by the motors or its measurements
         do not see every unstable or marginal mode (the PBH test, ``unseen_modes``);
-        and when a Riccati solver fails or gives a non-finite solution.
+        and when a Riccati solver fails, gives a non-finite solution or gains that
+        leave a loop unstable.
     """
     p = len(model.output_names)
     if isinstance(n_measured, bool) or not isinstance(n_measured, int | np.integer) or not 1 <= n_measured <= p:
@@ -262,11 +263,19 @@ def design_lqg(
     L = S @ measurement_matrix.T @ np.linalg.inv(measurement_matrix @ S @ measurement_matrix.T + Vn)
     if not (np.all(np.isfinite(K)) and np.all(np.isfinite(L))):
         raise LQGDesignError("the LQG gains are not finite; reduce the model first (reduce.modal_truncation)")
+    for which, loop in (("LQR", Ad - Bd @ K), ("Kalman filter", Ad - Ad @ L @ measurement_matrix)):
+        radius = np.abs(np.linalg.eigvals(loop)).max()
+        if not radius < 1.0:  # the Riccati solution was not the stabilizing one
+            raise LQGDesignError(
+                f"the {which} gain does not stabilize the model (spectral radius {radius:.12g}); reduce the model first "
+                "(reduce.modal_truncation) or check that the motors reach and the measurements see every marginal mode"
+            )
     return LQGDesign(model, sample_time, Ad, Bd, K, L, n_measured)
 
 
 def _eigenvalues(z: np.ndarray) -> str:
-    return ", ".join(f"{complex(v).real:.6g}{complex(v).imag:+.3g}j" for v in z)
+    z = np.asarray(z, dtype=complex)
+    return ", ".join(f"{v.real:.6g}" if abs(v.imag) < 1e-9 else f"{v.real:.6g}{v.imag:+.3g}j" for v in z)
 
 
 class LQGController:

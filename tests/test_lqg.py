@@ -17,6 +17,7 @@ from flexarm_pin.lqg_study import compare_on_line
 from flexarm_pin.model import ArmModel
 from flexarm_pin.params import ArmParams, LinkParams
 from flexarm_pin.reduce import modal_truncation
+from flexarm_pin.torques import Disturbances
 
 NOISE = [1e-4, 1e-4, 1e-3, 1e-3]
 
@@ -150,7 +151,7 @@ def test_design_lqg_names_a_bad_argument_before_solving(lqg_arguments, monkeypat
 def test_design_lqg_refuses_undetectable_and_unstabilizable_models(arm, lqg_arguments, monkeypatch):
     """Straight, the tip's y is one combination of the two rigid rotations and its x none: the tip
     alone misses a rigid mode.  Without the second motor's torque the momentum conjugate to its
-    joint is kept: a rigid mode that nothing reaches.  Both are found before any Riccati solve."""
+    joint is kept: a rigid mode that nothing reaches.  All are found before any Riccati solve."""
 
     def no_solve(*args, **kwargs):
         raise AssertionError("a Riccati equation was solved on an ill-posed model")
@@ -159,7 +160,7 @@ def test_design_lqg_refuses_undetectable_and_unstabilizable_models(arm, lqg_argu
     tip_first = modal_truncation(linearize(arm, outputs=("tip_position", *MEASURED)), flexible_modes=4)
     with pytest.raises(LQGDesignError, match=r"not detectable: the measured outputs \(tip_x, tip_y\) do not see") as caught:
         design_lqg(**{**lqg_arguments, "model": tip_first, "n_measured": 2, "measurement_noise": [1e-3, 1e-3]})
-    assert "1+0j" in str(caught.value)
+    assert "mode(s) at z = 1, 1;" in str(caught.value)  # the rigid pair of the double integrators
     with pytest.raises(LQGDesignError, match="not detectable"):  # the unreduced model: the same, not a solver failure
         design_lqg(**{**lqg_arguments, "model": linearize(arm, outputs=("tip_position", "motor_angles")), "n_measured": 2,
                       "measurement_noise": [1e-3, 1e-3]})  # fmt: skip
@@ -167,6 +168,12 @@ def test_design_lqg_refuses_undetectable_and_unstabilizable_models(arm, lqg_argu
     one_motor = dataclasses.replace(model, B=model.B * np.array([1.0, 0.0]), D=model.D * np.array([1.0, 0.0]))
     with pytest.raises(LQGDesignError, match="not stabilizable: the motor torques do not reach"):
         design_lqg(**{**lqg_arguments, "model": one_motor})
+    # the stiction spring's state: d/dt (tau_f - k_f theta) = k_f v - k_f v = 0 whatever the torques,
+    # an offset that no input moves (scipy's solver returns a solution whose loop keeps |z| = 1 there)
+    with_friction = linearize(arm, q=motor_configuration(arm, [0.2, 1.0]), outputs=(*MEASURED, "tip_position"),
+                              disturbances=Disturbances.paper())  # fmt: skip
+    with pytest.raises(LQGDesignError, match=r"not stabilizable: .* at z = 1, 1$"):
+        design_lqg(**{**lqg_arguments, "model": with_friction})
 
 
 @pytest.mark.parametrize("failure", [np.linalg.LinAlgError, RuntimeError, "nan"])
@@ -189,6 +196,13 @@ def test_a_riccati_failure_is_our_error_whatever_the_solver_does(lqg_arguments, 
     ):
         design_lqg(**lqg_arguments)
     assert len(calls) == 2
+
+
+def test_a_riccati_solution_that_does_not_stabilize_is_refused(lqg_arguments, monkeypatch):
+    """P = 0 is a finite answer but gives K = 0: the loop is the open arm, whose rigid modes stay at z = 1."""
+    monkeypatch.setattr(scipy.linalg, "solve_discrete_are", lambda a, b, q, r: np.zeros_like(q))
+    with pytest.raises(LQGDesignError, match=r"the LQR gain does not stabilize the model \(spectral radius 1"):
+        design_lqg(**lqg_arguments)
 
 
 def test_lqg_on_the_nonlinear_arm_beats_plain_pd():
