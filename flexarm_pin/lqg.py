@@ -116,11 +116,11 @@ def unseen_modes(A: np.ndarray, C: np.ndarray, *, margin: float = MARGINAL) -> n
 
     The PBH test at those eigenvalues, done on their invariant subspace at once: an
     ordered Schur form A U1 = U1 T11 gives the marginal and unstable block, and (A, C)
-    is detectable if and only if (T11, C U1) is observable.  Observability does not change under T11 -> (T11 -
-    I) / s, which takes the near-identity block of a sampled model (I + O(T_s)) to
-    O(1), and every row of C is scaled to unit length, so that the rank test is free of
-    the sample time and of the outputs' units.  An empty result means detectable (with
-    C -> B^T and A -> A^T: stabilizable).
+    is detectable if and only if (T11, C U1) is observable.  Observability does not
+    change under T11 -> (T11 - I) / s, which takes the near-identity block of a sampled
+    model (I + O(T_s)) to O(1), and every row of C is scaled to unit length, so that
+    the rank test is free of the sample time and of the outputs' units.  An empty
+    result means detectable (with C -> B^T and A -> A^T: stabilizable).
     """
     A = np.asarray(A, dtype=float)
     T, U, k = scipy.linalg.schur(A, output="complex", sort=lambda z: abs(z) >= 1 - margin)
