@@ -36,6 +36,7 @@ LINK_KEYS = {
 }
 RIGID_EXCLUDED = ("segments", "EI", "youngs_modulus", "second_moment", "damping", "viscous_modulus", "discretization")
 PAYLOAD_KEYS = {"mass", "inertia", "offset"}
+ARM_KEYS = frozenset({"links", "payload", "gravity"})  # the top level of an arm file (and of a scenario's [arm])
 
 
 def read_toml(path: str | Path) -> dict:
@@ -123,7 +124,7 @@ def link_from_table(table: dict, where: str) -> LinkParams:
 
 def arm_from_dict(d: dict, where: str = "arm") -> ArmParams:
     """An arm-file dict (``links``, ``payload``, ``gravity``) -> ArmParams; empty means the paper's arm."""
-    _check_keys(d, {"links", "payload", "gravity"}, where)
+    _check_keys(d, set(ARM_KEYS), where)
     links = d.get("links")
     if links is None:
         link_params = ArmParams().links
@@ -180,6 +181,11 @@ def arm_to_toml(arm: ArmParams, *, header: str = "") -> str:
         lines += ["", "[[links]]", *(f"{k} = {value(v)}" for k, v in link.items())]
     lines += ["", "[payload]", *(f"{k} = {value(v)}" for k, v in d["payload"].items())]
     return "\n".join(lines).lstrip("\n") + "\n"
+
+
+def is_arm_file(table: dict) -> bool:
+    """Whether a TOML file's table is an arm file (keys of ``ARM_KEYS`` only) rather than a scenario."""
+    return set(table) <= ARM_KEYS
 
 
 def load_arm(path: str | Path | None) -> ArmParams:

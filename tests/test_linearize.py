@@ -17,6 +17,7 @@ import scipy.linalg
 import scipy.signal
 
 from flexarm_pin.cli import main
+from flexarm_pin.config import load_arm
 from flexarm_pin.dynamics import forward_dynamics, friction_state_rate
 from flexarm_pin.linearize import OUTPUTS, LinearModel, linearize, motor_configuration, output_map, with_motor_pd
 from flexarm_pin.model import ArmModel
@@ -210,6 +211,33 @@ def test_cli_scenario_with_disturbances(tmp_path):
     assert main(["linearize", str(scenario), "-o", str(tmp_path / "plain.npz")]) == 0
     with np.load(tmp_path / "plain.npz") as f:
         assert f["A"].shape == (6, 6)
+
+
+def test_cli_reads_an_arm_file_with_gravity_as_modes_does(tmp_path):
+    """A vertical rig (one link on a motor, gravity along -y) hanging straight down, from its arm file: the
+    command's A is the Python API's on ``load_arm`` of the same file, and the file's gravity is in it (without
+    it the free motor has a zero pole; a rigid link swings at the compound pendulum's frequency)."""
+    down = -np.pi / 2
+    links = {"flexible": "[[links]]\nsegments = 6\n", "rigid": "[[links]]\nrigid = true\nlength = 0.4\nmass = 0.3\n"}
+    A = {}
+    for name, link in links.items():
+        for g in ("gravity = [0.0, -9.81]\n", ""):
+            path = tmp_path / f"{name}{'_g' if g else ''}.toml"
+            path.write_text(g + link)
+            out = path.with_suffix(".npz")
+            assert main(["linearize", str(path), "-o", str(out), "--motor-angles", repr(down)]) == 0
+            with np.load(out) as f:
+                A[path.stem] = f["A"]
+    arm = ArmModel.from_params(load_arm(tmp_path / "flexible_g.toml"))
+    np.testing.assert_array_equal(A["flexible_g"], linearize(arm, q=motor_configuration(arm, [down])).A)
+    assert np.abs(A["flexible_g"] - A["flexible"]).max() > 1.0
+    assert np.abs(np.linalg.eigvals(A["flexible"])).min() < 1e-9 < 1.0 < np.abs(np.linalg.eigvals(A["flexible_g"])).min()
+    rig = load_arm(tmp_path / "rigid_g.toml")
+    link, payload = rig.links[0], rig.payload
+    J = link.hub_inertia + link.mass * link.length**2 / 3 + payload.mass * link.length**2 + payload.inertia
+    omega = np.sqrt(9.81 * (link.mass / 2 + payload.mass) * link.length / J)
+    np.testing.assert_allclose(np.sort(np.linalg.eigvals(A["rigid_g"]).imag), [-omega, omega], rtol=1e-12)
+    np.testing.assert_allclose(np.linalg.eigvals(A["rigid"]), [0.0, 0.0], atol=1e-12)
 
 
 @pytest.mark.parametrize(

@@ -11,7 +11,6 @@ if TYPE_CHECKING:
     from ..torques import Disturbances
 
 HELP = "linear state-space model (A, B, C, D) of the arm about a static equilibrium"
-ARM_KEYS = {"links", "payload"}
 # as in flexarm_pin.linearize, which imports Pinocchio; a test checks that they agree
 OUTPUTS = ("motor_angles", "motor_rates", "root_moments", "end_positions", "tip_position", "deflections")
 DEFAULT_OUTPUTS = ("motor_angles", "tip_position")
@@ -35,17 +34,16 @@ def configure(p: argparse.ArgumentParser) -> None:
 
 def load_plant(path: str | None) -> tuple[ArmModel, Disturbances]:
     """The arm and disturbances of an arm TOML, a scenario TOML or a URDF file (the paper's arm if None)."""
-    from ..config import arm_from_dict, read_toml
+    from ..config import is_arm_file, load_arm, read_toml
     from ..model import ArmModel
     from ..torques import Disturbances
 
     if path is None:
-        return ArmModel.from_params(arm_from_dict({})), Disturbances()
+        return ArmModel.from_params(load_arm(None)), Disturbances()
     if Path(path).suffix == ".urdf":
         return ArmModel.from_file(path), Disturbances()
-    table = read_toml(path)
-    if set(table) <= ARM_KEYS:
-        return ArmModel.from_params(arm_from_dict(table)), Disturbances()
+    if is_arm_file(read_toml(path)):
+        return ArmModel.from_params(load_arm(path)), Disturbances()  # as flexarm modes and generate read it
     from ..config import load_scenario
     from ..scenario import scenario_arm  # the integrator (numba) only for a scenario file
 
