@@ -24,6 +24,35 @@ def generated_urdf(tmp_path_factory):
     return (folder / "arm.urdf").read_text()
 
 
+@pytest.mark.parametrize(
+    "arm_file",
+    [
+        None,  # the paper's 2 x 99 arm
+        "[[links]]\nrigid = true\nlength = 0.3\n",
+        '[[links]]\nrigid = true\nlength = 0.3\n[[links]]\nlength = 0.45\nsegments = 6\ndiscretization = "second_order"\n',
+    ],
+)
+def test_generate_closes_with_the_links_joints_and_reach_of_the_file(arm_file, tmp_path):
+    """The one line on stdout agrees with Pinocchio's reading of the file written: its nv, and the x of the
+    last link's end frame on the straight arm (the second-order link adds its hub and end clamps)."""
+    import pinocchio as pin
+
+    args = ["generate", "-o", "arm.urdf"]
+    if arm_file is not None:
+        (tmp_path / "arm.toml").write_text(arm_file)
+        args.insert(1, "arm.toml")
+    res = flexarm(*args, cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    model = pin.buildModelFromUrdf(str(tmp_path / "arm.urdf"))
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, pin.neutral(model))
+    links = sum(f.name.endswith("_end") and f.name.startswith("link") for f in model.frames)
+    reach = data.oMf[model.getFrameId(f"link{links}_end")].translation[0]
+    counts = ", ".join(f"{n} {noun}{'' if n == 1 else 's'}" for n, noun in ((links, "link"), (model.nv, "revolute joint")))
+    assert res.stdout == f"wrote arm.urdf: {counts}, reach {reach:.6g} m\n"
+    assert res.stderr == ""
+
+
 @pytest.fixture
 def scenario(tmp_path, generated_urdf):
     t = np.linspace(0.0, 0.5, 51)

@@ -23,6 +23,18 @@ def configure(p) -> None:
     p.add_argument("-o", "--output", required=True, help="URDF file to write")
 
 
+def closing_line(path, urdf: str, n_links: int, reach: float) -> str:
+    """One line on what was written: the file, its links, its revolute joints (motors, pseudo-joints, clamps), the reach."""
+    from xml.etree import ElementTree
+
+    joints = sum(j.get("type") == "revolute" for j in ElementTree.fromstring(urdf).iter("joint"))
+    return f"wrote {path}: {_count(n_links, 'link')}, {_count(joints, 'revolute joint')}, reach {reach:.6g} m"
+
+
+def _count(n: int, noun: str) -> str:
+    return f"{n} {noun}{'' if n == 1 else 's'}"
+
+
 def run(args) -> int:
     from ..config import load_arm, with_segments
     from ..fileio import write_text_atomic
@@ -33,5 +45,7 @@ def run(args) -> int:
     if args.links is not None and args.links < 1:
         raise ValueError(f"--links must be at least 1, got {args.links}")
     arm = with_segments(arm, links=args.links, segments=segments)
-    write_text_atomic(args.output, arm_to_urdf(arm))
+    urdf = arm_to_urdf(arm)
+    write_text_atomic(args.output, urdf)
+    print(closing_line(args.output, urdf, arm.n_links, arm.reach))
     return 0
