@@ -7,6 +7,7 @@ whose message names it.  Paths inside a scenario are relative to its file.
 from __future__ import annotations
 
 import math
+import re
 import tomllib
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
@@ -425,7 +426,14 @@ def scenario_from_dict(d: dict, base: Path, *, extra_sections: frozenset[str] = 
     _check_keys(d, SCENARIO_SECTIONS | set(extra_sections), "scenario")
     arm_d = d.get("arm", {})
     arm: ArmSource
-    if isinstance(arm_d, dict) and "urdf" in arm_d:
+    if isinstance(arm_d, str):  # arm = "arm.toml": an arm file, read as flexarm modes and generate read it
+        try:
+            arm = load_arm(base / arm_d)
+        except ValueError as e:
+            raise ValueError(f"arm: {e}") from e
+    elif not isinstance(arm_d, dict):
+        raise ValueError(f"arm must be an arm file name (a string) or a table, got {arm_d!r}")
+    elif "urdf" in arm_d:
         _check_keys(arm_d, {"urdf"}, "arm")
         upath = base / str(arm_d["urdf"])
         try:
@@ -469,6 +477,40 @@ def scenario_from_dict(d: dict, base: Path, *, extra_sections: frozenset[str] = 
     return Scenario(arm, sim, table, dist, traj, extra, control, after_end, motor_angles=angles, initial=initial)
 
 
+ARM_FILE_LINE = re.compile(r"""\s*arm\s*=\s*["']""")  # a top-level arm = "arm.toml"
+TABLE_HEADER = re.compile(r"\s*\[")
+
+
+def _arm_file_beside_table(text: str) -> bool:
+    """Whether TOML that does not parse gives both a top-level ``arm = "..."`` and an ``[arm]`` table (or
+    ``arm.`` keys): TOML itself calls that a value overwritten, without naming either."""
+    lines = text.splitlines(keepends=True)
+    top = next((i for i, line in enumerate(lines) if TABLE_HEADER.match(line)), len(lines))
+    for i in range(top):
+        if ARM_FILE_LINE.match(lines[i]):
+            try:
+                rest = tomllib.loads("".join(lines[:i] + lines[i + 1 :]))
+            except tomllib.TOMLDecodeError:
+                return False
+            return isinstance(rest.get("arm"), dict)
+    return False
+
+
+def read_scenario(path: str | Path) -> dict:
+    """``read_toml`` of a scenario, whose one error TOML cannot name is an arm file beside an ``[arm]`` table."""
+    path = Path(path)
+    try:
+        return read_toml(path)
+    except ValueError as e:
+        try:
+            both = _arm_file_beside_table(path.read_text())
+        except (OSError, UnicodeDecodeError):
+            both = False
+        if both:
+            raise ValueError(f'{path}: give the arm as arm = "FILE" (an arm file) or as an [arm] table, not both') from e
+        raise
+
+
 def load_scenario(path: str | Path, *, extra_sections: frozenset[str] = frozenset()) -> Scenario:
     path = Path(path)
-    return scenario_from_dict(read_toml(path), path.parent, extra_sections=extra_sections)
+    return scenario_from_dict(read_scenario(path), path.parent, extra_sections=extra_sections)

@@ -189,3 +189,68 @@ def test_a_diverged_run_saves_its_finite_samples_says_so_and_exits_1(tmp_path, c
     run = RunResult.load(tmp_path / "run.npz")
     assert run.status == "diverged" and run.save_mode == "ends" and run.meta["diagnosis"].startswith("simulation diverged")
     assert run.t[-1] < 0.05 and all(np.all(np.isfinite(x)) for x in (run.theta, run.dtheta, run.z, run.u, run.ends))
+
+
+RIG_ARM = """gravity = [0.0, -9.81]
+[[links]]
+length = 0.4
+segments = 5
+EI = 1.2
+damping = 0.02
+[payload]
+mass = 0.05
+inertia = 2e-5
+"""
+RIG_ARM_PASTED = RIG_ARM.replace("[[links]]", "[[arm.links]]").replace("[payload]", "[arm.payload]")
+RIG_REST = "[simulation]\nduration = 0.05\noutput_dt = 0.005\n[initial]\nrates = [0.5]\n"
+
+
+@pytest.fixture
+def rig(tmp_path):
+    """A scenario folder ``sc/`` beside the working directory: the rig's arm file and the same arm pasted."""
+    (tmp_path / "sc").mkdir()
+    (tmp_path / "sc" / "arm.toml").write_text(RIG_ARM)
+    (tmp_path / "sc" / "named.toml").write_text(f'arm = "arm.toml"\n{RIG_REST}')
+    (tmp_path / "sc" / "pasted.toml").write_text(f"[arm]\n{RIG_ARM_PASTED}{RIG_REST}")
+    return tmp_path
+
+
+def test_a_scenario_naming_its_arm_file_runs_as_the_arm_pasted(rig):
+    """``arm = "arm.toml"``, relative to the scenario's folder (not the working directory): the run is
+    bit-identical to the one with the file's tables pasted as [arm], and the arm swings under its gravity."""
+    runs = {}
+    for name in ("named", "pasted"):
+        res = flexarm("simulate", f"sc/{name}.toml", "-o", f"{name}.npz", "--quiet", cwd=rig)
+        assert res.returncode == 0, res.stderr
+        with np.load(rig / f"{name}.npz") as run:
+            runs[name] = {k: run[k] for k in run.files if k != "meta"}  # meta: wall time, paths
+    named, pasted = runs["named"], runs["pasted"]
+    assert named.keys() == pasted.keys() and {"t", "q", "v", "tau", "ends", "urdf"} <= named.keys()
+    for key in named:
+        np.testing.assert_array_equal(named[key], pasted[key], err_msg=key)
+    (gravity,) = [line for line in str(named["urdf"]).splitlines() if "<flexarm:gravity" in line]
+    assert 'y="-9.81"' in gravity
+    lin = [flexarm("linearize", path, "-o", f"{i}.npz", "--motor-angles", repr(-np.pi / 2), cwd=rig) for i, path in
+           enumerate(["sc/named.toml", "sc/arm.toml"])]  # fmt: skip
+    assert [r.returncode for r in lin] == [0, 0], [r.stderr for r in lin]
+    with np.load(rig / "0.npz") as a, np.load(rig / "1.npz") as b:
+        np.testing.assert_array_equal(a["A"], b["A"])
+
+
+@pytest.mark.parametrize(
+    "text, words",
+    [
+        (f'arm = "arm.toml"\n[arm]\n{RIG_ARM_PASTED}{RIG_REST}', ['arm = "FILE"', "[arm] table", "not both"]),
+        (f'arm = "arm.toml"\narm.gravity = [0.0, -9.81]\n{RIG_REST}', ['arm = "FILE"', "[arm] table", "not both"]),
+        (f'arm = "missing.toml"\n{RIG_REST}', ["arm: file not found", "missing.toml"]),
+        (f"arm = 3\n{RIG_REST}", ["arm must be an arm file name"]),
+        (f'arm = "arm.toml"\n{RIG_REST}'.replace("[simulation]", "[simulation"), ["malformed TOML"]),
+    ],
+)
+def test_a_bad_arm_file_name_is_one_line_exit_2_and_no_output(rig, text, words):
+    (rig / "sc" / "bad.toml").write_text(text)
+    for command in ("simulate", "linearize"):
+        res = flexarm(command, "sc/bad.toml", "-o", "out.npz", cwd=rig)
+        assert res.returncode == 2 and res.stderr.count("\n") == 1, res.stderr
+        assert all(w in res.stderr for w in words), res.stderr
+        assert not list(rig.glob("out*")) and res.stdout == ""

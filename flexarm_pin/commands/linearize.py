@@ -34,7 +34,7 @@ def configure(p: argparse.ArgumentParser) -> None:
 
 def load_plant(path: str | None) -> tuple[ArmModel, Disturbances]:
     """The arm and disturbances of an arm TOML, a scenario TOML or a URDF file (the paper's arm if None)."""
-    from ..config import is_arm_file, load_arm, read_toml
+    from ..config import is_arm_file, load_arm, read_scenario
     from ..model import ArmModel
     from ..torques import Disturbances
 
@@ -42,7 +42,7 @@ def load_plant(path: str | None) -> tuple[ArmModel, Disturbances]:
         return ArmModel.from_params(load_arm(None)), Disturbances()
     if Path(path).suffix == ".urdf":
         return ArmModel.from_file(path), Disturbances()
-    if is_arm_file(read_toml(path)):
+    if is_arm_file(read_scenario(path)):
         return ArmModel.from_params(load_arm(path)), Disturbances()  # as flexarm modes and generate read it
     from ..config import load_scenario
     from ..scenario import scenario_arm  # the integrator (numba) only for a scenario file
