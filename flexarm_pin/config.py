@@ -422,15 +422,31 @@ INPUT_KEYS = {"torque_table", "motor_angles", "after_end"}
 AFTER_END = ("hold", "zero")  # what a table gives after its last time (control.TorqueTable, run_inputs)
 
 
+def _scenario_arm_file(path: Path) -> ArmParams:
+    """``load_arm`` of the file a scenario's ``arm = "..."`` names; its errors start ``arm:``."""
+    try:
+        return load_arm(path)
+    except ValueError as e:
+        raise ValueError(f"arm: {e}") from e
+
+
+def with_arm_file(d: dict, base: Path) -> dict:
+    """A scenario dict whose top-level ``arm = "arm.toml"`` (relative to ``base``) is replaced by the arm
+    file's tables, as if pasted under ``[arm]``: what a study merges over and varies. The file is checked
+    as ``scenario_from_dict`` checks it; a dict without that key is returned as it is."""
+    if not isinstance(d.get("arm"), str):
+        return d
+    path = base / d["arm"]
+    _scenario_arm_file(path)
+    return {**d, "arm": read_toml(path)}
+
+
 def scenario_from_dict(d: dict, base: Path, *, extra_sections: frozenset[str] = frozenset()) -> Scenario:
     _check_keys(d, SCENARIO_SECTIONS | set(extra_sections), "scenario")
     arm_d = d.get("arm", {})
     arm: ArmSource
     if isinstance(arm_d, str):  # arm = "arm.toml": an arm file, read as flexarm modes and generate read it
-        try:
-            arm = load_arm(base / arm_d)
-        except ValueError as e:
-            raise ValueError(f"arm: {e}") from e
+        arm = _scenario_arm_file(base / arm_d)
     elif not isinstance(arm_d, dict):
         raise ValueError(f"arm must be an arm file name (a string) or a table, got {arm_d!r}")
     elif "urdf" in arm_d:

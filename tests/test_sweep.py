@@ -161,6 +161,35 @@ def test_point_keys_hash_the_resolved_inputs(tmp_path):
     assert len(k) == 16 and int(k, 16) >= 0
 
 
+def test_a_base_scenario_naming_its_arm_file_gives_the_points_of_the_arm_pasted(tmp_path):
+    """``arm = "arm.toml"`` in the base scenario (relative to it) or in [base] (relative to the study): every
+    point hashes as with the file's tables pasted under [arm], so the arm keys vary the file's arm."""
+    arm = "gravity = [0.0, -9.81]\n[[links]]\nsegments = 4\nEI = 1.2\n"
+    (tmp_path / "sc").mkdir()
+    (tmp_path / "sc" / "arm.toml").write_text(arm)
+    (tmp_path / "sc" / "named.toml").write_text('arm = "arm.toml"\n[simulation]\nduration = 0.05\n')
+    pasted = "[arm]\n" + arm.replace("[[links]]", "[[arm.links]]") + "[simulation]\nduration = 0.05\n"
+    (tmp_path / "sc" / "pasted.toml").write_text(pasted)
+    params = '[parameters]\n"arm.links[1].EI" = [1.0, 2.0]\n"arm.payload.mass" = [0.0, 0.1]\n'
+    keys = {}
+    for name, study in (
+        ("pasted", f'[study]\nscenario = "sc/pasted.toml"\n{params}'),
+        ("named", f'[study]\nscenario = "sc/named.toml"\n{params}'),
+        ("in_base", f'[base]\narm = "sc/arm.toml"\nsimulation = {{ duration = 0.05 }}\n{params}'),
+    ):
+        points = study_of(tmp_path, study).points()
+        assert all(p.spec is not None for p in points), [p.error for p in points]
+        keys[name] = [p.key for p in points]
+        arms = [p.spec.arm for p in points if p.spec is not None]
+        assert [(a.gravity, a.n_links, a.links[0].EI, a.links[0].segments) for a in arms[::2]] == [
+            ((0.0, -9.81), 1, EI, 4) for EI in (1.0, 2.0)
+        ]
+    assert keys["named"] == keys["pasted"] == keys["in_base"] and len(set(keys["named"])) == 4
+    (tmp_path / "sc" / "named.toml").write_text('arm = "missing.toml"\n')
+    with pytest.raises(ValueError, match=r"^arm: file not found: .*missing\.toml$"):
+        study_of(tmp_path, f'[study]\nscenario = "sc/named.toml"\n{params}')
+
+
 def test_point_keys_hash_the_code_fingerprint(tmp_path, monkeypatch):
     fingerprint = sweep.code_fingerprint()
     assert len(fingerprint) == 64 and int(fingerprint, 16) >= 0

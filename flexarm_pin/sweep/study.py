@@ -24,7 +24,9 @@ from ..config import (
     PAYLOAD_KEYS,
     STEPPING_KEYS,
     SimulationSettings,
+    read_scenario,
     read_toml,
+    with_arm_file,
 )
 from ..config import CONTROL_KEYS as SCENARIO_CONTROL_KEYS
 from ..params import ArmParams
@@ -171,7 +173,7 @@ def study_from_dict(d: dict, base_dir: Path, *, name: str = "study", source: str
         if not isinstance(s["scenario"], str):
             raise ValueError("study.scenario must be a file name")
         spath = base_dir / s["scenario"]
-        _merge(base, _absolute_paths(read_toml(spath), spath.parent))
+        _merge(base, _absolute_paths(with_arm_file(read_scenario(spath), spath.parent), spath.parent))
     if "case" in s:
         if run != "paper":
             raise ValueError("study.case needs run = 'paper' (with run = 'simulate' give [base.trajectory])")
@@ -179,7 +181,7 @@ def study_from_dict(d: dict, base_dir: Path, *, name: str = "study", source: str
             raise ValueError(f"study.case must be 'linear' or 'parabolic', got {s['case']!r}")
         base["trajectory"]["kind"] = s["case"]
     if "base" in d:
-        _merge(base, _absolute_paths(check_table(d["base"], set(_sections(run)), "base"), base_dir))
+        _merge(base, _absolute_paths(with_arm_file(check_table(d["base"], set(_sections(run)), "base"), base_dir), base_dir))
     sections = _sections(run)
     check_table(base, set(sections), "scenario")
     for section, keys in sections.items():
