@@ -19,7 +19,9 @@ import argparse
 import importlib
 import sys
 
-COMMANDS = ("generate", "simulate", "paper", "view", "modes", "linearize", "validate", "sweep", "export", "plot", "identify")
+COMMANDS = (
+    "generate", "show", "simulate", "paper", "view", "modes", "linearize", "validate", "sweep", "export", "plot", "identify",
+)  # fmt: skip
 
 
 class UserError(Exception):

@@ -189,9 +189,66 @@ def is_arm_file(table: dict) -> bool:
     return set(table) <= ARM_KEYS
 
 
+# The keys that carry a rig's own values: absent, they take the paper's (LinkParams, PayloadParams).
+# Not among them: width and thickness (visual only), discretization and rigid (choices of the model),
+# payload.offset and gravity (absent: at the end of the last link, a horizontal plane).
+RIG_LINK_KEYS = ("length", "segments", "mass", "EI", "damping", "hub_mass", "hub_inertia")
+RIG_PAYLOAD_KEYS = ("mass", "inertia")
+GIVEN_AS = {"EI": ("EI", "youngs_modulus"), "damping": ("damping", "viscous_modulus")}  # a key, or what gives it
+
+
+def defaulted_keys(d: dict) -> tuple[str, ...]:
+    """The rig keys (``RIG_LINK_KEYS``, ``RIG_PAYLOAD_KEYS``) that an arm-file dict, as ``arm_from_dict``
+    accepts it, leaves to the paper's values: ``links`` or ``payload`` when the whole table is absent,
+    else ``links[i].key`` and ``payload.key``, in file order.  A rigid link has no segments, EI or damping."""
+    out: list[str] = []
+    links = d.get("links")
+    if links is None:
+        out.append("links")
+    else:
+        for i, table in enumerate(links, start=1):
+            for key in RIG_LINK_KEYS:
+                if table.get("rigid", False) and key in RIGID_EXCLUDED:
+                    continue
+                if not any(k in table for k in GIVEN_AS.get(key, (key,))):
+                    out.append(f"links[{i}].{key}")
+    if "payload" not in d:
+        out.append("payload")
+    else:
+        out += [f"payload.{key}" for key in RIG_PAYLOAD_KEYS if key not in d["payload"]]
+    return tuple(out)
+
+
+@dataclass(frozen=True)
+class ArmFile:
+    """An arm file as read: its arm, and which of its rig keys took the paper's values."""
+
+    arm: ArmParams
+    path: Path | None  # None: no file, the paper's arm
+    defaulted: tuple[str, ...]  # defaulted_keys of the file (every rig key for no file)
+    sets_keys: bool  # the file sets any key (False for no file or an empty one: the paper's arm by design)
+
+    def note(self) -> str | None:
+        """One line for stderr naming the rig keys that fell back to the paper's values, or None when the
+        file gives them all or sets nothing (the paper's arm asked for)."""
+        if not self.sets_keys or not self.defaulted:
+            return None
+        keys = ", ".join(self.defaulted)
+        return f"note: {self.path}: {keys} fell back to the paper's values (flexarm show {self.path} lists them)"
+
+
+def read_arm_file(path: str | Path | None) -> ArmFile:
+    """Read an arm TOML as ``load_arm`` does, recording the rig keys it leaves to the paper's values."""
+    if path is None:
+        return ArmFile(ArmParams(), None, defaulted_keys({}), sets_keys=False)
+    d = read_toml(path)
+    arm = arm_from_dict(d, where=Path(path).name)
+    return ArmFile(arm, Path(path), defaulted_keys(d), sets_keys=bool(d))
+
+
 def load_arm(path: str | Path | None) -> ArmParams:
     """Read an arm TOML; None means the paper's arm."""
-    return ArmParams() if path is None else arm_from_dict(read_toml(path), where=Path(path).name)
+    return read_arm_file(path).arm
 
 
 def with_segments(arm: ArmParams, *, links: int | None = None, segments: list[int] | None = None) -> ArmParams:
@@ -415,6 +472,7 @@ class Scenario:
     after_end: str | None = None  # [input] after_end: "zero" | "hold"; None: a table ending before the run is an error
     motor_angles: Path | None = None  # CSV t,theta_<i>,...: motors driven along prescribed angles
     initial: InitialSettings = field(default_factory=InitialSettings)
+    arm_note: str | None = None  # ArmFile.note of the arm file that arm = "..." names
 
 
 SCENARIO_SECTIONS = {"arm", "simulation", "input", "disturbances", "trajectory", "control", "initial"}
@@ -422,10 +480,10 @@ INPUT_KEYS = {"torque_table", "motor_angles", "after_end"}
 AFTER_END = ("hold", "zero")  # what a table gives after its last time (control.TorqueTable, run_inputs)
 
 
-def _scenario_arm_file(path: Path) -> ArmParams:
-    """``load_arm`` of the file a scenario's ``arm = "..."`` names; its errors start ``arm:``."""
+def _scenario_arm_file(path: Path) -> ArmFile:
+    """``read_arm_file`` of the file a scenario's ``arm = "..."`` names; its errors start ``arm:``."""
     try:
-        return load_arm(path)
+        return read_arm_file(path)
     except ValueError as e:
         raise ValueError(f"arm: {e}") from e
 
@@ -445,8 +503,10 @@ def scenario_from_dict(d: dict, base: Path, *, extra_sections: frozenset[str] = 
     _check_keys(d, SCENARIO_SECTIONS | set(extra_sections), "scenario")
     arm_d = d.get("arm", {})
     arm: ArmSource
+    arm_note = None
     if isinstance(arm_d, str):  # arm = "arm.toml": an arm file, read as flexarm modes and generate read it
-        arm = _scenario_arm_file(base / arm_d)
+        arm_file = _scenario_arm_file(base / arm_d)
+        arm, arm_note = arm_file.arm, arm_file.note()
     elif not isinstance(arm_d, dict):
         raise ValueError(f"arm must be an arm file name (a string) or a table, got {arm_d!r}")
     elif "urdf" in arm_d:
@@ -490,7 +550,9 @@ def scenario_from_dict(d: dict, base: Path, *, extra_sections: frozenset[str] = 
     if not isinstance(control, dict):
         raise ValueError("control must be a table")
     initial = initial_from_dict(d.get("initial", {}))
-    return Scenario(arm, sim, table, dist, traj, extra, control, after_end, motor_angles=angles, initial=initial)
+    return Scenario(
+        arm, sim, table, dist, traj, extra, control, after_end, motor_angles=angles, initial=initial, arm_note=arm_note
+    )
 
 
 ARM_FILE_LINE = re.compile(r"""\s*arm\s*=\s*["']""")  # a top-level arm = "arm.toml"

@@ -1,4 +1,5 @@
-"""What the commands share: the output directory's check, progress lines, the resume hint after Ctrl-C."""
+"""What the commands share: the arm file's note, the output directory's check, progress lines, the resume hint
+after Ctrl-C."""
 
 from __future__ import annotations
 
@@ -6,6 +7,26 @@ import sys
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from ..params import ArmParams
+
+
+def print_note(note: str | None) -> None:
+    """A ``note:`` line on stderr (stdout stays the command's output), if there is one."""
+    if note is not None:
+        print(note, file=sys.stderr)
+
+
+def load_arm_noting(path: str | Path | None) -> ArmParams:
+    """``config.load_arm``, printing on stderr the one line naming the rig keys that fell back to the
+    paper's values (``config.ArmFile.note``; none for no file, an empty one or one that gives them all)."""
+    from ..config import read_arm_file
+
+    arm_file = read_arm_file(path)
+    print_note(arm_file.note())
+    return arm_file.arm
 
 
 def check_output_dir(path: Path) -> None:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from .common import load_arm_noting
+
 HELP = "write the URDF of an arm (the paper's two-link arm by default)"
 
 
@@ -36,11 +38,11 @@ def _count(n: int, noun: str) -> str:
 
 
 def run(args) -> int:
-    from ..config import load_arm, with_segments
+    from ..config import with_segments
     from ..fileio import write_text_atomic
     from ..urdf import arm_to_urdf
 
-    arm = load_arm(args.arm)
+    arm = load_arm_noting(args.arm)
     segments = None if args.segments is None else parse_segments(args.segments)
     if args.links is not None and args.links < 1:
         raise ValueError(f"--links must be at least 1, got {args.links}")

@@ -6,6 +6,8 @@ import argparse
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from .common import load_arm_noting, print_note
+
 if TYPE_CHECKING:
     from ..model import ArmModel
     from ..torques import Disturbances
@@ -34,20 +36,21 @@ def configure(p: argparse.ArgumentParser) -> None:
 
 def load_plant(path: str | None) -> tuple[ArmModel, Disturbances]:
     """The arm and disturbances of an arm TOML, a scenario TOML or a URDF file (the paper's arm if None)."""
-    from ..config import is_arm_file, load_arm, read_scenario
+    from ..config import is_arm_file, read_scenario
     from ..model import ArmModel
     from ..torques import Disturbances
 
     if path is None:
-        return ArmModel.from_params(load_arm(None)), Disturbances()
+        return ArmModel.from_params(load_arm_noting(None)), Disturbances()
     if Path(path).suffix == ".urdf":
         return ArmModel.from_file(path), Disturbances()
     if is_arm_file(read_scenario(path)):
-        return ArmModel.from_params(load_arm(path)), Disturbances()  # as flexarm modes and generate read it
+        return ArmModel.from_params(load_arm_noting(path)), Disturbances()  # as flexarm modes and generate read it
     from ..config import load_scenario
     from ..scenario import scenario_arm  # the integrator (numba) only for a scenario file
 
     scenario = load_scenario(path)
+    print_note(scenario.arm_note)
     return scenario_arm(scenario), scenario.disturbances
 
 

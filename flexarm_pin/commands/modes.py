@@ -5,6 +5,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from .common import load_arm_noting
+
 HELP = "natural frequencies and damping ratios of the arm linearized about the straight configuration (or its equilibrium)"
 DEFAULT_COUNT = 5
 SHAPES_FILE = "mode_shapes.png"
@@ -22,14 +24,13 @@ def configure(p) -> None:
 
 
 def run(args) -> int:
-    from ..config import load_arm
     from ..model import ArmModel
     from ..modes import damping_ratios, natural_modes
     from ..statics import static_equilibrium
 
     if args.plot is not None and args.plot.exists() and not args.plot.is_dir():
         raise ValueError(f"--plot {args.plot} exists and is not a directory")
-    arm = ArmModel.from_params(load_arm(args.arm))
+    arm = ArmModel.from_params(load_arm_noting(args.arm))
     q = static_equilibrium(arm, motors=args.motors).q if args.equilibrium else None
     modes = natural_modes(arm, count=args.count, motors=args.motors, q=q)
     zeta = damping_ratios(arm, modes)

@@ -12,7 +12,7 @@ import math
 import sys
 from pathlib import Path
 
-from .common import check_output_dir, progress_lines, resume_hint
+from .common import check_output_dir, load_arm_noting, progress_lines, resume_hint
 from .generate import parse_segments
 
 HELP = "run a paper case end to end: optimal pre-shaping, PD with friction and cogging, plain-PD baseline"
@@ -41,10 +41,10 @@ def configure(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..config import load_arm, with_segments
+    from ..config import with_segments
     from ..paper import CHECKPOINT, run_case
 
-    arm = load_arm(args.arm)
+    arm = load_arm_noting(args.arm)
     if args.segments is not None:
         arm = with_segments(arm, segments=parse_segments(args.segments))
     check_output_dir(args.output)
