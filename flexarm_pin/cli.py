@@ -59,16 +59,21 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)  # --version, --help and bad options exit here, having imported little
     from threadpoolctl import threadpool_limits
 
+    from .commands.common import flush_notes
     from .provenance import set_command_line
     from .user_code import UserCodeError
 
     set_command_line(["flexarm", *(sys.argv[1:] if argv is None else argv)])
+    flush_notes(print_them=False)
+    ok = False
     try:
         # One BLAS thread: the matrices are small (at most a few hundred rows), and on a shared
         # 2-core machine a second thread mostly waits (a 396 x 396 eigenvalue problem: 0.05 s on
         # one thread, 0.3-3 s on two at a load of 3; benchmarks/optimize_paper.py).
         with threadpool_limits(limits=1, user_api="blas"):
-            return int(args._run(args) or 0)
+            code = int(args._run(args) or 0)
+        ok = code == 0
+        return code
     except UserCodeError as e:  # the user's own code: its traceback, then the one line
         print(e.traceback, end="", file=sys.stderr)
         print(f"flexarm {args.command}: error: {e}", file=sys.stderr)
@@ -82,6 +87,8 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"flexarm {args.command}: interrupted", file=sys.stderr)
         return 130
+    finally:  # a command's notes (commands.common.print_note) once it succeeded; a failure's stderr is its one line
+        flush_notes(print_them=ok)
 
 
 if __name__ == "__main__":

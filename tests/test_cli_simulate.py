@@ -50,7 +50,8 @@ def test_generate_closes_with_the_links_joints_and_reach_of_the_file(arm_file, t
     reach = data.oMf[model.getFrameId(f"link{links}_end")].translation[0]
     counts = ", ".join(f"{n} {noun}{'' if n == 1 else 's'}" for n, noun in ((links, "link"), (model.nv, "revolute joint")))
     assert res.stdout == f"wrote arm.urdf: {counts}, reach {reach:.6g} m\n"
-    assert res.stderr == ""
+    # these files leave rig keys to the paper's values: one note line on stderr (tests/test_show.py)
+    assert res.stderr == "" if arm_file is None else res.stderr.startswith("note: arm.toml: ") and res.stderr.count("\n") == 1
 
 
 @pytest.fixture

@@ -262,3 +262,13 @@ def test_bad_input_is_one_line_exit_2(capsys, tmp_path, text, message, as_json):
     code, out, err = run_cli(capsys, ["show", str(path), *(["--json"] if as_json else [])])
     assert code == 2 and out == ""
     assert len(err) == 1 and err[0].startswith("flexarm show: error: ") and message in err[0]
+
+
+def test_a_command_that_fails_after_reading_a_partial_file_prints_only_its_error(capsys, tmp_path):
+    # under gravity the straight arm is no equilibrium: modes without --equilibrium refuses, in one line
+    path = write(tmp_path, GRAVITY.replace("hub_inertia = 0.05\n", ""))
+    code, out, err = run_cli(capsys, ["modes", str(path), "--count", "2"])
+    assert code == 2 and out == ""
+    assert len(err) == 1 and err[0].startswith("flexarm modes: error: ") and "--equilibrium" in err[0]
+    code, out, err = run_cli(capsys, ["modes", str(path), "--count", "2", "--equilibrium"])
+    assert code == 0 and len(err) == 1 and noted_keys(err[0], path) == ["links[1].hub_inertia"]

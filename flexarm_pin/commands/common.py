@@ -13,15 +13,28 @@ if TYPE_CHECKING:
     from ..params import ArmParams
 
 
+# The note lines of the running command: printed on stderr once it succeeds (flush_notes, from cli.main),
+# dropped when it fails, whose stderr is then its one error line; each line once.
+NOTES: list[str] = []
+
+
 def print_note(note: str | None) -> None:
-    """A ``note:`` line on stderr (stdout stays the command's output), if there is one."""
-    if note is not None:
-        print(note, file=sys.stderr)
+    """Print a ``note:`` line on stderr when the command succeeds (``flush_notes``), if there is one."""
+    if note is not None and note not in NOTES:
+        NOTES.append(note)
+
+
+def flush_notes(*, print_them: bool) -> None:
+    """Print the pending note lines on stderr (or drop them) and forget them."""
+    if print_them:
+        for note in NOTES:
+            print(note, file=sys.stderr)
+    NOTES.clear()
 
 
 def load_arm_noting(path: str | Path | None) -> ArmParams:
-    """``config.load_arm``, printing on stderr the one line naming the rig keys that fell back to the
-    paper's values (``config.ArmFile.note``; none for no file, an empty one or one that gives them all)."""
+    """``config.load_arm``, with the one note line naming the rig keys that fell back to the paper's values
+    (``config.ArmFile.note``; none for no file, an empty one or one that gives them all; ``print_note``)."""
     from ..config import read_arm_file
 
     arm_file = read_arm_file(path)
