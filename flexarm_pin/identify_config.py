@@ -28,7 +28,7 @@ from .config import (
     _pair,
     arm_from_dict,
     arm_to_dict,
-    load_arm,
+    read_arm_file,
     read_toml,
     with_segments,
 )
@@ -97,6 +97,7 @@ class IdentifySpec:
     prefit: str = "modal"
     workers: int = 2
     source: str = ""  # the config file's text
+    arm_note: str | None = None  # config.ArmFile.note of the start arm's file
 
 
 def load_identify(path: str | Path) -> IdentifySpec:
@@ -127,7 +128,8 @@ def identify_from_dict(d: dict, base: Path, *, source: str = "") -> IdentifySpec
     _check_keys(d, TOP_KEYS, "config")
     if not isinstance(d.get("arm"), str):
         raise ValueError("config.arm must name the arm file with the start values (a string)")
-    start = load_arm(base / d["arm"])
+    arm_file = read_arm_file(base / d["arm"])
+    start = arm_file.arm
     sim = _check_keys(d.get("simulation", {}), SIMULATION_KEYS, "simulation")
     if "segments" in sim:
         seg = sim["segments"]
@@ -194,6 +196,7 @@ def identify_from_dict(d: dict, base: Path, *, source: str = "") -> IdentifySpec
         prefit=prefit,
         workers=_integer(fit, "workers", "fit", 0, 2) if "workers" in fit else 2,
         source=source,
+        arm_note=arm_file.note(),
     )
 
 

@@ -272,3 +272,23 @@ def test_a_command_that_fails_after_reading_a_partial_file_prints_only_its_error
     assert len(err) == 1 and err[0].startswith("flexarm modes: error: ") and "--equilibrium" in err[0]
     code, out, err = run_cli(capsys, ["modes", str(path), "--count", "2", "--equilibrium"])
     assert code == 0 and len(err) == 1 and noted_keys(err[0], path) == ["links[1].hub_inertia"]
+
+
+def test_an_identification_config_notes_its_start_arms_defaults(tmp_path):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from flexarm_pin.identify_config import load_identify
+
+    example = Path(__file__).resolve().parents[1] / "examples" / "identify"
+    done = subprocess.run([sys.executable, str(example / "make_records.py"), str(tmp_path)], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    (tmp_path / "identify.toml").write_text((example / "identify.toml").read_text())
+    assert load_identify(tmp_path / "identify.toml").arm_note is None  # the example's arm file gives every rig key
+    arm = tmp_path / "arm.toml"
+    text = arm.read_text()
+    second = text.index("[[links]]", text.index("[[links]]") + 1)
+    arm.write_text(text[:second] + text[second:].replace("hub_inertia = 0.1\n", "", 1))
+    note = load_identify(tmp_path / "identify.toml").arm_note
+    assert note is not None and noted_keys(note, arm) == ["links[2].hub_inertia"]
