@@ -87,7 +87,7 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"flexarm {args.command}: interrupted", file=sys.stderr)
         return 130
-    finally:  # a command's notes (commands.common.print_note) once it succeeded; a failure's stderr is its one line
+    finally:  # a command's notes (commands.common.add_note) once it succeeded; a failure's stderr is its one line
         flush_notes(print_them=ok)
 
 

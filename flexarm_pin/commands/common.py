@@ -18,8 +18,8 @@ if TYPE_CHECKING:
 NOTES: list[str] = []
 
 
-def print_note(note: str | None) -> None:
-    """Print a ``note:`` line on stderr when the command succeeds (``flush_notes``), if there is one."""
+def add_note(note: str | None) -> None:
+    """Keep a ``note:`` line (if there is one) for stderr, printed when the command succeeds (``flush_notes``)."""
     if note is not None and note not in NOTES:
         NOTES.append(note)
 
@@ -34,11 +34,11 @@ def flush_notes(*, print_them: bool) -> None:
 
 def load_arm_noting(path: str | Path | None) -> ArmParams:
     """``config.load_arm``, with the one note line naming the rig keys that fell back to the paper's values
-    (``config.ArmFile.note``; none for no file, an empty one or one that gives them all; ``print_note``)."""
+    (``config.ArmFile.note``; none for no file, an empty one or one that gives them all; ``add_note``)."""
     from ..config import read_arm_file
 
     arm_file = read_arm_file(path)
-    print_note(arm_file.note())
+    add_note(arm_file.note())
     return arm_file.arm
 
 

@@ -10,7 +10,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from .common import check_output_dir, print_note, progress_lines, resume_hint
+from .common import add_note, check_output_dir, progress_lines, resume_hint
 
 HELP = "fit the arm's parameters (EI, damping, payload, sensor gains) to measured records"
 
@@ -27,7 +27,7 @@ def run(args: argparse.Namespace) -> int:
 
     check_output_dir(args.output)
     spec = load_identify(args.config)
-    print_note(spec.arm_note)
+    add_note(spec.arm_note)
     with resume_hint("identify", args.output / CHECKPOINT):
         summary = identify_to_dir(spec, args.output, progress=progress_lines(args.quiet))
     for line in summary["warnings"]:

@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from .common import load_arm_noting, print_note
+from .common import add_note, load_arm_noting
 
 if TYPE_CHECKING:
     from ..model import ArmModel
@@ -50,7 +50,7 @@ def load_plant(path: str | None) -> tuple[ArmModel, Disturbances]:
     from ..scenario import scenario_arm  # the integrator (numba) only for a scenario file
 
     scenario = load_scenario(path)
-    print_note(scenario.arm_note)
+    add_note(scenario.arm_note)
     return scenario_arm(scenario), scenario.disturbances
 
 

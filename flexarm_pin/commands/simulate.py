@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 from typing import TYPE_CHECKING, Any
 
-from .common import print_note
+from .common import add_note
 
 if TYPE_CHECKING:
     from ..results import RunResult
@@ -59,7 +59,7 @@ def run(args) -> int:
     if not str(args.output).endswith(".npz"):
         raise ValueError(f"output {args.output} must end in .npz (flexarm export converts a run to .mat or .csv)")
     sc = load_scenario(args.scenario)
-    print_note(sc.arm_note)
+    add_note(sc.arm_note)
     arm = scenario_arm(sc)
     meta: dict[str, Any] = {"scenario": str(args.scenario)}
     controller = None
