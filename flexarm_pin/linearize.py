@@ -194,6 +194,11 @@ class LinearModel:
     projection : ndarray, (n, n_full), optional
         For a reduced model: its states from the full model's, x = projection @ x_full
         (modal truncation sets it); None otherwise.
+    configuration : dict
+        The operating point (``statics.configuration_record``): ``motor_angles``, ``q``,
+        ``equilibrium`` (found by the equilibrium search), ``equilibrium_residual`` (N m,
+        on the joints the motors do not hold) and ``held_motors`` (all: u0 holds them).
+        Empty in a file written before it was kept.
     """
 
     A: np.ndarray
@@ -207,6 +212,7 @@ class LinearModel:
     u0: np.ndarray
     provenance: dict = field(default_factory=dict)
     projection: np.ndarray | None = None
+    configuration: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         n, m, p = len(self.state_names), len(self.input_names), len(self.output_names)
@@ -257,7 +263,7 @@ class LinearModel:
         )  # fmt: skip
 
     def arrays(self) -> dict:
-        """The keys of the saved file: A, B, C, D, names, q0, u0 and provenance (JSON text)."""
+        """The keys of the saved file: A, B, C, D, names, q0, u0, provenance and configuration (JSON text)."""
         return {
             "A": self.A,
             "B": self.B,
@@ -269,6 +275,7 @@ class LinearModel:
             "q0": self.q0,
             "u0": self.u0,
             "provenance": json.dumps(self.provenance),
+            "configuration": json.dumps(self.configuration),
         }
 
     def save(self, path: str | Path) -> None:
@@ -300,6 +307,7 @@ class LinearModel:
             d["A"], d["B"], d["C"], d["D"],
             tuple(map(str, d["state_names"])), tuple(map(str, d["input_names"])), tuple(map(str, d["output_names"])),
             d["q0"], d["u0"], json.loads(str(d["provenance"])),
+            configuration=json.loads(str(d["configuration"])) if "configuration" in d else {},
         )  # fmt: skip
 
 
@@ -337,7 +345,9 @@ def linearize(
     q : array_like, (nv,), optional
         The rest configuration, rad; it must be a static equilibrium with the motors
         holding it (any q whose springs are relaxed is one without gravity:
-        ``motor_configuration``).  Straight by default.
+        ``motor_configuration``; under gravity
+        ``statics.static_equilibrium(arm, q0=motor_configuration(arm, angles)).q``, the
+        motors locked at ``angles``).  Straight by default.
     disturbances : Disturbances
         Friction adds its states (sticking regime), cogging its motor stiffness; see
         the module docstring.  None by default.
@@ -381,10 +391,15 @@ def linearize(
         "outputs": list(outputs),
         "linearization": "Pinocchio ABA derivatives + exact spring, damper, cogging and friction derivatives",
     }
+    from .statics import configuration_record
+
+    configuration = configuration_record(
+        arm, q0, equilibrium=False, held_motors=range(1, arm.n_motors + 1), residual=float(np.max(np.abs(residual)))
+    )
     return LinearModel(
         A, B, C, np.zeros((len(names), arm.n_motors)),
         tuple(state_names(arm, friction=friction)), tuple(f"tau_{i}" for i in range(1, arm.n_motors + 1)), tuple(names),
-        q0, u0, provenance,
+        q0, u0, provenance, configuration=configuration,
     )  # fmt: skip
 
 

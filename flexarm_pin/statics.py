@@ -25,7 +25,13 @@ that starts straight.
 
 Motors are either ``"locked"`` (held at their initial angles; the torques that
 hold them are returned) or ``"free"`` (given torques u; equilibrium then needs
-the loads to balance them), all alike or one choice per motor.
+the loads to balance them), all alike or one choice per motor.  The initial
+configuration ``q0`` chooses the branch: with the motors at -pi/2 under
+g = (0, -g) a link is found hanging down, from 0 the sagged cantilever.
+
+``configuration_record`` is the description of an operating point that the
+modes and linear-model outputs carry (motor angles, q, whether it came from the
+equilibrium search, its torque imbalance, the held motors).
 """
 
 from __future__ import annotations
@@ -125,6 +131,64 @@ def potential_energy(
     return float(np.sum(arm.stiffness * (1.0 - np.cos(q)))) - work
 
 
+def torque_imbalance(arm: ArmModel, q: np.ndarray, *, held_motors=(), data: pin.Data | None = None) -> float:
+    """Largest torque imbalance kappa sin q + g(q) at rest on the joints not held, N m (no tip load, no motor torque).
+
+    Parameters
+    ----------
+    arm : ArmModel
+    q : ndarray, (nv,)
+        Relative joint angles, rad.
+    held_motors : sequence of int
+        Motors (numbered from 1) whose torque holds them: their joints are left out.
+    data : pinocchio.Data, optional
+        Scratch space (``ArmModel.create_data``), a new one if omitted.
+    """
+    data = arm.create_data() if data is None else data
+    q = np.asarray(q, dtype=float)
+    r = arm.stiffness * np.sin(q)
+    if arm.has_gravity:
+        r = r + pin.computeGeneralizedGravity(arm.model, data, q)
+    free = np.setdiff1d(np.arange(arm.nv), [arm.motor_v[i - 1] for i in held_motors])
+    return float(np.max(np.abs(r[free]), initial=0.0))
+
+
+def configuration_record(
+    arm: ArmModel, q: np.ndarray, *, equilibrium: bool, held_motors=(), residual: float | None = None
+) -> dict:
+    """The operating point an output is about, as JSON-ready values.
+
+    Parameters
+    ----------
+    arm : ArmModel
+    q : ndarray, (nv,)
+        The configuration, rad.
+    equilibrium : bool
+        Whether q came from the equilibrium search (``static_equilibrium``).
+    held_motors : sequence of int
+        Motors (numbered from 1) held at their angles (locked, or by constant torques).
+    residual : float, optional
+        Largest torque imbalance on the joints not held, N m; ``torque_imbalance`` by default.
+
+    Returns
+    -------
+    dict
+        ``motor_angles`` (rad, (N,)), ``q`` (rad, (nv,)), ``equilibrium``,
+        ``equilibrium_residual`` (N m) and ``held_motors`` (motor numbers from 1).
+    """
+    q = np.asarray(q, dtype=float)
+    held = sorted(int(i) for i in held_motors)
+    if residual is None:
+        residual = torque_imbalance(arm, q, held_motors=held)
+    return {
+        "motor_angles": q[arm.motor_v].tolist(),
+        "q": q.tolist(),
+        "equilibrium": bool(equilibrium),
+        "equilibrium_residual": float(residual),
+        "held_motors": held,
+    }
+
+
 @dataclass(frozen=True, eq=False)
 class Equilibrium:
     """A static equilibrium of the arm.
@@ -217,8 +281,11 @@ def static_equilibrium(
         Locked: motor joints held at their angles in ``q0``.  Free: they move
         under ``motor_torque``.
     q0 : array_like, (nv,), optional
-        Initial configuration (straight by default): the start of the
-        continuation, unloaded; it need not be an equilibrium.
+        Initial configuration (straight along +x by default), rad: the start of
+        the continuation, unloaded; it need not be an equilibrium.  Locked motors
+        stay at its motor angles, free ones start there; it chooses the branch
+        (``linearize.motor_configuration(arm, [-pi / 2])`` finds a link hanging
+        down under g = (0, -g)).
     load_steps : int
         Continuation steps in the load factor at the start; halved where
         Newton fails, regrown after successes.

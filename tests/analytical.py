@@ -427,3 +427,66 @@ def heavy_elastica(*, length, EI, weight_per_length, tip_weight, points=2001) ->
     curvature0 = brentq(lambda c: shoot(c).y[1, -1], linear, 0.0, xtol=1e-15, rtol=1e-14)
     sol = shoot(curvature0, dense=True)
     return HeavyElastica(s=s, x=sol.y[2], y=sol.y[3], root_moment=EI * curvature0)
+
+
+def hanging_beam_frequencies(
+    *, length, EI, mass, tip_mass, tip_inertia, tip_offset, g, elements=400, count=3
+) -> np.ndarray:
+    """Lowest natural frequencies (Hz) of a uniform Euler-Bernoulli beam clamped at the top, hanging under gravity.
+
+    Finite elements of its own (numpy and scipy only): Hermite cubics in the transverse
+    deflection w and its slope w', ``elements`` equal elements, consistent mass
+    (mu h / 420 [156, 22h, ...]), bending stiffness EI / h^3 [12, 6h, ...] and the geometric
+    stiffness int T(s) N'^T N' ds of the axial tension T(s) = g (mu (L - s) + m_tip), the
+    weight below each point (3-point Gauss, exact for T linear). The tip block is a point
+    mass on w(L) and a rotary inertia J_c + m_tip e^2 on w'(L): its centre of mass sits
+    e = ``tip_offset`` across the beam, so the slope moves it along the beam by -e w'
+    (first order), and its height by e sin w', whose second derivative vanishes on the
+    straight beam (the offset's static sag changes the frequencies at second order in e).
+
+    Parameters
+    ----------
+    length, EI, mass : float
+        m, N m^2, kg (the whole beam).
+    tip_mass, tip_inertia, tip_offset : float
+        kg, kg m^2 about the block's centre of mass, m (across the beam).
+    g : float
+        m/s^2, along the beam, towards the free end.
+    """
+    import scipy.linalg
+
+    mu, h = mass / length, length / elements
+    ndof = 2 * (elements + 1)
+    K = np.zeros((ndof, ndof))
+    M = np.zeros((ndof, ndof))
+    k_e = (EI / h**3) * np.array(
+        [[12, 6 * h, -12, 6 * h], [6 * h, 4 * h**2, -6 * h, 2 * h**2], [-12, -6 * h, 12, -6 * h], [6 * h, 2 * h**2, -6 * h, 4 * h**2]]
+    )
+    m_e = (mu * h / 420) * np.array(
+        [
+            [156, 22 * h, 54, -13 * h],
+            [22 * h, 4 * h**2, 13 * h, -3 * h**2],
+            [54, 13 * h, 156, -22 * h],
+            [-13 * h, -3 * h**2, -22 * h, 4 * h**2],
+        ]
+    )
+    xi, wq = np.polynomial.legendre.leggauss(3)
+    for e in range(elements):
+        s0 = e * h
+        kg = np.zeros((4, 4))
+        for x, w in zip(xi, wq, strict=True):
+            t = 0.5 * (x + 1.0)  # 0..1 along the element
+            tension = g * (mu * (length - (s0 + t * h)) + tip_mass)
+            dN = np.array([(-6 * t + 6 * t**2) / h, 1 - 4 * t + 3 * t**2, (6 * t - 6 * t**2) / h, -2 * t + 3 * t**2])
+            kg += 0.5 * h * w * tension * np.outer(dN, dN)
+        sl = slice(2 * e, 2 * e + 4)
+        K[sl, sl] += k_e + kg
+        M[sl, sl] += m_e
+    M[-2, -2] += tip_mass
+    M[-1, -1] += tip_inertia + tip_mass * tip_offset**2
+    free = slice(2, ndof)  # clamped: w = w' = 0 at the top
+    # the largest eigenvalues 1 / omega^2 of M phi = (1 / omega^2) K phi: the smallest omega^2 of
+    # K phi = omega^2 M phi carry rounding of eps * omega_max^2 (1e-4 relative at 400 elements)
+    n = ndof - 2
+    inverse = scipy.linalg.eigh(M[free, free], K[free, free], eigvals_only=True, subset_by_index=(n - count, n - 1))
+    return np.sort(1.0 / np.sqrt(inverse)) / (2 * np.pi)

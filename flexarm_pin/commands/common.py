@@ -28,3 +28,23 @@ def resume_hint(command: str, checkpoint: Path) -> Iterator[None]:
         if checkpoint.exists():
             print(f"flexarm {command}: rerun the same command to resume from {checkpoint}", file=sys.stderr)
         raise
+
+
+MOTOR_ANGLES_METAVAR = "THETA"
+
+
+def add_motor_angles_option(p, *, help: str) -> None:
+    """``--motor-angles A1 [A2 ...]`` (rad), also accepted comma-separated (``A1,A2``)."""
+    p.add_argument("--motor-angles", nargs="+", metavar=MOTOR_ANGLES_METAVAR, help=help)
+
+
+def parse_numbers(option: str, words: str | list[str]) -> list[float]:
+    """Numbers given space-separated, comma-separated or both (``0.1 0.2``, ``0.1,0.2``), or a ValueError naming ``option``."""
+    text = words if isinstance(words, str) else ",".join(words)
+    parts = [x for x in text.replace(",", " ").split()]
+    try:
+        if not parts:
+            raise ValueError(text)
+        return [float(x) for x in parts]
+    except ValueError as e:
+        raise ValueError(f"{option} must be comma-separated numbers (or separated by spaces), got {text!r}") from e

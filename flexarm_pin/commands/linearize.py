@@ -6,6 +6,8 @@ import argparse
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from .common import add_motor_angles_option, parse_numbers
+
 if TYPE_CHECKING:
     from ..model import ArmModel
     from ..torques import Disturbances
@@ -23,9 +25,13 @@ def configure(p: argparse.ArgumentParser) -> None:
         "--outputs", default=",".join(DEFAULT_OUTPUTS),
         help=f"comma-separated output groups from {', '.join(OUTPUTS)} (default {','.join(DEFAULT_OUTPUTS)})",
     )  # fmt: skip
-    p.add_argument(
-        "--motor-angles", metavar="THETA1,...", help="linearize at these motor angles, rad, links straight (default: all 0)"
+    add_motor_angles_option(
+        p, help="motor angles, rad, space- or comma-separated: linearize there, links straight (default: all 0)"
     )
+    p.add_argument(
+        "--equilibrium", action="store_true",
+        help="linearize about the static equilibrium under gravity found from there, the motors held at those angles",
+    )  # fmt: skip
     p.add_argument(
         "--disturbances", action="store_true",
         help="include the scenario's friction (sticking, linearized at rest) and cogging (default: left out)",
@@ -51,15 +57,11 @@ def load_plant(path: str | None) -> tuple[ArmModel, Disturbances]:
     return scenario_arm(scenario), scenario.disturbances
 
 
-def parse_numbers(option: str, text: str) -> list[float]:
-    try:
-        return [float(x) for x in text.split(",")]
-    except ValueError as e:
-        raise ValueError(f"{option} must be comma-separated numbers, got {text!r}") from e
-
-
 def run(args: argparse.Namespace) -> int:
+    from dataclasses import replace
+
     from ..linearize import linearize, motor_configuration
+    from ..statics import static_equilibrium
     from ..torques import Disturbances
 
     if args.output.suffix not in (".npz", ".mat"):
@@ -67,7 +69,11 @@ def run(args: argparse.Namespace) -> int:
     outputs = [s.strip() for s in args.outputs.split(",") if s.strip()]
     arm, disturbances = load_plant(args.arm)
     q = None if args.motor_angles is None else motor_configuration(arm, parse_numbers("--motor-angles", args.motor_angles))
+    if args.equilibrium:
+        q = static_equilibrium(arm, motors="locked", q0=q).q
     model = linearize(arm, q=q, disturbances=disturbances if args.disturbances else Disturbances(), outputs=outputs)
+    if args.equilibrium:
+        model = replace(model, configuration={**model.configuration, "equilibrium": True})
     model.save(args.output)
     print(f"{model.n_states} states, {len(model.input_names)} inputs, {len(model.output_names)} outputs; wrote {args.output}")
     return 0
