@@ -429,9 +429,7 @@ def heavy_elastica(*, length, EI, weight_per_length, tip_weight, points=2001) ->
     return HeavyElastica(s=s, x=sol.y[2], y=sol.y[3], root_moment=EI * curvature0)
 
 
-def hanging_beam_frequencies(
-    *, length, EI, mass, tip_mass, tip_inertia, tip_offset, g, elements=400, count=3
-) -> np.ndarray:
+def hanging_beam_frequencies(*, length, EI, mass, tip_mass, tip_inertia, tip_offset, g, elements=400, count=3) -> np.ndarray:
     """Lowest natural frequencies (Hz) of a uniform Euler-Bernoulli beam clamped at the top, hanging under gravity.
 
     Finite elements of its own (numpy and scipy only): Hermite cubics in the transverse
@@ -460,7 +458,12 @@ def hanging_beam_frequencies(
     K = np.zeros((ndof, ndof))
     M = np.zeros((ndof, ndof))
     k_e = (EI / h**3) * np.array(
-        [[12, 6 * h, -12, 6 * h], [6 * h, 4 * h**2, -6 * h, 2 * h**2], [-12, -6 * h, 12, -6 * h], [6 * h, 2 * h**2, -6 * h, 4 * h**2]]
+        [
+            [12, 6 * h, -12, 6 * h],
+            [6 * h, 4 * h**2, -6 * h, 2 * h**2],
+            [-12, -6 * h, 12, -6 * h],
+            [6 * h, 2 * h**2, -6 * h, 4 * h**2],
+        ]
     )
     m_e = (mu * h / 420) * np.array(
         [

@@ -22,12 +22,11 @@ import json
 
 import numpy as np
 import pytest
+from analytical import hanging_beam_frequencies
 
 from flexarm_pin.cli import main
 from flexarm_pin.config import load_arm
 from flexarm_pin.model import ArmModel
-
-from analytical import hanging_beam_frequencies
 
 LENGTH, EI, MASS = 0.6, 1.4, 0.097  # m, N m^2, kg
 BLOCK_MASS, BLOCK_INERTIA, BLOCK_OFFSET = 0.05, 3.3e-6, 0.01  # kg, kg m^2 (a 2 cm cube), m across the link
