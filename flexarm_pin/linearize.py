@@ -375,7 +375,8 @@ def linearize(
         joint = arm.model.names[1 + worst]
         raise ValueError(
             f"q is not a static equilibrium: {residual[worst]:.3g} N m unbalanced at joint {joint}; "
-            "find one with flexarm_pin.statics.static_equilibrium (motors locked at the angles wanted)"
+            "find one with flexarm_pin.statics.static_equilibrium (motors locked at the angles wanted), "
+            "or flexarm linearize --equilibrium"
         )
     friction = disturbances.friction is not None
     v0, z0 = np.zeros(arm.nv), np.zeros(arm.n_motors)

@@ -114,7 +114,9 @@ def natural_modes(arm: ArmModel, *, count: int | None = None, motors: str = "loc
     q : array_like, (nv,), optional
         Linearization point, rad; the straight arm by default.  It must be a static
         equilibrium of the moving joints (under gravity:
-        ``statics.static_equilibrium(arm, motors=motors).q``).
+        ``statics.static_equilibrium(arm, motors=motors, q0=...).q``, found from the
+        motor angles of ``q0``: ``linearize.motor_configuration(arm, [-pi / 2])`` for a
+        link hanging down).
 
     Returns
     -------
@@ -139,7 +141,8 @@ def natural_modes(arm: ArmModel, *, count: int | None = None, motors: str = "loc
         raise ValueError(
             f"the arm is not in static equilibrium{' under gravity' if arm.has_gravity else ''} at this "
             f"configuration (torque imbalance {imbalance:.3g} N m): linearize about its equilibrium, "
-            f"q = statics.static_equilibrium(arm, motors=...).q in Python, or flexarm modes --equilibrium"
+            f"q = statics.static_equilibrium(arm, motors=..., q0=...).q in Python, or flexarm modes --equilibrium "
+            "(from --motor-angles)"
         )
     K = np.diag(arm.stiffness * np.cos(q))
     if arm.has_gravity:
