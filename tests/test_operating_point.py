@@ -98,7 +98,7 @@ def test_modes_json_names_the_configuration(hanging, rig):
     assert len(config["q"]) == arm.nv and config["q"][arm.motor_v[0]] == float(DOWN)
 
 
-def test_the_equilibrium_is_the_hanging_link(hanging, rig):
+def test_the_equilibrium_is_the_hanging_link(hanging, rig, capsys):
     arm = ArmModel.from_params(load_arm(rig))
     tip = arm.ends(np.array(hanging["configuration"]["q"]), arm.create_data())[-1]
     # the block's weight m g, 1 cm to the left of the downward link (+x), bends it by at most the
@@ -107,8 +107,10 @@ def test_the_equilibrium_is_the_hanging_link(hanging, rig):
     assert -sag < tip[0] < 0.0
     assert tip[1] == pytest.approx(-LENGTH, abs=sag)
     # from the default motor angle the same search finds the sagged horizontal cantilever instead
-    arm_tip0 = arm.ends(np.zeros(arm.nv), arm.create_data())[-1]
-    assert arm_tip0[0] == pytest.approx(LENGTH)
+    sagged = modes_json(capsys, rig, "--equilibrium", "--count", "1")["configuration"]
+    assert sagged["motor_angles"] == [0.0] and sagged["equilibrium"] is True
+    tip = arm.ends(np.array(sagged["q"]), arm.create_data())[-1]
+    assert 0.9 * LENGTH < tip[0] < LENGTH and -0.1 * LENGTH < tip[1] < 0.0
 
 
 def test_linearized_poles_are_the_modes_frequencies(rig, tmp_path, capsys):
