@@ -13,6 +13,8 @@ from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from .params import ArmParams, LinkParams, PayloadParams, check_real
 from .stepping import DEFAULT_DT, DEFAULT_TOL, MIN_STEP, ORDERS, Adaptive, Fixed, Stepping, check_times
 from .torques import CoggingParams, Disturbances, FrictionParams
@@ -337,12 +339,13 @@ def stepping_from_options(options, where: str = "simulation") -> Stepping:
     return Adaptive(DEFAULT_TOL if tol is None else tol, dt, order)
 
 
-CONTROL_KEYS = frozenset({"kp", "kd", "feedforward"})  # [control] of a scenario
+CONTROL_KEYS = frozenset({"kp", "kd", "feedforward", "theta_ref"})  # [control] of a scenario
 FEEDFORWARDS = ("none", "rigid")
 
 
 def control_from_dict(c: Any, n_motors: int, *, allowed: frozenset[str] = CONTROL_KEYS, where: str = "control") -> dict:
-    """A [control] table -> ``feedforward`` ("none" | "rigid") and PD gains ``kp``, ``kd`` (lists of N).
+    """A [control] table -> ``feedforward`` ("none" | "rigid"), PD gains ``kp``, ``kd`` (lists of N)
+    and ``theta_ref`` (N fixed motor angles, rad, the PD holds instead of following a path).
 
     A gain given as one number applies to every motor; gains are N m/rad and N m s/rad
     (``allowed`` may name further gains, e.g. the paper pipeline's ``kd_pd``).
@@ -351,7 +354,20 @@ def control_from_dict(c: Any, n_motors: int, *, allowed: frozenset[str] = CONTRO
 
     _check_keys(c, set(allowed), where)
     out: dict[str, Any] = {}
-    for name in sorted(set(allowed) - {"feedforward"}):
+    if "theta_ref" in allowed and "theta_ref" in c:
+        ref = c["theta_ref"]
+        if isinstance(ref, (int, float)) and not isinstance(ref, bool):
+            ref = [ref] * n_motors
+        try:
+            theta = np.asarray(ref, dtype=float)
+        except (TypeError, ValueError) as e:
+            raise ValueError(f"{where}.theta_ref must be numbers (rad), got {ref!r}") from e
+        if theta.shape != (n_motors,) or not np.all(np.isfinite(theta)):
+            raise ValueError(f"{where}.theta_ref must hold {n_motors} finite angles (rad, one per motor), got {ref!r}")
+        if "kp" not in c:
+            raise ValueError(f"{where}.theta_ref needs {where}.kp and {where}.kd (the PD that holds it)")
+        out["theta_ref"] = theta.tolist()
+    for name in sorted(set(allowed) - {"feedforward", "theta_ref"}):
         if name in c:
             g = c[name]
             if isinstance(g, (int, float)) and not isinstance(g, bool):

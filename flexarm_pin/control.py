@@ -223,6 +223,12 @@ class JointPD(Summable):
         theta, dtheta, _ = joint_desired(path, t)
         return cls(JointReference(t, theta, dtheta), arm.motor_v, kp=kp, kd=kd)
 
+    @classmethod
+    def holding(cls, arm, theta_ref, *, kp, kd) -> JointPD:
+        """PD on ``arm``'s motors (an ``ArmModel``) holding the fixed motor angles ``theta_ref`` (N,), rad."""
+        theta = np.asarray(theta_ref, dtype=float).reshape(1, -1).repeat(2, axis=0)
+        return cls(JointReference(np.array([0.0, 1.0]), theta, np.zeros_like(theta)), arm.motor_v, kp=kp, kd=kd)
+
     def __call__(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         theta_d, dtheta_d = self.reference(t)
         return self.kp * (theta_d - q[self.motor_v]) + self.kd * (dtheta_d - v[self.motor_v])
@@ -230,6 +236,32 @@ class JointPD(Summable):
     def feedback_gains(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(motor_v, K_P, K_D): du/dtheta = -K_P, du/ddtheta = -K_D, for the implicit step (``integrate``)."""
         return self.motor_v, self.kp, self.kd
+
+
+def controller_reference(controller: Controller, t: float, n_motors: int) -> np.ndarray | None:
+    """The motor angles (N,), rad, a controller holds at time t (s), or None if it names none.
+
+    A controller names them with a ``reference`` attribute called as ``reference(t)`` that
+    returns the angles, or ``(angles, rates)`` as a ``JointPD``'s ``JointReference`` does; in
+    a ``ControllerSum`` the first part that names them counts, and a wrapper (``FiniteDifferenceGains``,
+    a guarded user controller) passes on its ``controller``'s.
+    """
+    for part in _parts(controller):
+        reference = getattr(part, "reference", None)
+        if not callable(reference):
+            inner = getattr(part, "controller", None)
+            found = None if inner is None or inner is part else controller_reference(inner, t, n_motors)
+            if found is not None:
+                return found
+            continue
+        value = reference(t)
+        theta = np.asarray(value[0] if isinstance(value, tuple) else value, dtype=float)
+        if theta.shape != (n_motors,) or not np.all(np.isfinite(theta)):
+            raise ValueError(
+                f"the controller's reference({t:g}) must give {n_motors} finite motor angles (rad), got {theta.tolist()}"
+            )
+        return theta
+    return None
 
 
 @dataclass(frozen=True, eq=False)

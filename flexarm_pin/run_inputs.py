@@ -15,11 +15,11 @@ from pathlib import Path
 import numpy as np
 
 from .config import InitialSettings, Scenario
-from .control import TorqueTable
+from .control import TorqueTable, controller_reference
 from .integrate import Controller
 from .model import ArmModel
 from .prescribed import AngleTable, PrescribedMotion, torque_columns
-from .statics import static_equilibrium
+from .statics import closed_loop_equilibrium, configuration_record, static_equilibrium
 
 PRESCRIBED_MATCH = 1e-9  # rad, rad/s: how far [initial] theta/rates may be from a prescribed motion at t = 0
 
@@ -33,6 +33,18 @@ def _vector(values, n: int, name: str) -> np.ndarray | None:
     return x
 
 
+def _feeds_back(arm: ArmModel, controller: Controller, q: np.ndarray) -> bool:
+    """Whether the controller's torque at rest at t = 0 changes with any joint angle (about q)."""
+    rest = np.zeros(arm.nv)
+    u = np.asarray(controller(0.0, q, rest), dtype=float)
+    for k in range(arm.nv):
+        e = np.zeros(arm.nv)
+        e[k] = 1e-3
+        if not np.array_equal(np.asarray(controller(0.0, q + e, rest), dtype=float), u):
+            return True
+    return False
+
+
 def initial_state(
     arm: ArmModel,
     *,
@@ -42,7 +54,23 @@ def initial_state(
     prescribed: PrescribedMotion | None = None,
     controller: Controller | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Joint angles and rates at t = 0, (nv,) each.
+    """Joint angles and rates at t = 0, (nv,) each (``initial_record`` without its record)."""
+    q0, v0, _ = initial_record(
+        arm, theta=theta, rates=rates, equilibrium=equilibrium, prescribed=prescribed, controller=controller
+    )
+    return q0, v0
+
+
+def initial_record(
+    arm: ArmModel,
+    *,
+    theta=None,
+    rates=None,
+    equilibrium: bool = False,
+    prescribed: PrescribedMotion | None = None,
+    controller: Controller | None = None,
+) -> tuple[np.ndarray, np.ndarray, dict | None]:
+    """Joint angles and rates at t = 0, (nv,) each, and the equilibrium used (None without one).
 
     Parameters
     ----------
@@ -53,10 +81,22 @@ def initial_state(
     equilibrium : bool
         Start at rest? No: at the static equilibrium of the links (large deflections)
         under gravity, the torque-driven motors' initial torques (those motors free) and
-        the prescribed motors held at their initial angles; ``rates`` still apply.
+        the prescribed motors held at their initial angles; ``rates`` still apply.  A
+        controller whose torque depends on q is solved with: the equilibrium of the
+        closed loop, u(0, q, 0) balancing gravity and springs (``closed_loop_equilibrium``),
+        searched from ``theta`` if given, else from the controller's reference angles at
+        t = 0 (``control.controller_reference``), else from the straight arm.
     prescribed : PrescribedMotion, optional
     controller : callable, optional
         Its torques at t = 0 act on the torque-driven motors in the equilibrium.
+
+    Returns
+    -------
+    q0, v0 : ndarray, (nv,)
+    record : dict or None
+        With ``equilibrium``: ``statics.configuration_record`` of q0 (its ``equilibrium_residual``
+        the largest torque imbalance on the joints not held, controller included, N m) and
+        ``closed_loop`` (whether the controller's feedback was solved with).
     """
     n = arm.n_motors
     theta, rates = _vector(theta, n, "theta"), _vector(rates, n, "rates")
@@ -77,15 +117,32 @@ def initial_state(
                     f"{[int(m) + 1 for m in driven]}: {given[driven].tolist()} vs {value.tolist()}"
                 )
         q0[arm.motor_v[driven]], v0[arm.motor_v[driven]] = angle, rate
-    if equilibrium:
-        u0 = np.zeros(n) if controller is None else np.array(controller(0.0, q0, v0), dtype=float)
-        u0[driven] = 0.0
-        motors = tuple("locked" if m in driven else "free" for m in range(n))
+    if not equilibrium:
+        return q0, v0, None
+    held = [int(m) + 1 for m in driven]
+    if controller is not None and theta is None:
+        reference = controller_reference(controller, 0.0, n)
+        if reference is not None:
+            free = np.setdiff1d(np.arange(n), driven)
+            q0[arm.motor_v[free]] = reference[free]
+    if controller is not None and _feeds_back(arm, controller, q0):
         try:
-            q0 = static_equilibrium(arm, motors=motors, motor_torque=u0, q0=q0).q.copy()
+            found = closed_loop_equilibrium(arm, controller, q0=q0, held_motors=driven)
         except ValueError as e:
-            raise ValueError(f"initial.equilibrium: {e}") from e
-    return q0, v0
+            raise ValueError(
+                f"initial.equilibrium: {e}; give [initial] theta = [...] (rad, one per motor) near the equilibrium"
+            ) from e
+        record = configuration_record(arm, found.q, equilibrium=True, held_motors=held, residual=found.residual)
+        return found.q.copy(), v0, {**record, "closed_loop": True}
+    u0 = np.zeros(n) if controller is None else np.array(controller(0.0, q0, v0), dtype=float)
+    u0[driven] = 0.0
+    motors = tuple("locked" if m in driven else "free" for m in range(n))
+    try:
+        eq = static_equilibrium(arm, motors=motors, motor_torque=u0, q0=q0)
+    except ValueError as e:
+        raise ValueError(f"initial.equilibrium: {e}") from e
+    record = configuration_record(arm, eq.q, equilibrium=True, held_motors=held, residual=eq.residual)
+    return eq.q.copy(), v0, {**record, "closed_loop": False}
 
 
 def _torque_controller(path: Path, arm: ArmModel, driven: np.ndarray, after_end: str | None) -> TorqueTable:
@@ -128,9 +185,9 @@ def scenario_torque_table(sc: Scenario, arm: ArmModel, prescribed: PrescribedMot
 
 def scenario_initial_state(
     sc: Scenario, arm: ArmModel, *, prescribed: PrescribedMotion | None, controller: Controller | None
-) -> tuple[np.ndarray, np.ndarray]:
-    """q0, v0 (nv,) from the scenario's ``[initial]`` table (``initial_state``)."""
+) -> tuple[np.ndarray, np.ndarray, dict | None]:
+    """q0, v0 (nv,) from the scenario's ``[initial]`` table and the equilibrium used (``initial_record``)."""
     init: InitialSettings = sc.initial
-    return initial_state(
+    return initial_record(
         arm, theta=init.theta, rates=init.rates, equilibrium=init.equilibrium, prescribed=prescribed, controller=controller
     )

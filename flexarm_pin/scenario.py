@@ -64,7 +64,8 @@ def scenario_controller(
     control : mapping, optional
         ``feedforward`` ("none" | "rigid": the rigid arm's inverse dynamics along
         ``path``) and ``kp``, ``kd`` (N,), N m/rad and N m s/rad, for a joint PD
-        on the path's motor angles (``config.control_from_dict``).
+        on the path's motor angles (``config.control_from_dict``); with ``theta_ref`` (N,),
+        rad, and no path, the PD holds those fixed motor angles instead.
     controller : callable (t, q, v) -> u, optional
         Added to the rest (e.g. the user's own, ``user_code.user_controller``).
     duration, output_dt : float
@@ -72,7 +73,9 @@ def scenario_controller(
         and the PD reference are tabulated on (over the path's duration).
     """
     control = {} if control is None else control
-    if path is None and ("kp" in control or control.get("feedforward") == "rigid"):
+    if path is not None and "theta_ref" in control:
+        raise ValueError("control.theta_ref is a fixed PD reference: a [trajectory] gives the PD its path instead, not both")
+    if path is None and (("kp" in control and "theta_ref" not in control) or control.get("feedforward") == "rigid"):
         raise ValueError("control needs a [trajectory] (PD and rigid feedforward follow its desired path)")
     parts: list[Controller] = []
     if torque_table is not None:
@@ -88,6 +91,8 @@ def scenario_controller(
         parts.append(RigidFeedforward(arm, _covering(path, duration), sample_dt=output_dt))
     if path is not None and "kp" in control:
         parts.append(JointPD.tracking(arm, _covering(path, duration), kp=control["kp"], kd=control["kd"], sample_dt=output_dt))
+    if "theta_ref" in control:
+        parts.append(JointPD.holding(arm, control["theta_ref"], kp=control["kp"], kd=control["kd"]))
     if controller is not None:
         parts.append(controller)
     if not parts:
@@ -171,7 +176,7 @@ def run_scenario(
         arm, torque_table=torque_table, path=path, control=control, controller=controller,
         duration=sim.duration, output_dt=sim.output_dt,
     )  # fmt: skip
-    q0, v0 = scenario_initial_state(scenario, arm, prescribed=prescribed, controller=controller)
+    q0, v0, start = scenario_initial_state(scenario, arm, prescribed=prescribed, controller=controller)
     info = {
         "simulation": asdict(sim),
         "disturbances": asdict(scenario.disturbances),
@@ -179,6 +184,7 @@ def run_scenario(
         "control": dict(control),
         "initial": asdict(scenario.initial),
         "prescribed_motors": [] if prescribed is None else [m + 1 for m in prescribed.motors],
+        **({} if start is None else {"initial_equilibrium": start}),
         **(meta or {}),
     }
     try:

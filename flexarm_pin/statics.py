@@ -29,6 +29,9 @@ the loads to balance them), all alike or one choice per motor.  The initial
 configuration ``q0`` chooses the branch: with the motors at -pi/2 under
 g = (0, -g) a link is found hanging down, from 0 the sagged cantilever.
 
+``closed_loop_equilibrium`` finds the rest state under a feedback controller
+u(t, q, 0) instead of constant torques (Newton on q with the controller inside).
+
 ``configuration_record`` is the description of an operating point that the
 modes and linear-model outputs carry (motor angles, q, whether it came from the
 equilibrium search, its torque imbalance, the held motors).
@@ -409,3 +412,122 @@ def static_equilibrium(
         iterations=iterations,
         load_steps=accepted,
     )
+
+
+_CONTROLLER_STEP = 1e-6  # rad, central-difference step of the controller's du/dq
+
+
+def closed_loop_equilibrium(
+    arm: ArmModel,
+    controller,
+    *,
+    q0,
+    held_motors=(),
+    t: float = 0.0,
+    tol: float = 1e-10,
+    max_iterations: int = 60,
+) -> Equilibrium:
+    """Equilibrium at rest of the arm under a feedback controller (motors free), large deflections.
+
+    Solves  -kappa sin q - g(q) + B u(t, q, 0) = 0  on the joints not held, by Newton's
+    method with the exact tangent of springs and gravity and the controller's du/dq by
+    central differences, steps of at most 0.5 rad, backtracking on the largest imbalance.
+    It starts from the links' equilibrium with every motor held at its angle in ``q0``
+    (``static_equilibrium``), which chooses the branch.
+
+    Parameters
+    ----------
+    arm : ArmModel
+    controller : callable (t, q, v) -> u, (N,)
+        Evaluated at rest (v = 0) at time ``t``; the entries of held motors are ignored.
+    q0 : array_like, (nv,)
+        Start, rad: its motor angles (e.g. the controller's reference) and links.
+    held_motors : sequence of int
+        Motors (numbered from 0) held at their angles in ``q0`` (prescribed).
+    t : float
+        Time the controller is evaluated at, s.
+    tol : float
+        Convergence: largest torque imbalance at most ``tol`` times the torque scale
+        (gravity's, or the largest controller torque).
+    max_iterations : int
+        Newton iterations.
+
+    Returns
+    -------
+    Equilibrium
+        ``motor_torque`` the controller's torques there (zero on held motors).
+
+    Raises
+    ------
+    ValueError
+        When no equilibrium is found from ``q0``; the message gives the motor angles it started from.
+    """
+    held = sorted(int(m) for m in held_motors)
+    q = np.array(q0, dtype=float)
+    if q.shape != (arm.nv,) or not np.all(np.isfinite(q)):
+        raise ValueError(f"q0 must be finite with shape ({arm.nv},)")
+    start = q[arm.motor_v].tolist()
+    failed = f"no static equilibrium of the closed loop found from motor angles {np.round(start, 6).tolist()} rad"
+    try:
+        q = static_equilibrium(arm, motors="locked", q0=q).q.copy()
+    except ValueError as e:
+        raise ValueError(f"{failed} ({e})") from e
+    dofs = np.setdiff1d(np.arange(arm.nv), arm.motor_v[held]) if held else np.arange(arm.nv)
+    mask = np.ones(arm.n_motors)
+    mask[held] = 0.0
+    kappa = arm.stiffness
+    data = arm.create_data()
+    rest = np.zeros(arm.nv)
+
+    def control(q):
+        u = np.asarray(controller(t, q, rest), dtype=float)
+        if u.shape != (arm.n_motors,) or not np.all(np.isfinite(u)):
+            raise ValueError(f"the controller must return {arm.n_motors} finite torques at rest, got {u.tolist()}")
+        return u * mask
+
+    def residual(q):
+        r = -kappa * np.sin(q) + arm.B @ control(q)
+        if arm.has_gravity:
+            r = r - pin.computeGeneralizedGravity(arm.model, data, q)
+        return r
+
+    def jacobian(q):
+        J = -np.diag(kappa * np.cos(q))
+        if arm.has_gravity:
+            J = J - pin.computeGeneralizedGravityDerivatives(arm.model, data, q)
+        for k in dofs:
+            e = np.zeros(arm.nv)
+            e[k] = _CONTROLLER_STEP
+            J[:, k] += arm.B @ ((control(q + e) - control(q - e)) / (2.0 * _CONTROLLER_STEP))
+        return J[np.ix_(dofs, dofs)]
+
+    scale = max(arm.gravity_torque_scale, float(np.max(np.abs(control(q)), initial=0.0)), np.finfo(float).eps)
+    for it in range(max_iterations + 1):
+        r = residual(q)
+        size = float(np.max(np.abs(r[dofs])))
+        norm = float(np.linalg.norm(r[dofs]))
+        if size <= tol * scale:
+            u = control(q)
+            return Equilibrium(
+                q=q,
+                motor_torque=u,
+                ends=arm.ends(q, data),
+                tip_rotation=float(np.sum(q)),
+                residual=size,
+                iterations=it,
+                load_steps=0,
+            )
+        if it == max_iterations:
+            break
+        d = -np.linalg.lstsq(jacobian(q), r[dofs], rcond=None)[0]
+        alpha = _limited(d)
+        for _ in range(_BACKTRACKS):
+            trial = q.copy()
+            trial[dofs] += alpha * d
+            if float(np.linalg.norm(residual(trial)[dofs])) <= (1.0 - _ARMIJO * alpha) * norm:
+                break
+            alpha *= 0.5
+        else:
+            break
+        q = trial
+    raise ValueError(failed)
