@@ -6,7 +6,7 @@ from pathlib import Path
 
 from .common import check_output_dir
 
-HELP = "plot a run: tip path, stroboscopic shapes, motor angles, deflections, torques (PNG)"
+HELP = "plot a run: tip path, stroboscopic shapes, motor angles, deflections, torques, every signal it holds (PNG)"
 
 
 def configure(p) -> None:
@@ -22,9 +22,13 @@ def run(args) -> int:
     from ..results import RunResult
 
     run_result = RunResult.load(args.run)
+    import numpy as np
+
+    with np.load(args.run, allow_pickle=False) as f:  # its further time series (RunResult keeps only its fields)
+        file_arrays = {k: f[k] for k in f.files if k not in ("meta", "urdf")}
     from ..report.run_figures import missing_figures, write_run_figures  # matplotlib only once the run file has loaded
 
-    figures = write_run_figures(run_result, args.output, shapes=args.shapes)
+    figures = write_run_figures(run_result, args.output, shapes=args.shapes, file_arrays=file_arrays)
     line = f"wrote {len(figures)} figures to {args.output}: {', '.join(figures)}"
     missing = missing_figures(run_result)
     if missing:

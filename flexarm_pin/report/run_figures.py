@@ -4,7 +4,10 @@ parameters -> URDF -> model -> torques and controllers -> integrator -> results 
 
 ``write_run_figures`` writes: the tip path against the desired one, stroboscopic
 shapes with time stamps (``runs.plot_stroboscopic``), the motor angles against the
-rigid reference of the desired path, the link deflections and the torques.  Like
+rigid reference of the desired path, the link deflections, the torques, and one
+figure per further time series the run holds (``signal_series``: the sensors' signals
+``drive_torque``, ``root_moment``, ``tip_acceleration`` and any other (K, ...) array of
+the file, e.g. a ``sensor_<name>`` column, beside the joint states).  Like
 ``runs``, it uses ``matplotlib.figure.Figure`` only (headless) and never simulates.
 A run saved without every joint (``RunResult.save_mode``) gets the figures its file allows
 (``missing_figures`` says which it lacks, and why).
@@ -12,13 +15,15 @@ A run saved without every joint (``RunResult.save_mode``) gets the figures its f
 
 from __future__ import annotations
 
+import dataclasses
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
 from matplotlib.figure import Figure
 
 from ..model import ArmModel
-from ..results import RunResult
+from ..results import IN_MEMORY, JOINT_FIELDS, NPZ_KEYS, RunResult
 from .runs import LINK_COLORS, MOTOR_COLORS, plot_stroboscopic, save_figure
 
 
@@ -117,6 +122,59 @@ def plot_torques(run: RunResult) -> Figure:
     return fig
 
 
+SIGNAL_UNITS = {"drive_torque": "N m", "root_moment": "N m", "deflection": "m", "tip_acceleration": "m/s^2"}
+SIGNAL_TITLES = {
+    "drive_torque": "motor torques applied (drive torque)",
+    "root_moment": "bending moment at each link's root (left positive)",
+    "tip_acceleration": "tip acceleration (world frame)",
+}
+# arrays of a run file that are no further signal: the joint states, the torques and link ends
+# the other figures draw, and the deflection (deflections.png)
+_DRAWN = {"t", "u", "ends", "ends_desired", "deflection", *JOINT_FIELDS, *IN_MEMORY, *(NPZ_KEYS.get(f, f) for f in ("u",))}
+
+
+def signal_series(run: RunResult, file_arrays: Mapping[str, np.ndarray] | None = None) -> dict[str, np.ndarray]:
+    """The run's further time series, name -> (K, ...) array: every array field of ``run`` and every
+    array of ``file_arrays`` (a run file's, ``RunResult.load`` keeps only its fields) with one row
+    per sample, except the joint states, torques and link ends of the other figures."""
+    series: dict[str, np.ndarray] = {}
+    candidates = {f.name: getattr(run, f.name) for f in dataclasses.fields(run)}
+    candidates.update({} if file_arrays is None else file_arrays)
+    for name, x in candidates.items():
+        if name in _DRAWN or name in series or not isinstance(x, np.ndarray):
+            continue
+        if x.ndim >= 1 and x.shape[0] == run.t.shape[0] and np.issubdtype(x.dtype, np.number):
+            series[name] = x
+    return series
+
+
+def _column_labels(name: str, x: np.ndarray) -> list[str]:
+    """One label per column of a (K, ...) signal."""
+    n = int(np.prod(x.shape[1:], dtype=int))
+    if name == "tip_acceleration" and n == 2:
+        return [r"$a_x$", r"$a_y$"]
+    if name in ("drive_torque", "root_moment") and x.ndim == 2:
+        return [("motor " if name == "drive_torque" else "link ") + str(i + 1) for i in range(n)]
+    return [name] if n == 1 else [f"{name}[{i}]" for i in range(n)]
+
+
+def plot_signal(run: RunResult, name: str, x: np.ndarray) -> Figure:
+    """One signal of the run over time, every column; its unit from ``SIGNAL_UNITS`` or the run's
+    ``meta["units"]`` (said to be unrecorded otherwise)."""
+    unit = SIGNAL_UNITS.get(name) or run.meta.get("units", {}).get(name)
+    ylabel = f"{name} [{unit}]" if unit else f"{name} [unit not recorded]"
+    fig, ax = _time_axes(SIGNAL_TITLES.get(name, name), ylabel)
+    columns = np.asarray(x, dtype=float).reshape(len(run.t), -1)
+    colors = MOTOR_COLORS if name == "drive_torque" else LINK_COLORS
+    for i, label in enumerate(_column_labels(name, x)):
+        if np.all(np.isnan(columns[:, i])):  # a signal a link does not have (a rigid link's root moment)
+            continue
+        ax.plot(run.t, columns[:, i], color=colors[i % len(colors)], label=label)
+    if ax.lines:
+        ax.legend(fontsize=8)
+    return fig
+
+
 def missing_figures(run: RunResult) -> dict[str, str]:
     """The figures of ``write_run_figures`` that ``run``'s save mode leaves out or simplifies: name -> why."""
     missing = {}
@@ -129,10 +187,13 @@ def missing_figures(run: RunResult) -> dict[str, str]:
     return missing
 
 
-def write_run_figures(run: RunResult, out_dir: str | Path, *, shapes: int = 9) -> dict[str, str]:
+def write_run_figures(
+    run: RunResult, out_dir: str | Path, *, shapes: int = 9, file_arrays: Mapping[str, np.ndarray] | None = None
+) -> dict[str, str]:
     """Every figure of one run its file allows as PNG files in ``out_dir``; returns file name -> what it shows.
 
-    Everything is drawn before the first file is written.
+    ``file_arrays``: the run file's arrays, for the time series it holds beyond ``RunResult``'s
+    fields (``signal_series``).  Everything is drawn before the first file is written.
     """
     arm = ArmModel.from_urdf(run.urdf)
     missing = missing_figures(run)
@@ -145,6 +206,8 @@ def write_run_figures(run: RunResult, out_dir: str | Path, *, shapes: int = 9) -
     if "deflections.png" not in missing:
         figures["deflections.png"] = (plot_deflections(run, arm), "link end deflections")
     figures["torques.png"] = (plot_torques(run), "commanded and friction torques")
+    for name, x in signal_series(run, file_arrays).items():
+        figures[f"{name}.png"] = (plot_signal(run, name, x), f"the {name} signal over time")
     for name, (fig, _) in figures.items():
         save_figure(fig, Path(out_dir) / name)
     return {name: what for name, (_, what) in figures.items()}
