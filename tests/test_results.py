@@ -126,12 +126,48 @@ def test_plot_draws_every_mode(files, mode, tmp_path, capsys):
     written = {p.name for p in (tmp_path / "fig").iterdir()}
     out = capsys.readouterr().out
     base = {"tip_path.png", "stroboscopic.png", "deflections.png", "torques.png"}
+    base |= {"drive_torque.png", "root_moment.png", "tip_acceleration.png"}  # every mode keeps the signals
     if mode == "all":
         assert written == base | {"motor_angles.png"} and "save =" not in out
     elif mode == "ends":
         assert written == base | {"motor_angles.png"} and "stroboscopic.png drawn as straight link chords" in out
     else:
         assert written == base and "motor_angles.png left out (no motor angles)" in out
+
+
+@pytest.mark.parametrize("mode", SAVE_MODES)
+def test_plot_draws_each_time_series_the_file_holds(files, mode, tmp_path, capsys):
+    """A file without tip_acceleration and with a further sensor column: a figure for the sensor, none
+    for the absent signal, and the closing line lists what was written."""
+    with np.load(files[mode]) as f:
+        arrays = {k: f[k] for k in f.files if k != "tip_acceleration"}
+    meta = json.loads(str(arrays["meta"]))
+    arrays["meta"] = np.array(json.dumps({**meta, "units": {"sensor_gauge": "V"}}))
+    arrays["sensor_gauge"] = np.sin(arrays["t"])
+    arrays["sensor_pair"] = np.stack([arrays["t"], -arrays["t"]], axis=1)
+    edited = tmp_path / "edited.npz"
+    np.savez(edited, **arrays)
+    assert main(["plot", str(edited), "-o", str(tmp_path / "fig")]) == 0
+    written = {p.name for p in (tmp_path / "fig").iterdir()}
+    line = capsys.readouterr().out.strip()
+    assert {"drive_torque.png", "root_moment.png", "sensor_gauge.png", "sensor_pair.png"} <= written
+    assert "tip_acceleration.png" not in written
+    assert not {"q.png", "v.png", "z.png", "theta.png", "dtheta.png", "tau.png", "t.png", "ends.png"} & written
+    assert line.startswith(f"wrote {len(written)} figures") and all(name in line for name in written)
+
+
+def test_signal_figures_carry_units(run):
+    """The y axis names the signal's unit: the sensors' own, a unit the run records, or says it has none."""
+    from flexarm_pin.report.run_figures import plot_signal
+
+    def ylabel(name, x, meta):
+        return plot_signal(run.replace(meta=meta), name, x).axes[0].get_ylabel()
+
+    assert ylabel("root_moment", run.root_moment, {}) == "root_moment [N m]"
+    assert ylabel("tip_acceleration", run.tip_acceleration, {}) == "tip_acceleration [m/s^2]"
+    assert ylabel("drive_torque", run.drive_torque, {}) == "drive_torque [N m]"
+    assert ylabel("sensor_gauge", run.t, {"units": {"sensor_gauge": "V"}}) == "sensor_gauge [V]"
+    assert ylabel("sensor_gauge", run.t, {}) == "sensor_gauge [unit not recorded]"
 
 
 @pytest.mark.parametrize("mode", ("ends", "signals"))
