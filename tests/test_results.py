@@ -193,3 +193,22 @@ def test_simulate_saves_the_scenarios_mode(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "simulation.save must be one of 'all', 'ends', 'signals'" in err[0]
     assert not (tmp_path / "bad.npz").exists()
+
+
+def test_root_strain_figure_is_the_moment_over_the_section(run, arm, tmp_path):
+    """With the links' parameters recorded, root_strain.png draws M (thickness / 2) / EI per link, in 1e-6;
+    without them (a bare run) there is none."""
+    import dataclasses
+
+    from flexarm_pin.report.run_figures import link_sections, plot_root_strain, write_run_figures
+
+    params = paper_arm(segments=5)
+    recorded = run.replace(meta={**run.meta, "arm": dataclasses.asdict(params)})
+    sections = link_sections(recorded)
+    assert sections == [(link.EI, link.thickness) for link in params.links]
+    lines = plot_root_strain(recorded, sections).axes[0].lines
+    for i, link in enumerate(params.links):
+        expected = 1e6 * run.root_moment[:, i] * link.thickness / 2 / link.EI
+        np.testing.assert_allclose(lines[i].get_ydata(), expected, rtol=1e-12, atol=0)
+    assert "root_strain.png" in write_run_figures(recorded, tmp_path / "with")
+    assert "root_strain.png" not in write_run_figures(run, tmp_path / "without")

@@ -7,7 +7,8 @@ shapes with time stamps (``runs.plot_stroboscopic``), the motor angles against t
 rigid reference of the desired path, the link deflections, the torques, and one
 figure per further time series the run holds (``signal_series``: the sensors' signals
 ``drive_torque``, ``root_moment``, ``tip_acceleration`` and any other (K, ...) array of
-the file, e.g. a ``sensor_<name>`` column, beside the joint states).  Like
+the file, e.g. a ``sensor_<name>`` column, beside the joint states), and the links' root
+surface strain from the root moment where the run records the links' EI and thickness.  Like
 ``runs``, it uses ``matplotlib.figure.Figure`` only (headless) and never simulates.
 A run saved without every joint (``RunResult.save_mode``) gets the figures its file allows
 (``missing_figures`` says which it lacks, and why).
@@ -175,6 +176,34 @@ def plot_signal(run: RunResult, name: str, x: np.ndarray) -> Figure:
     return fig
 
 
+def link_sections(run: RunResult) -> list[tuple[float, float]] | None:
+    """(EI in N m^2, thickness in m) of every link from the run's recorded arm parameters
+    (``meta["arm"]["links"]``; NaN for a rigid link), None if the run records none (an arm from a URDF)."""
+    links = run.meta.get("arm", {}).get("links") if isinstance(run.meta.get("arm"), dict) else None
+    if not isinstance(links, (list, tuple)) or not links or not all(isinstance(link, dict) for link in links):
+        return None
+    try:
+        return [
+            (float("nan"), float("nan")) if link.get("rigid") else (float(link["EI"]), float(link["thickness"])) for link in links
+        ]
+    except (KeyError, TypeError, ValueError):
+        return None
+
+
+def plot_root_strain(run: RunResult, sections: list[tuple[float, float]]) -> Figure:
+    """Surface strain at each link's root on its right side, eps = M c / EI with c = thickness / 2
+    (M = ``root_moment``; the left side reads -eps), in microstrain."""
+    fig, ax = _time_axes("surface strain at each link's root (right side; left side: the opposite)", "strain [1e-6]")
+    assert run.root_moment is not None
+    for i, (ei, thickness) in enumerate(sections):
+        if np.isfinite(ei) and i < run.root_moment.shape[1]:
+            eps = run.root_moment[:, i] * (thickness / 2.0) / ei
+            ax.plot(run.t, 1e6 * eps, color=LINK_COLORS[i % len(LINK_COLORS)], label=f"link {i + 1}")
+    if ax.lines:
+        ax.legend(fontsize=8)
+    return fig
+
+
 def missing_figures(run: RunResult) -> dict[str, str]:
     """The figures of ``write_run_figures`` that ``run``'s save mode leaves out or simplifies: name -> why."""
     missing = {}
@@ -208,6 +237,9 @@ def write_run_figures(
     figures["torques.png"] = (plot_torques(run), "commanded and friction torques")
     for name, x in signal_series(run, file_arrays).items():
         figures[f"{name}.png"] = (plot_signal(run, name, x), f"the {name} signal over time")
+    sections = link_sections(run)
+    if run.root_moment is not None and sections is not None and len(sections) == run.root_moment.shape[1]:
+        figures["root_strain.png"] = (plot_root_strain(run, sections), "surface strain at the link roots")
     for name, (fig, _) in figures.items():
         save_figure(fig, Path(out_dir) / name)
     return {name: what for name, (_, what) in figures.items()}
