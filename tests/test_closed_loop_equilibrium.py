@@ -126,3 +126,29 @@ def test_meta_is_json_of_the_equilibrium(tmp_path):
     with np.load(tmp_path / "run.npz") as f:
         meta = json.loads(str(f["meta"]))
     assert set(meta["initial_equilibrium"]) >= {"motor_angles", "q", "equilibrium_residual", "closed_loop"}
+
+
+@pytest.mark.parametrize(
+    "table, message",
+    [
+        ({"kp": 1.0, "kd": 0.1, "theta_ref": [0.0, 1.0]}, r"control\.theta_ref must hold 1 finite angles"),
+        ({"kp": 1.0, "kd": 0.1, "theta_ref": ["a"]}, r"control\.theta_ref must be numbers"),
+        ({"theta_ref": [0.0]}, r"control\.theta_ref needs control\.kp and control\.kd"),
+    ],
+)
+def test_bad_theta_ref_is_one_line_naming_the_key(table, message):
+    from flexarm_pin.config import control_from_dict
+
+    with pytest.raises(ValueError, match=message):
+        control_from_dict(table, 1)
+
+
+def test_theta_ref_beside_a_trajectory_is_refused():
+    from flexarm_pin.params import paper_arm
+    from flexarm_pin.scenario import scenario_controller
+    from flexarm_pin.trajectories import linear_path
+
+    arm = ArmModel.from_params(paper_arm(segments=3))
+    control = {"kp": [1.0, 1.0], "kd": [0.1, 0.1], "theta_ref": [0.0, 0.0], "feedforward": "none"}
+    with pytest.raises(ValueError, match=r"control\.theta_ref .*\[trajectory\]"):
+        scenario_controller(arm, path=linear_path.for_arm(arm), control=control, duration=1.0, output_dt=0.01)
