@@ -28,6 +28,7 @@ LINK_KEYS = {
     "second_moment",
     "damping",
     "viscous_modulus",
+    "damping_ratio",
     "hub_mass",
     "hub_inertia",
     "width",
@@ -35,7 +36,17 @@ LINK_KEYS = {
     "discretization",
     "rigid",
 }
-RIGID_EXCLUDED = ("segments", "EI", "youngs_modulus", "second_moment", "damping", "viscous_modulus", "discretization")
+RIGID_EXCLUDED = (
+    "segments",
+    "EI",
+    "youngs_modulus",
+    "second_moment",
+    "damping",
+    "viscous_modulus",
+    "damping_ratio",
+    "discretization",
+)
+DAMPING_KEYS = ("damping", "viscous_modulus", "damping_ratio")  # each gives a link's damping: at most one of them
 PAYLOAD_KEYS = {"mass", "inertia", "offset"}
 ARM_KEYS = frozenset({"links", "payload", "gravity"})  # the top level of an arm file (and of a scenario's [arm])
 
@@ -109,10 +120,13 @@ def link_from_table(table: dict, where: str) -> LinkParams:
         if material != {"youngs_modulus", "second_moment"}:
             raise ValueError(f"{where}: youngs_modulus and second_moment go together")
         kw["EI"] = _number(table, "youngs_modulus", where) * _number(table, "second_moment", where)
+    damping_given = [k for k in DAMPING_KEYS if k in table]
+    if len(damping_given) > 1:
+        raise ValueError(f"{where}: give {damping_given[0]} or {damping_given[1]}, not both")
+    if "damping_ratio" in table:
+        kw["damping_ratio"] = _number(table, "damping_ratio", where)
     if "viscous_modulus" in table:
         # material damping C_v (Pa s): c = C_v J_l / eta (paper, after eq. 10)
-        if "damping" in table:
-            raise ValueError(f"{where}: give damping or viscous_modulus, not both")
         if "second_moment" not in table:
             raise ValueError(f"{where}.viscous_modulus needs second_moment")
         eta = kw.get("length", LinkParams.length) / kw.get("segments", LinkParams.segments)
@@ -154,6 +168,8 @@ def arm_to_dict(arm: ArmParams) -> dict:
         d = {f.name: getattr(link, f.name) for f in fields(link)}
         if link.rigid:
             d = {k: v for k, v in d.items() if k not in RIGID_EXCLUDED}
+        # the damping is written as it was given: the ratio (damping derived from it) or the coefficient
+        d.pop("damping" if link.damping_ratio is not None else "damping_ratio", None)
         links.append(d)
     payload = {f.name: getattr(arm.payload, f.name) for f in fields(arm.payload)}
     out: dict[str, Any] = {"links": links, "payload": {**payload, "offset": list(arm.payload.offset)}}
@@ -194,7 +210,7 @@ def is_arm_file(table: dict) -> bool:
 # payload.offset and gravity (absent: at the end of the last link, a horizontal plane).
 RIG_LINK_KEYS = ("length", "segments", "mass", "EI", "damping", "hub_mass", "hub_inertia")
 RIG_PAYLOAD_KEYS = ("mass", "inertia")
-GIVEN_AS = {"EI": ("EI", "youngs_modulus"), "damping": ("damping", "viscous_modulus")}  # a key, or what gives it
+GIVEN_AS = {"EI": ("EI", "youngs_modulus"), "damping": DAMPING_KEYS}  # a key, or what gives it
 
 
 def defaulted_keys(d: dict) -> tuple[str, ...]:

@@ -13,6 +13,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+import scipy.linalg
 
 DISCRETIZATIONS = ("paper", "second_order")
 
@@ -39,6 +40,12 @@ class LinkParams:
     eqs. 1-2 and 9: first-order convergence) or ``"second_order"`` (a clamp
     spring of 2 EI / eta, damper 2 c, between the hub and the first rod: the
     classical Hencky chain, second-order convergence; see docs/model.md).
+
+    ``damping_ratio`` (optional) gives the damping as the fraction zeta of critical
+    damping of the link's first clamped-free mode instead of ``damping``: the
+    pseudo-joint coefficient is then derived from it at this rod count,
+    c = 2 zeta kappa / omega_1 (``clamped_free_omega``), and ``damping`` holds that
+    derived value (any value passed for it is replaced).
     """
 
     length: float = 0.5  # m
@@ -52,6 +59,7 @@ class LinkParams:
     thickness: float = 0.002  # m, cross-section (visual only)
     discretization: str = "paper"
     rigid: bool = False  # one rigid body (no pseudo-joints): segments is 1, EI and damping unused
+    damping_ratio: float | None = None  # first clamped-free mode's fraction of critical damping; None: damping given
 
     def __post_init__(self) -> None:
         owner = "link"
@@ -69,6 +77,17 @@ class LinkParams:
             check_real(owner, name, getattr(self, name), positive=False)
         if self.discretization not in DISCRETIZATIONS:
             raise ValueError(f"{owner}.discretization must be one of {DISCRETIZATIONS}, got {self.discretization!r}")
+        if self.damping_ratio is not None:
+            check_real(owner, "damping_ratio", self.damping_ratio, positive=False)
+            if self.rigid:
+                raise ValueError(f"{owner}.damping_ratio does not apply to a rigid link (rigid = true)")
+            if self.discretization == "paper" and self.segments < 2:
+                raise ValueError(
+                    f"{owner}.damping_ratio needs a flexible mode: at least 2 segments with the paper's discretization"
+                )
+            # the one place the ratio becomes the pseudo-joint coefficient: c = beta kappa, beta = 2 zeta / omega_1
+            beta = 2.0 * float(self.damping_ratio) / self.clamped_free_omega
+            object.__setattr__(self, "damping", beta * self.spring_stiffness)
 
     @property
     def rod_length(self) -> float:
@@ -89,6 +108,38 @@ class LinkParams:
     def clamp_damping(self) -> float:
         """Hub-to-first-rod damper of the second-order chain, 2 c, N m s."""
         return 2.0 * self.damping
+
+    @property
+    def clamped_free_omega(self) -> float:
+        """omega_1, rad/s: the first natural frequency of this link's own chain, clamped at the hub.
+
+        The link alone, straight, without gravity: the hub (its mass and inertia) is held
+        and excluded, no payload and no further link is attached; the chain carries its
+        node masses (eq. 6) at the rod ends it moves (paper discretization: rods 2..n on
+        the n - 1 pseudo-joints; second order: rods 1..n on the clamp spring 2 kappa and
+        the n - 1 pseudo-joints).  The lowest root of K phi = omega^2 M phi with K the
+        diagonal of spring constants and M the chain's joint-space mass matrix at q = 0,
+        M_ij = sum_k m_k (x_k - s_i)(x_k - s_j) over the masses beyond both joints (what
+        Pinocchio's CRBA gives for the one-link model with the motor locked).
+        """
+        eta, n = self.rod_length, self.segments
+        if self.rigid or (self.discretization == "paper" and n < 2):
+            raise ValueError("link.clamped_free_omega: the link has no flexible mode (rigid, or one rod of the paper's chain)")
+        if self.discretization == "second_order":
+            s = eta * np.arange(n)  # clamp at the hub, then the pseudo-joints
+            k = np.full(n, self.spring_stiffness)
+            k[0] = self.clamp_stiffness
+            first = 1  # node 0 is on the held hub
+        else:
+            s = eta * np.arange(1, n)  # pseudo-joints at the ends of rods 1..n-1
+            k = np.full(n - 1, self.spring_stiffness)
+            first = 2  # nodes 0 and 1 ride on the held first rod
+        x = eta * np.arange(first, n + 1)
+        m = self.node_masses[first:]
+        arm = np.clip(x[None, :] - s[:, None], 0.0, None)  # (joints, masses): lever of joint i on mass k
+        M = (arm * m) @ arm.T
+        omega2 = scipy.linalg.eigh(np.diag(k), M, eigvals_only=True, subset_by_index=(0, 0))[0]
+        return float(np.sqrt(omega2))
 
     @property
     def node_masses(self) -> np.ndarray:
