@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from .config import (
+    DAMPING_KEYS,
     RIGID_EXCLUDED,
     _check_keys,
     _number,
@@ -47,7 +48,7 @@ SIMULATION_KEYS = {"dt", "order", "segments"}
 FIT_KEYS = {"max_evaluations", "tolerance", "prefit", "workers"}
 INPUTS = ("motor_angles", "torques")
 PREFITS = ("modal", "none")
-FITTABLE_LINK_KEYS = ("length", "mass", "EI", "damping", "hub_mass", "hub_inertia")
+FITTABLE_LINK_KEYS = ("length", "mass", "EI", "damping", "damping_ratio", "hub_mass", "hub_inertia")
 FITTABLE_PAYLOAD_KEYS = ("mass", "inertia", "offset")
 FIT_DT = 5e-4  # s, default fixed step of the fit's simulations (BDF2); 1 ms moved EI by 1-2 standard errors on the test rigs
 FIT_EVALUATIONS = 60  # default budget of residual evaluations (Jacobian columns not counted)
@@ -358,7 +359,11 @@ def _start_value(arm: ArmParams, parts, where: str):
     links = tied_links(arm, key)
     if not links:
         raise ValueError(f"{where}: {leaf} does not apply to a rigid link")
-    values = {getattr(arm.links[j - 1], leaf) for j in links}
+    if leaf == "damping_ratio":
+        # a start arm given by damping starts from the ratio that damping gives
+        values = {arm.links[j - 1].clamped_free_damping_ratio for j in links}
+    else:
+        values = {getattr(arm.links[j - 1], leaf) for j in links}
     if len(values) > 1:
         raise ValueError(f"{where}: the links differ in {leaf} ({sorted(values)}): fit them one by one (arm.links[i].{leaf})")
     return values.pop()
@@ -395,4 +400,13 @@ def arm_with(start: ArmParams, values: Mapping[str, float]) -> ArmParams:
         else:
             scenario_values.update({f"arm.links[{j}].{parts[2][0]}": float(value) for j in tied_links(start, key)})
     scenario_values["arm.payload.offset"] = offset
-    return arm_from_dict(apply_values({"arm": arm_to_dict(start)}, scenario_values)["arm"])
+    base = arm_to_dict(start)
+    for key in scenario_values:
+        parts = parse_key(key)
+        j = parts[1][1]  # set: scenario_values names each link
+        if parts[1][0] == "links" and parts[2][0] in DAMPING_KEYS and j is not None:
+            # the fitted form of the damping replaces the start arm's (damping or damping_ratio)
+            for other in DAMPING_KEYS:
+                if other != parts[2][0]:
+                    base["links"][j - 1].pop(other, None)
+    return arm_from_dict(apply_values({"arm": base}, scenario_values)["arm"])

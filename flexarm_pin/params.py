@@ -142,6 +142,15 @@ class LinkParams:
         return float(np.sqrt(omega2))
 
     @property
+    def clamped_free_damping_ratio(self) -> float:
+        """The first clamped-free mode's damping ratio that ``damping`` gives: (c / kappa) omega_1 / 2.
+
+        Equal to ``damping_ratio`` when that is given; for a link given by ``damping`` it is
+        the ratio to give to keep that damping at another rod count.
+        """
+        return self.damping / self.spring_stiffness * self.clamped_free_omega / 2.0
+
+    @property
     def node_masses(self) -> np.ndarray:
         """Lumped link masses at the n + 1 nodes (eq. 6), kg: m/(2n) at both ends, m/n inside."""
         m = np.full(self.segments + 1, self.mass / self.segments)

@@ -14,7 +14,7 @@ from scipy.signal import find_peaks
 from flexarm_pin.cli import main
 from flexarm_pin.config import arm_from_dict, arm_to_toml, defaulted_keys, load_arm
 from flexarm_pin.model import ArmModel
-from flexarm_pin.modes import natural_modes
+from flexarm_pin.modes import damping_ratios, natural_modes
 from flexarm_pin.params import ArmParams, LinkParams, PayloadParams
 from flexarm_pin.urdf import arm_to_urdf
 
@@ -159,3 +159,35 @@ def test_bad_damping_ratio_is_one_line_naming_the_key(table, message):
 def test_python_api_refuses_a_bad_ratio():
     with pytest.raises(ValueError, match=r"link\.damping_ratio must be non-negative"):
         LinkParams(damping_ratio=-1.0)
+
+
+def test_identify_fits_the_damping_ratio_and_it_holds_at_another_rod_count(tmp_path):
+    """A rigid-flexible rig whose flexible link has damping_ratio 0.02, the fit started from a damping
+    coefficient twice too high: the fitted ratio within 10 %, and the identified arm refined to 40 rods
+    keeps it on the link's first clamped-free mode."""
+    from dataclasses import replace
+
+    from identify_rigs import rigid_flexible, write_rig
+
+    from flexarm_pin.config import with_segments
+    from flexarm_pin.identify import IdentifyProblem, fit
+    from flexarm_pin.identify_config import arm_with, load_identify
+    from flexarm_pin.sensor_model import SensorModel
+
+    rig = rigid_flexible()
+    true = replace(rig, links=(rig.links[0], replace(rig.links[1], damping_ratio=0.02)))
+    start = replace(rig, links=(rig.links[0], replace(rig.links[1], damping=2 * true.links[1].damping)))
+    assert start.links[1].damping_ratio is None
+    sensors = {"tip_acceleration_y": SensorModel()}
+    config, _ = write_rig(tmp_path, true, start, sensors=sensors, parameters={"arm.links[2].damping_ratio": (1e-3, 0.5)})
+    problem = IdentifyProblem.from_spec(load_identify(config))
+    assert problem.spec.parameters[0].start == pytest.approx(start.links[1].clamped_free_damping_ratio, rel=1e-12)
+    result = fit(problem)
+    assert result.status == "converged"
+    (zeta,) = result.values
+    assert zeta == pytest.approx(0.02, rel=0.1)
+    identified = arm_with(start, {"arm.links[2].damping_ratio": zeta})
+    assert identified.links[1].damping_ratio == zeta
+    finer = with_segments(identified, segments=[1, 40]).links[1]
+    alone = ArmModel.from_params(ArmParams(links=(finer,), payload=PayloadParams(mass=0.0, inertia=0.0)))
+    assert damping_ratios(alone, natural_modes(alone, count=1))[0] == pytest.approx(zeta, rel=0.01)
