@@ -191,3 +191,16 @@ def test_identify_fits_the_damping_ratio_and_it_holds_at_another_rod_count(tmp_p
     finer = with_segments(identified, segments=[1, 40]).links[1]
     alone = ArmModel.from_params(ArmParams(links=(finer,), payload=PayloadParams(mass=0.0, inertia=0.0)))
     assert damping_ratios(alone, natural_modes(alone, count=1))[0] == pytest.approx(zeta, rel=0.01)
+
+
+def test_flexarm_show_gives_the_ratio_and_the_damping_it_gives(tmp_path, capsys):
+    arm_toml = tmp_path / "arm.toml"
+    arm_toml.write_text(one_link_toml(20))
+    assert main(["show", str(arm_toml), "--json"]) == 0
+    shown = json.loads(capsys.readouterr().out)
+    assert "links[1].damping" not in shown["defaulted"]
+    link = shown["links"][0]
+    expected = LinkParams(segments=20, damping_ratio=ZETA)
+    assert link["damping_ratio"] == ZETA and link["damping"] == expected.damping
+    assert main(["show", str(arm_toml)]) == 0
+    assert "damping ratio:  0.01 (first clamped-free mode" in capsys.readouterr().out

@@ -69,6 +69,7 @@ def describe(arm_file: ArmFile, *, count: int) -> dict[str, Any]:
     for link in arm.links:
         d: dict[str, Any] = {key: getattr(link, key) for key, _, _ in LINK_ROWS}
         d.update(discretization=link.discretization, rigid=link.rigid, width=link.width, thickness=link.thickness)
+        d["damping_ratio"] = link.damping_ratio  # None: the damping was given as a coefficient
         links.append(d)
     payload = arm.payload
     return {
@@ -102,6 +103,8 @@ def table(d: dict[str, Any]) -> str:
             if link["rigid"] and key in ("segments", "EI", "damping"):
                 continue
             lines.append(_row(label, link[key], unit, f"links[{i}].{key}" in defaulted))
+            if key == "damping" and link.get("damping_ratio") is not None:
+                lines.append(_row("damping ratio", link["damping_ratio"], "(first clamped-free mode; gives the damping)", False))
         layout = "rigid" if link["rigid"] else f"flexible, {link['discretization']} discretization"
         lines.append(_row("layout", layout, "", False))
     lines.append("payload:")
