@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import tomllib
 
 import numpy as np
@@ -111,7 +112,8 @@ def test_the_damping_key_gives_the_same_urdf_as_before():
     )
     assert arm_to_urdf(arm) == arm_to_urdf(expected)
     assert all(link.damping_ratio is None for link in arm.links)
-    assert arm.links[0].damping == 0.07
+    dampers = re.findall(r'<joint name="link(\d)_(joint\d+|clamp)".*?<dynamics damping="([^"]+)"', arm_to_urdf(arm), re.S)
+    assert {(i, kind == "clamp", float(c)) for i, kind, c in dampers} == {("1", False, 0.07), ("2", False, 0.2), ("2", True, 0.4)}
 
 
 def test_the_ratio_is_kept_when_the_rods_change_and_written_back(tmp_path):
