@@ -13,7 +13,7 @@ from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
-from .params import ArmParams, LinkParams, PayloadParams, check_real
+from .params import ArmParams, EndBodyParams, LinkParams, PayloadParams, check_real
 from .stepping import DEFAULT_DT, DEFAULT_TOL, MIN_STEP, ORDERS, Adaptive, Fixed, Stepping, check_times
 from .torques import CoggingParams, Disturbances, FrictionParams
 from .trajectories import KINDS
@@ -34,9 +34,12 @@ LINK_KEYS = {
     "thickness",
     "discretization",
     "rigid",
+    "end_body",
 }
 RIGID_EXCLUDED = ("segments", "EI", "youngs_modulus", "second_moment", "damping", "viscous_modulus", "discretization")
 PAYLOAD_KEYS = {"mass", "inertia", "offset"}
+END_BODY_KEYS = {"mass", "inertia", "offset"}
+END_BODY_REQUIRED = ("mass", "inertia")  # no paper value to fall back to: an end body states them
 ARM_KEYS = frozenset({"links", "payload", "gravity"})  # the top level of an arm file (and of a scenario's [arm])
 
 
@@ -78,6 +81,21 @@ def _pair(table: dict, key: str, where: str) -> tuple[float, float]:
     return (float(x[0]), float(x[1]))
 
 
+def end_body_from_table(table: Any, where: str) -> EndBodyParams:
+    """A link's ``end_body = {mass, inertia, offset}`` -> EndBodyParams; mass and inertia required."""
+    _check_keys(table, END_BODY_KEYS, where)
+    for key in END_BODY_REQUIRED:
+        if key not in table:
+            raise ValueError(f"{where}.{key} is missing (an end body gives its mass and inertia)")
+    kw: dict[str, Any] = {key: _number(table, key, where) for key in END_BODY_REQUIRED}
+    if "offset" in table:
+        kw["offset"] = _pair(table, "offset", where)
+    try:
+        return EndBodyParams(**kw)
+    except ValueError as e:
+        raise ValueError(str(e).replace("end_body.", f"{where}.", 1)) from e
+
+
 def link_from_table(table: dict, where: str) -> LinkParams:
     """One ``[[links]]`` table -> LinkParams (paper defaults for missing keys)."""
     _check_keys(table, LINK_KEYS, where)
@@ -102,6 +120,8 @@ def link_from_table(table: dict, where: str) -> LinkParams:
         if not isinstance(table["discretization"], str):
             raise ValueError(f"{where}.discretization must be a string")
         kw["discretization"] = table["discretization"]
+    if "end_body" in table:
+        kw["end_body"] = end_body_from_table(table["end_body"], f"{where}.end_body")
     material = {"youngs_modulus", "second_moment"} & table.keys()
     if material:
         if "EI" in table:
@@ -154,6 +174,9 @@ def arm_to_dict(arm: ArmParams) -> dict:
         d = {f.name: getattr(link, f.name) for f in fields(link)}
         if link.rigid:
             d = {k: v for k, v in d.items() if k not in RIGID_EXCLUDED}
+        body = d.pop("end_body")
+        if body is not None:
+            d["end_body"] = {"mass": body.mass, "inertia": body.inertia, "offset": list(body.offset)}
         links.append(d)
     payload = {f.name: getattr(arm.payload, f.name) for f in fields(arm.payload)}
     out: dict[str, Any] = {"links": links, "payload": {**payload, "offset": list(arm.payload.offset)}}
@@ -172,6 +195,8 @@ def arm_to_toml(arm: ArmParams, *, header: str = "") -> str:
             return '"' + x.replace("\\", "\\\\").replace('"', '\\"') + '"'
         if isinstance(x, (tuple, list)):
             return "[" + ", ".join(value(a) for a in x) + "]"
+        if isinstance(x, dict):
+            return "{ " + ", ".join(f"{k} = {value(v)}" for k, v in x.items()) + " }"
         return repr(float(x)) if isinstance(x, float) else str(int(x))
 
     d = arm_to_dict(arm)
@@ -191,7 +216,8 @@ def is_arm_file(table: dict) -> bool:
 
 # The keys that carry a rig's own values: absent, they take the paper's (LinkParams, PayloadParams).
 # Not among them: width and thickness (visual only), discretization and rigid (choices of the model),
-# payload.offset and gravity (absent: at the end of the last link, a horizontal plane).
+# payload.offset and gravity (absent: at the end of the last link, a horizontal plane), a link's
+# end_body (absent: none, as in the paper; present, it must give its mass and inertia).
 RIG_LINK_KEYS = ("length", "segments", "mass", "EI", "damping", "hub_mass", "hub_inertia")
 RIG_PAYLOAD_KEYS = ("mass", "inertia")
 GIVEN_AS = {"EI": ("EI", "youngs_modulus"), "damping": ("damping", "viscous_modulus")}  # a key, or what gives it

@@ -31,6 +31,35 @@ def check_real(owner: str, name: str, value, *, positive: bool | None) -> None:
         raise ValueError(f"{owner}.{name} must be non-negative, got {value!r}")
 
 
+def check_pair(owner: str, name: str, value) -> tuple[float, float]:
+    """A finite (a, b) pair of numbers as a tuple of floats, or a ValueError naming ``owner.name``."""
+    if isinstance(value, (str, bytes)) or not hasattr(value, "__len__") or len(value) != 2:
+        raise ValueError(f"{owner}.{name} must be a pair of numbers [a, b], got {value!r}")
+    for x in value:
+        check_real(owner, name, x, positive=None)
+    return (float(value[0]), float(value[1]))
+
+
+@dataclass(frozen=True)
+class EndBodyParams:
+    """A rigid body bolted to a link's last rod: a motor housing (stator, gearbox, clamp), a sensor block.
+
+    Its centre of mass sits at ``offset`` = (along, across) in the frame at the end of the
+    link (``link{i}_end``): along its last rod and 90 degrees to the left of it; ``inertia``
+    is about that centre of mass.  It turns with the last rod, unlike the next link's
+    ``hub_inertia`` (the rotor, eq. 7), which turns with that link's first rod.
+    """
+
+    mass: float  # kg
+    inertia: float  # kg m^2, about the body's centre of mass, turns with the last rod
+    offset: tuple[float, float] = (0.0, 0.0)  # m, (along, across) from the end of the link
+
+    def __post_init__(self) -> None:
+        for name in ("mass", "inertia"):
+            check_real("end_body", name, getattr(self, name), positive=False)
+        object.__setattr__(self, "offset", check_pair("end_body", "offset", self.offset))
+
+
 @dataclass(frozen=True)
 class LinkParams:
     """One flexible link, discretized as a Hencky bar chain (paper section 2).
@@ -52,6 +81,7 @@ class LinkParams:
     thickness: float = 0.002  # m, cross-section (visual only)
     discretization: str = "paper"
     rigid: bool = False  # one rigid body (no pseudo-joints): segments is 1, EI and damping unused
+    end_body: EndBodyParams | None = None  # a rigid body bolted to the last rod; None: none
 
     def __post_init__(self) -> None:
         owner = "link"
@@ -69,6 +99,8 @@ class LinkParams:
             check_real(owner, name, getattr(self, name), positive=False)
         if self.discretization not in DISCRETIZATIONS:
             raise ValueError(f"{owner}.discretization must be one of {DISCRETIZATIONS}, got {self.discretization!r}")
+        if self.end_body is not None and not isinstance(self.end_body, EndBodyParams):
+            raise ValueError(f"{owner}.end_body must be an EndBodyParams or None, got {type(self.end_body).__name__}")
 
     @property
     def rod_length(self) -> float:
@@ -96,15 +128,6 @@ class LinkParams:
         m = np.full(self.segments + 1, self.mass / self.segments)
         m[[0, -1]] *= 0.5
         return m
-
-
-def check_pair(owner: str, name: str, value) -> tuple[float, float]:
-    """A finite (a, b) pair of numbers as a tuple of floats, or a ValueError naming ``owner.name``."""
-    if isinstance(value, (str, bytes)) or not hasattr(value, "__len__") or len(value) != 2:
-        raise ValueError(f"{owner}.{name} must be a pair of numbers [a, b], got {value!r}")
-    for x in value:
-        check_real(owner, name, x, positive=None)
-    return (float(value[0]), float(value[1]))
 
 
 @dataclass(frozen=True)
@@ -153,8 +176,9 @@ class ArmParams:
 
     @property
     def total_mass(self) -> float:
-        """Links, hubs and payload, kg."""
-        return sum(l.mass + l.hub_mass for l in self.links) + self.payload.mass
+        """Links, hubs, end bodies and payload, kg."""
+        ends = sum(l.end_body.mass for l in self.links if l.end_body is not None)
+        return sum(l.mass + l.hub_mass for l in self.links) + ends + self.payload.mass
 
     @property
     def reach(self) -> float:

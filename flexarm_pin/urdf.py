@@ -9,11 +9,13 @@ Body layout, base to tip, for link i with n rods of length eta:
 * ``second_order`` discretization: a body ``link{i}_hub`` driven by the motor,
   then a spring joint ``link{i}_clamp`` (2 EI / eta) to rod 1; at the end, a spring
   joint ``link{i}_end_clamp`` (2 EI / eta) to a body ``link{i}_tip`` carrying the
-  payload (last link, payload with inertia only).
+  payload and the link's end body (last link, payload or end body with inertia only).
 
 Lumped masses (eq. 6 and docs/model.md): every rod carries the mass of its end node
 at x = eta; the start node of a link, its hub mass m_h and rotor inertia J_h sit
-at the origin of the link's first body; the payload (eq. 8) at the tip.  The
+at the origin of the link's first body; the payload (eq. 8) at the tip.  A link's
+end body (a motor housing bolted to its end) is merged into the inertial of its last
+rod (of ``link{i}_tip`` when there is an end clamp), at its offset from the end node.  The
 start node of link 1 is on the fixed base axis and does nothing, but is kept so
 that the URDF's total mass is the arm's.  A massless frame ``link{i}_end`` marks
 the end node of every link.
@@ -141,14 +143,38 @@ def _payload_parts(payload, x_end: float) -> tuple[Masses, float, str]:
     return ((payload.mass, x, y),), payload.inertia, visual
 
 
+def _end_body_parts(link: LinkParams, x_end: float) -> tuple[Masses, float, str]:
+    """The link's end body (point mass, rotor inertia, visual) on a body whose frame ends at x_end; none if absent.
+
+    Merged into that body's inertial like the payload: a fixed joint to a body of its own would
+    be merged back by Pinocchio anyway, and would add names to the URDF for no physics.
+    """
+    body = link.end_body
+    if body is None:
+        return (), 0.0, ""
+    along, across = body.offset
+    x, y = x_end + along, across
+    visual = _template("visual_end_body").substitute(x=_num(x), y=_num(y), radius=_num(HUB_RADIUS), height=_num(HUB_HEIGHT))
+    return ((body.mass, x, y),), body.inertia, visual
+
+
+def _end_parts(link: LinkParams, payload, last: bool, x_end: float) -> tuple[Masses, float, str]:
+    """What rides on the body at the end of a link: its end body, and the payload if it is the last link."""
+    masses, rotor, visual = _end_body_parts(link, x_end)
+    if last:
+        p_masses, p_rotor, p_visual = _payload_parts(payload, x_end)
+        masses, rotor, visual = masses + p_masses, rotor + p_rotor, visual + p_visual
+    return masses, rotor, visual
+
+
 def _rigid_link_parts(i: int, link: LinkParams, parent: str, x_parent: float, payload, last: bool) -> list[str]:
     """URDF elements of a rigid link: one body ``link{i}_rod1`` (uniform rod, hub, payload if last)."""
     body = f"link{i}_rod1"
     masses: Masses = ((link.hub_mass, 0.0, 0.0),)
     rotor, visuals = link.hub_inertia, _hub_visual() + _strip(link)
-    if last:
-        p_masses, p_rotor, p_visual = _payload_parts(payload, link.length)
-        masses, rotor, visuals = masses + p_masses, rotor + p_rotor, visuals + p_visual
+    if last or link.end_body is not None:
+        e_masses, e_rotor, e_visual = _end_parts(link, payload, last, link.length)
+        masses, rotor, visuals = masses + e_masses, rotor + e_rotor, visuals + e_visual
     return [
         _joint(f"link{i}_motor", parent, body, x_parent, damping=0.0, stiffness=None),
         _Body(body, masses, rotor, visuals, rod=(link.mass, link.length)).render(),
@@ -185,9 +211,9 @@ def _link_parts(i: int, link: LinkParams, parent: str, x_parent: float, payload,
             masses = first_masses + masses
             rotor += first_rotor
             visuals = first_visual + visuals
-        if last and k == link.segments and not end_clamp:
-            p_masses, p_rotor, p_visual = _payload_parts(payload, eta)
-            masses, rotor, visuals = masses + p_masses, rotor + p_rotor, visuals + p_visual
+        if k == link.segments and (last or link.end_body is not None) and not end_clamp:
+            e_masses, e_rotor, e_visual = _end_parts(link, payload, last, eta)
+            masses, rotor, visuals = masses + e_masses, rotor + e_rotor, visuals + e_visual
         parts.append(_Body(f"link{i}_rod{k}", masses, rotor, visuals).render())
         if k < link.segments:
             parts.append(
@@ -205,21 +231,25 @@ def _link_parts(i: int, link: LinkParams, parent: str, x_parent: float, payload,
     if end_clamp:
         tip = f"link{i}_tip"
         parts.append(_joint(f"link{i}_end_clamp", last_rod, tip, eta, damping=link.clamp_damping, stiffness=link.clamp_stiffness))
-        p_masses, p_rotor, p_visual = _payload_parts(payload, 0.0)
-        parts.append(_Body(tip, p_masses, p_rotor, p_visual).render())
+        e_masses, e_rotor, e_visual = _end_parts(link, payload, last, 0.0)
+        parts.append(_Body(tip, e_masses, e_rotor, e_visual).render())
     return parts
 
 
 def _end_clamped(link: LinkParams, payload, last: bool) -> bool:
     """Whether the link ends in a clamp spring to a body of its own (second-order chain).
 
-    Only the last link, and only when the payload has an inertia: the payload then
-    turns with the beam's end section, as the hub does at its start.  An elbow gets
+    Only the last link, and only when the payload or the link's end body has an inertia:
+    they then turn with the beam's end section, as the hub does at its start.  An elbow gets
     no end clamp: the next motor's stator would be a body without inertia (the model
     has none for it), which makes the chain singular; the elbow junction stays first
     order (docs/model.md).
     """
-    return not link.rigid and link.discretization == "second_order" and last and payload.inertia > 0
+    return not link.rigid and link.discretization == "second_order" and last and (payload.inertia > 0 or _end_inertia(link) > 0)
+
+
+def _end_inertia(link: LinkParams) -> float:
+    return 0.0 if link.end_body is None else link.end_body.inertia
 
 
 def arm_to_urdf(arm: ArmParams, *, name: str = "flexarm") -> str:

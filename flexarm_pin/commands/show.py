@@ -69,6 +69,8 @@ def describe(arm_file: ArmFile, *, count: int) -> dict[str, Any]:
     for link in arm.links:
         d: dict[str, Any] = {key: getattr(link, key) for key, _, _ in LINK_ROWS}
         d.update(discretization=link.discretization, rigid=link.rigid, width=link.width, thickness=link.thickness)
+        body = link.end_body
+        d["end_body"] = None if body is None else {"mass": body.mass, "inertia": body.inertia, "offset": list(body.offset)}
         links.append(d)
     payload = arm.payload
     return {
@@ -102,6 +104,12 @@ def table(d: dict[str, Any]) -> str:
             if link["rigid"] and key in ("segments", "EI", "damping"):
                 continue
             lines.append(_row(label, link[key], unit, f"links[{i}].{key}" in defaulted))
+        body = link["end_body"]
+        if body is None:
+            lines.append(_row("end body", "none", "", False))
+        else:
+            text = "{:.6g} kg, {:.6g} kg m^2 at ({:.6g}, {:.6g})".format(body["mass"], body["inertia"], *body["offset"])
+            lines.append(_row("end body", text, "m", False))
         layout = "rigid" if link["rigid"] else f"flexible, {link['discretization']} discretization"
         lines.append(_row("layout", layout, "", False))
     lines.append("payload:")
