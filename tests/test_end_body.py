@@ -394,3 +394,81 @@ def test_flexarm_show_lists_the_end_body(capsys, tmp_path):
     assert d["links"][0]["end_body"] == {"mass": 0.8, "inertia": 0.004, "offset": [0.02, 0.0]}
     assert d["links"][1]["end_body"] is None
     assert not any("end_body" in key for key in d["defaulted"])  # absent means none, not a paper value
+
+
+# --------------------------------------------------------------------------------------
+# The same arm against a continuum: an Euler-Bernoulli beam (finite elements) for link 1
+# --------------------------------------------------------------------------------------
+
+
+def beam_frequencies(arm: ArmParams, *, elbow: str, elements: int = 200) -> np.ndarray:
+    """Natural frequencies (Hz) of link 1 as a clamped Euler-Bernoulli beam (cubic Hermite elements,
+    consistent mass) carrying the end body (mass at (a, b) from its end, inertia turning with the end
+    slope) and link 2 pinned at its end, as in ``chain_frequencies``."""
+    link1, link2 = arm.links
+    body, p = link1.end_body, arm.payload
+    assert body is not None and link2.rigid
+    h, mu = link1.length / elements, link1.mass / link1.length
+    ke = (
+        link1.EI
+        / h**3
+        * np.array(
+            [
+                [12, 6 * h, -12, 6 * h],
+                [6 * h, 4 * h * h, -6 * h, 2 * h * h],
+                [-12, -6 * h, 12, -6 * h],
+                [6 * h, 2 * h * h, -6 * h, 4 * h * h],
+            ]
+        )
+    )
+    me = (
+        mu
+        * h
+        / 420
+        * np.array(
+            [
+                [156, 22 * h, 54, -13 * h],
+                [22 * h, 4 * h * h, 13 * h, -3 * h * h],
+                [54, 13 * h, 156, -22 * h],
+                [-13 * h, -3 * h * h, -22 * h, 4 * h * h],
+            ]
+        )
+    )
+    nd = 2 * (elements + 1) + 1  # (w, w') per node, then psi
+    K, M = np.zeros((nd, nd)), np.zeros((nd, nd))
+    for e in range(elements):
+        idx = np.arange(2 * e, 2 * e + 4)
+        K[np.ix_(idx, idx)] += ke
+        M[np.ix_(idx, idx)] += me
+    w, slope, psi = nd - 3, nd - 2, nd - 1
+    a, b = body.offset
+    tip, spin, swing, y = (np.zeros(nd) for _ in range(4))
+    tip[w], tip[slope], spin[slope], swing[psi], y[w] = 1.0, a, 1.0, 1.0, 1.0
+    M += body.mass * np.outer(tip, tip) + (body.mass * b**2 + body.inertia) * np.outer(spin, spin)
+    L2 = link2.length
+    pa, pb = p.offset
+    M2 = link2.mass + link2.hub_mass + p.mass
+    S2 = link2.mass * L2 / 2 + p.mass * (L2 + pa)
+    I2 = link2.mass * L2**2 / 3 + link2.hub_inertia + p.inertia + p.mass * ((L2 + pa) ** 2 + pb**2)
+    M += M2 * np.outer(y, y) + S2 * (np.outer(y, swing) + np.outer(swing, y)) + I2 * np.outer(swing, swing)
+    T = np.eye(nd)[:, 2:]  # clamped: w = w' = 0 at the base (motor 1 held)
+    if elbow == "held":
+        T = T[:, :-1].copy()
+        T[psi, slope - 2] = 1.0  # link 2 turns with the beam's end slope
+    w2 = np.sort(np.linalg.eigvals(np.linalg.solve(T.T @ M @ T, T.T @ K @ T)).real)
+    if elbow == "free":
+        w2 = w2[1:]
+    return np.sqrt(w2) / (2 * np.pi)
+
+
+@pytest.mark.parametrize("elbow", ["held", "free"])
+@pytest.mark.parametrize("placement", ["end_body", "hub_inertia"])
+def test_first_coupled_frequency_matches_an_euler_bernoulli_beam(elbow, placement):
+    """Link 1 as the second-order chain of 60 rods: measured within 0.03 % of the beam (the paper's
+    first-order chain of 99 rods: 0.66 % to 0.75 %)."""
+    arm = flexible_arm(housing_inertia_on=placement)
+    arm = replace(arm, links=(replace(arm.links[0], segments=60, discretization="second_order"), arm.links[1]))
+    expected = beam_frequencies(arm, elbow=elbow)[0]
+    got = natural_modes(ArmModel.from_params(arm), count=1, motors=("locked", MOTORS[elbow])).frequencies_hz[0]
+    print(f"{placement}, elbow {elbow}: {got:.6g} Hz, beam {expected:.6g} Hz, {100 * (got / expected - 1):+.3g} %")
+    assert got == pytest.approx(expected, rel=5e-3)
