@@ -24,6 +24,7 @@ _EXPORTS = {  # name -> module, in the order of the data flow
     "ArmParams": "params",
     "LinkParams": "params",
     "PayloadParams": "params",
+    "EndBodyParams": "params",
     "paper_arm": "params",
     # URDF and the model
     "arm_to_urdf": "urdf",
