@@ -6,7 +6,8 @@ Strict like every config (``config``): an unknown key, a wrong type, a window a 
 not cover, a missing file is a ``ValueError`` naming it.  The parameters are dotted keys as
 in sweeps (``sweep.study.parse_key`` / ``check_key``): ``arm.links[i].X`` (1-based),
 ``arm.links.X`` (one value shared by every link it applies to: EI and damping by the
-flexible links only), ``arm.payload.mass`` / ``inertia`` / ``offset`` (a pair: two fitted
+flexible links only), ``arm.links[i].end_body.mass`` / ``inertia`` (of an end body the start
+arm gives link i), ``arm.payload.mass`` / ``inertia`` / ``offset`` (a pair: two fitted
 coordinates, along and across) and ``sensors.<signal>.gain`` / ``bias`` / ``cutoff_hz``
 (written in the ``[sensors.<signal>]`` table as ``{start = .., bounds = [lo, hi]}``).
 Positive ones (lower bound above zero) are fitted in log scale.
@@ -49,6 +50,7 @@ INPUTS = ("motor_angles", "torques")
 PREFITS = ("modal", "none")
 FITTABLE_LINK_KEYS = ("length", "mass", "EI", "damping", "hub_mass", "hub_inertia")
 FITTABLE_PAYLOAD_KEYS = ("mass", "inertia", "offset")
+FITTABLE_END_BODY_KEYS = ("mass", "inertia")  # arm.links[i].end_body.<key>
 FIT_DT = 5e-4  # s, default fixed step of the fit's simulations (BDF2); 1 ms moved EI by 1-2 standard errors on the test rigs
 FIT_EVALUATIONS = 60  # default budget of residual evaluations (Jacobian columns not counted)
 FIT_TOLERANCE = 1e-8  # default relative decrease of the cost at which the fit stops (scipy ftol)
@@ -321,6 +323,12 @@ def _arm_parameters(d: dict, start: ArmParams) -> list[FitParameter]:
         if key.startswith("sensors."):
             raise ValueError(f"{where}: fit a sensor's gain, bias or cutoff_hz in its [sensors.<signal>] table")
         where = f"{where} ({key})"
+        rest = {k: v for k, v in entry.items() if k != "key"}
+        end_body = _end_body_key(key, start, where)
+        if end_body is not None:
+            s, lower, upper, log = _bounded(rest, where, end_body)
+            out.append(FitParameter(key, s, lower, upper, log))
+            continue
         try:
             check_key(key, "simulate", base)
             parts = parse_key(key)
@@ -333,13 +341,34 @@ def _arm_parameters(d: dict, start: ArmParams) -> list[FitParameter]:
         if leaf not in allowed:
             raise ValueError(f"{where}: {leaf} cannot be fitted (fittable: {', '.join(allowed)})")
         value = _start_value(start, parts, where)
-        rest = {k: v for k, v in entry.items() if k != "key"}
         if leaf == "offset":
             out += _offset_coordinates(rest, value, where)
             continue
         s, lower, upper, log = _bounded(rest, where, value)
         out.append(FitParameter(key, s, lower, upper, log))
     return out
+
+
+def _end_body_key(key: str, start: ArmParams, where: str) -> float | None:
+    """The start value of an ``arm.links[i].end_body.<mass|inertia>`` key, None for any other key."""
+    try:
+        parts = parse_key(key)
+    except ValueError:
+        return None  # check_key names it
+    if len(parts) < 3 or parts[:1] != [("arm", None)] or parts[1][0] != "links" or parts[2][0] != "end_body":
+        return None
+    i = parts[1][1]
+    if i is None or len(parts) != 4 or parts[2][1] is not None or parts[3][1] is not None:
+        raise ValueError(f"{where}: an end body's value is fitted per link, as arm.links[i].end_body.mass or .inertia")
+    if not 1 <= i <= start.n_links:
+        raise ValueError(f"{where}: the start arm has links [1] to [{start.n_links}]")
+    leaf = parts[3][0]
+    if leaf not in FITTABLE_END_BODY_KEYS:
+        raise ValueError(f"{where}: end_body.{leaf} cannot be fitted (fittable: {', '.join(FITTABLE_END_BODY_KEYS)})")
+    body = start.links[i - 1].end_body
+    if body is None:
+        raise ValueError(f"{where}: link {i} of the start arm has no end_body (give it one in the arm file, with start values)")
+    return float(getattr(body, leaf))
 
 
 def tied_links(arm: ArmParams, key: str) -> list[int]:
@@ -382,17 +411,24 @@ def _offset_coordinates(rest: dict, value: tuple[float, float], where: str) -> l
 def arm_with(start: ArmParams, values: Mapping[str, float]) -> ArmParams:
     """The start arm with fitted arm coordinates set (keys of ``FitParameter``); a ValueError names a bad value.
 
-    ``arm.links.X`` sets the links ``tied_links`` names, ``arm.payload.offset[k]`` one component of the offset.
+    ``arm.links.X`` sets the links ``tied_links`` names, ``arm.payload.offset[k]`` one component of the offset,
+    ``arm.links[i].end_body.X`` one value of link i's end body.
     """
     offset = list(start.payload.offset)
     scenario_values: dict[str, Any] = {}
+    end_bodies: dict[tuple[int, str], float] = {}
     for key, value in values.items():
         parts = parse_key(key)
-        if parts[1][0] == "payload" and parts[2][0] == "offset":
+        if len(parts) == 4 and parts[2][0] == "end_body":
+            end_bodies[(int(parts[1][1] or 0), parts[3][0])] = float(value)
+        elif parts[1][0] == "payload" and parts[2][0] == "offset":
             offset[int(parts[2][1] or 1) - 1] = float(value)
         elif parts[1][0] == "payload":
             scenario_values[key] = float(value)
         else:
             scenario_values.update({f"arm.links[{j}].{parts[2][0]}": float(value) for j in tied_links(start, key)})
     scenario_values["arm.payload.offset"] = offset
-    return arm_from_dict(apply_values({"arm": arm_to_dict(start)}, scenario_values)["arm"])
+    d = apply_values({"arm": arm_to_dict(start)}, scenario_values)["arm"]
+    for (i, leaf), value in end_bodies.items():
+        d["links"][i - 1]["end_body"][leaf] = value
+    return arm_from_dict(d)

@@ -14,6 +14,7 @@ References here share no code with the package (numpy only, the parameters' raw 
 from __future__ import annotations
 
 import json
+import re
 import shutil
 import subprocess
 import sys
@@ -472,3 +473,74 @@ def test_first_coupled_frequency_matches_an_euler_bernoulli_beam(elbow, placemen
     got = natural_modes(ArmModel.from_params(arm), count=1, motors=("locked", MOTORS[elbow])).frequencies_hz[0]
     print(f"{placement}, elbow {elbow}: {got:.6g} Hz, beam {expected:.6g} Hz, {100 * (got / expected - 1):+.3g} %")
     assert got == pytest.approx(expected, rel=5e-3)
+
+
+# --------------------------------------------------------------------------------------
+# An end body's mass and inertia as identification parameters
+# --------------------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def housing_rig(tmp_path_factory) -> Path:
+    """A synthetic record of an arm with a 0.5 kg, 0.004 kg m^2 housing on link 1; the config starts it at
+    0.3 kg, 0.002 kg m^2."""
+    from identify_rigs import STRAIN_FILTER, write_rig
+
+    from flexarm_pin.sensor_model import SensorModel
+
+    housing = EndBodyParams(mass=0.5, inertia=0.004, offset=(0.02, 0.0))
+    true = ArmParams(
+        links=(
+            LinkParams(segments=3, length=0.4, EI=8.0, damping=0.08, end_body=housing),
+            LinkParams(segments=3, EI=4.0, damping=0.08, hub_mass=0.3),
+        ),
+        payload=PayloadParams(mass=0.12, inertia=0.002),
+    )
+    start = replace(true, links=(replace(true.links[0], end_body=replace(housing, mass=0.3, inertia=0.002)), true.links[1]))
+    sensors = {"root_moment_1": STRAIN_FILTER, "tip_acceleration_y": SensorModel()}
+    config, _ = write_rig(
+        tmp_path_factory.mktemp("housing_rig"), true, start, sensors=sensors,
+        parameters={"arm.links[1].end_body.mass": (0.01, 2.0), "arm.links[1].end_body.inertia": (1e-4, 0.1)},
+        duration=1.5, fit_window=(0.0, 1.0), validation_window=(1.0, 1.5),
+    )  # fmt: skip
+    return config
+
+
+def test_identify_recovers_an_end_body_mass_and_inertia_from_a_synthetic_record(housing_rig):
+    """Mass within 2 %, inertia within 5 % of the truth (measured: 0.13 % and 0.27 %; standard errors
+    0.27 % and 2.4 %)."""
+    from flexarm_pin.identify import IdentifyProblem, fit
+    from flexarm_pin.identify_config import load_identify
+
+    spec = load_identify(housing_rig)
+    keys = ["arm.links[1].end_body.mass", "arm.links[1].end_body.inertia"]
+    assert [p.key for p in spec.parameters] == keys and [p.start for p in spec.parameters] == [0.3, 0.002]
+    problem = IdentifyProblem.from_spec(spec)
+    result = fit(problem)
+    got = dict(zip(result.keys, result.values, strict=True))
+    mass, inertia = got[keys[0]], got[keys[1]]
+    print(f"end body: fitted {mass:.5g} kg, {inertia:.5g} kg m^2; true 0.5 kg, 0.004 kg m^2")
+    assert mass == pytest.approx(0.5, rel=0.02)
+    assert inertia == pytest.approx(0.004, rel=0.05)
+    fitted = problem.arm_params(result.values)  # the identified arm, as identified.toml writes it
+    assert arm_from_dict(tomllib.loads(arm_to_toml(fitted))) == fitted
+    assert fitted.links[0].end_body == EndBodyParams(mass=mass, inertia=inertia, offset=(0.02, 0.0))
+
+
+@pytest.mark.parametrize(
+    "key, message",
+    [
+        ("arm.links[2].end_body.mass", "link 2 of the start arm has no end_body"),
+        ("arm.links[1].end_body.offset", "end_body.offset cannot be fitted"),
+        ("arm.links.end_body.mass", "fitted per link"),
+        ("arm.links[3].end_body.mass", "the start arm has links [1] to [2]"),
+    ],
+)
+def test_bad_end_body_parameters_name_the_key(housing_rig, tmp_path, key, message):
+    from flexarm_pin.identify_config import load_identify
+
+    config = housing_rig.parent / f"bad_{abs(hash(key))}.toml"
+    config.write_text(housing_rig.read_text().replace('key = "arm.links[1].end_body.mass"', f'key = "{key}"'))
+    with pytest.raises(ValueError, match=re.escape(message)) as e:
+        load_identify(config)
+    assert key in str(e.value) and "\n" not in str(e.value)
