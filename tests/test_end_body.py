@@ -544,3 +544,23 @@ def test_bad_end_body_parameters_name_the_key(housing_rig, tmp_path, key, messag
     with pytest.raises(ValueError, match=re.escape(message)) as e:
         load_identify(config)
     assert key in str(e.value) and "\n" not in str(e.value)
+
+
+def test_on_a_second_order_last_link_the_end_body_rides_the_end_clamp_body():
+    """Like a payload with inertia, an end body with inertia on the last second-order link gives the end
+    clamp and sits on ``link1_tip``; every arm's URDF mass is the arm's total mass."""
+    link = LinkParams(segments=4, discretization="second_order", end_body=HOUSING)
+    arm = ArmParams(links=(link,), payload=PayloadParams(mass=0.1, inertia=0.0))
+    model = ArmModel.from_params(arm)
+    names = list(model.model.names)
+    assert "link1_end_clamp" in names
+    tip = model.model.inertias[names.index("link1_end_clamp")]
+    assert tip.mass == pytest.approx(HOUSING.mass + 0.1, rel=1e-14)
+    r = np.array([HOUSING.offset, (0.0, 0.0)])  # housing and payload centres in the tip body's frame
+    m = np.array([HOUSING.mass, 0.1])
+    com = m @ r / m.sum()
+    np.testing.assert_allclose(tip.lever[:2], com, rtol=0, atol=1e-15)
+    assert tip.inertia[2, 2] == pytest.approx(HOUSING.inertia + m @ np.sum((r - com) ** 2, axis=1), rel=1e-12)
+    for a in (arm, flexible_arm(housing_inertia_on="end_body"), rigid_arm_with_housing()):
+        total = sum(model_i.mass for model_i in ArmModel.from_params(a).model.inertias)
+        assert total == pytest.approx(a.total_mass, rel=1e-13)
