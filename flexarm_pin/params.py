@@ -13,7 +13,6 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.linalg
 
 DISCRETIZATIONS = ("paper", "second_order")
 
@@ -154,6 +153,8 @@ class LinkParams:
         M_ij = sum_k m_k (x_k - s_i)(x_k - s_j) over the masses beyond both joints (what
         Pinocchio's CRBA gives for the one-link model with the motor locked).
         """
+        import scipy.linalg  # here, not at the top: generate and show of a plain arm start without scipy
+
         eta, n = self.rod_length, self.segments
         if self.rigid or (self.discretization == "paper" and n < 2):
             raise ValueError("link.clamped_free_omega: the link has no flexible mode (rigid, or one rod of the paper's chain)")

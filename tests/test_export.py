@@ -88,6 +88,7 @@ def test_plot_writes_the_run_figures(run_file, tmp_path, capsys):
     out = tmp_path / "figures"
     assert main(["plot", str(run_file), "-o", str(out)]) == 0
     names = {"tip_path.png", "stroboscopic.png", "motor_angles.png", "deflections.png", "torques.png"}
+    names |= {"drive_torque.png", "root_moment.png", "tip_acceleration.png", "root_strain.png"}  # one per signal
     assert {p.name for p in out.iterdir()} == names
     for name in names:
         assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
