@@ -105,9 +105,12 @@ def test_api_md_has_an_entry_naming_every_parameter(name):
     callables = targets(name)
     documented = {method: SIGNATURES[(name, method)] for method in callables if (name, method) in SIGNATURES}
     assert documented, f"docs/api.md has no signature `{name}(...)` (or `{name}.method(...)`)"
-    # a class's constructor may be left out where the page gives the classmethods that build it
-    if not inspect.isclass(obj):
-        assert None in documented, f"docs/api.md has no signature `{name}(...)`"
+    # a class's constructor may be left out where the page gives the classmethods that build it;
+    # every other public callable of the name has its own signature
+    left_out = sorted(f"{name}.{m}" if m else name for m in callables if m not in documented)
+    if inspect.isclass(obj):
+        left_out = [label for label in left_out if label != name]
+    assert not left_out, f"docs/api.md has no signature of {left_out}"
     for method, spans in documented.items():
         label = name if method is None else f"{name}.{method}"
         wanted, any_keyword = signature_names(callables[method])
