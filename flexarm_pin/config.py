@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from .instruments import check_instruments, instrument_to_table, instruments_from_dict
 from .params import ArmParams, LinkParams, PayloadParams, check_real
 from .stepping import DEFAULT_DT, DEFAULT_TOL, MIN_STEP, ORDERS, Adaptive, Fixed, Stepping, check_times
 from .torques import CoggingParams, Disturbances, FrictionParams
@@ -50,7 +51,7 @@ RIGID_EXCLUDED = (
 )
 DAMPING_KEYS = ("damping", "viscous_modulus", "damping_ratio")  # each gives a link's damping: at most one of them
 PAYLOAD_KEYS = {"mass", "inertia", "offset"}
-ARM_KEYS = frozenset({"links", "payload", "gravity"})  # the top level of an arm file (and of a scenario's [arm])
+ARM_KEYS = frozenset({"links", "payload", "gravity", "sensors"})  # the top level of an arm file (and of a scenario's [arm])
 
 
 def read_toml(path: str | Path) -> dict:
@@ -140,7 +141,7 @@ def link_from_table(table: dict, where: str) -> LinkParams:
 
 
 def arm_from_dict(d: dict, where: str = "arm") -> ArmParams:
-    """An arm-file dict (``links``, ``payload``, ``gravity``) -> ArmParams; empty means the paper's arm."""
+    """An arm-file dict (``links``, ``payload``, ``gravity``, ``sensors``) -> ArmParams; empty means the paper's arm."""
     _check_keys(d, set(ARM_KEYS), where)
     links = d.get("links")
     if links is None:
@@ -160,7 +161,9 @@ def arm_from_dict(d: dict, where: str = "arm") -> ArmParams:
         except ValueError as e:
             raise ValueError(str(e).replace("payload.", f"{where}.payload.", 1)) from e
     gravity = _pair(d, "gravity", where) if "gravity" in d else None
-    return ArmParams(links=link_params, payload=payload, gravity=gravity)
+    sensors = instruments_from_dict(d["sensors"], f"{where}.sensors") if "sensors" in d else ()
+    check_instruments(sensors, link_params, f"{where}.sensors")
+    return ArmParams(links=link_params, payload=payload, gravity=gravity, sensors=sensors)
 
 
 def arm_to_dict(arm: ArmParams) -> dict:
@@ -177,6 +180,8 @@ def arm_to_dict(arm: ArmParams) -> dict:
     out: dict[str, Any] = {"links": links, "payload": {**payload, "offset": list(arm.payload.offset)}}
     if arm.gravity is not None:
         out["gravity"] = list(arm.gravity)
+    if arm.sensors:
+        out["sensors"] = {sensor.name: instrument_to_table(sensor) for sensor in arm.sensors}
     return out
 
 
@@ -199,6 +204,8 @@ def arm_to_toml(arm: ArmParams, *, header: str = "") -> str:
     for link in d["links"]:
         lines += ["", "[[links]]", *(f"{k} = {value(v)}" for k, v in link.items())]
     lines += ["", "[payload]", *(f"{k} = {value(v)}" for k, v in d["payload"].items())]
+    for name, table in d.get("sensors", {}).items():
+        lines += ["", f"[sensors.{name}]", *(f"{k} = {value(v)}" for k, v in table.items())]
     return "\n".join(lines).lstrip("\n") + "\n"
 
 

@@ -12,6 +12,7 @@
 from __future__ import annotations
 
 import io
+import json
 from pathlib import Path
 
 import numpy as np
@@ -21,6 +22,7 @@ from .model import ArmModel
 from .results import RunResult
 
 FORMATS = (".mat", ".csv")
+UNIT_TOKENS = {"m/s^2": "m_s2", "m/m": "m_m", "rad": "rad"}  # meta["units"] of a sensor_<name> -> CSV column unit
 # (K, N) or (K, 2) signals a run file may hold beyond the contract's: name -> (column stem, unit)
 SIGNALS = {
     "drive_torque": ("drive_torque_{i}", "Nm"),
@@ -55,7 +57,8 @@ def csv_columns(arrays: dict[str, np.ndarray]) -> tuple[list[str], np.ndarray]:
     per link i ``end_i_x_m``, ``end_i_y_m`` and, with a desired path, ``end_desired_i_x_m``,
     ``end_desired_i_y_m``; then ``drive_torque_i_Nm``, ``root_moment_i_Nm``,
     ``deflection_i_m`` and ``tip_acceleration_x_m_s2``, ``tip_acceleration_y_m_s2`` where
-    the run holds them.
+    the run holds them; then every named instrument, ``sensor_<name>_<unit>`` (a strain gauge's
+    ``m_m``, an encoder's ``rad``) or, per axis of an accelerometer, ``sensor_<name>_<axis>_m_s2``.
     """
     arm = ArmModel.from_urdf(str(arrays["urdf"]))
     n = arm.n_motors
@@ -86,6 +89,16 @@ def csv_columns(arrays: dict[str, np.ndarray]) -> tuple[list[str], np.ndarray]:
     if "tip_acceleration" in arrays:
         names += ["tip_acceleration_x_m_s2", "tip_acceleration_y_m_s2"]
         cols.append(arrays["tip_acceleration"])
+    meta = json.loads(str(arrays["meta"])) if "meta" in arrays else {}
+    for key in sorted(k for k in arrays if k.startswith("sensor_")):
+        unit = UNIT_TOKENS.get(meta.get("units", {}).get(key), "unit_not_recorded")
+        x = np.asarray(arrays[key], dtype=float).reshape(len(arrays["t"]), -1)
+        if arrays[key].ndim == 1:
+            names.append(f"{key}_{unit}")
+        else:
+            axes = meta.get("sensor_axes", {}).get(key) or [str(c) for c in range(x.shape[1])]
+            names.extend(f"{key}_{axis}_{unit}" for axis in axes)
+        cols.append(x)
     return names, np.hstack([np.asarray(c, dtype=float) for c in cols])
 
 

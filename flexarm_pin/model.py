@@ -8,6 +8,7 @@ example-robot-data's double pendulum) gets every joint as a motor.
 
 from __future__ import annotations
 
+import dataclasses
 import re
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
@@ -18,6 +19,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from .instruments import Mounted, mount
 from .params import ArmParams
 from .urdf import FLEXARM_NAMESPACE, UrdfText, arm_to_urdf
 
@@ -82,6 +84,9 @@ class ArmModel:
         Viscous constants c (N m s) from ``<dynamics damping>``.
     end_frames : tuple[int, ...]
         Frame ids of ``link{i}_end`` (N of them; empty for a foreign URDF).
+    instruments : tuple
+        The arm's named sensors (``ArmParams.sensors``) mounted on its bodies
+        (``instruments.mount``); empty for an arm built from URDF text.
 
     ``model.gravity`` holds the gravity of the plane of motion (``flexarm:gravity``),
     so every Pinocchio algorithm (ABA, RNEA, potential energy) includes it.
@@ -94,6 +99,7 @@ class ArmModel:
     stiffness: np.ndarray
     damping: np.ndarray
     end_frames: tuple[int, ...]
+    instruments: tuple[Mounted, ...] = ()  # the arm file's [sensors], mounted on the bodies (``instruments``)
 
     @classmethod
     def from_urdf(cls, urdf: str) -> ArmModel:
@@ -142,7 +148,11 @@ class ArmModel:
 
     @classmethod
     def from_params(cls, arm: ArmParams) -> ArmModel:
-        return cls.from_urdf(arm_to_urdf(arm))
+        """From arm parameters; their ``sensors`` become ``instruments`` (the URDF holds the arm only)."""
+        model = cls.from_urdf(arm_to_urdf(arm))
+        if not arm.sensors:
+            return model
+        return dataclasses.replace(model, instruments=mount(model, arm.links, arm.sensors))
 
     @classmethod
     def from_source(cls, source: ArmParams | UrdfText) -> ArmModel:

@@ -15,6 +15,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.linalg
 
+from .instruments import Instrument, check_instruments
+
 DISCRETIZATIONS = ("paper", "second_order")
 
 
@@ -193,6 +195,7 @@ class ArmParams:
     links: tuple[LinkParams, ...] = field(default_factory=lambda: (LinkParams(), LinkParams()))
     payload: PayloadParams = field(default_factory=PayloadParams)
     gravity: tuple[float, float] | None = None  # m/s^2, (g_x, g_y) in the plane of motion; None: horizontal plane
+    sensors: tuple[Instrument, ...] = ()  # instruments mounted on the arm (``instruments``), in its [sensors] order
 
     def __post_init__(self) -> None:
         if not isinstance(self.links, tuple):
@@ -206,6 +209,8 @@ class ArmParams:
             raise ValueError(f"arm.payload must be a PayloadParams, got {type(self.payload).__name__}")
         if self.gravity is not None:
             object.__setattr__(self, "gravity", check_pair("arm", "gravity", self.gravity))
+        object.__setattr__(self, "sensors", tuple(self.sensors))
+        check_instruments(self.sensors, self.links)
 
     @property
     def n_links(self) -> int:

@@ -8,7 +8,10 @@ measured signal the run holds, ``urdf`` (the arm's URDF text) and ``meta`` (JSON
 status, step count, reach, timings, the save mode, the parameters used and ``provenance``:
 versions, code fingerprint, command line, time, integrator settings).  The signals a lab
 measures (``sensors``) are in every run of the integrators: ``drive_torque``, ``root_moment``,
-``deflection``, ``tip_acceleration``, beside the joint accelerations ``a``.
+``deflection``, ``tip_acceleration``, beside the joint accelerations ``a``, and the readings
+of the arm's named instruments (``instruments``, an arm file's ``[sensors]``) in ``sensors``,
+saved in every save mode as ``sensor_<name>``, their units in ``meta["units"]`` and an
+accelerometer's axes in ``meta["sensor_axes"]``.
 
 A run is saved whole (``save_mode`` "all", the default) or without every joint (``SAVE_MODES``):
 "ends" keeps the motors' angles, rates and friction torques (``theta``, ``dtheta``, ``z``)
@@ -29,6 +32,7 @@ import numpy as np
 import pinocchio as pin
 
 from .fileio import write_bytes_atomic
+from .instruments import axes_labels, instrument_signals, units
 from .model import ArmModel
 from .provenance import provenance
 from .sensors import kinematic_signals, root_moment
@@ -81,6 +85,7 @@ class RunResult:
     save_mode: str = "all"  # what the run's file keeps, SAVE_MODES: "all" (every joint), "ends" or "signals"
     theta: np.ndarray | None = None  # (K, N), rad, motor angles, in place of q in a run saved with "ends"
     dtheta: np.ndarray | None = None  # (K, N), rad/s, motor rates, in place of v in a run saved with "ends"
+    sensors: dict[str, np.ndarray] = field(default_factory=dict)  # the arm's named instruments: name -> (K,) or (K, n_axes)
 
     @classmethod
     def from_samples(
@@ -114,6 +119,10 @@ class RunResult:
         meta["provenance"] = provenance(integrator={k: meta[k] for k in INTEGRATOR_KEYS if k in meta})
         data = arm.create_data() if data is None else data
         deflection, tip_acceleration = (None, None) if a is None or not signals else kinematic_signals(arm, q, v, a, data)
+        sensors = {} if a is None or not signals else instrument_signals(arm, q, v, a, data)
+        if sensors:
+            meta["units"] = {**meta.get("units", {}), **units(arm)}
+            meta["sensor_axes"] = axes_labels(arm)
 
         return cls(
             t=t,
@@ -131,19 +140,25 @@ class RunResult:
             root_moment=root_moment(arm, q),
             deflection=deflection,
             tip_acceleration=tip_acceleration,
+            sensors=sensors,
             **fields,
         )
 
     def with_signals(self, arm: ArmModel, data: pin.Data | None = None) -> RunResult:
-        """The run with ``deflection`` and ``tip_acceleration`` from its ``a`` (of ``arm``, the run's arm),
-        as ``from_samples`` computes them; itself if it has them or has no ``a``."""
-        if self.a is None or (self.deflection is not None and self.tip_acceleration is not None):
+        """The run with ``deflection``, ``tip_acceleration`` and the instruments' ``sensors`` from its ``a``
+        (of ``arm``, the run's arm), as ``from_samples`` computes them; itself if it has them or has no ``a``."""
+        instruments = bool(arm.instruments) and not self.sensors
+        if self.a is None or (self.deflection is not None and self.tip_acceleration is not None and not instruments):
             return self
         if arm.urdf != self.urdf:
             raise ValueError("arm is not the run's arm (their URDFs differ)")
         q, v = self.joint_states("the deflection and tip acceleration")
         deflection, tip_acceleration = kinematic_signals(arm, q, v, self.a, data)
-        return self.replace(deflection=deflection, tip_acceleration=tip_acceleration)
+        sensors = instrument_signals(arm, q, v, self.a, data)
+        meta = {**self.meta, "units": {**self.meta.get("units", {}), **units(arm)}, "sensor_axes": axes_labels(arm)}
+        if not sensors:
+            meta = self.meta
+        return self.replace(deflection=deflection, tip_acceleration=tip_acceleration, sensors=sensors, meta=meta)
 
     @property
     def tip(self) -> np.ndarray:
@@ -218,6 +233,10 @@ class RunResult:
                 if not np.all(np.isfinite(x) | absent):
                     raise ValueError(f"refusing to save non-finite {f.name}")
                 arrays[NPZ_KEYS.get(f.name, f.name)] = x
+        for name, x in self.sensors.items():  # a strain gauge reads NaN nowhere; every reading must be finite
+            if not np.all(np.isfinite(x)):
+                raise ValueError(f"refusing to save non-finite sensor_{name}")
+            arrays[f"sensor_{name}"] = x
         arrays["urdf"] = np.array(self.urdf)
         record = {name: getattr(self, name) for name in RECORD_FIELDS}
         arrays["meta"] = np.array(json.dumps({**self.meta, **record}, sort_keys=True, default=_json_default))
@@ -252,7 +271,8 @@ class RunResult:
             arrays.setdefault(name, None)
         if mode != "signals" and arrays["z"] is None:  # files written before z was saved: no friction
             arrays["z"] = np.zeros((len(d["t"]), d["tau"].shape[1]))
-        return cls(**arrays, urdf=urdf, **record, meta=meta)
+        sensors = {k.removeprefix("sensor_"): d[k] for k in d if k.startswith("sensor_")}
+        return cls(**arrays, urdf=urdf, **record, meta=meta, sensors=sensors)
 
 
 def _json_default(x):

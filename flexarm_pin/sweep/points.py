@@ -72,7 +72,7 @@ def resolve(run: str, scenario: dict) -> PointSpec:
     control = control_from_dict(scenario.get("control", {}), model.n_motors, allowed=frozenset(CONTROL_KEYS[run]))
     inputs: dict[str, Any] = {"run": run}
     if params is not None:
-        inputs["arm"] = asdict(params)
+        inputs["arm"] = {k: x for k, x in asdict(params).items() if k != "sensors" or x}  # no sensors: as before them
     else:
         inputs["arm"] = {"urdf_sha256": sha256(urdf)}
     inputs["disturbances"] = _disturbance_inputs(sc.disturbances)
