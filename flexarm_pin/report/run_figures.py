@@ -149,9 +149,11 @@ def signal_series(run: RunResult, file_arrays: Mapping[str, np.ndarray] | None =
     return series
 
 
-def _column_labels(name: str, x: np.ndarray) -> list[str]:
-    """One label per column of a (K, ...) signal."""
+def _column_labels(name: str, x: np.ndarray, axes: list[str] | None = None) -> list[str]:
+    """One label per column of a (K, ...) signal; ``axes``: an accelerometer's (``meta["sensor_axes"]``)."""
     n = int(np.prod(x.shape[1:], dtype=int))
+    if axes is not None and len(axes) == n:
+        return [f"{name} {axis}" for axis in axes]
     if name == "tip_acceleration" and n == 2:
         return [r"$a_x$", r"$a_y$"]
     if name in ("drive_torque", "root_moment") and x.ndim == 2:
@@ -167,7 +169,8 @@ def plot_signal(run: RunResult, name: str, x: np.ndarray) -> Figure:
     fig, ax = _time_axes(SIGNAL_TITLES.get(name, name), ylabel)
     columns = np.asarray(x, dtype=float).reshape(len(run.t), -1)
     colors = MOTOR_COLORS if name == "drive_torque" else LINK_COLORS
-    for i, label in enumerate(_column_labels(name, x)):
+    axes = run.meta.get("sensor_axes", {}).get(name) if isinstance(run.meta.get("sensor_axes"), dict) else None
+    for i, label in enumerate(_column_labels(name, x, axes)):
         if np.all(np.isnan(columns[:, i])):  # a signal a link does not have (a rigid link's root moment)
             continue
         ax.plot(run.t, columns[:, i], color=colors[i % len(colors)], label=label)
