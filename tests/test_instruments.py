@@ -206,3 +206,29 @@ def test_bad_sensor_is_one_line_naming_the_key(sensor, key):
 def test_params_without_sensors_build_the_model_as_before():
     arm = ArmParams(links=(LinkParams(segments=2),), payload=PayloadParams())
     assert ArmModel.from_params(arm).instruments == ()
+
+
+def test_accelerometer_on_a_prescribed_rigid_rotation_through_a_run():
+    """The motor angle prescribed theta(t) (``prescribed.PrescribedMotion``) on a rigid link under
+    gravity: the run's readings are the closed form of the kinematic check above, also when the
+    signals are added after the run (``simulate(signals=False)``, then ``with_signals``)."""
+    from flexarm_pin.integrate import simulate
+    from flexarm_pin.prescribed import PrescribedMotion
+
+    r, d = 0.31, -0.015
+    arm = _arm([{"rigid": True, "length": 0.5}], {"acc": {"kind": "accelerometer", "link": 1, "position": r, "offset": d}})
+
+    def motion(t):
+        theta, w, alpha = _rotation(np.asarray(t, dtype=float))
+        return np.array([theta]), np.array([w]), np.array([alpha])
+
+    prescribed = PrescribedMotion((0,), motion)
+    run = simulate(arm, duration=0.5, output_dt=0.05, prescribed=prescribed)
+    later = simulate(arm, duration=0.5, output_dt=0.05, prescribed=prescribed, signals=False)
+    assert later.sensors == {}
+    later = later.with_signals(arm)
+    theta, w, alpha = _rotation(run.t)
+    g_x, g_y = -G * np.sin(theta), -G * np.cos(theta)
+    expected = np.stack([-r * w**2 - d * alpha - g_x, r * alpha - d * w**2 - g_y], axis=1)
+    for result in (run, later):
+        np.testing.assert_allclose(result.sensors["acc"], expected, rtol=1e-6, atol=1e-6 * G)
