@@ -232,3 +232,43 @@ def test_accelerometer_on_a_prescribed_rigid_rotation_through_a_run():
     expected = np.stack([-r * w**2 - d * alpha - g_x, r * alpha - d * w**2 - g_y], axis=1)
     for result in (run, later):
         np.testing.assert_allclose(result.sensors["acc"], expected, rtol=1e-6, atol=1e-6 * G)
+
+
+SCENARIO = """[arm]
+gravity = [0.0, -9.81]
+[[arm.links]]
+segments = 4
+[arm.sensors.tip_acc]
+kind = "accelerometer"
+link = 1
+at = "tip"
+axes = ["y"]
+[arm.sensors.gauge]
+kind = "strain_gauge"
+link = 1
+position = POSITION
+half_thickness = 0.001
+[simulation]
+duration = 0.02
+output_dt = 0.01
+save = "signals"
+"""
+
+
+def test_a_scenario_s_sensors_reach_the_run_file_and_its_csv(tmp_path):
+    import subprocess
+    import sys
+
+    def flexarm(*args):
+        return subprocess.run([sys.executable, "-m", "flexarm_pin.cli", *args], cwd=tmp_path, capture_output=True, text=True)
+
+    (tmp_path / "sc.toml").write_text(SCENARIO.replace("POSITION", "0.1"))
+    res = flexarm("simulate", "sc.toml", "-o", "run.npz", "--quiet")
+    assert res.returncode == 0, res.stderr
+    assert flexarm("export", "run.npz", "-o", "run.csv").returncode == 0
+    header = (tmp_path / "run.csv").read_text().splitlines()[0].split(",")
+    assert header[-2:] == ["sensor_gauge_m_m", "sensor_tip_acc_y_m_s2"]
+    (tmp_path / "bad.toml").write_text(SCENARIO.replace("POSITION", "0.7"))
+    res = flexarm("simulate", "bad.toml", "-o", "bad.npz", "--quiet")
+    assert res.returncode == 2 and not (tmp_path / "bad.npz").exists()
+    assert res.stderr.strip().splitlines()[-1].endswith("arm.sensors.gauge.position must lie on the link, 0 .. 0.5 m, got 0.7")
