@@ -117,9 +117,12 @@ def test_bad_study_table_and_random_settings(tmp_path):
         ('[study]\ncolour = 1\n[parameters]\n"arm.payload.mass" = [0.1]\n', "unknown key study.colour"),
         (
             '[base.input]\nmotor_angles = "a.csv"\n[parameters]\n"arm.payload.mass" = [0.1]\n',
-            "unknown key input.motor_angles (allowed: after_end, torque_table)",
+            "base.input.motor_angles: not supported in studies",
         ),
-        ('[base.initial]\ntheta = [0.1, 0.0]\n[parameters]\n"arm.payload.mass" = [0.1]\n', "unknown key base.initial"),
+        (
+            '[base.initial]\ntheta = [0.1, 0.0]\n[parameters]\n"arm.payload.mass" = [0.1]\n',
+            "base.initial: not supported in studies",
+        ),
     ]:
         with pytest.raises(ValueError) as e:
             study_of(tmp_path, text)

@@ -55,11 +55,16 @@ class PointSpec:
     control: dict = field(default_factory=dict)  # kp, kd (and kd_pd, feedforward), resolved
     paper: dict = field(default_factory=dict)  # basis, degree, optimizer, max_evaluations, max_torque
     key: str = ""
+    metrics: tuple[str, ...] = ()  # simulate: the study's metric strings over the run's signals (signal_metrics)
     nv: int = 0  # joints of the arm (memory sizing: a Pinocchio Data takes about 34 nv^3 bytes)
 
 
-def resolve(run: str, scenario: dict) -> PointSpec:
-    """A scenario dict (paths absolute) -> PointSpec; ValueError naming the bad value."""
+def resolve(run: str, scenario: dict, *, metrics: tuple[str, ...] = ()) -> PointSpec:
+    """A scenario dict (paths absolute) -> PointSpec; ValueError naming the bad value.
+
+    ``metrics`` (the study's metric strings) are part of the key when given: a point
+    with other metrics is another point.
+    """
     from ..urdf import arm_to_urdf
 
     extra = frozenset({"control", "paper"} & set(scenario))
@@ -83,7 +88,11 @@ def resolve(run: str, scenario: dict) -> PointSpec:
     # the inputs hold the parameters, or the digests of a given URDF and torque table; a
     # URDF generated from parameters is left out: its generator (urdf.py and the
     # templates) is part of the code fingerprint, as is everything else that runs a point
-    object.__setattr__(spec, "key", digest({"format": FORMAT, "code": code_fingerprint(), "inputs": inputs}))
+    hashed: dict[str, Any] = {"format": FORMAT, "code": code_fingerprint(), "inputs": inputs}
+    if metrics:  # without them, the key of a point is the same as before metrics existed
+        hashed["metrics"] = list(metrics)
+    object.__setattr__(spec, "key", digest(hashed))
+    object.__setattr__(spec, "metrics", tuple(metrics))
     object.__setattr__(spec, "nv", int(model.nv))
     return spec
 

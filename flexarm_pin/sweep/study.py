@@ -31,6 +31,7 @@ from ..config import (
 from ..config import CONTROL_KEYS as SCENARIO_CONTROL_KEYS
 from ..params import ArmParams
 from .common import check_table, choice, one_line
+from .signal_metrics import parse_metrics
 
 if TYPE_CHECKING:
     from .points import PointSpec
@@ -43,12 +44,13 @@ DISTRIBUTIONS = {
     "lognormal": ("median", "sigma"),
     "choice": ("values",),
 }
-STUDY_KEYS = {"name", "run", "scenario", "case", "sample", "samples", "seed", "save_runs"}
+STUDY_KEYS = {"name", "run", "scenario", "case", "sample", "samples", "seed", "save_runs", "metrics"}
 CONTROL_KEYS = {"simulate": set(SCENARIO_CONTROL_KEYS), "paper": {"kp", "kd", "kd_pd"}}
 PAPER_KEYS = {"basis", "degree", "optimizer", "max_evaluations", "max_torque"}
 INTEGRATOR_KEYS = STEPPING_KEYS  # [simulation] keys that choose the stepping (config.stepping_from_options)
 INTEGER_KEYS = {"segments", "cogging_poles", "elbow", "degree", "max_evaluations", "order"}
 PATH_KEYS = {("arm", "urdf"), ("input", "torque_table")}
+UNSUPPORTED = (("initial", None), ("input", "motor_angles"))  # scenario keys of flexarm simulate only, for now
 _KEY_PART = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)(?:\[(\d+)\])?$")
 
 
@@ -106,6 +108,7 @@ class Study:
     seed: int | None = None  # random
     save_runs: bool = False  # keep every point's run(s) under DIR/runs/<hash>
     source: str = ""  # the study file's text, copied into the output
+    metrics: tuple[str, ...] = ()  # metric strings over the run's signals (signal_metrics), simulate only
 
     def values(self) -> list[dict]:
         """Swept values of every point, in study order (grid: the last key varies fastest)."""
@@ -126,7 +129,7 @@ class Study:
         for i, values in enumerate(self.values()):
             scenario = apply_values(self.base, values)
             try:
-                spec = resolve(self.run, scenario)
+                spec = resolve(self.run, scenario, metrics=self.metrics)
             except ValueError as e:
                 points.append(Point(i, values, unresolved_key(self.run, scenario), None, one_line(e)))
             else:
@@ -168,6 +171,12 @@ def study_from_dict(d: dict, base_dir: Path, *, name: str = "study", source: str
             if key in s:
                 raise ValueError(f"study.{key} needs sample = 'random'")
 
+    metrics: tuple[str, ...] = ()
+    if "metrics" in s:
+        if run != "simulate":
+            raise ValueError("study.metrics needs run = 'simulate'")
+        metrics = tuple(m.text for m in parse_metrics(s["metrics"]))
+
     base: dict = paper_base() if run == "paper" else {}
     if "scenario" in s:
         if not isinstance(s["scenario"], str):
@@ -180,6 +189,9 @@ def study_from_dict(d: dict, base_dir: Path, *, name: str = "study", source: str
         if s["case"] not in ("linear", "parabolic"):
             raise ValueError(f"study.case must be 'linear' or 'parabolic', got {s['case']!r}")
         base["trajectory"]["kind"] = s["case"]
+    if isinstance(d.get("base"), dict):
+        _check_supported(d["base"], "base")
+    _check_supported(base, "scenario")
     if "base" in d:
         _merge(base, _absolute_paths(with_arm_file(check_table(d["base"], set(_sections(run)), "base"), base_dir), base_dir))
     sections = _sections(run)
@@ -193,7 +205,7 @@ def study_from_dict(d: dict, base_dir: Path, *, name: str = "study", source: str
         raise ValueError("parameters: give at least one key to vary")
     parameters = tuple(_parameter(key, spec, sample, run, base, base_dir) for key, spec in ptable.items())
     _check_effective(parameters, base)
-    return Study(name, run, base, parameters, sample, samples, seed, save_runs, source)
+    return Study(name, run, base, parameters, sample, samples, seed, save_runs, source, metrics)
 
 
 def paper_base() -> dict:
@@ -228,6 +240,16 @@ def _sections(run: str) -> dict[str, set[str] | None]:
         "trajectory": {"kind", "t_f", "extension", "elbow"},
         "control": CONTROL_KEYS["simulate"],
     }
+
+
+def _check_supported(scenario: dict, where: str) -> None:
+    """A scenario key that ``flexarm simulate`` reads and a study does not: a ValueError naming it."""
+    for section, key in UNSUPPORTED:
+        table = scenario.get(section)
+        if key is None and table is not None:
+            raise ValueError(f"{where}.{section}: not supported in studies")
+        if key is not None and isinstance(table, dict) and key in table:
+            raise ValueError(f"{where}.{section}.{key}: not supported in studies")
 
 
 def _parameter(key: str, spec: Any, sample: str, run: str, base: dict, base_dir: Path) -> Parameter:
@@ -324,6 +346,9 @@ def check_key(key: str, run: str, base: dict) -> None:
     parts = parse_key(key)
     sections = _sections(run)
     (section, idx), rest = parts[0], parts[1:]
+    for unsupported, name in UNSUPPORTED:
+        if section == unsupported and (name is None or (rest and rest[0][0] == name)):
+            raise ValueError(f"{where}: not supported in studies")
     if section not in sections:
         raise ValueError(f"{where}: unknown section {section!r} for run = {run!r} (allowed: {', '.join(sections)})")
     if idx is not None or not rest:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import gc
 import os
 import socket
@@ -73,6 +74,7 @@ def _run_simulate(spec: PointSpec, runs_dir: str | None) -> tuple[dict, dict]:
     from ..control import TorqueTable
     from ..scenario import run_scenario
     from ..urdf import UrdfText
+    from .signal_metrics import metric_values
 
     assert spec.simulation is not None  # resolve fills it in for every simulate point
     scenario = Scenario(
@@ -82,6 +84,10 @@ def _run_simulate(spec: PointSpec, runs_dir: str | None) -> tuple[dict, dict]:
         trajectory=spec.trajectory,
     )
     arm, data = arm_and_data(spec.urdf)
+    if spec.arm is not None and spec.arm.sensors:  # the URDF holds the arm only: mount its instruments
+        from ..instruments import mount
+
+        arm = dataclasses.replace(arm, instruments=mount(arm, spec.arm.links, spec.arm.sensors))
     result = run_scenario(
         scenario,
         arm=arm,
@@ -99,6 +105,7 @@ def _run_simulate(spec: PointSpec, runs_dir: str | None) -> tuple[dict, dict]:
         metrics["final_rel_tip_error"] = float(rel[-1])
     metrics.update(_peaks("peak_tau_", result.u))
     metrics["steps"] = int(result.n_steps)
+    metrics.update(metric_values(spec.metrics, result))
     metrics["simulation_wall_time_s"] = float(result.wall_time_s)
     if runs_dir is not None:
         result.save(Path(runs_dir) / f"{spec.key}.npz")
