@@ -4,6 +4,7 @@ computation, the parse errors, and a study's metrics against the same point simu
 from __future__ import annotations
 
 import csv
+import json
 import math
 import subprocess
 import sys
@@ -149,6 +150,7 @@ def test_a_study_s_metrics_equal_those_of_the_point_simulated_alone(tmp_path):
     with open(report.table) as f:
         (row,) = list(csv.DictReader(f))
     assert row["status"] == "ok", row["error"]
+    assert json.loads((tmp_path / "out" / "study.json").read_text())["metrics"] == METRICS
 
     res = subprocess.run(
         [sys.executable, "-m", "flexarm_pin.cli", "simulate", "sc.toml", "-o", "run.npz", "--quiet"],

@@ -38,7 +38,8 @@ What a point runs:
   implicit in the integrator), summed with the torque table if any.  With a
   ``[trajectory]`` and no ``simulation.duration`` the run lasts t_f + extension.
   Figures: ``max_rel_tip_error`` (with a trajectory), ``final_rel_tip_error``,
-  ``peak_tau_<i>`` (max |commanded torque|, N m), ``steps``.
+  ``peak_tau_<i>`` (max |commanded torque|, N m), ``steps``, and one per string of
+  ``study.metrics`` (``signal_metrics``: e.g. ``"rms(root_moment_1)"``, a column of that name).
 * ``paper``: ``paper.run_case`` on the scenario's two-link arm; its base is the
   paper's case (``study.case``, linear by default), friction and cogging on and
   the paper's gains (``control.kp``, ``kd``, ``kd_pd``); ``[paper]`` holds
@@ -67,6 +68,7 @@ The package, by concern:
 * ``study``: the study file, its parsing and the swept values of every point;
 * ``points``: resolution of a point's scenario (``PointSpec``) and its key;
 * ``worker``: one point on a worker (``run_point``);
+* ``signal_metrics``: the metric strings of ``study.metrics`` and their values on a run;
 * ``execute``: running a study on Dask (``run_study``);
 * ``storage``: the point records and the study's description in the output directory;
 * ``table``: the results table; its figures are drawn by ``flexarm_pin.report.sweep``.

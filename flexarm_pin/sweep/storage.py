@@ -57,6 +57,7 @@ def study_json(study: Study, points: list[Point]) -> dict:
         "samples": study.samples,
         "seed": study.seed,
         "parameters": [asdict(p) for p in study.parameters],
+        "metrics": list(study.metrics),
         "base": study.base,
         "points": [{"index": p.index, "key": p.key, "values": p.values, "error": p.error} for p in points],
     }
