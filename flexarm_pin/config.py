@@ -39,7 +39,10 @@ LINK_KEYS = {
     "discretization",
     "rigid",
     "end_body",
+    "drive_stiffness",
+    "drive_damping",
 }
+DRIVE_KEYS = ("drive_stiffness", "drive_damping")  # a compliant drive (absent: the rigid drive)
 RIGID_EXCLUDED = (
     "segments",
     "EI",
@@ -122,7 +125,7 @@ def link_from_table(table: dict, where: str) -> LinkParams:
             given = [k for k in RIGID_EXCLUDED if k in table]
             if given:
                 raise ValueError(f"{where}.{given[0]} does not apply to a rigid link (rigid = true)")
-    for key in ("length", "mass", "EI", "damping", "hub_mass", "hub_inertia", "width", "thickness"):
+    for key in ("length", "mass", "EI", "damping", "hub_mass", "hub_inertia", "width", "thickness", *DRIVE_KEYS):
         if key in table:
             kw[key] = _number(table, key, where)
     if "segments" in table:
@@ -195,6 +198,9 @@ def arm_to_dict(arm: ArmParams) -> dict:
             d = {k: v for k, v in d.items() if k not in RIGID_EXCLUDED}
         # the damping is written as it was given: the ratio (damping derived from it) or the coefficient
         d.pop("damping" if link.damping_ratio is not None else "damping_ratio", None)
+        if not link.compliant_drive:
+            for key in DRIVE_KEYS:
+                d.pop(key)
         body = d.pop("end_body")
         if body is not None:
             d["end_body"] = {"mass": body.mass, "inertia": body.inertia, "offset": list(body.offset)}

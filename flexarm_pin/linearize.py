@@ -25,7 +25,9 @@ motor angles and rates, root moments (``sensors.root_moment``, the package's one
 definition: the bending moment at each link's root from its first springs' kappa sin(q),
 which a strain gauge at the root measures), link-end and
 tip positions (x, y in the world frame), and deflections (the y of each link's end
-in the frame of its motor, i.e. across the line the rigid link would point along).
+in the frame of its hub body, i.e. across the line the rigid link would point along; behind a
+compliant drive's spring, so that the drive's deflection is not counted in it), and drive
+deflections (each drive spring's angle, ``ArmModel.drive_deflection``).
 """
 
 from __future__ import annotations
@@ -44,7 +46,7 @@ from .model import ArmModel
 from .sensors import root_moment, root_moment_springs
 from .torques import Disturbances, cogging_torque, spring_torque
 
-OUTPUTS = ("motor_angles", "motor_rates", "root_moments", "end_positions", "tip_position", "deflections")
+OUTPUTS = ("motor_angles", "motor_rates", "root_moments", "end_positions", "tip_position", "deflections", "drive_deflections")
 DEFAULT_OUTPUTS = ("motor_angles", "tip_position")
 EQUILIBRIUM_TOL = 1e-8  # N m, largest torque imbalance of a joint without a motor at q0
 CONTROL_EXTRA = "pip install 'flexarm-pin[control]'  (python-control)"
@@ -63,8 +65,8 @@ def check_outputs(outputs) -> tuple[str, ...]:
     return outputs
 
 
-def _motor_joint_ids(arm: ArmModel) -> list[int]:
-    return [next(j for j in range(1, arm.model.njoints) if arm.model.joints[j].idx_v == k) for k in arm.motor_v]
+def _hub_joint_ids(arm: ArmModel) -> list[int]:
+    return [next(j for j in range(1, arm.model.njoints) if arm.model.joints[j].idx_v == k) for k in arm.hub_v]
 
 
 def output_map(arm: ArmModel, outputs, q: np.ndarray, v: np.ndarray | None = None, data: pin.Data | None = None):
@@ -84,7 +86,8 @@ def output_map(arm: ArmModel, outputs, q: np.ndarray, v: np.ndarray | None = Non
     -------
     names : list of str
         One per output row: ``theta_i`` (rad), ``dtheta_i`` (rad/s), ``root_moment_i``
-        (N m), ``link{i}_end_x``/``_y`` (m), ``tip_x``/``tip_y`` (m), ``deflection_i`` (m).
+        (N m), ``link{i}_end_x``/``_y`` (m), ``tip_x``/``tip_y`` (m), ``deflection_i`` (m),
+        ``drive_deflection_i`` (rad, 0 for a rigid drive).
     y : ndarray, (ny,)
     Cq, Cv : ndarray, (ny, nv)
         dy/dq and dy/dv.
@@ -137,7 +140,7 @@ def output_map(arm: ArmModel, outputs, q: np.ndarray, v: np.ndarray | None = Non
             add("tip_x", end_p[-1][0], end_J[-1][0])
             add("tip_y", end_p[-1][1], end_J[-1][1])
         elif group == "deflections":
-            for i, j in enumerate(_motor_joint_ids(arm), start=1):
+            for i, j in enumerate(_hub_joint_ids(arm), start=1):
                 frame = kin.oMi[j]
                 Jm = pin.getJointJacobian(model, kin, j, world).reshape(6, nv)
                 R = frame.rotation[:2, :2]
@@ -145,6 +148,9 @@ def output_map(arm: ArmModel, outputs, q: np.ndarray, v: np.ndarray | None = Non
                 # d(R^T d) = R^T dd - omega x (R^T d), in the plane: the y row loses omega x_local
                 dlocal_y = (R.T @ (end_J[i - 1][:2] - Jm[:2]))[1] - local[0] * Jm[5]
                 add(f"deflection_{i}", local[1], dlocal_y)
+        elif group == "drive_deflections":
+            for i, (k, compliant) in enumerate(zip(arm.hub_v, arm.compliant_drives, strict=True), start=1):
+                add(f"drive_deflection_{i}", q[k] if compliant else 0.0, eye[k] if compliant else np.zeros(nv))
     return names, np.array(rows_y), np.array(rows_q), np.array(rows_v)
 
 

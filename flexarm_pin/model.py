@@ -191,6 +191,38 @@ class ArmModel:
         return pin.Data(self.model)
 
     @cached_property
+    def hub_v(self) -> np.ndarray:
+        """Velocity index of the joint that turns each link's hub body, (N,).
+
+        A compliant drive's ``link{i}_drive`` (the link's side of the drive spring), else the
+        motor's own joint (a rigid drive: rotor and hub are one body).  Link deflections are
+        measured in the frame of the hub body.
+        """
+        model = self.model
+        out = np.array(self.motor_v, dtype=int)
+        for i in range(self.n_motors):
+            name = f"link{i + 1}_drive"
+            if model.existJointName(name):
+                out[i] = model.joints[model.getJointId(name)].idx_v
+        out.setflags(write=False)
+        return out
+
+    @cached_property
+    def compliant_drives(self) -> np.ndarray:
+        """Whether each motor drives its link through a drive spring (``link{i}_drive``), (N,) bool."""
+        out = self.hub_v != self.motor_v
+        out.setflags(write=False)
+        return out
+
+    def drive_deflection(self, q: np.ndarray) -> np.ndarray:
+        """Each drive spring's deflection, hub angle minus rotor angle, (..., N), rad; 0 for a rigid drive.
+
+        q (..., nv) relative joint angles: the drive joint's own angle is that deflection.
+        """
+        q = np.asarray(q, dtype=float)
+        return np.where(self.compliant_drives, q[..., self.hub_v], 0.0)
+
+    @cached_property
     def spring_v(self) -> np.ndarray:
         """Velocity indices of the joints that carry a spring."""
         return np.flatnonzero(self.stiffness)

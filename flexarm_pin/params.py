@@ -76,6 +76,14 @@ class LinkParams:
     pseudo-joint coefficient is then derived from it at this rod count,
     c = 2 zeta kappa / omega_1 (``clamped_free_omega``), and ``damping`` holds that
     derived value (any value passed for it is replaced).
+
+    ``drive_stiffness`` (optional) makes the drive compliant (a harmonic drive, a belt):
+    a torsional spring of that stiffness, with the damper ``drive_damping``, between the
+    motor's rotor and the link's hub.  ``hub_inertia`` then turns with the rotor, which
+    the motor drives and its encoder reads; the link's hub body (its first rod, or the
+    rigid link) sits behind the spring.  None (the default) is the rigid drive of the
+    paper: rotor and first rod are one body.  ``drive_damping`` is 0 when not given, and
+    is not accepted without ``drive_stiffness``.
     """
 
     length: float = 0.5  # m
@@ -91,6 +99,8 @@ class LinkParams:
     rigid: bool = False  # one rigid body (no pseudo-joints): segments is 1, EI and damping unused
     damping_ratio: float | None = None  # first clamped-free mode's fraction of critical damping; None: damping given
     end_body: EndBodyParams | None = None  # a rigid body bolted to the last rod; None: none
+    drive_stiffness: float | None = None  # N m/rad, rotor to hub spring of a compliant drive; None: rigid drive
+    drive_damping: float | None = None  # N m s/rad, rotor to hub damper beside it; None: 0 (only with drive_stiffness)
 
     def __post_init__(self) -> None:
         owner = "link"
@@ -121,6 +131,32 @@ class LinkParams:
             object.__setattr__(self, "damping", beta * self.spring_stiffness)
         if self.end_body is not None and not isinstance(self.end_body, EndBodyParams):
             raise ValueError(f"{owner}.end_body must be an EndBodyParams or None, got {type(self.end_body).__name__}")
+        self._check_drive(owner)
+
+    def _check_drive(self, owner: str) -> None:
+        """The compliant drive's keys: a positive stiffness, a non-negative damping only beside it."""
+        if self.drive_stiffness is None:
+            if self.drive_damping is not None:
+                raise ValueError(f"{owner}.drive_damping needs drive_stiffness (a damper of a compliant drive)")
+            return
+        check_real(owner, "drive_stiffness", self.drive_stiffness, positive=True)
+        if self.drive_damping is None:
+            object.__setattr__(self, "drive_damping", 0.0)
+        check_real(owner, "drive_damping", self.drive_damping, positive=False)
+        if self.hub_inertia <= 0:
+            raise ValueError(
+                f"{owner}.drive_stiffness needs a positive hub_inertia (the rotor behind the drive spring has no other inertia)"
+            )
+        if self.discretization == "second_order" and not self.rigid:
+            raise ValueError(
+                f"{owner}.drive_stiffness is not available with discretization = 'second_order' "
+                "(the link's hub would be a body without inertia between the drive and clamp springs)"
+            )
+
+    @property
+    def compliant_drive(self) -> bool:
+        """Whether a drive spring (``drive_stiffness``) sits between the rotor and the link's hub."""
+        return self.drive_stiffness is not None
 
     @property
     def rod_length(self) -> float:

@@ -13,7 +13,8 @@ integrator -> (q, v, a) samples -> (this module) strain-gauge moments, deflectio
   A strain gauge on the surface at distance c from the neutral axis (c = thickness / 2)
   reads eps = -M c / EI on the link's left side and +M c / EI on its right side.
 * ``deflection`` (K, N), m: each link end's offset from the straight line of its hub,
-  in the frame of motor i after its rotation, positive to the left.
+  in the frame of the link's hub body after its rotation (motor i's, or behind a compliant
+  drive's spring ``ArmModel.hub_v``), positive to the left.
 * ``tip_acceleration`` (K, 2), m/s^2: the tip frame's classical acceleration in the world frame.
 """
 
@@ -94,7 +95,7 @@ def pinocchio_signals(
         return deflection, acceleration
     model = arm.model
     data = arm.create_data() if data is None else data
-    hubs = [next(j for j in range(1, model.njoints) if model.joints[j].idx_v == mv) for mv in arm.motor_v]
+    hubs = [next(j for j in range(1, model.njoints) if model.joints[j].idx_v == hv) for hv in arm.hub_v]
     frame = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
     for s in range(k):
         pin.forwardKinematics(model, data, q[s], v[s], a[s])
@@ -116,7 +117,7 @@ class PlanarChain:
 
     angle: np.ndarray  # (nv,), rad, each joint placement's turn about z
     offset: np.ndarray  # (nv, 2), m, each joint placement's (x, y) in the body before it
-    hubs: np.ndarray  # (N,), joint (velocity) index of each link's motor
+    hubs: np.ndarray  # (N,), joint (velocity) index of each link's hub body (``ArmModel.hub_v``)
     end_joints: np.ndarray  # (N,), joint index of the body carrying each link{i}_end frame
     end_offsets: np.ndarray  # (N, 2), m, (x, y) of each link{i}_end frame in that body
 
@@ -152,7 +153,7 @@ def planar_chain(arm: ArmModel) -> PlanarChain | None:
     return PlanarChain(
         angle=angle,
         offset=offset,
-        hubs=np.array(arm.motor_v, dtype=int),
+        hubs=np.array(arm.hub_v, dtype=int),
         end_joints=np.array([f.parentJoint - 1 for f in frames], dtype=int),
         end_offsets=np.array([f.placement.translation[:2] for f in frames]),
     )
@@ -167,7 +168,7 @@ def planar_signals(chain: PlanarChain, q: np.ndarray, v: np.ndarray, a: np.ndarr
     turning with body j, so d^2 r/dt^2 = alpha_j (-r_y, r_x) - omega_j^2 r; the tip's
     acceleration is the sum of that over the segments from the base to the tip frame, and
     every origin the sum of the segments before it.  The deflection of link i is the y of
-    (end_i - hub_i) in the frame of the hub's body (angle phi of its motor joint).
+    (end_i - hub_i) in the frame of the hub's body (angle phi of its joint ``ArmModel.hub_v``).
     Compiled (``sensor_kernels``): one pass over the joints per sample.
     """
     from . import sensor_kernels  # numba, only where signals are computed

@@ -6,6 +6,10 @@ Body layout, base to tip, for link i with n rods of length eta:
 * ``paper`` discretization: bodies ``link{i}_rod1 .. link{i}_rod{n}``; joint
   ``link{i}_motor`` drives rod 1 (which carries the hub, eq. 7), pseudo-joints
   ``link{i}_joint{k}`` (k = 1 .. n-1) join rod k to rod k+1 at its end node.
+* a compliant drive (``drive_stiffness``, paper or rigid link): the motor joint
+  ``link{i}_motor`` drives a body ``link{i}_rotor`` (hub mass and rotor inertia J_h), and a
+  joint ``link{i}_drive`` with the drive's spring and damper joins it to the link's first
+  rod (its hub body); with a rigid drive there is no rotor body and no drive joint.
 * ``second_order`` discretization: a body ``link{i}_hub`` driven by the motor,
   then a spring joint ``link{i}_clamp`` (2 EI / eta) to rod 1; at the end, a spring
   joint ``link{i}_end_clamp`` (2 EI / eta) to a body ``link{i}_tip`` carrying the
@@ -170,16 +174,41 @@ def _end_parts(link: LinkParams, payload, last: bool, x_end: float) -> tuple[Mas
 def _rigid_link_parts(i: int, link: LinkParams, parent: str, x_parent: float, payload, last: bool) -> list[str]:
     """URDF elements of a rigid link: one body ``link{i}_rod1`` (uniform rod, hub, payload if last)."""
     body = f"link{i}_rod1"
-    masses: Masses = ((link.hub_mass, 0.0, 0.0),)
-    rotor, visuals = link.hub_inertia, _hub_visual() + _strip(link)
+    parts, (masses, rotor, visuals) = _motor_parts(i, link, parent, x_parent, ((link.hub_mass, 0.0, 0.0),))
+    visuals += _strip(link)
     if last or link.end_body is not None:
         e_masses, e_rotor, e_visual = _end_parts(link, payload, last, link.length)
         masses, rotor, visuals = masses + e_masses, rotor + e_rotor, visuals + e_visual
     return [
-        _joint(f"link{i}_motor", parent, body, x_parent, damping=0.0, stiffness=None),
+        *parts,
         _Body(body, masses, rotor, visuals, rod=(link.mass, link.length)).render(),
         _end_frame(i, body, link.length),
     ]
+
+
+def _motor_parts(
+    i: int, link: LinkParams, parent: str, x_parent: float, start: Masses
+) -> tuple[list[str], tuple[Masses, float, str]]:
+    """The motor joint of link i onto its first rod ``link{i}_rod1``, and what rides on that rod's origin.
+
+    A rigid drive: the joint ``link{i}_motor`` turns the first rod, which carries the start
+    masses, the rotor inertia and the hub's visual.  A compliant drive: ``link{i}_motor`` turns a
+    body ``link{i}_rotor`` that carries them, and the joint ``link{i}_drive`` (the drive's spring
+    and damper) turns the first rod, which gets nothing at its origin.
+    """
+    if not link.compliant_drive:
+        return [_joint(f"link{i}_motor", parent, f"link{i}_rod1", x_parent, damping=0.0, stiffness=None)], (
+            start,
+            link.hub_inertia,
+            _hub_visual(),
+        )
+    rotor = f"link{i}_rotor"
+    assert link.drive_stiffness is not None and link.drive_damping is not None  # LinkParams sets both
+    return [
+        _joint(f"link{i}_motor", parent, rotor, x_parent, damping=0.0, stiffness=None),
+        _Body(rotor, start, link.hub_inertia, _hub_visual()).render(),
+        _joint(f"link{i}_drive", rotor, f"link{i}_rod1", 0.0, damping=link.drive_damping, stiffness=link.drive_stiffness),
+    ], ((), 0.0, "")
 
 
 def _link_parts(i: int, link: LinkParams, parent: str, x_parent: float, payload, last: bool) -> list[str]:
@@ -201,8 +230,8 @@ def _link_parts(i: int, link: LinkParams, parent: str, x_parent: float, payload,
         first_masses: Masses = ()
         first_rotor, first_visual = 0.0, ""
     else:
-        parts.append(_joint(f"link{i}_motor", parent, f"link{i}_rod1", x_parent, damping=0.0, stiffness=None))
-        first_masses, first_rotor, first_visual = start, link.hub_inertia, _hub_visual()
+        motor, (first_masses, first_rotor, first_visual) = _motor_parts(i, link, parent, x_parent, start)
+        parts += motor
     for k in range(1, link.segments + 1):
         masses: Masses = ((nodes[k], eta, 0.0),)
         rotor = 0.0

@@ -14,7 +14,7 @@ if TYPE_CHECKING:
 
 HELP = "linear state-space model (A, B, C, D) of the arm about a static equilibrium"
 # as in flexarm_pin.linearize, which imports Pinocchio; a test checks that they agree
-OUTPUTS = ("motor_angles", "motor_rates", "root_moments", "end_positions", "tip_position", "deflections")
+OUTPUTS = ("motor_angles", "motor_rates", "root_moments", "end_positions", "tip_position", "deflections", "drive_deflections")
 DEFAULT_OUTPUTS = ("motor_angles", "tip_position")
 
 
