@@ -24,6 +24,7 @@ from typing import Any
 
 from .config import (
     DAMPING_KEYS,
+    DRIVE_KEYS,
     RIGID_EXCLUDED,
     _check_keys,
     _number,
@@ -49,7 +50,17 @@ SIMULATION_KEYS = {"dt", "order", "segments"}
 FIT_KEYS = {"max_evaluations", "tolerance", "prefit", "workers"}
 INPUTS = ("motor_angles", "torques")
 PREFITS = ("modal", "none")
-FITTABLE_LINK_KEYS = ("length", "mass", "EI", "damping", "damping_ratio", "hub_mass", "hub_inertia")
+FITTABLE_LINK_KEYS = (
+    "length",
+    "mass",
+    "EI",
+    "damping",
+    "damping_ratio",
+    "hub_mass",
+    "hub_inertia",
+    "drive_stiffness",
+    "drive_damping",
+)
 FITTABLE_PAYLOAD_KEYS = ("mass", "inertia", "offset")
 FITTABLE_END_BODY_KEYS = ("mass", "inertia")  # arm.links[i].end_body.<key>
 FIT_DT = 5e-4  # s, default fixed step of the fit's simulations (BDF2); 1 ms moved EI by 1-2 standard errors on the test rigs
@@ -373,11 +384,17 @@ def _end_body_key(key: str, start: ArmParams, where: str) -> float | None:
 
 
 def tied_links(arm: ArmParams, key: str) -> list[int]:
-    """1-based links that ``arm.links.X`` or ``arm.links[i].X`` sets (EI and damping: the flexible ones only)."""
+    """1-based links that ``arm.links.X`` or ``arm.links[i].X`` sets (EI and damping: the flexible ones only;
+    drive_stiffness and drive_damping: the compliant drives only)."""
     parts = parse_key(key)
     leaf, i = parts[2][0], parts[1][1]
     links = range(1, arm.n_links + 1) if i is None else [i]
-    return [j for j in links if not (arm.links[j - 1].rigid and leaf in RIGID_EXCLUDED)]
+    return [
+        j
+        for j in links
+        if not (arm.links[j - 1].rigid and leaf in RIGID_EXCLUDED)
+        and not (leaf in DRIVE_KEYS and not arm.links[j - 1].compliant_drive)
+    ]
 
 
 def _start_value(arm: ArmParams, parts, where: str):
@@ -386,6 +403,10 @@ def _start_value(arm: ArmParams, parts, where: str):
         return getattr(arm.payload, leaf)
     key = ".".join(f"{n}[{i}]" if i is not None else n for n, i in parts)
     links = tied_links(arm, key)
+    if not links and leaf in DRIVE_KEYS:
+        raise ValueError(
+            f"{where}: {leaf} needs a compliant drive in the start arm (give the link drive_stiffness, the start value)"
+        )
     if not links:
         raise ValueError(f"{where}: {leaf} does not apply to a rigid link")
     if leaf == "damping_ratio":

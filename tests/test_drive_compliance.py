@@ -403,3 +403,64 @@ def test_arm_files_without_drives_give_the_same_urdf_byte_for_byte(package_befor
     new = arm_to_urdf(load_arm(path))
     assert new == old
     assert "_drive" not in new and "_rotor" not in new
+
+
+# --------------------------------------------------------------------------------------
+# Identification: drive_stiffness and drive_damping are fitted parameters
+# --------------------------------------------------------------------------------------
+
+
+def test_identify_recovers_a_drive_stiffness_and_damping(tmp_path):
+    """A synthetic record (the model's own, seeded noise) of a rigid link 1 behind a compliant drive
+    (k = 200 N m/rad, c = 0.1: a 5 Hz drive mode against the prescribed rotor) and a flexible link 2:
+    the fit from k 1.5 times too stiff and c 3 times too large recovers both, and EI, within 3 standard
+    errors."""
+    from identify_rigs import STRAIN_FILTER, rigid_flexible, write_rig
+
+    from flexarm_pin.identify import IdentifyProblem, fit
+    from flexarm_pin.identify_config import load_identify
+    from flexarm_pin.identify_statistics import statistics
+    from flexarm_pin.sensor_model import SensorModel
+
+    base = rigid_flexible(segments=3)
+    true = replace(base, links=(replace(base.links[0], drive_stiffness=200.0, drive_damping=0.1), base.links[1]))
+    start = replace(
+        true,
+        links=(replace(true.links[0], drive_stiffness=300.0, drive_damping=0.3), replace(true.links[1], EI=6.0)),
+    )
+    sensors = {"root_moment_2": STRAIN_FILTER, "tip_acceleration_y": SensorModel()}
+    params = {
+        "arm.links[1].drive_stiffness": (20.0, 2000.0),
+        "arm.links[1].drive_damping": (0.01, 1.0),
+        "arm.links[2].EI": (0.5, 50.0),
+    }
+    config, _ = write_rig(tmp_path, true, start, sensors=sensors, parameters=params, extra='[fit]\nprefit = "none"')
+    problem = IdentifyProblem.from_spec(load_identify(config))
+    result = fit(problem)
+    stats = statistics(problem, result)
+    got = dict(zip(result.keys, result.values, strict=True))
+    truth = {"arm.links[1].drive_stiffness": 200.0, "arm.links[1].drive_damping": 0.1, "arm.links[2].EI": 5.0}
+    errors = {p["key"]: p["standard_error"] for p in stats["parameters"]}
+    for key, value in truth.items():
+        assert abs(got[key] - value) < 3 * errors[key], (key, got[key], errors[key])
+        assert errors[key] < 0.1 * value, (key, errors[key])
+    identified = load_arm(tmp_path / "arm.toml")
+    assert identified.links[0].drive_stiffness == 300.0  # the start arm file is left as it was
+
+
+def test_a_drive_parameter_needs_a_compliant_drive_in_the_start_arm(tmp_path):
+    from identify_rigs import STRAIN_FILTER, rigid_flexible, write_rig
+
+    from flexarm_pin.identify_config import load_identify
+
+    true = rigid_flexible(segments=3)
+    config, _ = write_rig(
+        tmp_path,
+        true,
+        true,
+        sensors={"root_moment_2": STRAIN_FILTER},
+        parameters={"arm.links[1].drive_stiffness": (20.0, 2000.0)},
+    )
+    with pytest.raises(ValueError, match=r"drive_stiffness needs a compliant drive in the start arm") as info:
+        load_identify(config)
+    assert "\n" not in str(info.value)
