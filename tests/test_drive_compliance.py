@@ -464,3 +464,63 @@ def test_a_drive_parameter_needs_a_compliant_drive_in_the_start_arm(tmp_path):
     with pytest.raises(ValueError, match=r"drive_stiffness needs a compliant drive in the start arm") as info:
         load_identify(config)
     assert "\n" not in str(info.value)
+
+
+# --------------------------------------------------------------------------------------
+# The commands: simulate (closed loop with friction and cogging) and linearize --equilibrium
+# --------------------------------------------------------------------------------------
+
+SCENARIO = """
+[arm]
+links = [{{ segments = 5{drive} }}, {{ segments = 5{drive} }}]
+[simulation]
+duration = 0.3
+[trajectory]
+kind = "linear"
+[control]
+feedforward = "rigid"
+kp = [25.0, 22.0]
+kd = [0.42, 0.22]
+[disturbances]
+friction = true
+cogging = true
+"""
+
+
+def test_simulate_command_closed_loop_through_stiff_drives_stays_near_the_rigid_drive(tmp_path):
+    """tau_0 + PD on the rotors, friction and cogging on them: with k = 1e5 N m/rad (c = 5 N m s/rad) the
+    links' ends follow the rigid drive's run to 1e-4 m, and drive_torque is the commanded torque."""
+    from flexarm_pin.results import RunResult
+
+    runs = {}
+    for name, drive in (("rigid", ""), ("compliant", ", drive_stiffness = 1e5, drive_damping = 5.0")):
+        path = tmp_path / f"{name}.toml"
+        path.write_text(SCENARIO.format(drive=drive))
+        assert main(["simulate", str(path), "-o", str(tmp_path / f"{name}.npz")]) == 0
+        runs[name] = RunResult.load(tmp_path / f"{name}.npz")
+    rigid, compliant = runs["rigid"], runs["compliant"]
+    assert compliant.q is not None and compliant.q.shape[1] == rigid.q.shape[1] + 2
+    np.testing.assert_array_equal(compliant.drive_torque, compliant.u)
+    gap = np.max(np.linalg.norm(compliant.ends - rigid.ends, axis=-1))
+    assert 0 < gap < 1e-4, gap
+
+
+def test_linearize_command_about_the_hanging_equilibrium(tmp_path):
+    from flexarm_pin.linearize import LinearModel
+
+    g = 9.81
+    arm = tmp_path / "arm.toml"
+    arm.write_text(
+        f"gravity = [0.0, -{g}]\n[[links]]\nrigid = true\nlength = {L}\nmass = {M_LINK}\nhub_mass = {M_HUB}\n"
+        f"hub_inertia = {J_M}\ndrive_stiffness = {K_DRIVE}\n[payload]\nmass = {M_P}\ninertia = {J_P}\n"
+    )
+    out = tmp_path / "lin.npz"
+    args = ["linearize", str(arm), "-o", str(out), "--outputs", "motor_angles,drive_deflections", "--motor-angles", "-1.2"]
+    assert main([*args, "--equilibrium"]) == 0
+    model = LinearModel.load(out)
+    assert model.output_names == ("theta_1", "drive_deflection_1")
+    # the link hangs off the held rotor at -1.2 rad: k sin(phi) = -g W cos(-1.2 + phi)
+    phi = model.q0[1]
+    assert K_DRIVE * math.sin(phi) == pytest.approx(-g * W_ARM * math.cos(-1.2 + phi), rel=1e-9)
+    assert model.u0[0] == pytest.approx(g * W_ARM * math.cos(-1.2 + phi), rel=1e-9)
+    assert main(args) == 2  # the straight drive at -1.2 rad is no equilibrium: the command names the joint
