@@ -28,6 +28,7 @@ SIGNALS = {
     "drive_torque": ("drive_torque_{i}", "Nm"),
     "root_moment": ("root_moment_{i}", "Nm"),
     "deflection": ("deflection_{i}", "m"),
+    "drive_deflection": ("drive_deflection_{i}", "rad"),
 }
 
 

@@ -58,6 +58,8 @@ def signal_of(run: RunResult, name: str) -> np.ndarray:
         return run.tip_acceleration[:, "xy".index(name[-1])]
     field, i = name.rsplit("_", 1)
     values = getattr(run, field)
+    if values is None and field == "drive_deflection":
+        raise ValueError(f"signal {name}: the arm has no compliant drive (drive_stiffness)")
     if int(i) > values.shape[1]:
         raise ValueError(f"signal {name}: the arm has {values.shape[1]} motors")
     return values[:, int(i) - 1]

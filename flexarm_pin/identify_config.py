@@ -66,7 +66,9 @@ FITTABLE_END_BODY_KEYS = ("mass", "inertia")  # arm.links[i].end_body.<key>
 FIT_DT = 5e-4  # s, default fixed step of the fit's simulations (BDF2); 1 ms moved EI by 1-2 standard errors on the test rigs
 FIT_EVALUATIONS = 60  # default budget of residual evaluations (Jacobian columns not counted)
 FIT_TOLERANCE = 1e-8  # default relative decrease of the cost at which the fit stops (scipy ftol)
-_SIGNAL = re.compile(r"^(root_moment_[1-9]\d*|deflection_[1-9]\d*|drive_torque_[1-9]\d*|tip_[xy]|tip_acceleration_[xy])$")
+_SIGNAL = re.compile(
+    r"^(root_moment_[1-9]\d*|deflection_[1-9]\d*|drive_torque_[1-9]\d*|drive_deflection_[1-9]\d*|tip_[xy]|tip_acceleration_[xy])$"
+)
 
 
 @dataclass(frozen=True)
@@ -248,7 +250,7 @@ def _sensor(name: str, table: Any) -> tuple[SensorModel, float | None, list[FitP
     if _SIGNAL.match(name) is None:
         raise ValueError(
             f"{where}: unknown signal {name!r} (root_moment_<i>, deflection_<i>, drive_torque_<i>, tip_x, tip_y, "
-            "tip_acceleration_x, tip_acceleration_y)"
+            "tip_acceleration_x, tip_acceleration_y, drive_deflection_<i>)"
         )
     _check_keys(table, SENSOR_KEYS, where)
     kw: dict[str, Any] = {}

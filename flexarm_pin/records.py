@@ -6,7 +6,8 @@ A record holds ``t`` (s), the inputs of the run (motor angles ``theta_<i>``, rad
 ``tau_<i>``, N m, as motor angle and torque tables name them) and measured signals, named like
 the run's signals (``sensors``): ``root_moment_<i>`` (N m), ``deflection_<i>`` (m), ``tip_x``,
 ``tip_y`` (m), ``tip_acceleration_x``, ``tip_acceleration_y`` (m/s^2), ``drive_torque_<i>`` (N m),
-motors and links 1-based.  The unit-suffixed names of ``flexarm export`` (``t_s``,
+``drive_deflection_<i>`` (rad, a compliant drive's twist: a link-side encoder's angle minus the
+motor's), motors and links 1-based.  The unit-suffixed names of ``flexarm export`` (``t_s``,
 ``root_moment_1_Nm``, ...) are read as the bare ones, ``end_<N>_x_m`` / ``end_<N>_y_m`` of the
 last link as ``tip_x`` / ``tip_y``; the export's other columns (rates, friction torques, inner
 link ends, desired ends) are left out, and said so.  Any other column is an error.
@@ -39,17 +40,18 @@ UNITS = {
     "tip": "m",
     "tip_acceleration": "m/s^2",
     "drive_torque": "N m",
+    "drive_deflection": "rad",
 }
 """The unit of each signal stem (``tip`` covers ``tip_x``, ``tip_y``)."""
 
-_SIGNAL = re.compile(r"(root_moment|deflection|drive_torque)_(\d+)$|(tip|tip_acceleration)_[xy]$")
+_SIGNAL = re.compile(r"(root_moment|deflection|drive_torque|drive_deflection)_(\d+)$|(tip|tip_acceleration)_[xy]$")
 _INPUT = re.compile(r"(theta|tau)_(\d+)$")
 # unit suffixes of ``export.csv_columns``, by the stem they follow (longest first: ``_m_s2`` before ``_m``)
 _SUFFIXES = (
     ("_m_s2", ("tip_acceleration",)),
     ("_rad_s", ("dtheta",)),
     ("_Nm", ("tau", "tau_f", "root_moment", "drive_torque")),
-    ("_rad", ("theta",)),
+    ("_rad", ("theta", "drive_deflection")),
     ("_m", ("deflection", "tip", "end", "end_desired")),
     ("_s", ("t",)),
 )
@@ -268,7 +270,7 @@ def _columns(header: list[str], n_motors: int, where: str) -> tuple[dict[str, in
     if unknown:
         raise RecordError(
             f"{where}: unknown columns {unknown} (a record has t, theta_<i>, tau_<i>, root_moment_<i>, "
-            "deflection_<i>, tip_x, tip_y, tip_acceleration_x, tip_acceleration_y, drive_torque_<i>)"
+            "deflection_<i>, tip_x, tip_y, tip_acceleration_x, tip_acceleration_y, drive_torque_<i>, drive_deflection_<i>)"
         )
     if "t" not in columns:
         raise RecordError(f"{where}: has no time column t")

@@ -8,7 +8,8 @@ measured signal the run holds, ``urdf`` (the arm's URDF text) and ``meta`` (JSON
 status, step count, reach, timings, the save mode, the parameters used and ``provenance``:
 versions, code fingerprint, command line, time, integrator settings).  The signals a lab
 measures (``sensors``) are in every run of the integrators: ``drive_torque``, ``root_moment``,
-``deflection``, ``tip_acceleration``, beside the joint accelerations ``a``, and the readings
+``deflection``, ``tip_acceleration`` (and ``drive_deflection`` on an arm with a compliant drive),
+beside the joint accelerations ``a``, and the readings
 of the arm's named instruments (``instruments``, an arm file's ``[sensors]``) in ``sensors``,
 saved in every save mode as ``sensor_<name>``, their units in ``meta["units"]`` and an
 accelerometer's axes in ``meta["sensor_axes"]``.
@@ -37,7 +38,7 @@ from .model import ArmModel
 from .provenance import provenance
 from .sensors import kinematic_signals, root_moment
 
-SIGNALS = ("drive_torque", "root_moment", "deflection", "tip_acceleration")  # sensors' signals
+SIGNALS = ("drive_torque", "root_moment", "deflection", "tip_acceleration", "drive_deflection")  # sensors' signals
 # What a run file keeps (``RunResult.save``): every mode keeps t, tau, ends, ends_desired, the
 # SIGNALS, urdf and meta; "all" adds q, v, z (every joint); "ends" adds theta, dtheta, z (the motors)
 SAVE_MODES = ("all", "ends", "signals")  # each keeps a subset of what the one before keeps
@@ -82,6 +83,9 @@ class RunResult:
     root_moment: np.ndarray | None = None  # (K, N), N m, bending moment at each link's root; NaN for a rigid link
     deflection: np.ndarray | None = None  # (K, N), m, each link end off its hub's line, positive to the left
     tip_acceleration: np.ndarray | None = None  # (K, 2), m/s^2, world frame
+    drive_deflection: np.ndarray | None = (
+        None  # (K, N), rad, compliant drives' twist (hub - rotor), 0 for a rigid one; None: none compliant
+    )
     save_mode: str = "all"  # what the run's file keeps, SAVE_MODES: "all" (every joint), "ends" or "signals"
     theta: np.ndarray | None = None  # (K, N), rad, motor angles, in place of q in a run saved with "ends"
     dtheta: np.ndarray | None = None  # (K, N), rad/s, motor rates, in place of v in a run saved with "ends"
@@ -140,6 +144,7 @@ class RunResult:
             root_moment=root_moment(arm, q),
             deflection=deflection,
             tip_acceleration=tip_acceleration,
+            drive_deflection=arm.drive_deflection(q) if np.any(arm.compliant_drives) else None,
             sensors=sensors,
             **fields,
         )

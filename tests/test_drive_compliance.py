@@ -265,6 +265,40 @@ def test_hanging_link_linearized_about_its_equilibrium():
     assert locked[0] == pytest.approx(math.sqrt((K_DRIVE + g * W_ARM) / J_L), rel=1e-9)
 
 
+def test_a_run_records_the_drive_deflection_and_exports_it(tmp_path):
+    """``drive_deflection`` of a run is the drive joint's angle (hub minus rotor), saved, exported as
+    ``drive_deflection_1_rad``, read back as a record column and a study metric; an arm without a
+    compliant drive has none, and its run file no such key."""
+    from flexarm_pin.export import csv_columns, read_arrays
+    from flexarm_pin.records import load_record, signal_unit
+    from flexarm_pin.results import RunResult
+    from flexarm_pin.sweep.signal_metrics import parse_metric
+
+    arm = ArmModel.from_params(spong_arm())
+    table = TorqueTable(np.array([0.0, 0.1]), np.array([[0.1], [0.1]]))
+    run = simulate(arm, table, duration=0.1, output_dt=1e-3)
+    assert run.q is not None and run.drive_deflection is not None
+    np.testing.assert_array_equal(run.drive_deflection[:, 0], run.q[:, 1])
+    run.save(tmp_path / "run.npz")
+    loaded = RunResult.load(tmp_path / "run.npz")
+    np.testing.assert_array_equal(loaded.drive_deflection, run.drive_deflection)
+    assert parse_metric("peak(drive_deflection_1)").value(loaded) == np.max(np.abs(run.q[:, 1]))
+    names, columns = csv_columns(read_arrays(tmp_path / "run.npz"))
+    assert "drive_deflection_1_rad" in names and signal_unit("drive_deflection_1") == "rad"
+    record = tmp_path / "record.csv"
+    keep = [names.index(n) for n in ("t_s", "theta_1_rad", "drive_deflection_1_rad")]
+    np.savetxt(record, columns[:, keep], delimiter=",", header="t_s,theta_1_rad,drive_deflection_1_rad", comments="")
+    rec = load_record(record, n_motors=1)
+    np.testing.assert_allclose(rec.signals["drive_deflection_1"], run.q[:, 1], rtol=0, atol=1e-15)
+    plain = simulate(ArmModel.from_params(ArmParams(links=(LinkParams(rigid=True),))), table, duration=0.01)
+    assert plain.drive_deflection is None
+    plain.save(tmp_path / "plain.npz")
+    with np.load(tmp_path / "plain.npz") as f:
+        assert "drive_deflection" not in f.files
+    with pytest.raises(ValueError, match="has no drive_deflection"):
+        parse_metric("peak(drive_deflection_1)").value(plain)
+
+
 def test_flexible_link_deflection_is_measured_behind_the_drive():
     """A twisted drive turns the whole link: the link end moves but the link does not bend, so its
     deflection (in the hub body's frame) is zero while the drive deflection is the twist."""
@@ -412,7 +446,8 @@ def test_arm_files_without_drives_give_the_same_urdf_byte_for_byte(package_befor
 
 def test_identify_recovers_a_drive_stiffness_and_damping(tmp_path):
     """A synthetic record (the model's own, seeded noise) of a rigid link 1 behind a compliant drive
-    (k = 200 N m/rad, c = 0.1: a 5 Hz drive mode against the prescribed rotor) and a flexible link 2:
+    (k = 200 N m/rad, c = 0.1: a 5 Hz drive mode against the prescribed rotor) and a flexible link 2,
+    with a root strain, a tip accelerometer and the drive's twist (a link-side encoder's record column):
     the fit from k 1.5 times too stiff and c 3 times too large recovers both, and EI, within 3 standard
     errors."""
     from identify_rigs import STRAIN_FILTER, rigid_flexible, write_rig
@@ -428,13 +463,14 @@ def test_identify_recovers_a_drive_stiffness_and_damping(tmp_path):
         true,
         links=(replace(true.links[0], drive_stiffness=300.0, drive_damping=0.3), replace(true.links[1], EI=6.0)),
     )
-    sensors = {"root_moment_2": STRAIN_FILTER, "tip_acceleration_y": SensorModel()}
+    sensors = {"root_moment_2": STRAIN_FILTER, "tip_acceleration_y": SensorModel(), "drive_deflection_1": SensorModel()}
     params = {
         "arm.links[1].drive_stiffness": (20.0, 2000.0),
         "arm.links[1].drive_damping": (0.01, 1.0),
         "arm.links[2].EI": (0.5, 50.0),
     }
-    config, _ = write_rig(tmp_path, true, start, sensors=sensors, parameters=params, extra='[fit]\nprefit = "none"')
+    # the fit's default fixed step (0.5 ms): at 1 ms its bias on EI (0.12 %) is 4 of these standard errors
+    config, _ = write_rig(tmp_path, true, start, sensors=sensors, parameters=params, extra='[fit]\nprefit = "none"', dt=None)
     problem = IdentifyProblem.from_spec(load_identify(config))
     result = fit(problem)
     stats = statistics(problem, result)

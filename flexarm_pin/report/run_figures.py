@@ -123,11 +123,18 @@ def plot_torques(run: RunResult) -> Figure:
     return fig
 
 
-SIGNAL_UNITS = {"drive_torque": "N m", "root_moment": "N m", "deflection": "m", "tip_acceleration": "m/s^2"}
+SIGNAL_UNITS = {
+    "drive_torque": "N m",
+    "root_moment": "N m",
+    "deflection": "m",
+    "tip_acceleration": "m/s^2",
+    "drive_deflection": "rad",
+}
 SIGNAL_TITLES = {
     "drive_torque": "motor torques applied (drive torque)",
     "root_moment": "bending moment at each link's root (left positive)",
     "tip_acceleration": "tip acceleration (world frame)",
+    "drive_deflection": "compliant drives' twist (hub minus rotor)",
 }
 # arrays of a run file that are no further signal: the joint states, the torques and link ends
 # the other figures draw, and the deflection (deflections.png)

@@ -7,7 +7,8 @@
     "settling_time(tip_x, band=0.002)"               the first sample time after which |S - final(S)| <= band
 
 Signals (one column of the run's arrays): ``drive_torque_<i>``, ``root_moment_<i>``,
-``deflection_<i>`` (link or motor i, 1-based), ``tip_acceleration_x`` / ``_y``,
+``deflection_<i>``, ``drive_deflection_<i>`` (a compliant drive's twist; link or motor i,
+1-based), ``tip_acceleration_x`` / ``_y``,
 ``tip_x`` / ``tip_y`` (the last link's end), ``sensor_<name>`` or ``sensor_<name>_<axis>``
 (the arm's instruments, ``RunResult.sensors``).  A string is parsed by ``ast`` (never
 evaluated); the function, the signal's kind and the arguments are checked by ``parse_metric``,
@@ -30,8 +31,10 @@ ARGUMENTS = {  # function -> its keyword arguments (all numbers), required
     "residual_peak_to_peak": ("after",),
     "settling_time": ("band",),
 }
-_INDEXED = ("drive_torque", "root_moment", "deflection")  # (K, N) arrays: name_<i>
-_SIGNAL = re.compile(r"^(?:(?:drive_torque|root_moment|deflection)_\d+|tip_acceleration_[xy]|tip_[xy]|sensor_\w+)$")
+_INDEXED = ("drive_torque", "root_moment", "deflection", "drive_deflection")  # (K, N) arrays: name_<i>
+_SIGNAL = re.compile(
+    r"^(?:(?:drive_torque|root_moment|deflection|drive_deflection)_\d+|tip_acceleration_[xy]|tip_[xy]|sensor_\w+)$"
+)
 
 
 class MetricError(ValueError):
@@ -57,6 +60,8 @@ class SignalMetric:
         for stem in _INDEXED:
             if name.startswith(stem + "_"):
                 x = getattr(run, stem)
+                if x is None:
+                    raise MetricError(f"metric {self.text!r}: the run has no {stem} (an arm without compliant drives)")
                 i = int(name[len(stem) + 1 :])
                 n = 0 if x is None else x.shape[1]
                 if not 1 <= i <= n:
@@ -129,7 +134,7 @@ def parse_metric(text: str) -> SignalMetric:
     if not _SIGNAL.match(signal):
         raise MetricError(
             f"metric {text!r}: unknown signal {signal!r} (known: drive_torque_<i>, root_moment_<i>, deflection_<i>, "
-            "tip_acceleration_x, tip_acceleration_y, tip_x, tip_y, sensor_<name>, sensor_<name>_<axis>)"
+            "drive_deflection_<i>, tip_acceleration_x, tip_acceleration_y, tip_x, tip_y, sensor_<name>, sensor_<name>_<axis>)"
         )
     arguments = {}
     for kw in node.keywords:
