@@ -16,12 +16,12 @@ import numpy as np
 import pinocchio as pin
 
 import flexarm_pin
-from flexarm_pin.control import TorqueTable
-from flexarm_pin.integrate import simulate
-from flexarm_pin.model import ArmModel
-from flexarm_pin.reference import simulate_reference
-from flexarm_pin.stepping import Adaptive
-from flexarm_pin.torques import Disturbances, spring_energy
+from flexarm_pin.control.controllers import TorqueTable
+from flexarm_pin.model.arm import ArmModel
+from flexarm_pin.model.torques import Disturbances, spring_energy
+from flexarm_pin.simulation.integrate import simulate
+from flexarm_pin.simulation.reference import simulate_reference
+from flexarm_pin.simulation.stepping import Adaptive
 from flexarm_pin.validation import paper_linear_torques
 
 CACHE = Path(__file__).resolve().parent / ".cache"  # gitignored: references that take minutes

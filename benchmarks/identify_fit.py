@@ -21,13 +21,13 @@ from pathlib import Path
 
 import numpy as np
 
-from flexarm_pin.config import arm_to_toml
-from flexarm_pin.identify import IdentifyProblem, discretization_check, fit
-from flexarm_pin.identify_config import FIT_DT, load_identify
-from flexarm_pin.identify_statistics import statistics
-from flexarm_pin.identify_synthetic import rest_to_rest, synthetic_record, write_record
-from flexarm_pin.params import ArmParams, LinkParams, PayloadParams
-from flexarm_pin.sensor_model import SensorModel
+from flexarm_pin.config.files import arm_to_toml
+from flexarm_pin.identify.config import FIT_DT, load_identify
+from flexarm_pin.identify.fitting import IdentifyProblem, discretization_check, fit
+from flexarm_pin.identify.sensor_model import SensorModel
+from flexarm_pin.identify.statistics import statistics
+from flexarm_pin.identify.synthetic import rest_to_rest, synthetic_record, write_record
+from flexarm_pin.model.params import ArmParams, LinkParams, PayloadParams
 
 TRUE = {"arm.links[1].EI": 6.66, "arm.links[2].EI": 4.0, "arm.links.damping": 0.15, "arm.payload.mass": 0.1}
 

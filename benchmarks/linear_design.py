@@ -22,14 +22,14 @@ import time
 import numpy as np
 from common import aba_seconds
 
-from flexarm_pin.config import with_segments
-from flexarm_pin.dynamics import forward_dynamics
-from flexarm_pin.linearize import linearize
-from flexarm_pin.lqg_study import compare_on_line, paper_lqg
-from flexarm_pin.model import ArmModel
-from flexarm_pin.params import ArmParams
-from flexarm_pin.reduce import modal_truncation
-from flexarm_pin.torques import Disturbances
+from flexarm_pin.config.files import with_segments
+from flexarm_pin.design.linear import linearize
+from flexarm_pin.design.reduce import modal_truncation
+from flexarm_pin.model.arm import ArmModel
+from flexarm_pin.model.dynamics import forward_dynamics
+from flexarm_pin.model.params import ArmParams
+from flexarm_pin.model.torques import Disturbances
+from flexarm_pin.studies.lqg_study import compare_on_line, paper_lqg
 
 H = 1e-6
 

@@ -4,7 +4,7 @@ What it measures
 ----------------
 The same motion of the same arm, integrated by each of MuJoCo's stock
 integrators (Euler, implicit, implicitfast, RK4 and, from MuJoCo 3.13 on,
-discrete) and, in the same process, by ``flexarm_pin.integrate.simulate`` at its
+discrete) and, in the same process, by ``flexarm_pin.simulation.integrate.simulate`` at its
 default tolerance.  For every MuJoCo integrator:
 
 1. the largest stable step, by bisection on a geometric scale (stable: a finite
@@ -42,7 +42,7 @@ a multiple of one ``pin.aba`` timed in the same run.
 
 How the arm is built in MuJoCo
 ------------------------------
-The URDF of ``flexarm_pin.urdf.arm_to_urdf`` is loaded by MuJoCo's own URDF
+The URDF of ``flexarm_pin.model.urdf.arm_to_urdf`` is loaded by MuJoCo's own URDF
 parser, with a ``<mujoco><compiler/></mujoco>`` element injected (radians, no
 visual geoms, no static-body fusing, no inertia balancing).  Rods carrying a
 single node mass have a zero rotary inertia, which MuJoCo rejects; 1e-14 kg m^2
@@ -102,10 +102,10 @@ from common import CACHE, aba_seconds, log, paper_motion, radau_reference, tips,
 from mujoco_model import INTEGRATORS, MJ_NAMES, MujocoArm, Run, import_mujoco
 
 import flexarm_pin
-from flexarm_pin.integrate import simulate
-from flexarm_pin.model import ArmModel
-from flexarm_pin.params import paper_arm
-from flexarm_pin.torques import Disturbances
+from flexarm_pin.model.arm import ArmModel
+from flexarm_pin.model.params import paper_arm
+from flexarm_pin.model.torques import Disturbances
+from flexarm_pin.simulation.integrate import simulate
 
 MOTION = "rigid torques tau_0 of the paper's linear case (validation.paper_linear_torques)"
 
@@ -231,7 +231,7 @@ def main(argv=None) -> int:
         default=0.2,
         help="a run whose tip strays farther than this from the reference (m) counts as unstable",
     )
-    p.add_argument("--no-ours", action="store_true", help="skip flexarm_pin.integrate.simulate")
+    p.add_argument("--no-ours", action="store_true", help="skip flexarm_pin.simulation.integrate.simulate")
     args = p.parse_args(argv)
 
     mujoco = import_mujoco()
@@ -294,7 +294,7 @@ def main(argv=None) -> int:
 
     ours = None
     if not args.no_ours:
-        log("flexarm_pin.integrate.simulate, default tolerance ...")
+        log("flexarm_pin.simulation.integrate.simulate, default tolerance ...")
         traj = simulate(arm, duration=duration, controller=table, disturbances=dist, output_dt=args.output_dt)
         aba = aba_seconds(arm)
         err = float(np.linalg.norm(tips(arm, traj.q) - ref_tip, axis=1).max())

@@ -1,5 +1,5 @@
 """The paper's arm in MuJoCo: our URDF loaded by MuJoCo's parser, and a loop that drives it like
-``flexarm_pin.integrate.simulate`` (torque table, friction, cogging, springs); see mujoco_compare.py."""
+``flexarm_pin.simulation.integrate.simulate`` (torque table, friction, cogging, springs); see mujoco_compare.py."""
 
 from __future__ import annotations
 
@@ -12,10 +12,10 @@ import numpy as np
 import pinocchio as pin
 from common import tips, total_energy
 
-from flexarm_pin.control import TorqueTable
-from flexarm_pin.integrate import MAX_RATE
-from flexarm_pin.model import ArmModel
-from flexarm_pin.torques import Disturbances
+from flexarm_pin.control.controllers import TorqueTable
+from flexarm_pin.model.arm import ArmModel
+from flexarm_pin.model.torques import Disturbances
+from flexarm_pin.simulation.integrate import MAX_RATE
 
 INERTIA_FLOOR = 1e-14  # kg m^2, added to every principal inertia (MuJoCo needs them positive)
 INTEGRATORS = ("euler", "implicit", "implicitfast", "rk4", "discrete")
@@ -91,7 +91,7 @@ class Run:
 
 
 class MujocoArm:
-    """The arm in MuJoCo plus the loop that drives it like ``flexarm_pin.integrate.simulate``."""
+    """The arm in MuJoCo plus the loop that drives it like ``flexarm_pin.simulation.integrate.simulate``."""
 
     def __init__(self, mujoco, arm: ArmModel, *, springs: str):
         self.mj = mujoco

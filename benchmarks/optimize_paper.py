@@ -27,11 +27,11 @@ import time
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from flexarm_pin.model import ArmModel
-from flexarm_pin.optimize import METHODS, ShapingProblem
-from flexarm_pin.paper import CASES, DEFAULT_DEGREE, case_path, run_case
-from flexarm_pin.params import paper_arm
-from flexarm_pin.shaping import make_basis
+from flexarm_pin.model.arm import ArmModel
+from flexarm_pin.model.params import paper_arm
+from flexarm_pin.preshape.optimize import METHODS, ShapingProblem
+from flexarm_pin.preshape.shaping import make_basis
+from flexarm_pin.studies.paper import CASES, DEFAULT_DEGREE, case_path, run_case
 
 
 @threadpool_limits.wrap(limits=1, user_api="blas")  # as in run_case

@@ -23,12 +23,12 @@ import time
 import numpy as np
 from common import aba_seconds
 
-from flexarm_pin.control import JointPD, JointReference
-from flexarm_pin.integrate import SimulationStalled, simulate
-from flexarm_pin.model import ArmModel
-from flexarm_pin.params import paper_arm
-from flexarm_pin.torques import Disturbances
-from flexarm_pin.trajectories import joint_desired, linear_path
+from flexarm_pin.control.controllers import JointPD, JointReference
+from flexarm_pin.control.trajectories import joint_desired, linear_path
+from flexarm_pin.model.arm import ArmModel
+from flexarm_pin.model.params import paper_arm
+from flexarm_pin.model.torques import Disturbances
+from flexarm_pin.simulation.integrate import SimulationStalled, simulate
 
 DURATION = 1.5  # s
 REPEATS = 3  # timings per controller

@@ -26,10 +26,10 @@ import time
 import numpy as np
 from common import aba_seconds, paper_motion
 
-from flexarm_pin.integrate import simulate
-from flexarm_pin.model import ArmModel
-from flexarm_pin.params import paper_arm
-from flexarm_pin.prescribed import AngleTable, PrescribedMotion
+from flexarm_pin.model.arm import ArmModel
+from flexarm_pin.model.params import paper_arm
+from flexarm_pin.simulation.integrate import simulate
+from flexarm_pin.simulation.prescribed import AngleTable, PrescribedMotion
 
 
 def best_run(repeats: int, **kw):

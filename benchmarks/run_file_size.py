@@ -22,9 +22,9 @@ from pathlib import Path
 
 import numpy as np
 
-from flexarm_pin.config import scenario_from_dict
-from flexarm_pin.results import SAVE_MODES, RunResult
-from flexarm_pin.scenario import run_scenario
+from flexarm_pin.config.files import scenario_from_dict
+from flexarm_pin.config.scenario import run_scenario
+from flexarm_pin.simulation.results import SAVE_MODES, RunResult
 
 LONG_RUN_S = 150.0  # s, the long run the sizes are scaled to
 

@@ -56,12 +56,12 @@ import numpy as np
 import pinocchio as pin
 from common import aba_seconds, fast_reference, paper_motion, radau_reference
 
-from flexarm_pin.control import JointPD, JointReference, TorqueTable
-from flexarm_pin.integrate import simulate
-from flexarm_pin.model import ArmModel
-from flexarm_pin.params import paper_arm
-from flexarm_pin.stepping import Adaptive, Fixed
-from flexarm_pin.torques import Disturbances
+from flexarm_pin.control.controllers import JointPD, JointReference, TorqueTable
+from flexarm_pin.model.arm import ArmModel
+from flexarm_pin.model.params import paper_arm
+from flexarm_pin.model.torques import Disturbances
+from flexarm_pin.simulation.integrate import simulate
+from flexarm_pin.simulation.stepping import Adaptive, Fixed
 
 DURATION = 1.5  # s
 OUTPUT_DT = 0.01  # s, samples compared with the reference
@@ -283,10 +283,10 @@ import numpy as np
 sys.path.insert(0, {bench!r})
 from common import paper_motion, aba_seconds
 from simulate_paper_arm import DURATION, TABLE_DT
-from flexarm_pin.integrate import simulate
-from flexarm_pin.model import ArmModel
-from flexarm_pin.params import paper_arm
-from flexarm_pin.torques import Disturbances
+from flexarm_pin.simulation.integrate import simulate
+from flexarm_pin.model.arm import ArmModel
+from flexarm_pin.model.params import paper_arm
+from flexarm_pin.model.torques import Disturbances
 def rss():
     return int(open("/proc/self/statm").read().split()[1]) * 4096
 arm = ArmModel.from_params(paper_arm(segments={n}))
@@ -349,11 +349,18 @@ import inspect, json, time
 import numpy as np
 import pinocchio as pin
 import flexarm_pin
-from flexarm_pin.control import TorqueTable
-from flexarm_pin.integrate import simulate
-from flexarm_pin.model import ArmModel
-from flexarm_pin.params import paper_arm
-from flexarm_pin.torques import Disturbances
+try:
+    from flexarm_pin.control.controllers import TorqueTable
+    from flexarm_pin.simulation.integrate import simulate
+    from flexarm_pin.model.arm import ArmModel
+    from flexarm_pin.model.params import paper_arm
+    from flexarm_pin.model.torques import Disturbances
+except ImportError:  # a commit before the subpackages
+    from flexarm_pin.control import TorqueTable  # the flat layout
+    from flexarm_pin.integrate import simulate  # the flat layout
+    from flexarm_pin.model import ArmModel  # the flat layout
+    from flexarm_pin.params import paper_arm  # the flat layout
+    from flexarm_pin.torques import Disturbances  # the flat layout
 assert flexarm_pin.__file__.startswith({tree!r}), flexarm_pin.__file__
 arm = ArmModel.from_params(paper_arm())
 table = TorqueTable.from_csv({table!r})

@@ -18,7 +18,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from flexarm_pin import sweep
+from flexarm_pin.studies import sweep
 
 STUDY = """\
 [study]

@@ -12,8 +12,8 @@ differences and treats it implicitly, as it does the package's ``JointPD``.
 
 import numpy as np
 
-from flexarm_pin.control import JointPD
-from flexarm_pin.scenario import desired_path
+from flexarm_pin.config.scenario import desired_path
+from flexarm_pin.control.controllers import JointPD
 
 KP = np.array([25.0, 22.0])  # N m/rad, the paper's
 KD = np.array([4.2, 2.2])  # N m s/rad, the paper's plain-PD baseline

@@ -10,7 +10,7 @@ scenario's own inputs (torque table, ``[control]``).
 This one sums the package's PD on the rigid joint path of the scenario's ``[trajectory]``
 (eqs. 20-22; the paper's plain-PD gains, eq. 19 without feedforward) and a feedback of
 each link's root bending moment, as a strain gauge at the link root measures it
-(``flexarm_pin.sensors.root_moment``: the spring moments kappa sin(phi) of eq. 9 at the root,
+(``flexarm_pin.model.sensors.root_moment``: the spring moments kappa sin(phi) of eq. 9 at the root,
 the package's one definition, the same as the ``root_moment`` of every run file).
 The moment feedback acts on pseudo-joints, which the integrator treats explicitly: keep
 its gain moderate (0.3 lowers the paper arm's largest tip error under plain PD slightly;
@@ -19,8 +19,8 @@ far larger gains make the steps collapse, and the run stops with a diagnosis).
 
 import numpy as np
 
-from flexarm_pin.scenario import desired_path, scenario_controller
-from flexarm_pin.sensors import root_moment
+from flexarm_pin.config.scenario import desired_path, scenario_controller
+from flexarm_pin.model.sensors import root_moment
 
 KP = [25.0, 22.0]  # N m/rad, the paper's
 KD = [4.2, 2.2]  # N m s/rad, the paper's plain-PD baseline

@@ -16,12 +16,12 @@ import argparse
 import numpy as np
 import scipy.signal
 
-from flexarm_pin.config import with_segments
-from flexarm_pin.integrate import simulate
-from flexarm_pin.linearize import linearize, output_map
-from flexarm_pin.model import ArmModel
-from flexarm_pin.params import ArmParams
-from flexarm_pin.stepping import Adaptive
+from flexarm_pin.config.files import with_segments
+from flexarm_pin.design.linear import linearize, output_map
+from flexarm_pin.model.arm import ArmModel
+from flexarm_pin.model.params import ArmParams
+from flexarm_pin.simulation.integrate import simulate
+from flexarm_pin.simulation.stepping import Adaptive
 
 OUTPUTS = ("deflections", "motor_angles")
 

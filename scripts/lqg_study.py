@@ -14,14 +14,14 @@ import argparse
 
 import numpy as np
 
-from flexarm_pin.config import with_segments
-from flexarm_pin.linearize import linearize, motor_configuration
-from flexarm_pin.lqg import MEASURED
-from flexarm_pin.lqg_study import FLEXIBLE_MODES, SETTLED, compare_on_line
-from flexarm_pin.model import ArmModel
-from flexarm_pin.paper import case_path
-from flexarm_pin.params import ArmParams
-from flexarm_pin.trajectories import joint_desired
+from flexarm_pin.config.files import with_segments
+from flexarm_pin.control.trajectories import joint_desired
+from flexarm_pin.design.linear import linearize, motor_configuration
+from flexarm_pin.design.lqg import MEASURED
+from flexarm_pin.model.arm import ArmModel
+from flexarm_pin.model.params import ArmParams
+from flexarm_pin.studies.lqg_study import FLEXIBLE_MODES, SETTLED, compare_on_line
+from flexarm_pin.studies.paper import case_path
 
 
 def main() -> None:

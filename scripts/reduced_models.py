@@ -15,11 +15,11 @@ import argparse
 
 import numpy as np
 
-from flexarm_pin.config import with_segments
-from flexarm_pin.linearize import linearize
-from flexarm_pin.model import ArmModel
-from flexarm_pin.params import ArmParams
-from flexarm_pin.reduce import balanced_truncation, frequency_response_error, modal_truncation
+from flexarm_pin.config.files import with_segments
+from flexarm_pin.design.linear import linearize
+from flexarm_pin.design.reduce import balanced_truncation, frequency_response_error, modal_truncation
+from flexarm_pin.model.arm import ArmModel
+from flexarm_pin.model.params import ArmParams
 
 OUTPUTS = ("motor_angles", "root_moments", "tip_position")
 

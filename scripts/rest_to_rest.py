@@ -11,9 +11,9 @@ from __future__ import annotations
 
 import argparse
 
-from flexarm_pin.model import ArmModel
-from flexarm_pin.params import ArmParams, LinkParams, PayloadParams
-from flexarm_pin.rest_to_rest import AMPLITUDE, KD, KP, MOVE_TIME, rest_to_rest_study
+from flexarm_pin.model.arm import ArmModel
+from flexarm_pin.model.params import ArmParams, LinkParams, PayloadParams
+from flexarm_pin.studies.rest_to_rest import AMPLITUDE, KD, KP, MOVE_TIME, rest_to_rest_study
 
 
 def main() -> None:

@@ -14,7 +14,7 @@ import pytest
 import scipy.linalg  # noqa: F401  (loads scipy's own BLAS)
 from threadpoolctl import threadpool_limits
 
-from flexarm_pin.params import ArmParams, LinkParams, PayloadParams
+from flexarm_pin.model.params import ArmParams, LinkParams, PayloadParams
 
 # analytical.py sits beside the tests: importable whatever pytest's import mode
 sys.path.insert(0, str(Path(__file__).parent))

@@ -9,14 +9,14 @@ import numpy as np
 import pytest
 
 import flexarm_pin as fa
-from flexarm_pin.control import ControllerSum, JointPD, JointReference, TorqueTable
-from flexarm_pin.integrate import simulate
-from flexarm_pin.model import ArmModel
-from flexarm_pin.params import paper_arm
-from flexarm_pin.results import RunResult
-from flexarm_pin.rigid import rigid_torques
-from flexarm_pin.torques import Disturbances
-from flexarm_pin.trajectories import ends_desired, joint_desired, linear_path
+from flexarm_pin.control.controllers import ControllerSum, JointPD, JointReference, TorqueTable
+from flexarm_pin.control.rigid import rigid_torques
+from flexarm_pin.control.trajectories import ends_desired, joint_desired, linear_path
+from flexarm_pin.model.arm import ArmModel
+from flexarm_pin.model.params import paper_arm
+from flexarm_pin.model.torques import Disturbances
+from flexarm_pin.simulation.integrate import simulate
+from flexarm_pin.simulation.results import RunResult
 
 
 @pytest.fixture(scope="module")

@@ -8,7 +8,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGE = ROOT / "flexarm_pin"
-COMMAND_LAYER = ("flexarm_pin.commands", "flexarm_pin.cli")
+COMMAND_LAYER = ("flexarm_pin.cli.commands", "flexarm_pin.cli")
 
 
 def _imports(path: Path) -> set[str]:
@@ -30,12 +30,12 @@ def _imports(path: Path) -> set[str]:
 
 
 def _library_files() -> list[Path]:
-    return [p for p in PACKAGE.rglob("*.py") if "commands" not in p.parts and p.name != "cli.py"]
+    return [p for p in PACKAGE.rglob("*.py") if "cli" not in p.relative_to(PACKAGE).parts]
 
 
 def test_imports_see_relative_imports():
-    found = _imports(PACKAGE / "commands" / "simulate.py")
-    assert "flexarm_pin.scenario" in found and "flexarm_pin.config" in found
+    found = _imports(PACKAGE / "cli" / "commands" / "simulate.py")
+    assert "flexarm_pin.config.scenario" in found and "flexarm_pin.config.files" in found
 
 
 def test_no_library_module_imports_the_command_layer():
@@ -49,11 +49,24 @@ def test_the_module_map_names_every_module():
     text = (ROOT / "docs" / "architecture.md").read_text()
     missing = []
     for p in PACKAGE.iterdir():
+        if p.suffix == ".py" and "the old path goes in the next release" in p.read_text():
+            continue  # a deprecated re-export at a former module path
+        if (
+            p.is_dir()
+            and (p / "__init__.py").exists()
+            and "the old path goes in the next release" in (p / "__init__.py").read_text()
+            and not list(p.glob("[!_]*.py"))
+        ):
+            continue
         if p.suffix == ".py" and p.name != "__init__.py" and f"`{p.name}`" not in text and p.name not in text:
             missing.append(p.name)
         if p.is_dir() and (p / "__init__.py").exists() and f"`{p.name}/`" not in text:
             missing.append(f"{p.name}/")
             continue
         if p.is_dir() and (p / "__init__.py").exists() and p.name != "commands":
-            missing += [f"{p.name}/{m.stem}" for m in p.glob("*.py") if m.stem != "__init__" and f"`{m.stem}`" not in text]
+            missing += [
+                f"{p.name}/{m.stem}"
+                for m in p.glob("*.py")
+                if m.stem not in ("__init__", "__main__") and f"`{m.stem}`" not in text
+            ]
     assert not missing, f"docs/architecture.md does not name {missing}"

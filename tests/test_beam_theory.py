@@ -1,4 +1,4 @@
-"""Tests of the continuum references in flexarm_pin.beam_theory.
+"""Tests of the continuum references in flexarm_pin.validation.beam_theory.
 
 Each reference is checked against published values, against limits with a closed
 form, and (the elastica) against a second, independent method.
@@ -12,7 +12,7 @@ import math
 import numpy as np
 import pytest
 
-from flexarm_pin.beam_theory import (
+from flexarm_pin.validation.beam_theory import (
     ELASTICA_METHODS,
     cantilever_frequencies,
     cantilever_modes,

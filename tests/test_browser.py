@@ -19,7 +19,7 @@ import pytest
 from PIL import Image
 from test_replay import bending_run, scene_commands
 
-from flexarm_pin import replay
+from flexarm_pin.report import replay
 
 CHROMIUM = Path("/usr/bin/chromium")
 CHROMIUM_ARGS = [

@@ -8,7 +8,7 @@ import sys
 import numpy as np
 import pytest
 
-from flexarm_pin.control import TorqueTable
+from flexarm_pin.control.controllers import TorqueTable
 
 
 def flexarm(*args, cwd):
@@ -177,7 +177,7 @@ def test_bad_settings_in_a_real_process(tmp_path, key, value, message):
 
 def test_a_diverged_run_saves_its_finite_samples_says_so_and_exits_1(tmp_path, capsys):
     from flexarm_pin.cli import main
-    from flexarm_pin.results import RunResult
+    from flexarm_pin.simulation.results import RunResult
 
     (tmp_path / "huge.csv").write_text("t,tau_1,tau_2\n0,1e12,0\n1,1e12,0\n")
     (tmp_path / "sc.toml").write_text(

@@ -10,7 +10,6 @@ to exit 2.
 
 from __future__ import annotations
 
-import importlib
 import json
 import subprocess
 import sys
@@ -23,7 +22,7 @@ from flexarm_pin.cli import build_parser
 # heavy, and used by a few commands only
 HEAVY = ("numba", "dask", "distributed", "matplotlib", "meshcat", "scipy.optimize", "control")
 # not heavy, but nothing of --version, --help or generate needs them (the URDF is a pure function of the parameters)
-UNNEEDED_BY_GENERATE = ("pinocchio", "scipy", "flexarm_pin.integrate", "flexarm_pin.model")
+UNNEEDED_BY_GENERATE = ("pinocchio", "scipy", "flexarm_pin.simulation.integrate", "flexarm_pin.model.arm")
 UNNEEDED_BY_PARSER = ("numpy",)  # --version and --help only read the command modules' top level
 
 CHILD = """
@@ -53,7 +52,7 @@ def imported(modules: list[str], names: tuple[str, ...]) -> list[str]:
 
 
 def test_imported_finds_packages_through_their_submodules():
-    assert imported(["numpy", "scipy.optimize._minimize", "flexarm_pin.control"], HEAVY) == ["scipy.optimize"]
+    assert imported(["numpy", "scipy.optimize._minimize", "flexarm_pin.control.controllers"], HEAVY) == ["scipy.optimize"]
     assert imported(["controlled"], HEAVY) == []
 
 
@@ -61,7 +60,7 @@ def test_imported_finds_packages_through_their_submodules():
 def test_version_and_help_import_no_heavy_module(argv, tmp_path):
     code, modules = modules_after(argv, tmp_path)
     assert code == 0
-    assert "flexarm_pin.commands.paper" in modules  # every command module was read to build the parser
+    assert "flexarm_pin.cli.commands.paper" in modules  # every command module was read to build the parser
     assert imported(modules, HEAVY + UNNEEDED_BY_GENERATE + UNNEEDED_BY_PARSER) == []
 
 
@@ -74,7 +73,7 @@ def test_generate_imports_no_heavy_module(arm_file, tmp_path):
     code, modules = modules_after(["generate", *arm, "-o", "arm.urdf"], tmp_path)
     assert code == 0
     assert "<robot" in (tmp_path / "arm.urdf").read_text()
-    assert "flexarm_pin.urdf" in modules
+    assert "flexarm_pin.model.urdf" in modules
     assert imported(modules, HEAVY + UNNEEDED_BY_GENERATE) == []
 
 
@@ -91,11 +90,12 @@ def _option(command: str, dest: str):
 
 
 def test_the_commands_constants_agree_with_the_library():
-    # by module name: the package's own `flexarm_pin.linearize` is the function of that name
-    linearize, modes, optimize, paper, shaping, validation = (
-        importlib.import_module(f"flexarm_pin.{name}")
-        for name in ("linearize", "modes", "optimize", "paper", "shaping", "validation")
-    )
+    from flexarm_pin import validation
+    from flexarm_pin.design import linear as linearize
+    from flexarm_pin.model import modes
+    from flexarm_pin.preshape import optimize, shaping
+    from flexarm_pin.studies import paper
+
     assert tuple(_option("paper", "case").choices) == paper.CASES
     assert tuple(_option("paper", "optimizer").choices) == optimize.METHODS
     assert tuple(_option("paper", "basis").choices) == shaping.BASES
@@ -109,7 +109,7 @@ def test_the_commands_constants_agree_with_the_library():
 def test_a_diverging_run_fails_with_one_line_and_saves_its_finite_samples(tmp_path):
     # SimulationDiverged is caught only once the integrator is imported: simulate imports it, saves the
     # samples computed (the one partial output, said so) and exits 1, a numerical failure
-    from flexarm_pin.control import TorqueTable
+    from flexarm_pin.control.controllers import TorqueTable
 
     t = np.linspace(0.0, 0.2, 3)
     TorqueTable(t, np.column_stack([np.full(3, 1e12), np.zeros(3)])).to_csv(tmp_path / "tau.csv")

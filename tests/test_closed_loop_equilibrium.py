@@ -11,8 +11,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from flexarm_pin.model import ArmModel
-from flexarm_pin.results import RunResult
+from flexarm_pin.model.arm import ArmModel
+from flexarm_pin.simulation.results import RunResult
 
 G, LENGTH = 9.81, 0.6
 KP, KD = 10.0, 0.5
@@ -137,16 +137,16 @@ def test_meta_is_json_of_the_equilibrium(tmp_path):
     ],
 )
 def test_bad_theta_ref_is_one_line_naming_the_key(table, message):
-    from flexarm_pin.config import control_from_dict
+    from flexarm_pin.config.files import control_from_dict
 
     with pytest.raises(ValueError, match=message):
         control_from_dict(table, 1)
 
 
 def test_theta_ref_beside_a_trajectory_is_refused():
-    from flexarm_pin.params import paper_arm
-    from flexarm_pin.scenario import scenario_controller
-    from flexarm_pin.trajectories import linear_path
+    from flexarm_pin.config.scenario import scenario_controller
+    from flexarm_pin.control.trajectories import linear_path
+    from flexarm_pin.model.params import paper_arm
 
     arm = ArmModel.from_params(paper_arm(segments=3))
     control = {"kp": [1.0, 1.0], "kd": [0.1, 0.1], "theta_ref": [0.0, 0.0], "feedforward": "none"}

@@ -4,11 +4,17 @@ from __future__ import annotations
 
 import pytest
 
-from flexarm_pin.config import SimulationSettings, TrajectorySettings, scenario_from_dict, stepping_from_options, with_segments
-from flexarm_pin.model import ArmModel
-from flexarm_pin.params import ArmParams, paper_arm
-from flexarm_pin.stepping import DEFAULT_DT, DEFAULT_TOL, Adaptive, Fixed
-from flexarm_pin.urdf import UrdfText, arm_to_urdf
+from flexarm_pin.config.files import (
+    SimulationSettings,
+    TrajectorySettings,
+    scenario_from_dict,
+    stepping_from_options,
+    with_segments,
+)
+from flexarm_pin.model.arm import ArmModel
+from flexarm_pin.model.params import ArmParams, paper_arm
+from flexarm_pin.model.urdf import UrdfText, arm_to_urdf
+from flexarm_pin.simulation.stepping import DEFAULT_DT, DEFAULT_TOL, Adaptive, Fixed
 
 
 @pytest.mark.parametrize(

@@ -1,4 +1,4 @@
-"""Controllers (flexarm_pin.control): tables, PD feedback of eq. 19 and sums."""
+"""Controllers (flexarm_pin.control.controllers): tables, PD feedback of eq. 19 and sums."""
 
 from __future__ import annotations
 
@@ -6,13 +6,13 @@ import numpy as np
 import pytest
 from test_feedback import ExplicitOnly
 
-from flexarm_pin.control import ControllerSum, JointPD, JointReference, TorqueTable
-from flexarm_pin.integrate import SimulationDiverged, simulate
-from flexarm_pin.model import ArmModel
-from flexarm_pin.params import ArmParams, LinkParams, PayloadParams, paper_arm
-from flexarm_pin.reference import simulate_reference
-from flexarm_pin.stepping import Adaptive, Fixed
-from flexarm_pin.torques import Disturbances
+from flexarm_pin.control.controllers import ControllerSum, JointPD, JointReference, TorqueTable
+from flexarm_pin.model.arm import ArmModel
+from flexarm_pin.model.params import ArmParams, LinkParams, PayloadParams, paper_arm
+from flexarm_pin.model.torques import Disturbances
+from flexarm_pin.simulation.integrate import SimulationDiverged, simulate
+from flexarm_pin.simulation.reference import simulate_reference
+from flexarm_pin.simulation.stepping import Adaptive, Fixed
 
 RNG = np.random.default_rng(11)
 

@@ -13,11 +13,11 @@ from scipy.integrate import solve_ivp
 from scipy.signal import find_peaks
 
 from flexarm_pin.cli import main
-from flexarm_pin.config import arm_from_dict, arm_to_toml, defaulted_keys, load_arm
-from flexarm_pin.model import ArmModel
-from flexarm_pin.modes import damping_ratios, natural_modes
-from flexarm_pin.params import ArmParams, LinkParams, PayloadParams
-from flexarm_pin.urdf import arm_to_urdf
+from flexarm_pin.config.files import arm_from_dict, arm_to_toml, defaulted_keys, load_arm
+from flexarm_pin.model.arm import ArmModel
+from flexarm_pin.model.modes import damping_ratios, natural_modes
+from flexarm_pin.model.params import ArmParams, LinkParams, PayloadParams
+from flexarm_pin.model.urdf import arm_to_urdf
 
 ZETA = 0.01
 
@@ -117,7 +117,7 @@ def test_the_damping_key_gives_the_same_urdf_as_before():
 
 
 def test_the_ratio_is_kept_when_the_rods_change_and_written_back(tmp_path):
-    from flexarm_pin.config import with_segments
+    from flexarm_pin.config.files import with_segments
 
     arm = arm_from_dict({"links": [{"segments": 20, "damping_ratio": ZETA}]})
     finer = with_segments(arm, segments=[80])
@@ -171,10 +171,10 @@ def test_identify_fits_the_damping_ratio_and_it_holds_at_another_rod_count(tmp_p
 
     from identify_rigs import rigid_flexible, write_rig
 
-    from flexarm_pin.config import with_segments
-    from flexarm_pin.identify import IdentifyProblem, fit
-    from flexarm_pin.identify_config import arm_with, load_identify
-    from flexarm_pin.sensor_model import SensorModel
+    from flexarm_pin.config.files import with_segments
+    from flexarm_pin.identify.config import arm_with, load_identify
+    from flexarm_pin.identify.fitting import IdentifyProblem, fit
+    from flexarm_pin.identify.sensor_model import SensorModel
 
     rig = rigid_flexible()
     true = replace(rig, links=(rig.links[0], replace(rig.links[1], damping_ratio=0.02)))

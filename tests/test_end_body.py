@@ -28,11 +28,11 @@ import pinocchio as pin
 import pytest
 
 from flexarm_pin.cli import main
-from flexarm_pin.config import arm_from_dict, arm_to_toml, load_arm
-from flexarm_pin.model import ArmModel
-from flexarm_pin.modes import natural_modes
-from flexarm_pin.params import ArmParams, EndBodyParams, LinkParams, PayloadParams
-from flexarm_pin.urdf import arm_to_urdf
+from flexarm_pin.config.files import arm_from_dict, arm_to_toml, load_arm
+from flexarm_pin.model.arm import ArmModel
+from flexarm_pin.model.modes import natural_modes
+from flexarm_pin.model.params import ArmParams, EndBodyParams, LinkParams, PayloadParams
+from flexarm_pin.model.urdf import arm_to_urdf
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -316,7 +316,7 @@ def test_old_arm_files_give_the_same_urdf_byte_for_byte(package_before_end_bodie
     path = tmp_path / "arm.toml"
     path.write_text(OLD_ARM_FILES[name])
     script = (
-        "import sys; from flexarm_pin.config import load_arm; from flexarm_pin.urdf import arm_to_urdf; "
+        "import sys; from flexarm_pin.config import load_arm; from flexarm_pin.urdf import arm_to_urdf; "  # the flat layout
         "sys.stdout.write(arm_to_urdf(load_arm(sys.argv[1])))"
     )
     old = subprocess.run(
@@ -486,7 +486,7 @@ def housing_rig(tmp_path_factory) -> Path:
     0.3 kg, 0.002 kg m^2."""
     from identify_rigs import STRAIN_FILTER, write_rig
 
-    from flexarm_pin.sensor_model import SensorModel
+    from flexarm_pin.identify.sensor_model import SensorModel
 
     housing = EndBodyParams(mass=0.5, inertia=0.004, offset=(0.02, 0.0))
     true = ArmParams(
@@ -509,8 +509,8 @@ def housing_rig(tmp_path_factory) -> Path:
 def test_identify_recovers_an_end_body_mass_and_inertia_from_a_synthetic_record(housing_rig):
     """Mass within 2 %, inertia within 5 % of the truth (measured: 0.13 % and 0.27 %; standard errors
     0.27 % and 2.4 %)."""
-    from flexarm_pin.identify import IdentifyProblem, fit
-    from flexarm_pin.identify_config import load_identify
+    from flexarm_pin.identify.config import load_identify
+    from flexarm_pin.identify.fitting import IdentifyProblem, fit
 
     spec = load_identify(housing_rig)
     keys = ["arm.links[1].end_body.mass", "arm.links[1].end_body.inertia"]
@@ -537,7 +537,7 @@ def test_identify_recovers_an_end_body_mass_and_inertia_from_a_synthetic_record(
     ],
 )
 def test_bad_end_body_parameters_name_the_key(housing_rig, tmp_path, key, message):
-    from flexarm_pin.identify_config import load_identify
+    from flexarm_pin.identify.config import load_identify
 
     config = housing_rig.parent / f"bad_{abs(hash(key))}.toml"
     config.write_text(housing_rig.read_text().replace('key = "arm.links[1].end_body.mass"', f'key = "{key}"'))

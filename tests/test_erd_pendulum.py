@@ -25,11 +25,11 @@ import pinocchio as pin
 import pytest
 from scipy.integrate import cumulative_trapezoid
 
-from flexarm_pin.dynamics import forward_dynamics
-from flexarm_pin.integrate import simulate
-from flexarm_pin.model import ArmModel
-from flexarm_pin.stepping import Adaptive, Fixed
-from flexarm_pin.torques import Disturbances
+from flexarm_pin.model.arm import ArmModel
+from flexarm_pin.model.dynamics import forward_dynamics
+from flexarm_pin.model.torques import Disturbances
+from flexarm_pin.simulation.integrate import simulate
+from flexarm_pin.simulation.stepping import Adaptive, Fixed
 
 Q0 = np.array([1.2, -0.6])  # rad, released from rest
 DURATION = 2.0  # s

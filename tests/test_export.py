@@ -7,10 +7,10 @@ import pytest
 from scipy.io import loadmat
 
 from flexarm_pin.cli import main
-from flexarm_pin.control import TorqueTable
-from flexarm_pin.export import csv_columns, read_arrays
-from flexarm_pin.model import ArmModel
-from flexarm_pin.params import paper_arm
+from flexarm_pin.control.controllers import TorqueTable
+from flexarm_pin.model.arm import ArmModel
+from flexarm_pin.model.params import paper_arm
+from flexarm_pin.report.export import csv_columns, read_arrays
 
 
 @pytest.fixture(scope="module")

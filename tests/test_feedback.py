@@ -13,12 +13,19 @@ from contextlib import contextmanager
 import numpy as np
 import pytest
 
-from flexarm_pin.control import ControllerSum, FiniteDifferenceGains, JointPD, JointReference, TorqueTable, with_feedback_gains
-from flexarm_pin.integrate import SimulationStalled, simulate
-from flexarm_pin.model import ArmModel
-from flexarm_pin.params import paper_arm
-from flexarm_pin.torques import Disturbances
-from flexarm_pin.trajectories import joint_desired, linear_path
+from flexarm_pin.control.controllers import (
+    ControllerSum,
+    FiniteDifferenceGains,
+    JointPD,
+    JointReference,
+    TorqueTable,
+    with_feedback_gains,
+)
+from flexarm_pin.control.trajectories import joint_desired, linear_path
+from flexarm_pin.model.arm import ArmModel
+from flexarm_pin.model.params import paper_arm
+from flexarm_pin.model.torques import Disturbances
+from flexarm_pin.simulation.integrate import SimulationStalled, simulate
 
 KP, KD = (25.0, 22.0), (4.2, 2.2)  # the paper's plain-PD baseline
 
@@ -125,7 +132,7 @@ def test_a_run_that_stops_advancing_stops_with_a_diagnosis(arm, monkeypatch):
     """A controller so slow that the run advances less than one largest step per window of wall time."""
     import time
 
-    from flexarm_pin import integrate
+    from flexarm_pin.simulation import integrate
 
     monkeypatch.setattr(integrate, "STALL_WALL_S", 0.3)
 
@@ -164,8 +171,8 @@ def test_benchmark_runs_on_a_small_arm():
 def test_a_large_largest_step_makes_no_ordinary_run_a_stall(arm):
     """The stall limits are absolute (at most STALL_MEAN_STEP, MIN_STEP): with max_dt = the duration, a
     tight tolerance's 2784 steps of about 0.5 ms are no stall, as they were when the limit was 1e-3 of max_dt."""
-    from flexarm_pin import integrate
-    from flexarm_pin.stepping import Adaptive
+    from flexarm_pin.simulation import integrate
+    from flexarm_pin.simulation.stepping import Adaptive
     from flexarm_pin.validation import paper_linear_torques
 
     table, _ = paper_linear_torques(arm)
@@ -180,7 +187,7 @@ def test_a_large_largest_step_makes_no_ordinary_run_a_stall(arm):
 
 
 def test_the_smallest_step_is_absolute():
-    from flexarm_pin.integrate import _StallWatch
+    from flexarm_pin.simulation.integrate import _StallWatch
 
     for dt in (1.0, 1e-3, 1e-6):
         watch = _StallWatch(dt)
@@ -207,8 +214,8 @@ def test_the_smallest_step_is_absolute():
     ],
 )
 def test_a_stall_names_the_likeliest_cause_from_the_state(arm, make, state, cause):
-    from flexarm_pin.control import with_feedback_gains
-    from flexarm_pin.integrate import stall_cause
+    from flexarm_pin.control.controllers import with_feedback_gains
+    from flexarm_pin.simulation.integrate import stall_cause
 
     y = np.zeros(2 * arm.nv + arm.n_motors)
     if state == "runaway":

@@ -9,14 +9,14 @@ import pinocchio as pin
 import pytest
 from analytical import compound_pendulum
 
-from flexarm_pin.config import arm_from_dict
-from flexarm_pin.integrate import simulate
-from flexarm_pin.model import ArmModel
-from flexarm_pin.modes import natural_modes
-from flexarm_pin.params import ArmParams, LinkParams, PayloadParams
-from flexarm_pin.rigid import RigidArm
-from flexarm_pin.statics import static_equilibrium
-from flexarm_pin.torques import Disturbances
+from flexarm_pin.config.files import arm_from_dict
+from flexarm_pin.control.rigid import RigidArm
+from flexarm_pin.model.arm import ArmModel
+from flexarm_pin.model.modes import natural_modes
+from flexarm_pin.model.params import ArmParams, LinkParams, PayloadParams
+from flexarm_pin.model.statics import static_equilibrium
+from flexarm_pin.model.torques import Disturbances
+from flexarm_pin.simulation.integrate import simulate
 from flexarm_pin.validation import energy_balance
 
 G = (0.0, -9.81)  # m/s^2

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 import flexarm_pin as fa
-from flexarm_pin.linearize import LinearModel
+from flexarm_pin.design.linear import LinearModel
 
 HANGING = -1.5707963  # rad: the motor angle of a link hanging down under gravity = [0, -9.81]
 OFFSET = 0.3  # rad: the start's motor angle error

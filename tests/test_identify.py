@@ -14,14 +14,14 @@ import pytest
 from identify_rigs import STRAIN_FILTER, moves, off, rigid_flexible, two_flexible, write_rig
 
 from flexarm_pin.cli import main
-from flexarm_pin.config import load_arm
-from flexarm_pin.identify import IdentifyProblem, fit
-from flexarm_pin.identify_config import load_identify
-from flexarm_pin.identify_prefit import modal_prefit
-from flexarm_pin.identify_statistics import MAX_RELATIVE_SE, noise_level, statistics
-from flexarm_pin.model import ArmModel
-from flexarm_pin.modes import natural_modes
-from flexarm_pin.sensor_model import SensorModel
+from flexarm_pin.config.files import load_arm
+from flexarm_pin.identify.config import load_identify
+from flexarm_pin.identify.fitting import IdentifyProblem, fit
+from flexarm_pin.identify.prefit import modal_prefit
+from flexarm_pin.identify.sensor_model import SensorModel
+from flexarm_pin.identify.statistics import MAX_RELATIVE_SE, noise_level, statistics
+from flexarm_pin.model.arm import ArmModel
+from flexarm_pin.model.modes import natural_modes
 
 SENSORS = {"root_moment_2": STRAIN_FILTER, "tip_acceleration_y": SensorModel()}
 PARAMETERS = {"arm.links[2].EI": (0.5, 50.0), "arm.links.damping": (0.01, 1.0), "arm.payload.mass": (0.01, 1.0)}
@@ -339,8 +339,8 @@ def test_a_torque_driven_record_is_fitted_with_its_torques_applied(tmp_path):
 
 
 def test_an_interrupted_fit_keeps_its_checkpoint_writes_nothing_else_and_resumes(rig, tmp_path, monkeypatch):
-    import flexarm_pin.identify as identify
-    from flexarm_pin.identify_outputs import CHECKPOINT, identify_to_dir
+    import flexarm_pin.identify.fitting as identify
+    from flexarm_pin.identify.outputs import CHECKPOINT, identify_to_dir
 
     folder, _ = rig
     spec = replace(load_identify(folder / "identify.toml"), workers=0)
@@ -367,7 +367,7 @@ def test_an_interrupted_fit_keeps_its_checkpoint_writes_nothing_else_and_resumes
 def test_the_discretization_check_predicts_how_far_the_fixed_steps_move_the_fit(tmp_path):
     """Its first-order shift of each parameter at 1 ms steps against the actual difference between
     the fits at 1 ms and at 0.25 ms steps of the same record, in standard errors."""
-    from flexarm_pin.identify import discretization_check
+    from flexarm_pin.identify.fitting import discretization_check
 
     true = rigid_flexible(segments=3)
     kw = {
@@ -390,7 +390,7 @@ def test_the_discretization_check_predicts_how_far_the_fixed_steps_move_the_fit(
 
 
 def test_the_parallel_jacobian_is_the_serial_one_and_matches_central_differences(tmp_path):
-    from flexarm_pin.optimize import Evaluator
+    from flexarm_pin.preshape.optimize import Evaluator
 
     true = rigid_flexible(segments=3)
     config, _ = write_rig(

@@ -7,13 +7,13 @@ import math
 import numpy as np
 import pytest
 
-from flexarm_pin.config import arm_from_dict, arm_to_toml
-from flexarm_pin.export import csv_columns, read_arrays
-from flexarm_pin.instruments import instrument_signals
-from flexarm_pin.model import ArmModel
-from flexarm_pin.params import ArmParams, LinkParams, PayloadParams
-from flexarm_pin.results import SAVE_MODES, RunResult
-from flexarm_pin.statics import static_equilibrium
+from flexarm_pin.config.files import arm_from_dict, arm_to_toml
+from flexarm_pin.model.arm import ArmModel
+from flexarm_pin.model.instruments import instrument_signals
+from flexarm_pin.model.params import ArmParams, LinkParams, PayloadParams
+from flexarm_pin.model.statics import static_equilibrium
+from flexarm_pin.report.export import csv_columns, read_arrays
+from flexarm_pin.simulation.results import SAVE_MODES, RunResult
 
 G = 9.81
 
@@ -56,7 +56,7 @@ def test_tip_accelerometer_at_rest_reads_plus_g_upward(hanging):
 
 def test_hanging_arm_simulated_at_rest_reads_plus_g():
     """The same through a run: a straight hanging arm left alone stays put and its tip reads -g."""
-    from flexarm_pin.integrate import simulate
+    from flexarm_pin.simulation.integrate import simulate
 
     arm = _arm([{"segments": 4}], {"acc": {"kind": "accelerometer", "link": 1, "at": "tip"}})
     q0 = np.zeros(arm.nv)
@@ -212,8 +212,8 @@ def test_accelerometer_on_a_prescribed_rigid_rotation_through_a_run():
     """The motor angle prescribed theta(t) (``prescribed.PrescribedMotion``) on a rigid link under
     gravity: the run's readings are the closed form of the kinematic check above, also when the
     signals are added after the run (``simulate(signals=False)``, then ``with_signals``)."""
-    from flexarm_pin.integrate import simulate
-    from flexarm_pin.prescribed import PrescribedMotion
+    from flexarm_pin.simulation.integrate import simulate
+    from flexarm_pin.simulation.prescribed import PrescribedMotion
 
     r, d = 0.31, -0.015
     arm = _arm([{"rigid": True, "length": 0.5}], {"acc": {"kind": "accelerometer", "link": 1, "position": r, "offset": d}})

@@ -5,15 +5,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from flexarm_pin.control import TorqueTable
-from flexarm_pin.dynamics import elastic_energy, forward_dynamics, kinetic_energy
-from flexarm_pin.integrate import ImexBdf, SimulationDiverged, default_order, simulate
-from flexarm_pin.model import ArmModel
-from flexarm_pin.modes import natural_modes
-from flexarm_pin.params import ArmParams, LinkParams, PayloadParams, paper_arm
-from flexarm_pin.reference import simulate_reference
-from flexarm_pin.stepping import Adaptive, Fixed
-from flexarm_pin.torques import CoggingParams, Disturbances, FrictionParams
+from flexarm_pin.control.controllers import TorqueTable
+from flexarm_pin.model.arm import ArmModel
+from flexarm_pin.model.dynamics import elastic_energy, forward_dynamics, kinetic_energy
+from flexarm_pin.model.modes import natural_modes
+from flexarm_pin.model.params import ArmParams, LinkParams, PayloadParams, paper_arm
+from flexarm_pin.model.torques import CoggingParams, Disturbances, FrictionParams
+from flexarm_pin.simulation.integrate import ImexBdf, SimulationDiverged, default_order, simulate
+from flexarm_pin.simulation.reference import simulate_reference
+from flexarm_pin.simulation.stepping import Adaptive, Fixed
 
 
 def smooth_torque(t, q=None, v=None):
@@ -308,7 +308,7 @@ def test_stick_slip_at_random_low_torques_within_the_tolerance_bound(seed):
 
 def test_a_run_without_its_lab_signals_gets_the_same_ones_later():
     """simulate(signals=False) leaves deflection and tip acceleration out; with_signals adds exactly those of a full run."""
-    from flexarm_pin.stepping import Fixed
+    from flexarm_pin.simulation.stepping import Fixed
 
     arm = ArmModel.from_params(paper_arm(segments=4))
     t = np.linspace(0.0, 0.3, 31)

@@ -24,11 +24,11 @@ import pinocchio as pin
 import pytest
 from analytical import absolute_from_relative, cumsum_jacobian, lumped_chain, relative_from_absolute
 
-from flexarm_pin.dynamics import forward_dynamics, kinetic_energy
-from flexarm_pin.model import ArmModel
-from flexarm_pin.params import ArmParams, PayloadParams
-from flexarm_pin.torques import Disturbances
-from flexarm_pin.urdf import arm_to_urdf
+from flexarm_pin.model.arm import ArmModel
+from flexarm_pin.model.dynamics import forward_dynamics, kinetic_energy
+from flexarm_pin.model.params import ArmParams, PayloadParams
+from flexarm_pin.model.torques import Disturbances
+from flexarm_pin.model.urdf import arm_to_urdf
 
 RTOL = 1e-9
 N_STATES = 5
@@ -278,7 +278,7 @@ def _arm_toml(arm: ArmParams) -> str:
 
 
 @pytest.mark.skipif(
-    importlib.util.find_spec("flexarm_pin.commands.generate") is None, reason="flexarm generate not registered yet"
+    importlib.util.find_spec("flexarm_pin.cli.commands.generate") is None, reason="flexarm generate not registered yet"
 )
 def test_flexarm_generate_cli_file_read_by_pinocchio_alone(three_link_arm, tmp_path):
     toml = tmp_path / "arm.toml"

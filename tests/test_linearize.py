@@ -1,4 +1,4 @@
-"""Linear models (flexarm_pin.linearize, ``flexarm linearize``): A, B, C against central
+"""Linear models (flexarm_pin.design.linear, ``flexarm linearize``): A, B, C against central
 finite differences of the nonlinear right-hand side and outputs, the undamped spectrum
 against the natural modes, the small-step response against the nonlinear simulation,
 equilibrium checks, files and the optional python-control conversion."""
@@ -17,14 +17,14 @@ import scipy.linalg
 import scipy.signal
 
 from flexarm_pin.cli import main
-from flexarm_pin.config import load_arm
-from flexarm_pin.dynamics import forward_dynamics, friction_state_rate
-from flexarm_pin.linearize import OUTPUTS, LinearModel, linearize, motor_configuration, output_map, with_motor_pd
-from flexarm_pin.model import ArmModel
-from flexarm_pin.modes import moving_dofs, natural_modes
-from flexarm_pin.params import ArmParams, LinkParams, PayloadParams
-from flexarm_pin.reference import simulate_reference
-from flexarm_pin.torques import Disturbances
+from flexarm_pin.config.files import load_arm
+from flexarm_pin.design.linear import OUTPUTS, LinearModel, linearize, motor_configuration, output_map, with_motor_pd
+from flexarm_pin.model.arm import ArmModel
+from flexarm_pin.model.dynamics import forward_dynamics, friction_state_rate
+from flexarm_pin.model.modes import moving_dofs, natural_modes
+from flexarm_pin.model.params import ArmParams, LinkParams, PayloadParams
+from flexarm_pin.model.torques import Disturbances
+from flexarm_pin.simulation.reference import simulate_reference
 
 H = 1e-6  # rad, rad/s, N m: central-difference step
 
@@ -153,7 +153,7 @@ def test_cogging_holds_the_motors_at_an_angle(small_arm):
     dist = Disturbances(cogging=Disturbances.paper().cogging)
     theta = np.array([0.3, 0.1])
     lin = linearize(small_arm, q=motor_configuration(small_arm, theta), disturbances=dist)
-    from flexarm_pin.torques import cogging_torque
+    from flexarm_pin.model.torques import cogging_torque
 
     assert lin.u0 == pytest.approx(-cogging_torque(dist.cogging, theta), rel=1e-12)
 

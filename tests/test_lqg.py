@@ -1,4 +1,4 @@
-"""Sampled LQG with strain feedback (flexarm_pin.lqg, flexarm_pin.lqg_study): gains against
+"""Sampled LQG with strain feedback (flexarm_pin.design.lqg, flexarm_pin.studies.lqg_study): gains against
 python-control's dlqr and dlqe, the separation principle, the sample-and-hold semantics of
 the controller, and closed loops on the nonlinear arm with friction and cogging."""
 
@@ -10,14 +10,14 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from flexarm_pin.config import with_segments
-from flexarm_pin.linearize import linearize, motor_configuration
-from flexarm_pin.lqg import MEASURED, LQGController, LQGDesignError, design_lqg, reference_states, unseen_modes
-from flexarm_pin.lqg_study import compare_on_line
-from flexarm_pin.model import ArmModel
-from flexarm_pin.params import ArmParams, LinkParams
-from flexarm_pin.reduce import modal_truncation
-from flexarm_pin.torques import Disturbances
+from flexarm_pin.config.files import with_segments
+from flexarm_pin.design.linear import linearize, motor_configuration
+from flexarm_pin.design.lqg import MEASURED, LQGController, LQGDesignError, design_lqg, reference_states, unseen_modes
+from flexarm_pin.design.reduce import modal_truncation
+from flexarm_pin.model.arm import ArmModel
+from flexarm_pin.model.params import ArmParams, LinkParams
+from flexarm_pin.model.torques import Disturbances
+from flexarm_pin.studies.lqg_study import compare_on_line
 
 NOISE = [1e-4, 1e-4, 1e-3, 1e-3]
 

@@ -1,4 +1,4 @@
-"""Natural modes (flexarm_pin.modes) and ``flexarm modes``: the eigenproblem against a
+"""Natural modes (flexarm_pin.model.modes) and ``flexarm modes``: the eigenproblem against a
 hand-derived one, Rayleigh's interlacing of locked and free motors, and the clamped-free
 frequencies of one paper link against Euler-Bernoulli (both discretizations, n = 5 .. 200)."""
 
@@ -14,12 +14,12 @@ import pinocchio as pin
 import pytest
 from analytical import cumsum_jacobian, lumped_chain
 
-from flexarm_pin.beam_theory import cantilever_modes
 from flexarm_pin.cli import main
-from flexarm_pin.model import ArmModel
-from flexarm_pin.modes import damping_ratios, mode_deflections, moving_dofs, natural_modes
-from flexarm_pin.params import ArmParams, LinkParams, PayloadParams
+from flexarm_pin.model.arm import ArmModel
+from flexarm_pin.model.modes import damping_ratios, mode_deflections, moving_dofs, natural_modes
+from flexarm_pin.model.params import ArmParams, LinkParams, PayloadParams
 from flexarm_pin.validation import PAPER_PAYLOAD, cantilever_convergence, single_link
+from flexarm_pin.validation.beam_theory import cantilever_modes
 
 PAPER_LINK = LinkParams()
 

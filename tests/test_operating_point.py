@@ -25,8 +25,8 @@ import pytest
 from analytical import hanging_beam_frequencies
 
 from flexarm_pin.cli import main
-from flexarm_pin.config import load_arm
-from flexarm_pin.model import ArmModel
+from flexarm_pin.config.files import load_arm
+from flexarm_pin.model.arm import ArmModel
 
 LENGTH, EI, MASS = 0.6, 1.4, 0.097  # m, N m^2, kg
 BLOCK_MASS, BLOCK_INERTIA, BLOCK_OFFSET = 0.05, 3.3e-6, 0.01  # kg, kg m^2 (a 2 cm cube), m across the link

@@ -1,4 +1,4 @@
-"""Optimal pre-shaping (flexarm_pin.optimize, paper eqs. 16-17) on a small arm and a short task."""
+"""Optimal pre-shaping (flexarm_pin.preshape.optimize, paper eqs. 16-17) on a small arm and a short task."""
 
 from __future__ import annotations
 
@@ -9,12 +9,12 @@ import numpy as np
 import pytest
 from scipy.integrate import trapezoid
 
-from flexarm_pin.model import ArmModel
-from flexarm_pin.optimize import IterationLog, ShapingProblem, ShapingResult, optimize_shaping
-from flexarm_pin.params import paper_arm
-from flexarm_pin.shaping import make_basis
-from flexarm_pin.stepping import Fixed
-from flexarm_pin.trajectories import linear_path
+from flexarm_pin.control.trajectories import linear_path
+from flexarm_pin.model.arm import ArmModel
+from flexarm_pin.model.params import paper_arm
+from flexarm_pin.preshape.optimize import IterationLog, ShapingProblem, ShapingResult, optimize_shaping
+from flexarm_pin.preshape.shaping import make_basis
+from flexarm_pin.simulation.stepping import Fixed
 
 PATH = linear_path(0.5, 0.5, t_f=0.6, extension=0.2)
 FAST = Fixed(4e-3, order=2)  # fixed steps: 10x faster than adaptive on this small arm
@@ -50,7 +50,7 @@ def test_problem_grid_torques_and_rigid_start(arm, problem):
 
 
 def test_parallel_fd_jacobian_matches_a_direct_difference(arm, problem):
-    from flexarm_pin.optimize import Evaluator
+    from flexarm_pin.preshape.optimize import Evaluator
 
     x = np.array([0.5, -0.2, 0.1, 0.05, 0.3, -0.1])
     serial = Evaluator(problem, 0, workspace=problem.workspace(arm))
@@ -147,7 +147,7 @@ def test_gauss_newton_recovers_known_coefficients_with_its_own_jacobians(arm, pr
 
 def test_on_a_hard_case_the_result_is_never_worse_than_its_start_and_says_if_it_converged(arm, monkeypatch):
     """The line in t_f = 0.4 s (the rigid torques alone leave J = 13.7) from zero and from a random start."""
-    import flexarm_pin.optimize as optimize
+    import flexarm_pin.preshape.optimize as optimize
 
     path = linear_path(0.5, 0.5, t_f=0.4, extension=0.4)
     hard = ShapingProblem.from_path(arm, path, make_basis("legendre", degree=4, t_f=0.4), output_dt=4e-3)
@@ -200,7 +200,7 @@ def test_constrained_step_matches_scipy_slsqp():
     """The least-distance step (NNLS) against SLSQP on the same small quadratic program."""
     from scipy.optimize import minimize
 
-    from flexarm_pin.gauss_newton import _lm_step
+    from flexarm_pin.preshape.gauss_newton import _lm_step
 
     rng = np.random.default_rng(5)
     jac, r = rng.normal(size=(30, 4)), rng.normal(size=30)

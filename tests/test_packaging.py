@@ -34,7 +34,7 @@ def test_wheel_ships_templates_and_generates_outside_the_checkout(tmp_path):
         capture_output=True,
     )
     code = (
-        "import flexarm_pin, flexarm_pin.urdf as u, flexarm_pin.params as p; "
+        "import flexarm_pin, flexarm_pin.model.urdf as u, flexarm_pin.model.params as p; "
         f"assert flexarm_pin.__file__.startswith({str(target)!r}), flexarm_pin.__file__; "
         "import flexarm_pin.cli as c; c.build_parser(); "
         "print(len(u.arm_to_urdf(p.paper_arm(segments=3))))"
@@ -47,7 +47,7 @@ def test_wheel_ships_templates_and_generates_outside_the_checkout(tmp_path):
 def test_installed_templates_are_found():
     from importlib import resources
 
-    from flexarm_pin.urdf import template_dir
+    from flexarm_pin.model.urdf import template_dir
 
     files = {p.name for p in template_dir().iterdir() if p.name.endswith(".xml")}
     assert files == {p.name for p in (ROOT / "urdf_templates").glob("*.xml")}

@@ -1,4 +1,4 @@
-"""The paper pipeline (flexarm_pin.paper, ``flexarm paper``, scripts/paper_*.py) on a small, fast case.
+"""The paper pipeline (flexarm_pin.studies.paper, ``flexarm paper``, scripts/paper_*.py) on a small, fast case.
 
 The central check: every number of summary.json is recomputed here from the saved runs.
 """
@@ -15,16 +15,16 @@ import numpy as np
 import pytest
 from scipy.integrate import trapezoid
 
-from flexarm_pin import paper
 from flexarm_pin.cli import main
-from flexarm_pin.model import ArmModel
-from flexarm_pin.paper import CHECKPOINT, RUN_FILES, case_path, run_case
-from flexarm_pin.params import ArmParams, paper_arm
-from flexarm_pin.results import RunResult
-from flexarm_pin.rigid import rigid_torques
-from flexarm_pin.shaping import welch_window
-from flexarm_pin.stepping import Fixed
-from flexarm_pin.trajectories import joint_desired
+from flexarm_pin.control.rigid import rigid_torques
+from flexarm_pin.control.trajectories import joint_desired
+from flexarm_pin.model.arm import ArmModel
+from flexarm_pin.model.params import ArmParams, paper_arm
+from flexarm_pin.preshape.shaping import welch_window
+from flexarm_pin.simulation.results import RunResult
+from flexarm_pin.simulation.stepping import Fixed
+from flexarm_pin.studies import paper
+from flexarm_pin.studies.paper import CHECKPOINT, RUN_FILES, case_path, run_case
 
 ROOT = Path(__file__).resolve().parents[1]
 ARM = paper_arm(segments=6)
@@ -310,7 +310,7 @@ def test_a_case_runs_on_one_blas_thread_and_restores_the_callers_setting(monkeyp
 def test_without_disturbances_pre_shaped_pd_is_the_open_loop_that_j_was_minimized_on(case_dir):
     """J (eq. 16) is evaluated on the open loop without disturbances: eq. 19's PD then has nothing to correct,
     and all the closed loop adds to the tip error comes from the friction and cogging it faces."""
-    from flexarm_pin.torques import Disturbances
+    from flexarm_pin.model.torques import Disturbances
 
     calm = run_case("linear", **CASE, disturbances=Disturbances())
     _, rough = case_dir  # run_case("linear", **CASE), the paper's disturbances on (its files change no number)

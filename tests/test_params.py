@@ -1,4 +1,4 @@
-"""Parameter validation (flexarm_pin.params) and the arm TOML reader (flexarm_pin.config).
+"""Parameter validation (flexarm_pin.model.params) and the arm TOML reader (flexarm_pin.config.files).
 
 Every invalid value is a ValueError whose message names the field; a bad arm file
 (unknown key, wrong type, malformed TOML, missing file) names the problem; through
@@ -13,8 +13,8 @@ import math
 
 import pytest
 
-from flexarm_pin.config import arm_from_dict, load_arm
-from flexarm_pin.params import ArmParams, LinkParams, PayloadParams
+from flexarm_pin.config.files import arm_from_dict, load_arm
+from flexarm_pin.model.params import ArmParams, LinkParams, PayloadParams
 
 NAN, INF = float("nan"), float("inf")
 
@@ -206,7 +206,7 @@ def test_arm_from_dict_where_prefix():
 
 
 @pytest.mark.skipif(
-    importlib.util.find_spec("flexarm_pin.commands.generate") is None, reason="flexarm generate not registered yet"
+    importlib.util.find_spec("flexarm_pin.cli.commands.generate") is None, reason="flexarm generate not registered yet"
 )
 @pytest.mark.parametrize(
     "text, pattern",

@@ -1,4 +1,4 @@
-"""Prescribed motor motion (flexarm_pin.prescribed, integrate): the driven joint is on its motion
+"""Prescribed motor motion (flexarm_pin.simulation.prescribed, integrate): the driven joint is on its motion
 to integrator precision whatever the step, its drive torque is Pinocchio's RNEA of the realized
 motion, a rigid link driven along theta(t) is exactly on the rigid kinematics with the closed-form
 torque, the fast path agrees with Radau, and the energy gained is the drive's work."""
@@ -9,13 +9,13 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from flexarm_pin.integrate import simulate
-from flexarm_pin.model import ArmModel
-from flexarm_pin.params import ArmParams, LinkParams, PayloadParams
-from flexarm_pin.prescribed import AngleTable, PrescribedMotion
-from flexarm_pin.reference import simulate_reference
-from flexarm_pin.stepping import Adaptive, Fixed
-from flexarm_pin.torques import Disturbances
+from flexarm_pin.model.arm import ArmModel
+from flexarm_pin.model.params import ArmParams, LinkParams, PayloadParams
+from flexarm_pin.model.torques import Disturbances
+from flexarm_pin.simulation.integrate import simulate
+from flexarm_pin.simulation.prescribed import AngleTable, PrescribedMotion
+from flexarm_pin.simulation.reference import simulate_reference
+from flexarm_pin.simulation.stepping import Adaptive, Fixed
 from flexarm_pin.validation import energy_balance
 
 G = (0.0, -9.81)
@@ -152,7 +152,7 @@ def test_a_motion_for_a_missing_motor_or_of_the_wrong_size_is_refused():
 
 
 def _angle_scenario(tmp_path, after_end: str | None):
-    from flexarm_pin.config import load_scenario
+    from flexarm_pin.config.files import load_scenario
 
     (tmp_path / "angles.csv").write_text("t,theta_1\n0,0\n0.05,0.02\n0.1,0.03\n")
     extra = "" if after_end is None else f'after_end = "{after_end}"\n'
@@ -166,7 +166,7 @@ def _angle_scenario(tmp_path, after_end: str | None):
 def test_an_angle_table_ending_before_the_run_holds_its_last_angle_only_when_told(tmp_path):
     """after_end = "hold": the motor stays at its last angle, at rest; without it, or with
     "zero" (no motion a drive can make), a table ending early is an error naming both times."""
-    from flexarm_pin.scenario import run_scenario
+    from flexarm_pin.config.scenario import run_scenario
 
     for after_end in (None, "zero"):
         with pytest.raises(ValueError, match=r"covers t = 0 \.\. 0\.1 s, the run needs 0 \.\. 0\.2 s"):

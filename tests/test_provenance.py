@@ -11,14 +11,14 @@ import pinocchio
 import scipy
 
 import flexarm_pin
-from flexarm_pin import provenance
 from flexarm_pin.cli import main
-from flexarm_pin.integrate import resolved_stepping
-from flexarm_pin.model import ArmModel
-from flexarm_pin.params import paper_arm
-from flexarm_pin.reference import simulate_reference
-from flexarm_pin.results import RunResult
-from flexarm_pin.stepping import DEFAULT_DT, DEFAULT_TOL, Adaptive, Fixed
+from flexarm_pin.core import provenance
+from flexarm_pin.model.arm import ArmModel
+from flexarm_pin.model.params import paper_arm
+from flexarm_pin.simulation.integrate import resolved_stepping
+from flexarm_pin.simulation.reference import simulate_reference
+from flexarm_pin.simulation.results import RunResult
+from flexarm_pin.simulation.stepping import DEFAULT_DT, DEFAULT_TOL, Adaptive, Fixed
 
 
 def test_run_file_records_what_made_it(tmp_path):

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from flexarm_pin.cli import main
-from flexarm_pin.records import RecordError, load_record, window_slice
+from flexarm_pin.identify.records import RecordError, load_record, window_slice
 
 F = 3.0  # Hz, the test sine
 

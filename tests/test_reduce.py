@@ -1,4 +1,4 @@
-"""Reduced models (flexarm_pin.reduce): modal truncation keeps exactly the modes asked for and
+"""Reduced models (flexarm_pin.design.reduce): modal truncation keeps exactly the modes asked for and
 converges to the full model's frequency response; balanced truncation through python-control
 when slycot is present, and a clear error naming the extra when it is not."""
 
@@ -9,11 +9,11 @@ import sys
 import numpy as np
 import pytest
 
-from flexarm_pin.linearize import linearize
-from flexarm_pin.model import ArmModel
-from flexarm_pin.modes import damping_ratios, natural_modes
-from flexarm_pin.params import ArmParams, LinkParams
-from flexarm_pin.reduce import balanced_truncation, frequency_response_error, modal_truncation
+from flexarm_pin.design.linear import linearize
+from flexarm_pin.design.reduce import balanced_truncation, frequency_response_error, modal_truncation
+from flexarm_pin.model.arm import ArmModel
+from flexarm_pin.model.modes import damping_ratios, natural_modes
+from flexarm_pin.model.params import ArmParams, LinkParams
 
 OUTPUTS = ("motor_angles", "root_moments", "tip_position")
 
@@ -80,8 +80,8 @@ def test_without_python_control_the_design_tools_work(arm, monkeypatch):
     """Only to_control and balanced truncation need python-control: the rest is numpy and scipy."""
     monkeypatch.setitem(sys.modules, "control", None)
     monkeypatch.setitem(sys.modules, "slycot", None)
-    from flexarm_pin.lqg import MEASURED, design_lqg
-    from flexarm_pin.shapers import zvd
+    from flexarm_pin.design.lqg import MEASURED, design_lqg
+    from flexarm_pin.design.shapers import zvd
 
     lin = linearize(arm, outputs=(*MEASURED, "tip_position"))
     reduced = modal_truncation(lin, flexible_modes=4)

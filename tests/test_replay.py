@@ -1,4 +1,4 @@
-"""Tests of flexarm_pin.replay and ``flexarm view``.
+"""Tests of flexarm_pin.report.replay and ``flexarm view``.
 
 The scene is checked as the browser receives it: the meshcat commands that the
 exported page replays, decoded from its HTML.  The run is synthetic (a swing
@@ -15,11 +15,11 @@ import pinocchio as pin
 import pytest
 import umsgpack
 
-from flexarm_pin import replay
 from flexarm_pin.cli import main
-from flexarm_pin.model import ArmModel
-from flexarm_pin.params import ArmParams, LinkParams
-from flexarm_pin.results import RunResult
+from flexarm_pin.model.arm import ArmModel
+from flexarm_pin.model.params import ArmParams, LinkParams
+from flexarm_pin.report import replay
+from flexarm_pin.simulation.results import RunResult
 
 SPEED = 0.5
 STROBE = 4

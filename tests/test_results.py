@@ -8,14 +8,14 @@ import numpy as np
 import pytest
 
 from flexarm_pin.cli import main
-from flexarm_pin.export import csv_columns, read_arrays
-from flexarm_pin.integrate import simulate
-from flexarm_pin.model import ArmModel
-from flexarm_pin.params import paper_arm
+from flexarm_pin.control.trajectories import linear_path
+from flexarm_pin.model.arm import ArmModel
+from flexarm_pin.model.params import paper_arm
+from flexarm_pin.model.torques import Disturbances
+from flexarm_pin.report.export import csv_columns, read_arrays
 from flexarm_pin.report.run_figures import link_deflections
-from flexarm_pin.results import SAVE_MODES, RunResult
-from flexarm_pin.torques import Disturbances
-from flexarm_pin.trajectories import linear_path
+from flexarm_pin.simulation.integrate import simulate
+from flexarm_pin.simulation.results import SAVE_MODES, RunResult
 
 EVERY_MODE = {"t", "tau", "ends", "ends_desired", "drive_torque", "root_moment", "deflection", "tip_acceleration", "urdf", "meta"}
 KEYS = {"all": EVERY_MODE | {"q", "v", "z"}, "ends": EVERY_MODE | {"theta", "dtheta", "z"}, "signals": EVERY_MODE}

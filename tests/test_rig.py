@@ -11,14 +11,14 @@ import pytest
 from analytical import heavy_elastica
 
 from flexarm_pin.cli import main
-from flexarm_pin.config import load_scenario
-from flexarm_pin.integrate import simulate
-from flexarm_pin.model import ArmModel
-from flexarm_pin.params import ArmParams, LinkParams, PayloadParams
-from flexarm_pin.run_inputs import initial_state
-from flexarm_pin.scenario import run_scenario
-from flexarm_pin.sensors import kinematic_signals, root_moment
-from flexarm_pin.statics import static_equilibrium
+from flexarm_pin.config.files import load_scenario
+from flexarm_pin.config.run_inputs import initial_state
+from flexarm_pin.config.scenario import run_scenario
+from flexarm_pin.model.arm import ArmModel
+from flexarm_pin.model.params import ArmParams, LinkParams, PayloadParams
+from flexarm_pin.model.sensors import kinematic_signals, root_moment
+from flexarm_pin.model.statics import static_equilibrium
+from flexarm_pin.simulation.integrate import simulate
 
 L, MASS, EI, TIP_MASS, GRAVITY = 0.5, 0.3925, 0.5, 0.05, 9.81
 

@@ -1,4 +1,4 @@
-"""Rigid reference torques (flexarm_pin.rigid) against the hand-derived 2R dynamics of tests/analytical.py."""
+"""Rigid reference torques (flexarm_pin.control.rigid) against the hand-derived 2R dynamics of tests/analytical.py."""
 
 from __future__ import annotations
 
@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 from analytical import rigid_2r
 
-from flexarm_pin.model import ArmModel
-from flexarm_pin.params import ArmParams, LinkParams, PayloadParams
-from flexarm_pin.rigid import RigidArm, rigid_torques
-from flexarm_pin.trajectories import joint_desired, linear_path
+from flexarm_pin.control.rigid import RigidArm, rigid_torques
+from flexarm_pin.control.trajectories import joint_desired, linear_path
+from flexarm_pin.model.arm import ArmModel
+from flexarm_pin.model.params import ArmParams, LinkParams, PayloadParams
 
 # Deliberately unequal links so that a swapped or dropped term shows.
 LINK1 = LinkParams(length=0.6, segments=4, mass=0.5, hub_mass=1.3, hub_inertia=0.07)

@@ -15,8 +15,8 @@ import pinocchio as pin
 import pytest
 from analytical import rigid_2r
 
-from flexarm_pin.model import ArmModel
-from flexarm_pin.params import ArmParams, LinkParams, PayloadParams
+from flexarm_pin.model.arm import ArmModel
+from flexarm_pin.model.params import ArmParams, LinkParams, PayloadParams
 
 RTOL = 1e-9
 

@@ -1,18 +1,18 @@
-"""Link-end sensitivities from the linearized dynamics (flexarm_pin.sensitivity) against finite differences."""
+"""Link-end sensitivities from the linearized dynamics (flexarm_pin.simulation.sensitivity) against finite differences."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from flexarm_pin.gauss_newton import Linearization
-from flexarm_pin.model import ArmModel
-from flexarm_pin.optimize import ShapingProblem
-from flexarm_pin.params import paper_arm
-from flexarm_pin.sensitivity import end_sensitivities
-from flexarm_pin.shaping import make_basis
-from flexarm_pin.stepping import Adaptive
-from flexarm_pin.trajectories import linear_path
+from flexarm_pin.control.trajectories import linear_path
+from flexarm_pin.model.arm import ArmModel
+from flexarm_pin.model.params import paper_arm
+from flexarm_pin.preshape.gauss_newton import Linearization
+from flexarm_pin.preshape.optimize import ShapingProblem
+from flexarm_pin.preshape.shaping import make_basis
+from flexarm_pin.simulation.sensitivity import end_sensitivities
+from flexarm_pin.simulation.stepping import Adaptive
 
 PATH = linear_path(0.5, 0.5, t_f=0.8, extension=0.2)
 TIGHT = Adaptive(tol=1e-8)  # adaptive steps tight enough that central differences resolve the O(h^2) of BDF2

@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from flexarm_pin.sensor_model import SensorModel
+from flexarm_pin.identify.sensor_model import SensorModel
 
 DT = 1e-3
 T = np.arange(2001) * DT  # 0 .. 2 s

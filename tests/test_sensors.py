@@ -1,13 +1,13 @@
-"""The lab signals' fast planar path (flexarm_pin.sensors) against Pinocchio's frame kinematics."""
+"""The lab signals' fast planar path (flexarm_pin.model.sensors) against Pinocchio's frame kinematics."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from flexarm_pin.model import ArmModel
-from flexarm_pin.params import ArmParams, LinkParams, PayloadParams, paper_arm
-from flexarm_pin.sensors import kinematic_signals, pinocchio_signals, planar_chain, planar_signals
+from flexarm_pin.model.arm import ArmModel
+from flexarm_pin.model.params import ArmParams, LinkParams, PayloadParams, paper_arm
+from flexarm_pin.model.sensors import kinematic_signals, pinocchio_signals, planar_chain, planar_signals
 
 ARMS = {
     "paper 2 x 99": lambda: paper_arm(),

@@ -1,6 +1,6 @@
-"""Classical input shapers (flexarm_pin.shapers) against a damped oscillator simulated by
+"""Classical input shapers (flexarm_pin.design.shapers) against a damped oscillator simulated by
 scipy.signal, Singhose's published curve fit of the damped EI shaper, and the rest-to-rest
-move of one link on the nonlinear model (flexarm_pin.rest_to_rest)."""
+move of one link on the nonlinear model (flexarm_pin.studies.rest_to_rest)."""
 
 from __future__ import annotations
 
@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 import scipy.signal
 
-from flexarm_pin.model import ArmModel
-from flexarm_pin.params import ArmParams, LinkParams, PayloadParams
-from flexarm_pin.rest_to_rest import rest_to_rest_study
-from flexarm_pin.shapers import Shaper, ei, make_shaper, zv, zvd
+from flexarm_pin.design.shapers import Shaper, ei, make_shaper, zv, zvd
+from flexarm_pin.model.arm import ArmModel
+from flexarm_pin.model.params import ArmParams, LinkParams, PayloadParams
+from flexarm_pin.studies.rest_to_rest import rest_to_rest_study
 
 
 def oscillator_residual(shaper: Shaper | None, f: float, zeta: float) -> float:

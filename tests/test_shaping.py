@@ -1,4 +1,4 @@
-"""Pre-shaping (flexarm_pin.shaping, paper eqs. 17-18) against the definitions."""
+"""Pre-shaping (flexarm_pin.preshape.shaping, paper eqs. 17-18) against the definitions."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.special import eval_legendre
 
-from flexarm_pin.shaping import BASES, BSplineBasis, LegendreBasis, MonomialBasis, make_basis, welch_window
+from flexarm_pin.preshape.shaping import BASES, BSplineBasis, LegendreBasis, MonomialBasis, make_basis, welch_window
 
 T_F = 1.25  # s, the parabolic case
 T = np.linspace(-0.2, T_F + 0.3, 301)

@@ -13,9 +13,9 @@ import re
 import pytest
 
 from flexarm_pin.cli import main
-from flexarm_pin.commands import show
-from flexarm_pin.config import arm_to_toml, load_arm
-from flexarm_pin.params import ArmParams, LinkParams, PayloadParams
+from flexarm_pin.cli.commands import show
+from flexarm_pin.config.files import arm_to_toml, load_arm
+from flexarm_pin.model.params import ArmParams, LinkParams, PayloadParams
 
 # a rig that gives its first link fully and its second without hubs, and no payload
 PARTIAL = """
@@ -182,7 +182,7 @@ def test_frequencies_are_those_of_flexarm_modes(capsys, tmp_path, text):
 
 
 def test_show_motors_agree_with_the_library():
-    from flexarm_pin.modes import MOTORS
+    from flexarm_pin.model.modes import MOTORS
 
     assert show.MOTORS == MOTORS
 
@@ -279,7 +279,7 @@ def test_an_identification_config_notes_its_start_arms_defaults(tmp_path):
     import sys
     from pathlib import Path
 
-    from flexarm_pin.identify_config import load_identify
+    from flexarm_pin.identify.config import load_identify
 
     example = Path(__file__).resolve().parents[1] / "examples" / "identify"
     done = subprocess.run([sys.executable, str(example / "make_records.py"), str(tmp_path)], capture_output=True, text=True)

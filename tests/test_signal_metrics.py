@@ -1,4 +1,4 @@
-"""Study metrics over a run's signals (flexarm_pin.sweep.signal_metrics): each function against a hand
+"""Study metrics over a run's signals (flexarm_pin.studies.sweep.signal_metrics): each function against a hand
 computation, the parse errors, and a study's metrics against the same point simulated by ``flexarm simulate``."""
 
 from __future__ import annotations
@@ -12,9 +12,9 @@ import sys
 import numpy as np
 import pytest
 
-from flexarm_pin import sweep
-from flexarm_pin.results import RunResult
-from flexarm_pin.sweep.signal_metrics import MetricError, metric_values, parse_metric
+from flexarm_pin.simulation.results import RunResult
+from flexarm_pin.studies import sweep
+from flexarm_pin.studies.sweep.signal_metrics import MetricError, metric_values, parse_metric
 
 
 def _synthetic_run() -> RunResult:

@@ -1,4 +1,4 @@
-"""Static equilibria (flexarm_pin.statics): the tip load against Pinocchio's Jacobians and
+"""Static equilibria (flexarm_pin.model.statics): the tip load against Pinocchio's Jacobians and
 finite differences, the solver against closed-form chain equilibria, and large deflections
 of one paper link against the exact elastica (both discretizations, n = 5 .. 200)."""
 
@@ -8,11 +8,11 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from flexarm_pin.beam_theory import elastica_tip_force
-from flexarm_pin.model import ArmModel
-from flexarm_pin.params import LinkParams
-from flexarm_pin.statics import potential_energy, static_equilibrium, tip_load_torque
+from flexarm_pin.model.arm import ArmModel
+from flexarm_pin.model.params import LinkParams
+from flexarm_pin.model.statics import potential_energy, static_equilibrium, tip_load_torque
 from flexarm_pin.validation import elastica_comparison, single_link
+from flexarm_pin.validation.beam_theory import elastica_tip_force
 
 L, EI = LinkParams().length, LinkParams().EI
 FORCE = np.array([3.1, -7.4])  # N

@@ -6,11 +6,10 @@ import numpy as np
 import pytest
 from scipy.interpolate import lagrange
 
-from flexarm_pin import stepper_kernels as kernels
-from flexarm_pin.dynamics import joint_torque
-from flexarm_pin.model import ArmModel
-from flexarm_pin.params import paper_arm
-from flexarm_pin.torques import (
+from flexarm_pin.model.arm import ArmModel
+from flexarm_pin.model.dynamics import joint_torque
+from flexarm_pin.model.params import paper_arm
+from flexarm_pin.model.torques import (
     CoggingParams,
     Disturbances,
     FrictionParams,
@@ -20,6 +19,7 @@ from flexarm_pin.torques import (
     friction_rate_jacobian,
     spring_torque,
 )
+from flexarm_pin.simulation import stepper_kernels as kernels
 
 DIST = Disturbances(friction=FrictionParams(), cogging=CoggingParams())
 

@@ -1,4 +1,4 @@
-"""Design studies (flexarm_pin.sweep): parsing, hashing, one point, and a study on a 2-worker
+"""Design studies (flexarm_pin.studies.sweep): parsing, hashing, one point, and a study on a 2-worker
 LocalCluster that is killed midway and resumed (on a 2-worker cluster given by its address)
 without recomputing what was finished."""
 
@@ -15,9 +15,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from flexarm_pin import sweep
 from flexarm_pin.cli import main
-from flexarm_pin.results import RunResult
+from flexarm_pin.simulation.results import RunResult
+from flexarm_pin.studies import sweep
 
 SMALL_ARM = "[[base.arm.links]]\nsegments = 6\n[[base.arm.links]]\nsegments = 6\n"
 
@@ -217,8 +217,8 @@ def test_point_keys_follow_file_contents_not_names(tmp_path):
     keys = [sweep.resolve("simulate", {"input": {"torque_table": str(tmp_path / f)}}).key for f in ("a.csv", "b.csv", "c.csv")]
     assert keys[0] == keys[1] != keys[2]
 
-    from flexarm_pin.params import ArmParams, LinkParams
-    from flexarm_pin.urdf import arm_to_urdf
+    from flexarm_pin.model.params import ArmParams, LinkParams
+    from flexarm_pin.model.urdf import arm_to_urdf
 
     for name, n in (("a.urdf", 3), ("b.urdf", 3), ("c.urdf", 4)):
         (tmp_path / name).write_text(arm_to_urdf(ArmParams(links=(LinkParams(segments=n),) * 2)))

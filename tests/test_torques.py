@@ -1,4 +1,4 @@
-"""Internal joint torques (flexarm_pin.torques, eqs. 9-10, 14-15) against independent forms.
+"""Internal joint torques (flexarm_pin.model.torques, eqs. 9-10, 14-15) against independent forms.
 
 Springs against the gradient of their energy, dampers against the sign of their power,
 cogging and friction against the paper's equations typed out again with the paper's
@@ -15,9 +15,9 @@ import pinocchio as pin
 import pytest
 from scipy.integrate import solve_ivp
 
-from flexarm_pin.dynamics import friction_state_rate, joint_torque, motor_disturbance
-from flexarm_pin.model import ArmModel
-from flexarm_pin.torques import (
+from flexarm_pin.model.arm import ArmModel
+from flexarm_pin.model.dynamics import friction_state_rate, joint_torque, motor_disturbance
+from flexarm_pin.model.torques import (
     CoggingParams,
     Disturbances,
     FrictionParams,

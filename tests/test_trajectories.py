@@ -1,4 +1,4 @@
-"""Desired paths (flexarm_pin.trajectories, paper eqs. 20-22)."""
+"""Desired paths (flexarm_pin.control.trajectories, paper eqs. 20-22)."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from numpy.polynomial import Polynomial
 
-from flexarm_pin.trajectories import (
+from flexarm_pin.control.trajectories import (
     TipPath,
     ends_desired,
     joint_desired,

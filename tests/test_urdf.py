@@ -21,9 +21,9 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from flexarm_pin.model import ArmModel
-from flexarm_pin.params import ArmParams, LinkParams, PayloadParams
-from flexarm_pin.urdf import FLEXARM_NAMESPACE, arm_to_urdf
+from flexarm_pin.model.arm import ArmModel
+from flexarm_pin.model.params import ArmParams, LinkParams, PayloadParams
+from flexarm_pin.model.urdf import FLEXARM_NAMESPACE, arm_to_urdf
 
 SPRING = f"{{{FLEXARM_NAMESPACE}}}spring"
 

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from flexarm_pin.cli import main
-from flexarm_pin.model import ArmModel
-from flexarm_pin.results import RunResult
+from flexarm_pin.model.arm import ArmModel
+from flexarm_pin.simulation.results import RunResult
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 SCENARIO = (

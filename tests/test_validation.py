@@ -13,12 +13,12 @@ import numpy as np
 import pytest
 
 from flexarm_pin.cli import main
-from flexarm_pin.integrate import simulate
-from flexarm_pin.model import ArmModel
-from flexarm_pin.params import ArmParams
-from flexarm_pin.stepping import Fixed
-from flexarm_pin.torques import Disturbances
-from flexarm_pin.trajectories import peisekah
+from flexarm_pin.control.trajectories import peisekah
+from flexarm_pin.model.arm import ArmModel
+from flexarm_pin.model.params import ArmParams
+from flexarm_pin.model.torques import Disturbances
+from flexarm_pin.simulation.integrate import simulate
+from flexarm_pin.simulation.stepping import Fixed
 from flexarm_pin.validation import (
     SMOKE_RUN,
     ValidationSettings,
@@ -136,7 +136,7 @@ def test_run_validation_and_report(tmp_path):
     # smaller than the default sizes: every band says so rather than pass or FAIL
     assert all(not c.at_sizes and c.result == SMOKE_RUN for c in report.checks)
     assert "FAIL" not in text and "| 99 rods |" in text and "fitted over 5, 10, 20, 40, 99, 200 rods" in text
-    from flexarm_pin.provenance import code_fingerprint
+    from flexarm_pin.core.provenance import code_fingerprint
 
     provenance = text.split("## Provenance")[1]  # what made the report, the energy study's stepping resolved
     assert code_fingerprint() in provenance

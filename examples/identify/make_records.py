@@ -18,10 +18,10 @@ from pathlib import Path
 
 import numpy as np
 
-from flexarm_pin.config import arm_to_toml
-from flexarm_pin.identify_synthetic import rest_to_rest, synthetic_record, write_record
-from flexarm_pin.params import ArmParams, LinkParams, PayloadParams
-from flexarm_pin.sensor_model import SensorModel
+from flexarm_pin.config.files import arm_to_toml
+from flexarm_pin.identify.sensor_model import SensorModel
+from flexarm_pin.identify.synthetic import rest_to_rest, synthetic_record, write_record
+from flexarm_pin.model.params import ArmParams, LinkParams, PayloadParams
 
 TRUE = ArmParams(
     links=(LinkParams(rigid=True, length=0.3, mass=0.3), LinkParams(segments=4, EI=5.0, damping=0.1)),

@@ -12,8 +12,8 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from ..fileio import write_bytes_atomic
-from ..provenance import markdown as provenance_markdown
+from flexarm_pin.core.fileio import write_bytes_atomic
+from flexarm_pin.core.provenance import markdown as provenance_markdown
 
 FIGURE_DPI = 110
 

@@ -6,12 +6,12 @@ import sys
 from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 
-from .. import provenance
-from ..fileio import write_text_atomic
-from ..model import ArmModel
-from ..paper import RUN_FILES, Progress
-from ..results import RunResult
-from .runs import write_case_figures
+from flexarm_pin.core import provenance
+from flexarm_pin.core.fileio import write_text_atomic
+from flexarm_pin.model.arm import ArmModel
+from flexarm_pin.report.runs import write_case_figures
+from flexarm_pin.simulation.results import RunResult
+from flexarm_pin.studies.paper import RUN_FILES, Progress
 
 STROBE = 8  # ghost shapes in the replay
 
@@ -40,7 +40,7 @@ def write_case_report(
 def _start_server(pool: ThreadPoolExecutor) -> Future | None:
     """``replay.start_server`` on ``pool``; None without meshcat (``_write_replay`` then warns)."""
     try:
-        from ..replay import start_server
+        from flexarm_pin.report.replay import start_server
 
         return start_server(pool)
     except ImportError:
@@ -58,7 +58,7 @@ def _stop(server: Future | None) -> None:
 def _write_replay(run: RunResult, path: Path, say: Progress, *, arm: ArmModel, data, server: Future | None) -> bool:
     say("writing the replay")
     try:
-        from ..replay import write_html
+        from flexarm_pin.report.replay import write_html
 
         write_html(run, path, strobe=STROBE, arm=arm, data=data, server=None if server is None else server.result())
     except ImportError as e:  # the replay module, or meshcat, is missing

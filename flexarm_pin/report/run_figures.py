@@ -23,9 +23,9 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from ..model import ArmModel
-from ..results import IN_MEMORY, JOINT_FIELDS, NPZ_KEYS, RunResult
-from .runs import LINK_COLORS, MOTOR_COLORS, plot_stroboscopic, save_figure
+from flexarm_pin.model.arm import ArmModel
+from flexarm_pin.report.runs import LINK_COLORS, MOTOR_COLORS, plot_stroboscopic, save_figure
+from flexarm_pin.simulation.results import IN_MEMORY, JOINT_FIELDS, NPZ_KEYS, RunResult
 
 
 def link_deflections(arm: ArmModel, q: np.ndarray, ends: np.ndarray) -> np.ndarray:

@@ -23,9 +23,9 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from ..fileio import write_bytes_atomic
-from ..model import ArmModel
-from ..results import RunResult
+from flexarm_pin.core.fileio import write_bytes_atomic
+from flexarm_pin.model.arm import ArmModel
+from flexarm_pin.simulation.results import RunResult
 
 PAPER_ERROR_LIMIT = 0.045  # the paper's bound on the relative tip error of pre-shaped + PD (section 3)
 MOTOR_COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:red")
@@ -190,7 +190,7 @@ def plot_mode_shapes(arm: ArmModel, modes, damping: np.ndarray | None = None) ->
     Each shape is scaled to a largest deflection of 1; the legend gives f (Hz) and,
     if given, the damping ratio.
     """
-    from ..modes import mode_deflections
+    from flexarm_pin.model.modes import mode_deflections
 
     x, w = mode_deflections(arm, modes.shapes)
     fig = Figure(figsize=(7, 4))

@@ -9,11 +9,11 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ..fileio import write_bytes_atomic
-from ..sweep.common import fmt_value
+from flexarm_pin.core.fileio import write_bytes_atomic
+from flexarm_pin.studies.sweep.common import fmt_value
 
 if TYPE_CHECKING:
-    from ..sweep.study import Study
+    from flexarm_pin.studies.sweep.study import Study
 
 
 def _metric_groups(run: str, rows: list[dict]) -> tuple[list[str], list[str]]:

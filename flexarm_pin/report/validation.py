@@ -12,10 +12,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import provenance
-from ..fileio import write_bytes_atomic, write_text_atomic
-from ..params import DISCRETIZATIONS
-from ..validation import (
+from flexarm_pin.core import provenance
+from flexarm_pin.core.fileio import write_bytes_atomic, write_text_atomic
+from flexarm_pin.model.params import DISCRETIZATIONS
+from flexarm_pin.validation import (
     HALF_CIRCLE,
     NO_PAYLOAD,
     RULE_RODS_PER_WAVELENGTH,

@@ -26,14 +26,14 @@ and holds the bands, each with the sizes it is meant for; ``common`` holds the
 default sizes and the fitted orders.
 """
 
-from .checks import (
+from flexarm_pin.validation.checks import (
     SMOKE_RUN,
     Check,
     ValidationReport,
     ValidationSettings,
     run_validation,
 )
-from .common import (
+from flexarm_pin.validation.common import (
     DEFAULT_REFERENCE_SEGMENTS,
     DEFAULT_SEGMENTS,
     NO_PAYLOAD,
@@ -42,14 +42,14 @@ from .common import (
     local_orders,
     single_link,
 )
-from .elastica import (
+from flexarm_pin.validation.elastica import (
     ELASTICA_KINDS,
     HALF_CIRCLE,
     TIP_FORCE_LOADS,
     ElasticaComparison,
     elastica_comparison,
 )
-from .energy import (
+from flexarm_pin.validation.energy import (
     ENERGY_STEPS,
     EnergyBalance,
     EnergyStudy,
@@ -57,7 +57,7 @@ from .energy import (
     energy_study,
     paper_linear_torques,
 )
-from .frequencies import (
+from flexarm_pin.validation.frequencies import (
     RULE_RODS_PER_WAVELENGTH,
     ArmModes,
     FrequencyConvergence,

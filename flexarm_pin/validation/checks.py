@@ -7,22 +7,22 @@ from typing import Any
 
 import numpy as np
 
-from ..model import ArmModel
-from ..params import DISCRETIZATIONS, ArmParams
-from .common import (
+from flexarm_pin.model.arm import ArmModel
+from flexarm_pin.model.params import DISCRETIZATIONS, ArmParams
+from flexarm_pin.validation.common import (
     DEFAULT_REFERENCE_SEGMENTS,
     DEFAULT_SEGMENTS,
     NO_PAYLOAD,
     PAPER_PAYLOAD,
 )
-from .elastica import (
+from flexarm_pin.validation.elastica import (
     HALF_CIRCLE,
     TIP_FORCE_LOADS,
     ElasticaComparison,
     elastica_comparison,
 )
-from .energy import ENERGY_STEPS, EnergyStudy, energy_study
-from .frequencies import (
+from flexarm_pin.validation.energy import ENERGY_STEPS, EnergyStudy, energy_study
+from flexarm_pin.validation.frequencies import (
     ArmModes,
     FrequencyConvergence,
     WavelengthRule,

@@ -6,8 +6,8 @@ from dataclasses import replace
 
 import numpy as np
 
-from ..model import ArmModel
-from ..params import ArmParams, LinkParams, PayloadParams
+from flexarm_pin.model.arm import ArmModel
+from flexarm_pin.model.params import ArmParams, LinkParams, PayloadParams
 
 DEFAULT_SEGMENTS = (5, 10, 20, 40, 99, 200)  # rods, the convergence studies at their default sizes
 DEFAULT_REFERENCE_SEGMENTS = 99  # rods per link, the paper's: single-link cases, elastica sweeps, the paper's arm

@@ -7,11 +7,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..beam_theory import elastica_end_moment, elastica_tip_force
-from ..model import ArmModel
-from ..params import LinkParams
-from ..statics import static_equilibrium
-from .common import fitted_order, frozen, local_orders, single_link
+from flexarm_pin.model.arm import ArmModel
+from flexarm_pin.model.params import LinkParams
+from flexarm_pin.model.statics import static_equilibrium
+from flexarm_pin.validation.beam_theory import elastica_end_moment, elastica_tip_force
+from flexarm_pin.validation.common import fitted_order, frozen, local_orders, single_link
 
 TIP_FORCE_LOADS = (1.0, 3.0, 10.0)  # P L^2 / EI
 

@@ -7,16 +7,16 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.integrate import cumulative_trapezoid, trapezoid
 
-from ..control import TorqueTable
-from ..dynamics import elastic_energy, gravity_energy, kinetic_energy
-from ..integrate import resolved_stepping, simulate
-from ..model import ArmModel
-from ..results import RunResult
-from ..rigid import rigid_torques
-from ..stepping import Adaptive, Fixed, Stepping
-from ..torques import Disturbances, cogging_torque
-from ..trajectories import linear_path
-from .common import frozen, local_orders
+from flexarm_pin.control.controllers import TorqueTable
+from flexarm_pin.control.rigid import rigid_torques
+from flexarm_pin.control.trajectories import linear_path
+from flexarm_pin.model.arm import ArmModel
+from flexarm_pin.model.dynamics import elastic_energy, gravity_energy, kinetic_energy
+from flexarm_pin.model.torques import Disturbances, cogging_torque
+from flexarm_pin.simulation.integrate import resolved_stepping, simulate
+from flexarm_pin.simulation.results import RunResult
+from flexarm_pin.simulation.stepping import Adaptive, Fixed, Stepping
+from flexarm_pin.validation.common import frozen, local_orders
 
 ENERGY_STEPS = (2e-3, 1e-3, 5e-4, 2.5e-4)  # s, fixed steps of the energy study
 

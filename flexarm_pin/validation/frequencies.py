@@ -6,11 +6,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..beam_theory import cantilever_modes
-from ..model import ArmModel
-from ..modes import NaturalModes, mode_deflections, natural_modes
-from ..params import LinkParams, PayloadParams
-from .common import (
+from flexarm_pin.model.arm import ArmModel
+from flexarm_pin.model.modes import NaturalModes, mode_deflections, natural_modes
+from flexarm_pin.model.params import LinkParams, PayloadParams
+from flexarm_pin.validation.beam_theory import cantilever_modes
+from flexarm_pin.validation.common import (
     DEFAULT_SEGMENTS,
     NO_PAYLOAD,
     fitted_order,

@@ -1,0 +1,53 @@
+"""``flexarm generate``: arm TOML -> URDF file."""
+
+from __future__ import annotations
+
+from flexarm_pin.cli.commands.common import load_arm_noting
+
+HELP = "write the URDF of an arm (the paper's two-link arm by default)"
+
+
+def parse_segments(text: str) -> list[int]:
+    try:
+        values = [int(x) for x in text.split(",")]
+    except ValueError as e:
+        raise ValueError(f"--segments must be an integer or a comma-separated list of integers, got {text!r}") from e
+    for n in values:
+        if n < 1:
+            raise ValueError(f"--segments must be at least 1, got {n}")
+    return values
+
+
+def configure(p) -> None:
+    p.add_argument("arm", nargs="?", help="arm TOML file (default: the paper's arm)")
+    p.add_argument("--links", type=int, help="number of links (repeats the last link)")
+    p.add_argument("--segments", help="rods per link: one value, or n1,n2,... per link")
+    p.add_argument("-o", "--output", required=True, help="URDF file to write")
+
+
+def closing_line(path, urdf: str, n_links: int, reach: float) -> str:
+    """One line on what was written: the file, its links, its revolute joints (motors, pseudo-joints, clamps), the reach."""
+    from xml.etree import ElementTree
+
+    joints = sum(j.get("type") == "revolute" for j in ElementTree.fromstring(urdf).iter("joint"))
+    return f"wrote {path}: {_count(n_links, 'link')}, {_count(joints, 'revolute joint')}, reach {reach:.6g} m"
+
+
+def _count(n: int, noun: str) -> str:
+    return f"{n} {noun}{'' if n == 1 else 's'}"
+
+
+def run(args) -> int:
+    from flexarm_pin.config.files import with_segments
+    from flexarm_pin.core.fileio import write_text_atomic
+    from flexarm_pin.model.urdf import arm_to_urdf
+
+    arm = load_arm_noting(args.arm)
+    segments = None if args.segments is None else parse_segments(args.segments)
+    if args.links is not None and args.links < 1:
+        raise ValueError(f"--links must be at least 1, got {args.links}")
+    arm = with_segments(arm, links=args.links, segments=segments)
+    urdf = arm_to_urdf(arm)
+    write_text_atomic(args.output, urdf)
+    print(closing_line(args.output, urdf, arm.n_links, arm.reach))
+    return 0

@@ -1,0 +1,1 @@
+"""Shared plumbing at the bottom of the layers: file I/O and provenance."""

@@ -1,0 +1,1 @@
+"""Linear models and designs on them: linearization, reduction, LQG, input shapers."""

@@ -1,0 +1,142 @@
+"""``flexarm identify`` as a library call: config -> fit -> DIR/identified.toml, fit.json, report.md and figures.
+
+IdentifySpec -> identify.fit (checkpoint in DIR) -> statistics, residual RMS, discretization check
+-> report.identify (figures, markdown) -> files, written atomically once the fit has finished
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from flexarm_pin.config.files import arm_to_toml
+from flexarm_pin.core.fileio import write_text_atomic
+from flexarm_pin.core.provenance import provenance
+from flexarm_pin.identify.config import IdentifySpec
+from flexarm_pin.identify.fitting import SHIFT_LIMIT, IdentifyProblem, discretization_check, fit
+from flexarm_pin.identify.prefit import spectrum
+from flexarm_pin.identify.records import window_slice
+from flexarm_pin.identify.statistics import rms_by_signal, statistics
+from flexarm_pin.model.arm import ArmModel
+from flexarm_pin.preshape.optimize import IterationLog
+from flexarm_pin.report.identify import plot_overlays, plot_spectra, report_markdown, write_figures
+from flexarm_pin.simulation.integrate import resolved_stepping
+
+CHECKPOINT = "identify_checkpoint.json"
+
+
+def identify_to_dir(spec: IdentifySpec, out_dir: Path, *, progress: Callable[[str], None] | None = None) -> dict:
+    """Fit ``spec`` and write its outputs to ``out_dir``; returns the summary (fit.json's contents).
+
+    An interrupted fit (Ctrl-C) keeps ``out_dir/identify_checkpoint.json`` (a rerun resumes from it),
+    writes nothing else and re-raises KeyboardInterrupt.
+    """
+    say = progress or (lambda line: None)
+    problem = IdentifyProblem.from_spec(spec)
+
+    def report_iteration(entry: IterationLog) -> None:
+        say(f"  iteration {entry.iteration:3d}: |r|^2 = {entry.cost:.6g}, {entry.nfev} evaluations, {entry.elapsed_s:.1f} s")
+
+    result = fit(problem, checkpoint=out_dir / CHECKPOINT, progress=report_iteration)
+    if result.status == "interrupted":
+        raise KeyboardInterrupt
+    stats = statistics(problem, result)
+    nominal_runs = problem.runs(result.nominal)
+    fitted_runs = problem.runs(result.values)
+    nominal = problem.predicted(result.nominal, nominal_runs)
+    fitted = problem.predicted(result.values, fitted_runs)
+    say("  checking the fit's discretization against tight adaptive steps")
+    check = discretization_check(problem, result, fitted_runs)
+    warnings = []
+    for p in stats["parameters"]:
+        if not p["identifiable"]:
+            warnings.append(f"{p['key']} is unidentifiable from these records: {'; '.join(p['reasons'])}")
+    for d in check["parameters"]:
+        if abs(d["shift_over_se"]) > SHIFT_LIMIT:
+            warnings.append(
+                f"the fit's fixed steps move {d['key']} by {d['shift_over_se']:+.2g} standard errors "
+                f"(beyond {SHIFT_LIMIT}): lower simulation.dt"
+            )
+    if result.status != "converged":
+        warnings.append(f"the fit did not converge ({result.message}): raise fit.max_evaluations")
+    fitted_arm = problem.arm_params(result.values)
+    n_records = len(spec.records)
+    parameters = []
+    for p, par, s, n0 in zip(stats["parameters"], spec.parameters, result.start, result.nominal, strict=True):
+        parameters.append({**p, "nominal": float(n0), "start": float(s), "lower": par.lower, "upper": par.upper, "log": par.log})
+    summary = {
+        "parameters": parameters,
+        "statistics": {k: v for k, v in stats.items() if k != "parameters"},
+        "fit": {
+            "status": result.status,
+            "message": result.message,
+            "evaluations": result.nfev,
+            "simulations": result.nfev * n_records,
+            "iterations": result.n_iterations,
+            "cost_start": result.cost_start,
+            "cost": result.cost,
+            "wall_time_s": result.wall_time_s,
+            "log": [vars(e) for e in result.log],
+        },
+        "prefit": result.prefit,
+        "noise_source": problem.noise_source,
+        "residual_rms": {w: rms_by_signal(problem, fitted, window=w) for w in ("fit", "validation")},
+        "residual_rms_nominal": {w: rms_by_signal(problem, nominal, window=w) for w in ("fit", "validation")},
+        "discretization_check": check,
+        "records": [
+            {
+                "name": r.record.name,
+                "path": str(r.record.path),
+                "rate_hz": r.record.rate_hz,
+                "inputs": r.inputs,
+                "fit_window": r.fit_window,
+                "validation_window": r.validation_window,
+                "notes": list(r.record.notes),
+            }
+            for r in spec.records
+        ],
+        "warnings": warnings,
+        "provenance": provenance(integrator=resolved_stepping(ArmModel.from_params(fitted_arm), spec.stepping)),
+    }
+    figures = {}
+    for i, (rec, nom, fi) in enumerate(zip(spec.records, nominal, fitted, strict=True), start=1):
+        r = rec.record
+        title = f"{r.name}: measured, nominal and fitted model"
+        figures[f"record{i}_signals.png"] = plot_overlays(
+            r.t, r.signals, nom, fi, fit_window=rec.fit_window, validation_window=rec.validation_window, title=title
+        )
+        sl = window_slice(r, rec.fit_window, what="fit window")
+        spectra = {}
+        for name in fi:
+            spectra[name] = {
+                label: spectrum(r.t[sl], y[sl])
+                for label, y in (("measured", r.signals[name]), ("nominal model", nom[name]), ("fitted model", fi[name]))
+            }
+        f_max = min(0.5 * r.rate_hz, 50.0)
+        figures[f"record{i}_spectra.png"] = plot_spectra(spectra, title=f"{r.name}: amplitude spectra, fit window", f_max=f_max)
+    header = (
+        f"Arm identified by flexarm identify ({result.status}) from {', '.join(r.record.name for r in spec.records)}.\n"
+        + "\n".join(
+            f"{p['key']} = {p['value']:.6g} +- {p['standard_error']:.2g}{'' if p['identifiable'] else ' (UNIDENTIFIABLE)'}"
+            for p in parameters
+        )
+    )
+    write_figures(out_dir, figures)
+    write_text_atomic(out_dir / "identified.toml", arm_to_toml(fitted_arm, header=header))
+    write_text_atomic(out_dir / "fit.json", json.dumps(summary, indent=1, default=_json_default))
+    write_text_atomic(out_dir / "report.md", report_markdown(summary, sorted(figures)))
+    (out_dir / CHECKPOINT).unlink(missing_ok=True)
+    return summary
+
+
+def _json_default(x):
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    if isinstance(x, (np.floating, np.integer)):
+        return x.item()
+    if isinstance(x, tuple):
+        return list(x)
+    raise TypeError(f"cannot write {type(x).__name__} to fit.json")

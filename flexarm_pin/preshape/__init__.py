@@ -1,0 +1,1 @@
+"""Torque pre-shaping: the basis, the problem and its solvers."""

@@ -1,0 +1,1 @@
+"""Time integration: step settings, the stepper kernels, the driver, prescribed motion, the reference path, results."""

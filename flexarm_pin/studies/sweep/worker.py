@@ -1,0 +1,179 @@
+"""One point, on a worker: a ``PointSpec`` -> ``run_scenario`` or the paper's pipeline -> its record."""
+
+from __future__ import annotations
+
+import dataclasses
+import gc
+import os
+import socket
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from flexarm_pin.studies.sweep.common import one_line
+from flexarm_pin.studies.sweep.models import arm_and_data
+from flexarm_pin.studies.sweep.points import PointSpec
+
+
+def run_point(spec: PointSpec, *, runs_dir: str | None = None) -> dict:
+    """Run one point and return its record; a failure (divergence, bad value) is recorded, not raised.
+
+    Parameters
+    ----------
+    spec : PointSpec
+    runs_dir : str, optional
+        Where to keep the point's run(s): ``<runs_dir>/<key>.npz`` (simulate) or
+        the case directory ``<runs_dir>/<key>/`` (paper, whose optimizer then
+        resumes from its checkpoint if the point is interrupted).
+
+    Returns
+    -------
+    dict
+        ``key``, ``status`` ("ok"; "failed": diverged or invalid, final; "error":
+        any other exception, retried by the next run), ``error`` (one line or None),
+        ``metrics`` (figures of merit), ``integrator`` (resolved settings), ``wall_time_s``, ``cpu_time_s``, ``host``, ``pid``.
+    """
+    from flexarm_pin.simulation.integrate import SimulationDiverged
+
+    start, cpu = time.perf_counter(), time.process_time()
+    metrics: dict[str, Any] = {}
+    integrator = None
+    status, error = "ok", None
+    try:
+        if spec.run == "simulate":
+            metrics, integrator = _run_simulate(spec, runs_dir)
+        else:
+            metrics, integrator = _run_paper(spec, runs_dir)
+    except (SimulationDiverged, ValueError) as e:  # the point's own inputs: final
+        status, error = "failed", f"{type(e).__name__}: {one_line(e)}"
+    except Exception as e:  # anything else (a bug, memory): recorded, and retried by the next run
+        status, error = "error", f"{type(e).__name__}: {one_line(e)}"
+    return {
+        "key": spec.key,
+        "status": status,
+        "error": error,
+        "metrics": metrics,
+        "integrator": integrator,  # resolved settings, None if the point failed before running
+        "wall_time_s": time.perf_counter() - start,
+        "cpu_time_s": time.process_time() - cpu,  # of the worker process: well below wall_time_s on busy cores
+        "host": socket.gethostname(),
+        "pid": os.getpid(),
+    }
+
+
+def _peaks(prefix: str, tau: np.ndarray) -> dict:
+    return {f"{prefix}{i}": float(x) for i, x in enumerate(np.max(np.abs(tau), axis=0), start=1)}
+
+
+def _run_simulate(spec: PointSpec, runs_dir: str | None) -> tuple[dict, dict]:
+    """(figures of merit, resolved integrator settings) of a simulate point."""
+    from flexarm_pin.config.files import Scenario
+    from flexarm_pin.config.scenario import run_scenario
+    from flexarm_pin.control.controllers import TorqueTable
+    from flexarm_pin.model.urdf import UrdfText
+    from flexarm_pin.studies.sweep.signal_metrics import metric_values
+
+    assert spec.simulation is not None  # resolve fills it in for every simulate point
+    scenario = Scenario(
+        arm=UrdfText(spec.urdf) if spec.arm is None else spec.arm,
+        simulation=spec.simulation,
+        disturbances=spec.disturbances,
+        trajectory=spec.trajectory,
+    )
+    arm, data = arm_and_data(spec.urdf)
+    if spec.arm is not None and spec.arm.sensors:  # the URDF holds the arm only: mount its instruments
+        from flexarm_pin.model.instruments import mount
+
+        arm = dataclasses.replace(arm, instruments=mount(arm, spec.arm.links, spec.arm.sensors))
+    result = run_scenario(
+        scenario,
+        arm=arm,
+        torque_table=None if spec.torque_table is None else TorqueTable(*spec.torque_table),
+        control=spec.control,
+        meta={"sweep_inputs": spec.inputs},
+        data=data,
+    )
+    if result.status != "ok":
+        raise RuntimeError(f"simulation {result.status} at t = {result.t[-1]:.3f} s")
+    metrics: dict[str, Any] = {}
+    if result.ends_desired is not None:
+        rel = result.relative_tip_error()
+        metrics["max_rel_tip_error"] = float(np.max(rel))
+        metrics["final_rel_tip_error"] = float(rel[-1])
+    metrics.update(_peaks("peak_tau_", result.u))
+    metrics["steps"] = int(result.n_steps)
+    metrics.update(metric_values(spec.metrics, result))
+    metrics["simulation_wall_time_s"] = float(result.wall_time_s)
+    if runs_dir is not None:
+        result.save(Path(runs_dir) / f"{spec.key}.npz")
+    return metrics, result.meta["provenance"]["integrator"]
+
+
+def _run_paper(spec: PointSpec, runs_dir: str | None) -> tuple[dict, dict]:
+    """(figures of merit, resolved integrator settings) of a paper point."""
+    from flexarm_pin.config.files import stepping_from_options
+    from flexarm_pin.simulation.results import RunResult
+    from flexarm_pin.studies.paper import run_case
+
+    assert spec.trajectory is not None  # every paper point has one
+    os.environ.setdefault("MPLBACKEND", "Agg")
+    with tempfile.TemporaryDirectory(prefix="flexarm-sweep-") as tmp:
+        out = Path(runs_dir) / spec.key if runs_dir is not None else Path(tmp)
+        summary = run_case(
+            spec.trajectory.kind,
+            arm=spec.arm,
+            t_f=spec.trajectory.t_f,
+            extension=spec.trajectory.extension,
+            kp=tuple(spec.control["kp"]),
+            kd=tuple(spec.control["kd"]),
+            kd_pd=tuple(spec.control["kd_pd"]),
+            disturbances=spec.disturbances,
+            basis=spec.paper["basis"],
+            degree=spec.paper["degree"],
+            optimizer=spec.paper["optimizer"],
+            max_evaluations=spec.paper["max_evaluations"],
+            max_torque=spec.paper["max_torque"],
+            workers=0,  # the sweep's parallelism is across points (and Dask workers cannot fork)
+            stepping=stepping_from_options(spec.integrator),
+            out_dir=out,
+        )
+        peaks = {}
+        for run in ("preshaped_pd", "pd", "open_loop"):
+            if (out / f"{run}.npz").exists():  # not written for a task infeasible under its torque bound
+                peaks.update(_peaks(f"peak_tau_{run}_", RunResult.load(out / f"{run}.npz").u))
+    gc.collect()  # run_case built its own ArmModel: free its Data (34 nv^3 bytes) before the next point
+    opt = summary.get("optimization", {})
+    errors = {
+        f"max_rel_tip_error_{run}": None
+        if summary[f"max_rel_tip_error_{run}"] is None
+        else float(summary[f"max_rel_tip_error_{run}"])
+        for run in ("preshaped_pd", "pd", "open_loop", "rigid_open_loop")
+    }
+    return {
+        **errors,
+        "cost": None if summary["cost"] is None else float(summary["cost"]),
+        **peaks,
+        "converged": bool(summary["converged"]),
+        "effective": bool(summary["effective"]),
+        "feasible": bool(summary["feasible"]),
+        "warnings": "; ".join(summary["warnings"]),
+        "optimizer_status": opt.get("status"),
+        "optimizer_iterations": opt.get("iterations"),
+        "optimizer_simulations": opt.get("simulations"),
+        "continuation_rungs": len(summary.get("continuation", [])),
+        "case_wall_time_s": float(summary["wall_time_s"]),
+    }, summary["provenance"]["integrator"]
+
+
+def warm_worker() -> int:
+    """Import the simulator and load its compiled kernels in a worker (part of starting it, not of a point)."""
+    from flexarm_pin.model.arm import ArmModel
+    from flexarm_pin.model.params import ArmParams, LinkParams
+    from flexarm_pin.simulation.integrate import simulate
+    from flexarm_pin.studies import paper  # noqa: F401
+
+    simulate(ArmModel.from_params(ArmParams(links=(LinkParams(segments=1),))), duration=0.01)
+    return os.getpid()
