@@ -1,0 +1,53 @@
+"""Deprecated: flexarm_pin.optimize moved to flexarm_pin.preshape.optimize; the old path goes in the next release."""
+
+import warnings
+
+warnings.warn(
+    "flexarm_pin.optimize moved to flexarm_pin.preshape.optimize; the old path goes in the next release",
+    DeprecationWarning,
+    stacklevel=2,
+)
+
+from flexarm_pin.preshape.optimize import (  # noqa: E402
+    FD_TORQUE_STEP,
+    LS_EVALUATIONS,
+    LS_XTOL,
+    MAX_WORKERS,
+    METHODS,
+    PAPER_WEIGHTS,
+    SIMPLEX_TORQUE_STEP,
+    TORQUE_SLACK,
+    Evaluator,
+    IterationLog,
+    Progress,
+    ResidualProblem,
+    ShapingProblem,
+    ShapingResult,
+    Tracker,
+    check_max_torque,
+    optimize_shaping,
+    resume,
+    trust_region,
+)
+
+__all__ = [
+    "FD_TORQUE_STEP",
+    "LS_EVALUATIONS",
+    "LS_XTOL",
+    "MAX_WORKERS",
+    "METHODS",
+    "PAPER_WEIGHTS",
+    "SIMPLEX_TORQUE_STEP",
+    "TORQUE_SLACK",
+    "Evaluator",
+    "IterationLog",
+    "Progress",
+    "ResidualProblem",
+    "ShapingProblem",
+    "ShapingResult",
+    "Tracker",
+    "check_max_torque",
+    "optimize_shaping",
+    "resume",
+    "trust_region",
+]

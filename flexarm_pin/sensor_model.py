@@ -1,0 +1,17 @@
+"""Deprecated: flexarm_pin.sensor_model moved to flexarm_pin.identify.sensor_model; the old path goes in the next release."""
+
+import warnings
+
+warnings.warn(
+    "flexarm_pin.sensor_model moved to flexarm_pin.identify.sensor_model; the old path goes in the next release",
+    DeprecationWarning,
+    stacklevel=2,
+)
+
+from flexarm_pin.identify.sensor_model import (  # noqa: E402
+    SensorModel,
+)
+
+__all__ = [
+    "SensorModel",
+]
