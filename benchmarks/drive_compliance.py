@@ -28,14 +28,14 @@ from dataclasses import replace
 import numpy as np
 from common import aba_seconds, paper_motion
 
-from flexarm_pin.control import TorqueTable
-from flexarm_pin.integrate import simulate
-from flexarm_pin.linearize import linearize
-from flexarm_pin.model import ArmModel
-from flexarm_pin.modes import natural_modes
-from flexarm_pin.params import ArmParams, LinkParams, PayloadParams, paper_arm
-from flexarm_pin.reference import simulate_reference
-from flexarm_pin.stepping import Adaptive
+from flexarm_pin.control.controllers import TorqueTable
+from flexarm_pin.design.linear import linearize
+from flexarm_pin.model.arm import ArmModel
+from flexarm_pin.model.modes import natural_modes
+from flexarm_pin.model.params import ArmParams, LinkParams, PayloadParams, paper_arm
+from flexarm_pin.simulation.integrate import simulate
+from flexarm_pin.simulation.reference import simulate_reference
+from flexarm_pin.simulation.stepping import Adaptive
 
 L, M_LINK, J_M, M_P, J_P = 0.5, 0.4, 0.05, 0.1, 0.005
 K, C = 200.0, 0.05

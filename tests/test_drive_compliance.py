@@ -33,18 +33,18 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from flexarm_pin.cli import main
-from flexarm_pin.config import arm_from_dict, arm_to_dict, load_arm
-from flexarm_pin.control import TorqueTable
-from flexarm_pin.integrate import simulate
-from flexarm_pin.linearize import linearize, motor_configuration, output_map
-from flexarm_pin.model import ArmModel
-from flexarm_pin.modes import natural_modes
-from flexarm_pin.params import ArmParams, LinkParams, PayloadParams
-from flexarm_pin.prescribed import PrescribedMotion
-from flexarm_pin.reference import simulate_reference
-from flexarm_pin.statics import static_equilibrium
-from flexarm_pin.stepping import Adaptive
-from flexarm_pin.urdf import arm_to_urdf
+from flexarm_pin.config.files import arm_from_dict, arm_to_dict, load_arm
+from flexarm_pin.control.controllers import TorqueTable
+from flexarm_pin.design.linear import linearize, motor_configuration, output_map
+from flexarm_pin.model.arm import ArmModel
+from flexarm_pin.model.modes import natural_modes
+from flexarm_pin.model.params import ArmParams, LinkParams, PayloadParams
+from flexarm_pin.model.statics import static_equilibrium
+from flexarm_pin.model.urdf import arm_to_urdf
+from flexarm_pin.simulation.integrate import simulate
+from flexarm_pin.simulation.prescribed import PrescribedMotion
+from flexarm_pin.simulation.reference import simulate_reference
+from flexarm_pin.simulation.stepping import Adaptive
 
 ROOT = Path(__file__).resolve().parent.parent
 BEFORE_DRIVES = "76a2e730f21eb6245c21a9eb04a49c8cf298cdf2"  # the last commit without compliant drives
@@ -269,10 +269,10 @@ def test_a_run_records_the_drive_deflection_and_exports_it(tmp_path):
     """``drive_deflection`` of a run is the drive joint's angle (hub minus rotor), saved, exported as
     ``drive_deflection_1_rad``, read back as a record column and a study metric; an arm without a
     compliant drive has none, and its run file no such key."""
-    from flexarm_pin.export import csv_columns, read_arrays
-    from flexarm_pin.records import load_record, signal_unit
-    from flexarm_pin.results import RunResult
-    from flexarm_pin.sweep.signal_metrics import parse_metric
+    from flexarm_pin.identify.records import load_record, signal_unit
+    from flexarm_pin.report.export import csv_columns, read_arrays
+    from flexarm_pin.simulation.results import RunResult
+    from flexarm_pin.studies.sweep.signal_metrics import parse_metric
 
     arm = ArmModel.from_params(spong_arm())
     table = TorqueTable(np.array([0.0, 0.1]), np.array([[0.1], [0.1]]))
@@ -422,7 +422,7 @@ def test_arm_files_without_drives_give_the_same_urdf_byte_for_byte(package_befor
     path = tmp_path / "arm.toml"
     path.write_text(OLD_ARM_FILES[name])
     script = (
-        "import sys; from flexarm_pin.config import load_arm; from flexarm_pin.urdf import arm_to_urdf; "
+        "import sys; from flexarm_pin.config import load_arm; from flexarm_pin.urdf import arm_to_urdf; "  # the flat layout
         "sys.stdout.write(arm_to_urdf(load_arm(sys.argv[1])))"
     )
     old = subprocess.run(
@@ -452,10 +452,10 @@ def test_identify_recovers_a_drive_stiffness_and_damping(tmp_path):
     errors."""
     from identify_rigs import STRAIN_FILTER, rigid_flexible, write_rig
 
-    from flexarm_pin.identify import IdentifyProblem, fit
-    from flexarm_pin.identify_config import load_identify
-    from flexarm_pin.identify_statistics import statistics
-    from flexarm_pin.sensor_model import SensorModel
+    from flexarm_pin.identify.config import load_identify
+    from flexarm_pin.identify.fitting import IdentifyProblem, fit
+    from flexarm_pin.identify.sensor_model import SensorModel
+    from flexarm_pin.identify.statistics import statistics
 
     base = rigid_flexible(segments=3)
     true = replace(base, links=(replace(base.links[0], drive_stiffness=200.0, drive_damping=0.1), base.links[1]))
@@ -487,7 +487,7 @@ def test_identify_recovers_a_drive_stiffness_and_damping(tmp_path):
 def test_a_drive_parameter_needs_a_compliant_drive_in_the_start_arm(tmp_path):
     from identify_rigs import STRAIN_FILTER, rigid_flexible, write_rig
 
-    from flexarm_pin.identify_config import load_identify
+    from flexarm_pin.identify.config import load_identify
 
     true = rigid_flexible(segments=3)
     config, _ = write_rig(
@@ -526,7 +526,7 @@ cogging = true
 def test_simulate_command_closed_loop_through_stiff_drives_stays_near_the_rigid_drive(tmp_path):
     """tau_0 + PD on the rotors, friction and cogging on them: with k = 1e5 N m/rad (c = 5 N m s/rad) the
     links' ends follow the rigid drive's run to 1e-4 m, and drive_torque is the commanded torque."""
-    from flexarm_pin.results import RunResult
+    from flexarm_pin.simulation.results import RunResult
 
     runs = {}
     for name, drive in (("rigid", ""), ("compliant", ", drive_stiffness = 1e5, drive_damping = 5.0")):
@@ -542,7 +542,7 @@ def test_simulate_command_closed_loop_through_stiff_drives_stays_near_the_rigid_
 
 
 def test_linearize_command_about_the_hanging_equilibrium(tmp_path):
-    from flexarm_pin.linearize import LinearModel
+    from flexarm_pin.design.linear import LinearModel
 
     g = 9.81
     arm = tmp_path / "arm.toml"
