@@ -28,6 +28,7 @@ _EXPORTS = {  # name -> module, in the order of the data flow
     "paper_arm": "params",
     # URDF and the model
     "arm_to_urdf": "urdf",
+    "arm_to_mjcf": "mjcf",
     "ArmModel": "model",
     # joint torques and disturbances
     "Disturbances": "torques",

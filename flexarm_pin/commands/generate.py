@@ -1,10 +1,11 @@
-"""``flexarm generate``: arm TOML -> URDF file."""
+"""``flexarm generate``: arm TOML -> URDF file (or MJCF, for MuJoCo)."""
 
 from __future__ import annotations
 
 from .common import load_arm_noting
 
-HELP = "write the URDF of an arm (the paper's two-link arm by default)"
+HELP = "write the URDF (or MuJoCo MJCF) of an arm (the paper's two-link arm by default)"
+FORMATS = ("urdf", "mjcf")
 
 
 def parse_segments(text: str) -> list[int]:
@@ -22,7 +23,9 @@ def configure(p) -> None:
     p.add_argument("arm", nargs="?", help="arm TOML file (default: the paper's arm)")
     p.add_argument("--links", type=int, help="number of links (repeats the last link)")
     p.add_argument("--segments", help="rods per link: one value, or n1,n2,... per link")
-    p.add_argument("-o", "--output", required=True, help="URDF file to write")
+    p.add_argument("--format", choices=FORMATS, default="urdf", help="urdf (default) or mjcf (MuJoCo's XML)")
+    p.add_argument("--timestep", type=float, metavar="DT", help="with --format mjcf: MuJoCo's step, s (default: MuJoCo's)")
+    p.add_argument("-o", "--output", required=True, help="file to write (URDF, or MJCF with --format mjcf)")
 
 
 def closing_line(path, urdf: str, n_links: int, reach: float) -> str:
@@ -40,14 +43,28 @@ def _count(n: int, noun: str) -> str:
 def run(args) -> int:
     from ..config import with_segments
     from ..fileio import write_text_atomic
-    from ..urdf import arm_to_urdf
 
+    if args.timestep is not None and args.format != "mjcf":
+        raise ValueError("--timestep applies to --format mjcf only")
     arm = load_arm_noting(args.arm)
     segments = None if args.segments is None else parse_segments(args.segments)
     if args.links is not None and args.links < 1:
         raise ValueError(f"--links must be at least 1, got {args.links}")
     arm = with_segments(arm, links=args.links, segments=segments)
-    urdf = arm_to_urdf(arm)
-    write_text_atomic(args.output, urdf)
-    print(closing_line(args.output, urdf, arm.n_links, arm.reach))
+    if args.format == "mjcf":
+        from ..chain import arm_chain
+        from ..mjcf import arm_to_mjcf
+
+        if args.timestep is not None and not args.timestep > 0:  # also NaN
+            raise ValueError(f"--timestep must be positive, got {args.timestep}")
+        text = arm_to_mjcf(arm, timestep=args.timestep)
+        joints = _count(len(arm_chain(arm).joints), "hinge joint")
+        line = f"wrote {args.output}: {_count(arm.n_links, 'link')}, {joints}, reach {arm.reach:.6g} m"
+    else:
+        from ..urdf import arm_to_urdf
+
+        text = arm_to_urdf(arm)
+        line = closing_line(args.output, text, arm.n_links, arm.reach)
+    write_text_atomic(args.output, text)
+    print(line)
     return 0
