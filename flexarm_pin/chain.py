@@ -177,7 +177,8 @@ def _rigid_link(i: int, link: LinkParams, parent: str, x_parent: float, payload:
     """A rigid link: one body ``link{i}_rod1`` (uniform rod, hub, payload if last)."""
     body = f"link{i}_rod1"
     masses: Masses = ((link.hub_mass, 0.0, 0.0),)
-    rotor, shapes = link.hub_inertia, (_hub(), _strip(link))
+    rotor = link.hub_inertia
+    shapes: tuple[Shape, ...] = (_hub(), _strip(link))
     if last or link.end_body is not None:
         e_masses, e_rotor, e_shapes = _end_parts(link, payload, last, link.length)
         masses, rotor, shapes = masses + e_masses, rotor + e_rotor, shapes + e_shapes
@@ -205,7 +206,8 @@ def _link(i: int, link: LinkParams, parent: str, x_parent: float, payload: Paylo
             Joint(f"link{i}_clamp", hub, f"link{i}_rod1", 0.0, damping=link.clamp_damping, stiffness=link.clamp_stiffness)
         )
         first_masses: Masses = ()
-        first_rotor, first_shapes = 0.0, ()
+        first_shapes: tuple[Shape, ...] = ()
+        first_rotor = 0.0
     else:
         parts.append(Joint(f"link{i}_motor", parent, f"link{i}_rod1", x_parent, damping=0.0, stiffness=None))
         first_masses, first_rotor, first_shapes = start, link.hub_inertia, (_hub(),)
