@@ -29,6 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .errors import ConfigError
 from .params import ArmParams, LinkParams, PayloadParams
 
 BASE = "base"  # the fixed body the first motor turns on
@@ -271,7 +272,7 @@ def arm_chain(arm: ArmParams) -> Chain:
         motors); bodies their point masses, rod and rotor inertia (``Body.inertial``).
     """
     if not isinstance(arm, ArmParams):
-        raise ValueError(f"arm must be an ArmParams, got {type(arm).__name__}")
+        raise ConfigError(f"arm must be an ArmParams, got {type(arm).__name__}")
     elements: list[Element] = []
     parent, x_parent = BASE, 0.0
     for i, link in enumerate(arm.links, start=1):

@@ -12,6 +12,7 @@ import scipy.linalg
 
 import flexarm_pin as fa
 from flexarm_pin.cli import main
+from flexarm_pin.errors import ConfigError
 from flexarm_pin.mjcf import arm_to_mjcf
 
 mujoco = pytest.importorskip("mujoco")
@@ -206,7 +207,7 @@ def test_bad_input_gives_one_line_and_no_file(tmp_path, capsys):
     with pytest.raises(SystemExit) as e:
         main(["generate", "--format", "sdf", "-o", str(out)])
     assert e.value.code == 2 and "invalid choice: 'sdf'" in capsys.readouterr().err
-    with pytest.raises(ValueError, match="arm must be an ArmParams"):
+    with pytest.raises(ConfigError, match="arm must be an ArmParams"):
         arm_to_mjcf("arm.toml")
-    with pytest.raises(ValueError, match="timestep must be positive"):
+    with pytest.raises(ConfigError, match=r"arm_to_mjcf\.timestep must be positive"):
         arm_to_mjcf(fa.paper_arm(segments=2), timestep=-1e-3)

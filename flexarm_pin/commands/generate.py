@@ -42,10 +42,11 @@ def _count(n: int, noun: str) -> str:
 
 def run(args) -> int:
     from ..config import with_segments
+    from ..errors import ConfigError
     from ..fileio import write_text_atomic
 
     if args.timestep is not None and args.format != "mjcf":
-        raise ValueError("--timestep applies to --format mjcf only")
+        raise ConfigError("--timestep applies to --format mjcf only")
     arm = load_arm_noting(args.arm)
     segments = None if args.segments is None else parse_segments(args.segments)
     if args.links is not None and args.links < 1:
@@ -56,7 +57,7 @@ def run(args) -> int:
         from ..mjcf import arm_to_mjcf
 
         if args.timestep is not None and not args.timestep > 0:  # also NaN
-            raise ValueError(f"--timestep must be positive, got {args.timestep}")
+            raise ConfigError(f"--timestep must be positive, got {args.timestep}")
         text = arm_to_mjcf(arm, timestep=args.timestep)
         joints = _count(len(arm_chain(arm).joints), "hinge joint")
         line = f"wrote {args.output}: {_count(arm.n_links, 'link')}, {joints}, reach {arm.reach:.6g} m"
