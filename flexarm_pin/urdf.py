@@ -1,157 +1,32 @@
-"""URDF generation: parameters -> URDF text (second stage of the data flow).
+"""Deprecated: flexarm_pin.urdf moved to flexarm_pin.model.urdf; the old path goes in the next release."""
 
-``arm_to_urdf`` is a pure function rendering the bodies, joints and end frames of
-``chain.arm_chain`` (where the body layout and the lumped masses are described) with the
-templates of ``urdf_templates/``.  Each pseudo-joint carries its damper in
-``<dynamics damping>`` and its spring in ``<flexarm:spring stiffness>``; each end frame is a
-massless link ``link{i}_end`` on a fixed joint.  ``mjcf`` renders the same chain for MuJoCo.
-"""
+import warnings
 
-from __future__ import annotations
+warnings.warn(
+    "flexarm_pin.urdf moved to flexarm_pin.model.urdf; the old path goes in the next release", DeprecationWarning, stacklevel=2
+)
 
-from dataclasses import dataclass
-from functools import cache
-from importlib import resources
-from pathlib import Path
-from string import Template
+from flexarm_pin.model.chain import HUB_HEIGHT, HUB_RADIUS, PAYLOAD_RADIUS, Masses  # noqa: E402  (moved there from urdf)
+from flexarm_pin.model.urdf import (  # noqa: E402
+    EFFORT_LIMIT,
+    FLEXARM_NAMESPACE,
+    JOINT_LIMIT,
+    VELOCITY_LIMIT,
+    UrdfText,
+    arm_to_urdf,
+    template_dir,
+)
 
-import numpy as np
-
-from . import __version__
-from .chain import Body, Element, EndFrame, Joint, Shape, arm_chain
-from .params import ArmParams
-
-FLEXARM_NAMESPACE = "https://github.com/flexarm-pin/flexarm_pin/urdf"
-JOINT_LIMIT = 2.0 * np.pi  # rad, informational: the dynamics never clip
-EFFORT_LIMIT = 1.0e3  # N m, informational
-VELOCITY_LIMIT = 1.0e3  # rad/s, informational
-
-
-@cache
-def _template(name: str) -> Template:
-    return Template(template_dir().joinpath(f"{name}.xml").read_text())
-
-
-def template_dir():
-    """The templates beside the imported package: in a source checkout the top-level
-    folder itself (even when another checkout is installed editable), else the installed
-    ``flexarm_pin.urdf_templates`` (the wheel maps the top-level folder there)."""
-    checkout = Path(__file__).resolve().parent.parent / "urdf_templates"
-    if (checkout / "robot.xml").is_file():
-        return checkout
-    return resources.files("flexarm_pin.urdf_templates")
-
-
-def _num(x: float) -> str:
-    """Shortest exact decimal of a float: the URDF round-trips bit for bit."""
-    return repr(float(x))
-
-
-def _render_body(body: Body) -> str:
-    inertial = body.inertial()
-    return _template("body").substitute(
-        name=body.name,
-        com_x=_num(inertial.com[0]),
-        com_y=_num(inertial.com[1]),
-        mass=_num(inertial.mass),
-        ixx=_num(inertial.ixx),
-        ixy=_num(inertial.ixy),
-        iyy=_num(inertial.iyy),
-        izz=_num(inertial.izz),
-        visuals="".join(_render_shape(shape) for shape in body.shapes),
-    )
-
-
-def _render_shape(shape: Shape) -> str:
-    """A visual: the strip as a box (thin side in the x-y bending plane, width along z), hubs and end bodies as
-    cylinders, the payload as a sphere."""
-    if shape.kind == "strip":
-        length, thickness, width = shape.size
-        return _template("visual_strip").substitute(
-            half_length=_num(shape.x), length=_num(length), width=_num(width), thickness=_num(thickness)
-        )
-    if shape.kind == "hub":
-        radius, height = shape.size
-        return _template("visual_hub").substitute(radius=_num(radius), height=_num(height))
-    if shape.kind == "end_body":
-        radius, height = shape.size
-        return _template("visual_end_body").substitute(x=_num(shape.x), y=_num(shape.y), radius=_num(radius), height=_num(height))
-    (radius,) = shape.size
-    return _template("visual_payload").substitute(x=_num(shape.x), y=_num(shape.y), radius=_num(radius))
-
-
-def _render_joint(joint: Joint) -> str:
-    spring = "" if joint.stiffness is None else _template("spring").substitute(stiffness=_num(joint.stiffness))
-    return _template("joint_revolute").substitute(
-        name=joint.name,
-        parent=joint.parent,
-        child=joint.child,
-        x=_num(joint.x),
-        lower=_num(-JOINT_LIMIT),
-        upper=_num(JOINT_LIMIT),
-        effort=_num(EFFORT_LIMIT),
-        velocity=_num(VELOCITY_LIMIT),
-        damping=_num(joint.damping),
-        spring=spring,
-    )
-
-
-def _render_frame(frame: EndFrame) -> str:
-    return _template("frame_end").substitute(
-        name=frame.name, name_fixed=f"{frame.name}_fixed", parent=frame.parent, x=_num(frame.x)
-    )
-
-
-def _render(element: Element) -> str:
-    if isinstance(element, Body):
-        return _render_body(element)
-    if isinstance(element, Joint):
-        return _render_joint(element)
-    return _render_frame(element)
-
-
-def arm_to_urdf(arm: ArmParams, *, name: str = "flexarm") -> str:
-    """Render the URDF of ``arm``.
-
-    Parameters
-    ----------
-    arm : ArmParams
-        The arm; every link may differ.
-    name : str
-        The ``<robot>`` name.
-
-    Returns
-    -------
-    str
-        URDF text loadable by urdfdom and ``pinocchio.buildModelFromXML``.
-        Pseudo-joints carry ``<dynamics damping>`` (N m s) and
-        ``<flexarm:spring stiffness>`` (N m/rad).
-    """
-    chain = arm_chain(arm)
-    gravity = ""
-    if chain.gravity is not None:
-        gravity = _template("gravity").substitute(x=_num(chain.gravity[0]), y=_num(chain.gravity[1]))
-    return _template("robot").substitute(
-        gravity=gravity,
-        version=__version__,
-        description=chain.description,
-        name=name,
-        namespace=FLEXARM_NAMESPACE,
-        body="".join(_render(e) for e in chain.elements).rstrip("\n"),
-    )
-
-
-@dataclass(frozen=True)
-class UrdfText:
-    """An arm given as URDF text rather than parameters (a scenario's ``urdf = "arm.urdf"``).
-
-    ``ArmParams | UrdfText`` is how a scenario names its arm (``config.ArmSource``);
-    ``model.ArmModel.from_source`` builds either.
-    """
-
-    text: str  # the URDF document
-    path: Path | None = None  # where it was read from, if anywhere (for messages and metadata)
-
-    def __post_init__(self) -> None:
-        if not isinstance(self.text, str) or not self.text.strip():
-            raise ValueError(f"UrdfText.text must be a non-empty string (URDF {self.path or 'text'})")
+__all__ = [
+    "EFFORT_LIMIT",
+    "FLEXARM_NAMESPACE",
+    "HUB_HEIGHT",
+    "HUB_RADIUS",
+    "JOINT_LIMIT",
+    "PAYLOAD_RADIUS",
+    "VELOCITY_LIMIT",
+    "Masses",
+    "UrdfText",
+    "arm_to_urdf",
+    "template_dir",
+]

@@ -13,7 +13,7 @@ import scipy.linalg
 import flexarm_pin as fa
 from flexarm_pin.cli import main
 from flexarm_pin.errors import ConfigError
-from flexarm_pin.mjcf import arm_to_mjcf
+from flexarm_pin.model.mjcf import arm_to_mjcf
 
 mujoco = pytest.importorskip("mujoco")
 
