@@ -28,6 +28,7 @@ _EXPORTS = {  # name -> module, in the order of the data flow
     "paper_arm": "model.params",
     # URDF and the model
     "arm_to_urdf": "model.urdf",
+    "arm_to_mjcf": "model.mjcf",
     "ArmModel": "model.arm",
     # joint torques and disturbances
     "Disturbances": "model.torques",
