@@ -560,3 +560,37 @@ def test_linearize_command_about_the_hanging_equilibrium(tmp_path):
     assert K_DRIVE * math.sin(phi) == pytest.approx(-g * W_ARM * math.cos(-1.2 + phi), rel=1e-9)
     assert model.u0[0] == pytest.approx(g * W_ARM * math.cos(-1.2 + phi), rel=1e-9)
     assert main(args) == 2  # the straight drive at -1.2 rad is no equilibrium: the command names the joint
+
+
+def test_mjcf_export_carries_the_drive_spring_and_mujoco_finds_the_two_inertia_frequency(tmp_path, monkeypatch):
+    """MuJoCo's own mass matrix and joint stiffness of the exported two-inertia rig: the drive mode at
+    sqrt(k (1/J_m + 1/J_l)) (motor free); on a 2-link arm the drive joints carry k and c, and only the
+    motors are actuated."""
+    mujoco = pytest.importorskip("mujoco")
+    import scipy.linalg
+
+    from flexarm_pin.model.mjcf import arm_to_mjcf
+
+    monkeypatch.chdir(tmp_path)  # MuJoCo writes MUJOCO_LOG.TXT into the working directory on a warning
+    m = mujoco.MjModel.from_xml_string(arm_to_mjcf(spong_arm()))
+    d = mujoco.MjData(m)
+    mujoco.mj_forward(m, d)
+    M = np.zeros((m.nv, m.nv))
+    try:
+        mujoco.mj_fullM(m, d, M)  # MuJoCo 4
+    except TypeError:
+        mujoco.mj_fullM(m, M, d.qM)  # MuJoCo 3
+    omega2 = scipy.linalg.eigh(np.diag(m.jnt_stiffness), M, eigvals_only=True)
+    assert omega2[0] == pytest.approx(0.0, abs=1e-9)
+    assert math.sqrt(omega2[1]) == pytest.approx(spong_free_omega(K_DRIVE, J_M, J_L), rel=1e-12)
+    link = LinkParams(segments=3, drive_stiffness=700.0, drive_damping=0.4)
+    params = ArmParams(links=(link, replace(link, drive_stiffness=300.0)))
+    arm = ArmModel.from_params(params)
+    m = mujoco.MjModel.from_xml_string(arm_to_mjcf(params))
+    names = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, j) for j in range(m.njnt)]
+    assert names == list(arm.model.names)[1:]
+    assert names[1] == "link1_drive" and m.jnt_stiffness[1] == 700.0 and m.dof_damping[1] == 0.4
+    np.testing.assert_array_equal(m.jnt_stiffness, arm.stiffness)
+    np.testing.assert_array_equal(m.dof_damping, arm.damping)
+    actuated = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, j) for j in m.actuator_trnid[:, 0]]
+    assert actuated == ["link1_motor", "link2_motor"]
