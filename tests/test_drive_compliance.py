@@ -10,6 +10,9 @@ References here share no code with the package (numpy and scipy only, the parame
 * the arm with a stiff drive against the same arm with the rigid drive of the paper: the
   difference falls like 1 / k;
 * energy with every damper off: kinetic plus spring energy stays constant;
+* MuJoCo's own mass matrix and joint stiffness of the exported MJCF: the two-inertia frequency;
+* an identification round trip on a synthetic record: drive_stiffness and drive_damping recovered
+  within 3 standard errors;
 * arm files without a compliant drive render the URDF of the package before compliant drives
   existed, byte for byte (that package taken from git history and run in a subprocess).
 
@@ -594,3 +597,18 @@ def test_mjcf_export_carries_the_drive_spring_and_mujoco_finds_the_two_inertia_f
     np.testing.assert_array_equal(m.dof_damping, arm.damping)
     actuated = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, j) for j in m.actuator_trnid[:, 0]]
     assert actuated == ["link1_motor", "link2_motor"]
+
+
+def test_show_lists_a_compliant_drive(tmp_path, capsys):
+    path = tmp_path / "arm.toml"
+    path.write_text("[[links]]\nsegments = 3\ndrive_stiffness = 500.0\ndrive_damping = 0.2\n[[links]]\nsegments = 2\n")
+    assert main(["show", str(path)]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert [line.split(":", 1)[1].strip() for line in lines if line.strip().startswith("drive:")] == [
+        "compliant, 500 N m/rad, 0.2 N m s/rad"
+    ]
+    assert main(["show", str(path), "--json"]) == 0
+    import json
+
+    links = json.loads(capsys.readouterr().out)["links"]
+    assert [link["drive"] for link in links] == [{"stiffness": 500.0, "damping": 0.2}, None]

@@ -72,6 +72,7 @@ def describe(arm_file: ArmFile, *, count: int) -> dict[str, Any]:
         d["damping_ratio"] = link.damping_ratio  # None: the damping was given as a coefficient
         body = link.end_body
         d["end_body"] = None if body is None else {"mass": body.mass, "inertia": body.inertia, "offset": list(body.offset)}
+        d["drive"] = None if not link.compliant_drive else {"stiffness": link.drive_stiffness, "damping": link.drive_damping}
         links.append(d)
     payload = arm.payload
     return {
@@ -113,6 +114,10 @@ def table(d: dict[str, Any]) -> str:
         else:
             text = "{:.6g} kg, {:.6g} kg m^2 at ({:.6g}, {:.6g})".format(body["mass"], body["inertia"], *body["offset"])
             lines.append(_row("end body", text, "m", False))
+        drive = link.get("drive")
+        if drive is not None:
+            text = "compliant, {:.6g} N m/rad, {:.6g} N m s/rad".format(drive["stiffness"], drive["damping"])
+            lines.append(_row("drive", text, "", False))
         layout = "rigid" if link["rigid"] else f"flexible, {link['discretization']} discretization"
         lines.append(_row("layout", layout, "", False))
     lines.append("payload:")
