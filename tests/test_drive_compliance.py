@@ -198,7 +198,7 @@ def test_energy_is_conserved_with_every_damper_off():
     assert stiffness[arm.hub_v].tolist() == [400.0, 150.0]
     energy = kinetic + np.sum(stiffness * (1.0 - np.cos(run.q)), axis=1)
     drift = np.max(np.abs(energy - energy[0])) / energy[0]
-    assert drift < 1e-4, drift
+    assert drift < 1e-5, drift  # 2.7e-7 measured: the adaptive steps at tol 1e-10
 
 
 def test_a_stiff_drive_tends_to_the_rigid_drive():
@@ -528,7 +528,7 @@ cogging = true
 
 def test_simulate_command_closed_loop_through_stiff_drives_stays_near_the_rigid_drive(tmp_path):
     """tau_0 + PD on the rotors, friction and cogging on them: with k = 1e5 N m/rad (c = 5 N m s/rad) the
-    links' ends follow the rigid drive's run to 1e-4 m, and drive_torque is the commanded torque."""
+    links' ends follow the rigid drive's run to 3e-5 m, and drive_torque is the commanded torque."""
     from flexarm_pin.simulation.results import RunResult
 
     runs = {}
@@ -541,7 +541,7 @@ def test_simulate_command_closed_loop_through_stiff_drives_stays_near_the_rigid_
     assert compliant.q is not None and compliant.q.shape[1] == rigid.q.shape[1] + 2
     np.testing.assert_array_equal(compliant.drive_torque, compliant.u)
     gap = np.max(np.linalg.norm(compliant.ends - rigid.ends, axis=-1))
-    assert 0 < gap < 1e-4, gap
+    assert 0 < gap < 3e-5, gap  # 7.5e-6 m measured
 
 
 def test_linearize_command_about_the_hanging_equilibrium(tmp_path):
