@@ -17,7 +17,8 @@ References here share no code with the package (numpy and scipy only, the parame
   existed, byte for byte (that package taken from git history and run in a subprocess).
 
 The drive spring follows the law of the bending springs, torque -k sin(phi): linear to phi^2 / 6,
-6e-8 at the deflections here (under 6e-4 rad), far below the tolerances.
+3e-6 at the largest twist here (4e-3 rad, a prescribed rotor; the torque step's 6e-4 rad: 6e-8),
+below the tolerances.
 """
 
 from __future__ import annotations
@@ -140,13 +141,13 @@ def test_torque_step_response_matches_the_closed_form():
     np.testing.assert_array_equal(run.drive_torque, run.u)  # the motor's torque, not the spring's
     # Radau on the plain dynamics: the same model, integrated much tighter
     ref = simulate_reference(arm, table, duration=duration, output_dt=1e-3, rtol=1e-11, atol=1e-12)
-    np.testing.assert_allclose(-ref.q[:, 1], twist, rtol=0, atol=1e-5 * scale)
+    np.testing.assert_allclose(-ref.q[:, 1], twist, rtol=0, atol=3e-6 * scale)
 
 
 def test_prescribed_rotor_drives_the_link_through_the_spring():
     """The rotor follows theta_m = A (1 - cos W t) exactly; the link answers through k, c (scipy on the
     hand-written ODE), and the drive torque is J_m theta_m'' + k delta + c delta'."""
-    amplitude, w = 0.2, 12.0
+    amplitude, w = 0.05, 12.0  # a twist of 4e-3 rad
 
     def rotor(t):
         return (
@@ -175,10 +176,10 @@ def test_prescribed_rotor_drives_the_link_through_the_spring():
     np.testing.assert_allclose(run.q[:, 0], th, rtol=0, atol=1e-9)
     twist = th - theta_l
     scale = np.max(np.abs(twist))
-    np.testing.assert_allclose(run.q[:, 0] + run.q[:, 1], theta_l, rtol=0, atol=3e-3 * scale)
+    np.testing.assert_allclose(run.q[:, 0] + run.q[:, 1], theta_l, rtol=0, atol=1e-3 * scale)
     torque = J_M * ddth + K_DRIVE * twist + C_DRIVE * (dth - dtheta_l)
     assert run.drive_torque is not None
-    np.testing.assert_allclose(run.drive_torque[:, 0], torque, rtol=0, atol=3e-3 * np.max(np.abs(torque)))
+    np.testing.assert_allclose(run.drive_torque[:, 0], torque, rtol=0, atol=1e-3 * np.max(np.abs(torque)))
 
 
 def test_energy_is_conserved_with_every_damper_off():
