@@ -13,13 +13,15 @@ machine-independent ratio pipeline wall / one simulation, the optimizer's
 simulations and Jacobians, the tip errors, where the wall went (set-up, rigid run and
 optimization; the runs after it, with the figures and saved runs; the replay), and the
 load average before each case (the machine is shared: walls are inflated by the load,
-the ratio much less).
+the ratio much less).  ``--markdown`` also prints the run as a row of the pipeline table of
+docs/performance.md, for a maintainer to paste there.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import subprocess
 import sys
 import tempfile
 import time
@@ -60,6 +62,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--optimizer", choices=METHODS, default="gauss_newton")
     p.add_argument("--tolerance", type=float, default=1e-3, help="the optimizer's relative tolerance on J")
     p.add_argument("--no-outputs", action="store_true", help="time the pipeline without figures, report and replay")
+    p.add_argument("--markdown", action="store_true", help="also print the run as a row of docs/performance.md's table")
     args = p.parse_args(argv)
     cases = args.cases.split(",")
     for case in cases:
@@ -76,7 +79,7 @@ def main(argv: list[str] | None = None) -> int:
     header = f"{'case':10s} {'load':>5s} {'sim [s]':>8s} {'pipeline [s]':>12s} {'optimize [s]':>12s} {'ratio':>6s}"
     header += f" {'sims':>5s} {'jacs':>5s} {'pre-shaped+PD':>13s} {'open loop':>9s} {'tau_0':>7s} {'plain PD':>8s}"
     print(header + f" {'to runs [s]':>11s} {'runs+figs [s]':>13s} {'replay [s]':>10s}  status")
-    total, ratios = 0.0, []
+    total, ratios, cells, loads = 0.0, [], [], []
     for case in cases:
         load = os.getloadavg()[0]
         sim = one_simulation(arm, params, case)
@@ -96,6 +99,8 @@ def main(argv: list[str] | None = None) -> int:
             wall = time.perf_counter() - start
         total += wall
         ratios.append(wall / sim)
+        cells.append(f"{wall:.1f} s, {wall / sim:.1f}")
+        loads.append(load)
         runs_at = marks.get("simulating", start + wall)
         replay_at = marks.get("writing the replay", start + wall)
         opt = s["optimization"]
@@ -111,7 +116,18 @@ def main(argv: list[str] | None = None) -> int:
         f"all cases: {total:.1f} s together, ratios {', '.join(f'{r:.1f}' for r in ratios)}; "
         f"load average at the end: {' '.join(f'{x:.2f}' for x in os.getloadavg())}"
     )
+    if args.markdown:
+        print(markdown_row(cells, loads, total, outputs=not args.no_outputs))
     return 0
+
+
+def markdown_row(cells: list[str], loads: list[float], total: float, *, outputs: bool) -> str:
+    """The run as a row of docs/performance.md's pipeline table: what ran, at which commit, the load, the cases."""
+    done = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=False)
+    commit = done.stdout.strip() or "no git"
+    what = "whole pipeline with figures, report, replay" if outputs else "the pipeline without figures, report, replay"
+    load = f"{min(loads):.1f}" if max(loads) - min(loads) < 0.05 else f"{min(loads):.1f}-{max(loads):.1f}"
+    return f"| {what} (`{commit}`, {time.strftime('%Y-%m-%d')}) | {load} | {' | '.join(cells)} | {total:.1f} s |"
 
 
 if __name__ == "__main__":

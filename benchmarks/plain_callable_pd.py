@@ -46,7 +46,7 @@ def main() -> None:
     motors = arm.motor_v
     kp, kd = np.array(KP), np.array(KD_PD)
 
-    def plain(tk, q, v):  # the README's plain callable: the same PD, no declared gains
+    def plain(tk, q, v):  # docs/commands/simulate.md's plain callable: the same PD, no declared gains
         theta_d, dtheta_d = pd.reference(tk)
         return kp * (theta_d - q[motors]) + kd * (dtheta_d - v[motors])
 

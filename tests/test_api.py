@@ -21,7 +21,7 @@ from flexarm_pin.trajectories import ends_desired, joint_desired, linear_path
 
 @pytest.fixture(scope="module")
 def short_form():
-    """The README's example, as written there."""
+    """docs/api.md's example, as written there."""
     arm = fa.ArmModel.from_params(fa.paper_arm(segments=20))
     path = fa.linear_path.for_arm(arm)
     ctrl = fa.RigidFeedforward(arm, path) + fa.JointPD.tracking(arm, path, kp=(25, 22), kd=(4.2, 2.2))
