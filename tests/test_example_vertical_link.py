@@ -65,11 +65,8 @@ def test_console_commands_and_their_outputs_are_read_from_markdown():
     assert outputs_named("flexarm simulate s.toml -o run.npz") == ["run.npz"]
 
 
-@pytest.fixture(scope="module")
-def walked(tmp_path_factory):
-    """A copy of the example folder after every command of its README ran there."""
-    pytest.importorskip("control")  # step 3 designs the LQR with python-control
-    work = tmp_path_factory.mktemp("vertical_link")
+def walk(work: Path) -> list[str]:
+    """Copy the example folder to ``work`` and run every command of its README there, in order."""
     for source in EXAMPLE.iterdir():
         if source.is_file() and source.name != "README.md":
             shutil.copy(source, work / source.name)
@@ -83,11 +80,20 @@ def walked(tmp_path_factory):
         for name in outputs_named(command):
             out = work / name
             assert (out.is_file() and out.stat().st_size > 0) or (out.is_dir() and any(out.iterdir())), (command, name)
-    return work, commands
+    return commands
 
 
-def test_every_step_of_the_walk_through_is_a_flexarm_or_python_command(walked):
-    _, commands = walked
+def test_the_walk_through_runs_as_written_and_gives_what_it_says(tmp_path):
+    """One test, so that the commands run once whichever worker takes it."""
+    pytest.importorskip("control")  # step 3 designs the LQR with python-control
+    commands = walk(tmp_path)
+    check_steps(commands)
+    check_modes(tmp_path)
+    check_move(tmp_path)
+    check_lqr(tmp_path)
+
+
+def check_steps(commands: list[str]) -> None:
     assert commands[0] == "flexarm show arm.toml"
     for word in ("show", "generate", "modes", "linearize", "simulate", "plot", "export"):
         assert any(c.startswith(f"flexarm {word} ") for c in commands), word
@@ -95,8 +101,8 @@ def test_every_step_of_the_walk_through_is_a_flexarm_or_python_command(walked):
     assert any("--controller lqr.py:make" in c for c in commands)
 
 
-def test_modes_are_at_the_hanging_equilibrium_and_match_the_linear_model(walked):
-    work, _ = walked
+def check_modes(work: Path) -> None:
+    """The modes are at the hanging equilibrium, quoted to their digits, and those of the linear model."""
     locked = json.loads((work / "modes.json").read_text())
     free = json.loads((work / "modes_free.json").read_text())
     for modes, held in ((locked, [1]), (free, [])):
@@ -120,8 +126,8 @@ def test_modes_are_at_the_hanging_equilibrium_and_match_the_linear_model(walked)
     np.testing.assert_allclose(oscillating[:3], free["frequencies_hz"], rtol=1e-4)
 
 
-def test_the_move_records_every_instrument_from_rest(walked):
-    work, _ = walked
+def check_move(work: Path) -> None:
+    """The move records every instrument, from rest; plot and export show them."""
     with np.load(work / "move.npz") as run:
         acc, gauge, encoder, t = run["sensor_tip_acc"], run["sensor_root_gauge"], run["sensor_encoder"], run["t"]
         meta = json.loads(str(run["meta"]))
@@ -130,16 +136,15 @@ def test_the_move_records_every_instrument_from_rest(walked):
     # at rest the accelerometer reads g along the upward vertical; its x axis points down the strip.
     # 1e-6: the spline through angles.csv starts with about 2e-7 rad/s^2, and the rows are rounded to 1e-7 rad
     assert np.linalg.norm(acc[0]) == pytest.approx(9.81, rel=1e-6)
-    assert acc[0, 0] == pytest.approx(-9.81, rel=1e-3)
+    assert acc[0, 0] == pytest.approx(-9.81, rel=1e-3)  # the axis: its last rod hangs 2e-3 rad off vertical
     for name in ("tip_acc", "root_gauge", "encoder"):
         assert (work / "figures" / f"sensor_{name}.png").is_file(), name
     header = (work / "hold.csv").read_text().splitlines()[0]
     assert "sensor_tip_acc" in header and "sensor_root_gauge" in header and "sensor_encoder" in header
 
 
-def test_the_lqr_brings_the_tip_back_within_2_mm_after_1_s(walked):
-    work, _ = walked
-
+def check_lqr(work: Path) -> None:
+    """The LQR brings the tip back within 2 mm of its equilibrium after 1 s."""
     arm = fa.ArmModel.from_params(fa.load_arm(work / "arm.toml"))
     lin = fa.LinearModel.load(work / "lin.npz")
     tip_eq = arm.ends(np.asarray(lin.q0))[-1]
