@@ -23,7 +23,8 @@ import numpy as np
 
 from flexarm_pin.config.files import arm_to_toml
 from flexarm_pin.identify.config import FIT_DT, load_identify
-from flexarm_pin.identify.fitting import IdentifyProblem, discretization_check, fit
+from flexarm_pin.identify.fitting import discretization_check, fit
+from flexarm_pin.identify.problem import IdentifyProblem
 from flexarm_pin.identify.sensor_model import SensorModel
 from flexarm_pin.identify.statistics import statistics
 from flexarm_pin.identify.synthetic import rest_to_rest, synthetic_record, write_record

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import importlib
 
-__version__ = "0.1.0"
+from flexarm_pin.core.version import __version__ as __version__  # re-exported: flexarm_pin.__version__
 
 _EXPORTS = {  # name -> module, in the order of the data flow
     # parameters
@@ -41,8 +41,8 @@ _EXPORTS = {  # name -> module, in the order of the data flow
     "TorqueTable": "control.controllers",
     "JointReference": "control.controllers",
     "JointPD": "control.controllers",
-    "ControllerSum": "control.controllers",
-    "FiniteDifferenceGains": "control.controllers",
+    "ControllerSum": "simulation.feedback",
+    "FiniteDifferenceGains": "simulation.feedback",
     "RigidFeedforward": "control.rigid",
     # integration
     "Fixed": "simulation.stepping",

@@ -8,15 +8,17 @@ warnings.warn(
     stacklevel=2,
 )
 
-from flexarm_pin.identify.statistics import (  # noqa: E402
+from flexarm_pin.identify.records import (  # noqa: E402
     MAD_TO_STD,
+    NOISE_DIFFERENCE,
+    noise_level,
+)
+from flexarm_pin.identify.statistics import (  # noqa: E402
     MAX_CORRELATION,
     MAX_RELATIVE_SE,
     NEAR_ZERO,
-    NOISE_DIFFERENCE,
     STRONG_CORRELATION,
     covariance,
-    noise_level,
     rms_by_signal,
     statistics,
 )

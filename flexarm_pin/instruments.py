@@ -8,6 +8,9 @@ warnings.warn(
     stacklevel=2,
 )
 
+from flexarm_pin.model.arm import (  # noqa: E402
+    mount,
+)
 from flexarm_pin.model.instruments import (  # noqa: E402
     AXES,
     KEYS,
@@ -21,12 +24,13 @@ from flexarm_pin.model.instruments import (  # noqa: E402
     MountedEncoder,
     MountedStrainGauge,
     StrainGauge,
-    axes_labels,
     check_instruments,
-    instrument_signals,
     instrument_to_table,
     instruments_from_dict,
-    mount,
+)
+from flexarm_pin.model.sensors import (  # noqa: E402
+    axes_labels,
+    instrument_signals,
     units,
 )
 

@@ -8,6 +8,9 @@ warnings.warn(
     stacklevel=2,
 )
 
+from flexarm_pin.simulation.feedback import (  # noqa: E402
+    Controller,
+)
 from flexarm_pin.simulation.integrate import (  # noqa: E402
     ERROR_CONSTANTS,
     FRICTION_WEIGHT,
@@ -27,7 +30,6 @@ from flexarm_pin.simulation.integrate import (  # noqa: E402
     STALL_MEAN_STEP,
     STALL_STEPS,
     STALL_WALL_S,
-    Controller,
     ImexBdf,
     Progress,
     SimulationDiverged,

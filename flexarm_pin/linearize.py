@@ -17,12 +17,14 @@ from flexarm_pin.design.linear import (  # noqa: E402
     OUTPUTS,
     LinearModel,
     check_outputs,
-    holding_torques,
     linearize,
     motor_configuration,
     output_map,
     state_names,
     with_motor_pd,
+)
+from flexarm_pin.model.dynamics import (  # noqa: E402
+    holding_torques,
 )
 
 __all__ = [

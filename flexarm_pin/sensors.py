@@ -8,6 +8,9 @@ warnings.warn(
     stacklevel=2,
 )
 
+from flexarm_pin.model.arm import (  # noqa: E402
+    root_moment_springs,
+)
 from flexarm_pin.model.sensors import (  # noqa: E402
     PlanarChain,
     kinematic_signals,
@@ -15,7 +18,6 @@ from flexarm_pin.model.sensors import (  # noqa: E402
     planar_chain,
     planar_signals,
     root_moment,
-    root_moment_springs,
 )
 
 __all__ = [

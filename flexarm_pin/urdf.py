@@ -6,6 +6,9 @@ warnings.warn(
     "flexarm_pin.urdf moved to flexarm_pin.model.urdf; the old path goes in the next release", DeprecationWarning, stacklevel=2
 )
 
+from flexarm_pin.core.templates import (  # noqa: E402
+    template_dir,
+)
 from flexarm_pin.model.urdf import (  # noqa: E402
     EFFORT_LIMIT,
     FLEXARM_NAMESPACE,
@@ -17,7 +20,6 @@ from flexarm_pin.model.urdf import (  # noqa: E402
     Masses,
     UrdfText,
     arm_to_urdf,
-    template_dir,
 )
 
 __all__ = [

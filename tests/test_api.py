@@ -9,12 +9,13 @@ import numpy as np
 import pytest
 
 import flexarm_pin as fa
-from flexarm_pin.control.controllers import ControllerSum, JointPD, JointReference, TorqueTable
+from flexarm_pin.control.controllers import JointPD, JointReference, TorqueTable
 from flexarm_pin.control.rigid import rigid_torques
 from flexarm_pin.control.trajectories import ends_desired, joint_desired, linear_path
 from flexarm_pin.model.arm import ArmModel
 from flexarm_pin.model.params import paper_arm
 from flexarm_pin.model.torques import Disturbances
+from flexarm_pin.simulation.feedback import ControllerSum
 from flexarm_pin.simulation.integrate import simulate
 from flexarm_pin.simulation.results import RunResult
 

@@ -6,10 +6,11 @@ import numpy as np
 import pytest
 from test_feedback import ExplicitOnly
 
-from flexarm_pin.control.controllers import ControllerSum, JointPD, JointReference, TorqueTable
+from flexarm_pin.control.controllers import JointPD, JointReference, TorqueTable
 from flexarm_pin.model.arm import ArmModel
 from flexarm_pin.model.params import ArmParams, LinkParams, PayloadParams, paper_arm
 from flexarm_pin.model.torques import Disturbances
+from flexarm_pin.simulation.feedback import ControllerSum
 from flexarm_pin.simulation.integrate import SimulationDiverged, simulate
 from flexarm_pin.simulation.reference import simulate_reference
 from flexarm_pin.simulation.stepping import Adaptive, Fixed

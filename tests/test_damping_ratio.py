@@ -173,7 +173,8 @@ def test_identify_fits_the_damping_ratio_and_it_holds_at_another_rod_count(tmp_p
 
     from flexarm_pin.config.files import with_segments
     from flexarm_pin.identify.config import arm_with, load_identify
-    from flexarm_pin.identify.fitting import IdentifyProblem, fit
+    from flexarm_pin.identify.fitting import fit
+    from flexarm_pin.identify.problem import IdentifyProblem
     from flexarm_pin.identify.sensor_model import SensorModel
 
     rig = rigid_flexible()

@@ -510,7 +510,8 @@ def test_identify_recovers_an_end_body_mass_and_inertia_from_a_synthetic_record(
     """Mass within 2 %, inertia within 5 % of the truth (measured: 0.13 % and 0.27 %; standard errors
     0.27 % and 2.4 %)."""
     from flexarm_pin.identify.config import load_identify
-    from flexarm_pin.identify.fitting import IdentifyProblem, fit
+    from flexarm_pin.identify.fitting import fit
+    from flexarm_pin.identify.problem import IdentifyProblem
 
     spec = load_identify(housing_rig)
     keys = ["arm.links[1].end_body.mass", "arm.links[1].end_body.inertia"]

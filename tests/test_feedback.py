@@ -1,7 +1,7 @@
 """Feedback the integrator sees without being told: finite-difference gains of a plain callable, and stalls.
 
 A controller that declares no ``feedback_gains`` gets its diagonal motor feedback estimated
-by finite differences (``control.FiniteDifferenceGains``), so that a plain-callable PD runs
+by finite differences (``feedback.FiniteDifferenceGains``), so that a plain-callable PD runs
 like the declared one; feedback no estimate can see stops with a diagnosis, not a hang.
 """
 
@@ -13,18 +13,12 @@ from contextlib import contextmanager
 import numpy as np
 import pytest
 
-from flexarm_pin.control.controllers import (
-    ControllerSum,
-    FiniteDifferenceGains,
-    JointPD,
-    JointReference,
-    TorqueTable,
-    with_feedback_gains,
-)
+from flexarm_pin.control.controllers import JointPD, JointReference, TorqueTable
 from flexarm_pin.control.trajectories import joint_desired, linear_path
 from flexarm_pin.model.arm import ArmModel
 from flexarm_pin.model.params import paper_arm
 from flexarm_pin.model.torques import Disturbances
+from flexarm_pin.simulation.feedback import ControllerSum, FiniteDifferenceGains, with_feedback_gains
 from flexarm_pin.simulation.integrate import SimulationStalled, simulate
 
 KP, KD = (25.0, 22.0), (4.2, 2.2)  # the paper's plain-PD baseline
@@ -214,7 +208,7 @@ def test_the_smallest_step_is_absolute():
     ],
 )
 def test_a_stall_names_the_likeliest_cause_from_the_state(arm, make, state, cause):
-    from flexarm_pin.control.controllers import with_feedback_gains
+    from flexarm_pin.simulation.feedback import with_feedback_gains
     from flexarm_pin.simulation.integrate import stall_cause
 
     y = np.zeros(2 * arm.nv + arm.n_motors)

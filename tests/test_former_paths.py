@@ -67,18 +67,49 @@ MOVED = {  # former module (under flexarm_pin) -> where it lives now
 NOW_A_PACKAGE = ("model", "control", "config", "identify")  # the former module's names are read from the package
 
 
-def _public_names(module: str) -> list[str]:
-    """The names a module defines at its top level (functions, classes, assignments), not ``_private``."""
-    tree = ast.parse((PACKAGE / (module.replace(".", "/") + ".py")).read_text())
+def _defined(path: Path) -> set[str]:
+    """The names a module defines at its top level (functions, classes, assignments)."""
     names = set()
-    for node in tree.body:
+    for node in ast.parse(path.read_text()).body:
         if isinstance(node, ast.FunctionDef | ast.ClassDef):
             names.add(node.name)
         elif isinstance(node, ast.Assign):
             names.update(n.id for t in node.targets for n in ast.walk(t) if isinstance(n, ast.Name))
         elif isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name):
             names.add(node.target.id)
-    return sorted(n for n in names if not n.startswith("_"))
+    return names
+
+
+def _reexported(old: str) -> list[str]:
+    """The names the former path gives: its re-export's ``__all__``, or the ``_MOVED`` keys of a package."""
+    path = PACKAGE / old / "__init__.py" if (PACKAGE / old).is_dir() else PACKAGE / f"{old}.py"
+    for node in ast.parse(path.read_text()).body:
+        if isinstance(node, ast.Assign) and any(isinstance(t, ast.Name) and t.id in ("__all__", "_MOVED") for t in node.targets):
+            value = node.value
+            keys = value.keys if isinstance(value, ast.Dict) else value.elts  # type: ignore[attr-defined]
+            return [k.value for k in keys]
+    raise AssertionError(f"{path} re-exports nothing")
+
+
+def _homes(old: str) -> dict[str, str]:
+    """Each name of a former path -> the module it is read from (the re-export's import, or ``_MOVED``'s value),
+    checked to be a module that defines it."""
+    if old == "sweep":
+        return dict.fromkeys(_reexported(old), "flexarm_pin.studies.sweep")
+    path = PACKAGE / old / "__init__.py" if (PACKAGE / old).is_dir() else PACKAGE / f"{old}.py"
+    out = {}
+    for node in ast.parse(path.read_text()).body:
+        if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("flexarm_pin."):
+            out.update({a.name: node.module for a in node.names})
+        if isinstance(node, ast.Assign) and isinstance(node.value, ast.Dict):
+            out.update({k.value: v.value for k, v in zip(node.value.keys, node.value.values, strict=True)})  # type: ignore[union-attr]
+    assert sorted(out) == sorted(_reexported(old)), old
+    for name, module in out.items():
+        assert name in _defined(PACKAGE.parent / (module.replace(".", "/") + ".py")), (old, name, module)
+    return out
+
+
+DEPRECATED = "the old path goes in the next release"
 
 
 _CHILD = """
@@ -93,10 +124,9 @@ for old, new in moved.items():
             values = {n: getattr(package, n) for n in names[old]}
         else:
             values = vars(importlib.import_module("flexarm_pin." + old))
-    target = importlib.import_module("flexarm_pin." + new)
     out[old] = {
         "warnings": [f"{w.category.__name__}: {w.message}" for w in caught],
-        "different": [n for n in names[old] if values.get(n, None) is not getattr(target, n)],
+        "different": [n for n, home in names[old].items() if values.get(n) is not getattr(importlib.import_module(home), n)],
     }
 with warnings.catch_warnings(record=True) as caught:  # the new modules of a former module's name: no warning
     warnings.simplefilter("always")
@@ -112,9 +142,7 @@ print(json.dumps(out))
 
 
 def test_each_former_path_warns_and_gives_the_new_objects():
-    names = {old: _public_names(new) if old != "sweep" else [] for old, new in MOVED.items()}
-    names["sweep"] = [a.asname or a.name for n in ast.parse((PACKAGE / "studies/sweep/__init__.py").read_text()).body
-                      if isinstance(n, ast.ImportFrom) for a in n.names]  # fmt: skip
+    names = {old: _homes(old) for old in MOVED}
     assert all(names.values())
     proc = subprocess.run(
         [sys.executable, "-c", _CHILD, json.dumps([MOVED, NOW_A_PACKAGE, names])],

@@ -16,10 +16,12 @@ from identify_rigs import STRAIN_FILTER, moves, off, rigid_flexible, two_flexibl
 from flexarm_pin.cli import main
 from flexarm_pin.config.files import load_arm
 from flexarm_pin.identify.config import load_identify
-from flexarm_pin.identify.fitting import IdentifyProblem, fit
+from flexarm_pin.identify.fitting import fit
 from flexarm_pin.identify.prefit import modal_prefit
+from flexarm_pin.identify.problem import IdentifyProblem
+from flexarm_pin.identify.records import noise_level
 from flexarm_pin.identify.sensor_model import SensorModel
-from flexarm_pin.identify.statistics import MAX_RELATIVE_SE, noise_level, statistics
+from flexarm_pin.identify.statistics import MAX_RELATIVE_SE, statistics
 from flexarm_pin.model.arm import ArmModel
 from flexarm_pin.model.modes import natural_modes
 
@@ -339,12 +341,12 @@ def test_a_torque_driven_record_is_fitted_with_its_torques_applied(tmp_path):
 
 
 def test_an_interrupted_fit_keeps_its_checkpoint_writes_nothing_else_and_resumes(rig, tmp_path, monkeypatch):
-    import flexarm_pin.identify.fitting as identify
+    import flexarm_pin.identify.problem as problem  # IdentifyProblem.runs calls its run_record
     from flexarm_pin.identify.outputs import CHECKPOINT, identify_to_dir
 
     folder, _ = rig
     spec = replace(load_identify(folder / "identify.toml"), workers=0)
-    real, calls = identify.run_record, []
+    real, calls = problem.run_record, []
 
     def interrupted_at_the_sixth(*args, **kw):
         calls.append(1)
@@ -352,13 +354,13 @@ def test_an_interrupted_fit_keeps_its_checkpoint_writes_nothing_else_and_resumes
             raise KeyboardInterrupt
         return real(*args, **kw)
 
-    monkeypatch.setattr(identify, "run_record", interrupted_at_the_sixth)
+    monkeypatch.setattr(problem, "run_record", interrupted_at_the_sixth)
     out = tmp_path / "out"
     with pytest.raises(KeyboardInterrupt):
         identify_to_dir(spec, out)
     assert sorted(p.name for p in out.iterdir()) == [CHECKPOINT]
     saved = json.loads((out / CHECKPOINT).read_text())
-    monkeypatch.setattr(identify, "run_record", real)
+    monkeypatch.setattr(problem, "run_record", real)
     summary = identify_to_dir(spec, out)
     assert summary["fit"]["evaluations"] > saved["nfev"] and summary["fit"]["cost_start"] == pytest.approx(saved["cost"])
     assert (out / "fit.json").exists() and not (out / CHECKPOINT).exists()

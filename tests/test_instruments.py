@@ -9,8 +9,8 @@ import pytest
 
 from flexarm_pin.config.files import arm_from_dict, arm_to_toml
 from flexarm_pin.model.arm import ArmModel
-from flexarm_pin.model.instruments import instrument_signals
 from flexarm_pin.model.params import ArmParams, LinkParams, PayloadParams
+from flexarm_pin.model.sensors import instrument_signals
 from flexarm_pin.model.statics import static_equilibrium
 from flexarm_pin.report.export import csv_columns, read_arrays
 from flexarm_pin.simulation.results import SAVE_MODES, RunResult

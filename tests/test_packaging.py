@@ -47,7 +47,7 @@ def test_wheel_ships_templates_and_generates_outside_the_checkout(tmp_path):
 def test_installed_templates_are_found():
     from importlib import resources
 
-    from flexarm_pin.model.urdf import template_dir
+    from flexarm_pin.core.templates import template_dir
 
     files = {p.name for p in template_dir().iterdir() if p.name.endswith(".xml")}
     assert files == {p.name for p in (ROOT / "urdf_templates").glob("*.xml")}

@@ -19,13 +19,11 @@ import argparse
 import importlib
 import sys
 
+from flexarm_pin.cli.commands.common import UserError  # the commands raise it; cli.main prints it as one line
+
 COMMANDS = (
     "generate", "show", "simulate", "paper", "view", "modes", "linearize", "validate", "sweep", "export", "plot", "identify",
 )  # fmt: skip
-
-
-class UserError(Exception):
-    """An error the user can fix; printed as one line."""
 
 
 def _load(name: str):
@@ -33,7 +31,7 @@ def _load(name: str):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from flexarm_pin import __version__
+    from flexarm_pin.core.version import __version__
 
     parser = argparse.ArgumentParser(prog="flexarm", description="Highly flexible planar multi-link arms on Pinocchio.")
     parser.add_argument("--version", action="version", version=f"flexarm {__version__}")

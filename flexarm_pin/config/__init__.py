@@ -1,6 +1,6 @@
 """Configuration files: TOML arm files and scenarios, and the run's inputs built from them.
 
-The names of the former module ``flexarm_pin.config`` (now ``flexarm_pin.config.files``) are still
+The names of the former module ``flexarm_pin.config`` (now ``flexarm_pin.config.files`` and its neighbours) are still
 importable from here, with a DeprecationWarning, for one release.
 """
 
@@ -9,62 +9,59 @@ from __future__ import annotations
 import importlib
 import warnings
 
-_MOVED = (  # the former module's public names
-    "AFTER_END",
-    "ARM_FILE_LINE",
-    "ARM_KEYS",
-    "ArmFile",
-    "ArmSource",
-    "COGGING_KEYS",
-    "CONTROL_KEYS",
-    "DAMPING_KEYS",
-    "END_BODY_KEYS",
-    "END_BODY_REQUIRED",
-    "FEEDFORWARDS",
-    "FRICTION_KEYS",
-    "GIVEN_AS",
-    "INPUT_KEYS",
-    "InitialSettings",
-    "LINK_KEYS",
-    "PAYLOAD_KEYS",
-    "RIGID_EXCLUDED",
-    "RIG_LINK_KEYS",
-    "RIG_PAYLOAD_KEYS",
-    "SCENARIO_SECTIONS",
-    "SIMULATION_KEYS",
-    "STEPPING_KEYS",
-    "Scenario",
-    "SimulationSettings",
-    "TABLE_HEADER",
-    "TrajectorySettings",
-    "arm_from_dict",
-    "arm_to_dict",
-    "arm_to_toml",
-    "control_from_dict",
-    "defaulted_keys",
-    "disturbances_from_dict",
-    "end_body_from_table",
-    "initial_from_dict",
-    "is_arm_file",
-    "link_from_table",
-    "load_arm",
-    "load_scenario",
-    "read_arm_file",
-    "read_scenario",
-    "read_toml",
-    "scenario_from_dict",
-    "stepping_from_options",
-    "with_arm_file",
-    "with_segments",
-)
+_MESSAGE = "flexarm_pin.config moved to flexarm_pin.config.files; the old path goes in the next release"
+_MOVED = {  # the former module's public names -> where each lives now
+    "AFTER_END": "flexarm_pin.control.controllers",
+    "ARM_FILE_LINE": "flexarm_pin.config.files",
+    "ARM_KEYS": "flexarm_pin.config.files",
+    "ArmFile": "flexarm_pin.config.files",
+    "ArmSource": "flexarm_pin.config.files",
+    "COGGING_KEYS": "flexarm_pin.config.files",
+    "CONTROL_KEYS": "flexarm_pin.config.files",
+    "DAMPING_KEYS": "flexarm_pin.config.files",
+    "END_BODY_KEYS": "flexarm_pin.config.files",
+    "END_BODY_REQUIRED": "flexarm_pin.config.files",
+    "FEEDFORWARDS": "flexarm_pin.config.files",
+    "FRICTION_KEYS": "flexarm_pin.config.files",
+    "GIVEN_AS": "flexarm_pin.config.files",
+    "INPUT_KEYS": "flexarm_pin.config.files",
+    "InitialSettings": "flexarm_pin.config.files",
+    "LINK_KEYS": "flexarm_pin.config.files",
+    "PAYLOAD_KEYS": "flexarm_pin.config.files",
+    "RIGID_EXCLUDED": "flexarm_pin.config.files",
+    "RIG_LINK_KEYS": "flexarm_pin.config.files",
+    "RIG_PAYLOAD_KEYS": "flexarm_pin.config.files",
+    "SCENARIO_SECTIONS": "flexarm_pin.config.files",
+    "SIMULATION_KEYS": "flexarm_pin.config.files",
+    "STEPPING_KEYS": "flexarm_pin.config.files",
+    "Scenario": "flexarm_pin.config.files",
+    "SimulationSettings": "flexarm_pin.config.files",
+    "TABLE_HEADER": "flexarm_pin.config.files",
+    "TrajectorySettings": "flexarm_pin.config.files",
+    "arm_from_dict": "flexarm_pin.config.files",
+    "arm_to_dict": "flexarm_pin.config.files",
+    "arm_to_toml": "flexarm_pin.config.files",
+    "control_from_dict": "flexarm_pin.config.files",
+    "defaulted_keys": "flexarm_pin.config.files",
+    "disturbances_from_dict": "flexarm_pin.config.files",
+    "end_body_from_table": "flexarm_pin.config.files",
+    "initial_from_dict": "flexarm_pin.config.files",
+    "is_arm_file": "flexarm_pin.config.files",
+    "link_from_table": "flexarm_pin.config.files",
+    "load_arm": "flexarm_pin.config.files",
+    "load_scenario": "flexarm_pin.config.files",
+    "read_arm_file": "flexarm_pin.config.files",
+    "read_scenario": "flexarm_pin.config.files",
+    "read_toml": "flexarm_pin.config.files",
+    "scenario_from_dict": "flexarm_pin.config.files",
+    "stepping_from_options": "flexarm_pin.config.files",
+    "with_arm_file": "flexarm_pin.config.files",
+    "with_segments": "flexarm_pin.config.files",
+}
 
 
 def __getattr__(name: str):
     if name in _MOVED:
-        warnings.warn(
-            "flexarm_pin.config moved to flexarm_pin.config.files; the old path goes in the next release",
-            DeprecationWarning,
-            stacklevel=2,
-        )
-        return getattr(importlib.import_module("flexarm_pin.config.files"), name)
+        warnings.warn(_MESSAGE, DeprecationWarning, stacklevel=2)
+        return getattr(importlib.import_module(_MOVED[name]), name)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from flexarm_pin.control.trajectories import KINDS
+from flexarm_pin.core.checks import check_keys, read_number, read_pair
 from flexarm_pin.model.instruments import check_instruments, instrument_to_table, instruments_from_dict
 from flexarm_pin.model.params import ArmParams, EndBodyParams, LinkParams, PayloadParams, check_real
 from flexarm_pin.model.torques import CoggingParams, Disturbances, FrictionParams
@@ -70,40 +71,15 @@ def read_toml(path: str | Path) -> dict:
         raise ValueError(f"cannot read {path}: {e.strerror}") from e
 
 
-def _check_keys(table: Any, allowed: set[str], where: str) -> dict:
-    if not isinstance(table, dict):
-        raise ValueError(f"{where} must be a table")
-    unknown = sorted(set(table) - allowed)
-    if unknown:
-        raise ValueError(f"unknown key {where}.{unknown[0]} (allowed: {', '.join(sorted(allowed))})")
-    return table
-
-
-def _number(table: dict, key: str, where: str) -> float:
-    x = table[key]
-    if isinstance(x, bool) or not isinstance(x, (int, float)):
-        raise ValueError(f"{where}.{key} must be a number, got {x!r}")
-    return float(x)
-
-
-def _pair(table: dict, key: str, where: str) -> tuple[float, float]:
-    x = table[key]
-    if not isinstance(x, list) or len(x) != 2 or any(isinstance(a, bool) or not isinstance(a, (int, float)) for a in x):
-        raise ValueError(f"{where}.{key} must be an array of two numbers, got {x!r}")
-    if not all(math.isfinite(a) for a in x):
-        raise ValueError(f"{where}.{key} must be finite, got {x!r}")
-    return (float(x[0]), float(x[1]))
-
-
 def end_body_from_table(table: Any, where: str) -> EndBodyParams:
     """A link's ``end_body = {mass, inertia, offset}`` -> EndBodyParams; mass and inertia required."""
-    _check_keys(table, END_BODY_KEYS, where)
+    check_keys(table, END_BODY_KEYS, where)
     for key in END_BODY_REQUIRED:
         if key not in table:
             raise ValueError(f"{where}.{key} is missing (an end body gives its mass and inertia)")
-    kw: dict[str, Any] = {key: _number(table, key, where) for key in END_BODY_REQUIRED}
+    kw: dict[str, Any] = {key: read_number(table, key, where) for key in END_BODY_REQUIRED}
     if "offset" in table:
-        kw["offset"] = _pair(table, "offset", where)
+        kw["offset"] = read_pair(table, "offset", where)
     try:
         return EndBodyParams(**kw)
     except ValueError as e:
@@ -112,7 +88,7 @@ def end_body_from_table(table: Any, where: str) -> EndBodyParams:
 
 def link_from_table(table: dict, where: str) -> LinkParams:
     """One ``[[links]]`` table -> LinkParams (paper defaults for missing keys)."""
-    _check_keys(table, LINK_KEYS, where)
+    check_keys(table, LINK_KEYS, where)
     kw: dict[str, Any] = {}
     if "rigid" in table:
         if not isinstance(table["rigid"], bool):
@@ -124,7 +100,7 @@ def link_from_table(table: dict, where: str) -> LinkParams:
                 raise ValueError(f"{where}.{given[0]} does not apply to a rigid link (rigid = true)")
     for key in ("length", "mass", "EI", "damping", "hub_mass", "hub_inertia", "width", "thickness"):
         if key in table:
-            kw[key] = _number(table, key, where)
+            kw[key] = read_number(table, key, where)
     if "segments" in table:
         n = table["segments"]
         if isinstance(n, bool) or not isinstance(n, int):
@@ -142,18 +118,18 @@ def link_from_table(table: dict, where: str) -> LinkParams:
             raise ValueError(f"{where}: give EI or youngs_modulus and second_moment, not both")
         if material != {"youngs_modulus", "second_moment"}:
             raise ValueError(f"{where}: youngs_modulus and second_moment go together")
-        kw["EI"] = _number(table, "youngs_modulus", where) * _number(table, "second_moment", where)
+        kw["EI"] = read_number(table, "youngs_modulus", where) * read_number(table, "second_moment", where)
     damping_given = [k for k in DAMPING_KEYS if k in table]
     if len(damping_given) > 1:
         raise ValueError(f"{where}: give {damping_given[0]} or {damping_given[1]}, not both")
     if "damping_ratio" in table:
-        kw["damping_ratio"] = _number(table, "damping_ratio", where)
+        kw["damping_ratio"] = read_number(table, "damping_ratio", where)
     if "viscous_modulus" in table:
         # material damping C_v (Pa s): c = C_v J_l / eta (paper, after eq. 10)
         if "second_moment" not in table:
             raise ValueError(f"{where}.viscous_modulus needs second_moment")
         eta = kw.get("length", LinkParams.length) / kw.get("segments", LinkParams.segments)
-        kw["damping"] = _number(table, "viscous_modulus", where) * _number(table, "second_moment", where) / eta
+        kw["damping"] = read_number(table, "viscous_modulus", where) * read_number(table, "second_moment", where) / eta
     try:
         return LinkParams(**kw)
     except ValueError as e:
@@ -162,7 +138,7 @@ def link_from_table(table: dict, where: str) -> LinkParams:
 
 def arm_from_dict(d: dict, where: str = "arm") -> ArmParams:
     """An arm-file dict (``links``, ``payload``, ``gravity``, ``sensors``) -> ArmParams; empty means the paper's arm."""
-    _check_keys(d, set(ARM_KEYS), where)
+    check_keys(d, set(ARM_KEYS), where)
     links = d.get("links")
     if links is None:
         link_params = ArmParams().links
@@ -172,15 +148,15 @@ def arm_from_dict(d: dict, where: str = "arm") -> ArmParams:
         link_params = tuple(link_from_table(t, f"{where}.links[{i}]") for i, t in enumerate(links, start=1))
     payload = PayloadParams()
     if "payload" in d:
-        p = _check_keys(d["payload"], PAYLOAD_KEYS, f"{where}.payload")
+        p = check_keys(d["payload"], PAYLOAD_KEYS, f"{where}.payload")
         try:
-            kw: dict[str, Any] = {k: _number(p, k, f"{where}.payload") for k in p if k != "offset"}
+            kw: dict[str, Any] = {k: read_number(p, k, f"{where}.payload") for k in p if k != "offset"}
             if "offset" in p:
-                kw["offset"] = _pair(p, "offset", f"{where}.payload")
+                kw["offset"] = read_pair(p, "offset", f"{where}.payload")
             payload = PayloadParams(**kw)
         except ValueError as e:
             raise ValueError(str(e).replace("payload.", f"{where}.payload.", 1)) from e
-    gravity = _pair(d, "gravity", where) if "gravity" in d else None
+    gravity = read_pair(d, "gravity", where) if "gravity" in d else None
     sensors = instruments_from_dict(d["sensors"], f"{where}.sensors") if "sensors" in d else ()
     check_instruments(sensors, link_params, f"{where}.sensors")
     return ArmParams(links=link_params, payload=payload, gravity=gravity, sensors=sensors)
@@ -331,17 +307,17 @@ COGGING_KEYS = {"cogging_amplitude": "amplitude", "cogging_poles": "poles", "cog
 
 
 def disturbances_from_dict(d: dict, where: str = "disturbances") -> Disturbances:
-    _check_keys(d, {"friction", "cogging"} | set(FRICTION_KEYS) | set(COGGING_KEYS), where)
+    check_keys(d, {"friction", "cogging"} | set(FRICTION_KEYS) | set(COGGING_KEYS), where)
     for flag in ("friction", "cogging"):
         if flag in d and not isinstance(d[flag], bool):
             raise ValueError(f"{where}.{flag} must be true or false")
     fkw = {}
     for key, name in FRICTION_KEYS.items():
         if key in d:
-            fkw[name] = _number(d, key, where)
+            fkw[name] = read_number(d, key, where)
     ckw: dict[str, Any] = {}
     if "cogging_amplitude" in d:
-        ckw["amplitude"] = _number(d, "cogging_amplitude", where)
+        ckw["amplitude"] = read_number(d, "cogging_amplitude", where)
     if "cogging_poles" in d:
         p = d["cogging_poles"]
         if isinstance(p, bool) or not isinstance(p, int):
@@ -401,7 +377,7 @@ def control_from_dict(c: Any, n_motors: int, *, allowed: frozenset[str] = CONTRO
     """
     from flexarm_pin.control.controllers import check_gains
 
-    _check_keys(c, set(allowed), where)
+    check_keys(c, set(allowed), where)
     out: dict[str, Any] = {}
     if "theta_ref" in allowed and "theta_ref" in c:
         ref = c["theta_ref"]
@@ -515,7 +491,7 @@ def _numbers(table: dict, key: str, where: str) -> tuple[float, ...]:
 
 
 def initial_from_dict(d: dict, where: str = "initial") -> InitialSettings:
-    _check_keys(d, {"theta", "rates", "equilibrium"}, where)
+    check_keys(d, {"theta", "rates", "equilibrium"}, where)
     if "equilibrium" in d and not isinstance(d["equilibrium"], bool):
         raise ValueError(f"{where}.equilibrium must be true or false")
     return InitialSettings(
@@ -544,7 +520,6 @@ class Scenario:
 
 SCENARIO_SECTIONS = {"arm", "simulation", "input", "disturbances", "trajectory", "control", "initial"}
 INPUT_KEYS = {"torque_table", "motor_angles", "after_end"}
-AFTER_END = ("hold", "zero")  # what a table gives after its last time (control.TorqueTable, run_inputs)
 
 
 def _scenario_arm_file(path: Path) -> ArmFile:
@@ -567,7 +542,7 @@ def with_arm_file(d: dict, base: Path) -> dict:
 
 
 def scenario_from_dict(d: dict, base: Path, *, extra_sections: frozenset[str] = frozenset()) -> Scenario:
-    _check_keys(d, SCENARIO_SECTIONS | set(extra_sections), "scenario")
+    check_keys(d, SCENARIO_SECTIONS | set(extra_sections), "scenario")
     arm_d = d.get("arm", {})
     arm: ArmSource
     arm_note = None
@@ -577,7 +552,7 @@ def scenario_from_dict(d: dict, base: Path, *, extra_sections: frozenset[str] = 
     elif not isinstance(arm_d, dict):
         raise ValueError(f"arm must be an arm file name (a string) or a table, got {arm_d!r}")
     elif "urdf" in arm_d:
-        _check_keys(arm_d, {"urdf"}, "arm")
+        check_keys(arm_d, {"urdf"}, "arm")
         upath = base / str(arm_d["urdf"])
         try:
             arm = UrdfText(upath.read_text(), upath)
@@ -587,29 +562,32 @@ def scenario_from_dict(d: dict, base: Path, *, extra_sections: frozenset[str] = 
             raise ValueError(f"arm.urdf: {upath} is empty") from e
     else:
         arm = arm_from_dict(arm_d, "arm")
-    sim_d = _check_keys(d.get("simulation", {}), {f.name for f in fields(SimulationSettings)}, "simulation")
-    sim_kw: dict[str, Any] = {k: _number(sim_d, k, "simulation") for k in sim_d if k not in ("order", "save")}
+    sim_d = check_keys(d.get("simulation", {}), {f.name for f in fields(SimulationSettings)}, "simulation")
+    sim_kw: dict[str, Any] = {k: read_number(sim_d, k, "simulation") for k in sim_d if k not in ("order", "save")}
     for key in ("order", "save"):
         if key in sim_d:
             sim_kw[key] = sim_d[key]
     sim = SimulationSettings(**sim_kw)
-    inp = _check_keys(d.get("input", {}), INPUT_KEYS, "input")
+    inp = check_keys(d.get("input", {}), INPUT_KEYS, "input")
     for key in ("torque_table", "motor_angles"):
         if key in inp and not isinstance(inp[key], str):
             raise ValueError(f"input.{key} must be a file name (a string)")
     table = base / inp["torque_table"] if "torque_table" in inp else None
     angles = base / inp["motor_angles"] if "motor_angles" in inp else None
     after_end = inp.get("after_end")
-    if after_end is not None and after_end not in AFTER_END:
-        raise ValueError(f"input.after_end must be one of {', '.join(repr(a) for a in AFTER_END)}, got {after_end!r}")
+    if after_end is not None:
+        from flexarm_pin.control.controllers import AFTER_END  # the tables' own words, read only when given
+
+        if after_end not in AFTER_END:
+            raise ValueError(f"input.after_end must be one of {', '.join(repr(a) for a in AFTER_END)}, got {after_end!r}")
     dist = disturbances_from_dict(d.get("disturbances", {}))
     traj = None
     if "trajectory" in d:
-        t = _check_keys(d["trajectory"], {"kind", "t_f", "extension", "elbow"}, "trajectory")
+        t = check_keys(d["trajectory"], {"kind", "t_f", "extension", "elbow"}, "trajectory")
         traj = TrajectorySettings(
             kind=t.get("kind", ""),
-            t_f=_number(t, "t_f", "trajectory") if "t_f" in t else None,
-            extension=_number(t, "extension", "trajectory") if "extension" in t else 0.5,
+            t_f=read_number(t, "t_f", "trajectory") if "t_f" in t else None,
+            extension=read_number(t, "extension", "trajectory") if "extension" in t else 0.5,
             elbow=t.get("elbow", 1),
         )
     extra = {k: d[k] for k in extra_sections if k in d}

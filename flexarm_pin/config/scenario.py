@@ -14,11 +14,12 @@ import pinocchio as pin
 
 from flexarm_pin.config.files import SIMULATION_KEYS, Scenario, TrajectorySettings, control_from_dict
 from flexarm_pin.config.run_inputs import scenario_initial_state, scenario_prescribed, scenario_torque_table
-from flexarm_pin.control.controllers import ControllerSum, JointPD, TorqueTable
+from flexarm_pin.control.controllers import JointPD, TorqueTable
 from flexarm_pin.control.rigid import RigidFeedforward
 from flexarm_pin.control.trajectories import TipPath, linear_path, parabolic_path
 from flexarm_pin.model.arm import ArmModel
 from flexarm_pin.model.params import ArmParams
+from flexarm_pin.simulation.feedback import ControllerSum
 from flexarm_pin.simulation.integrate import Controller, Progress, SimulationDiverged, sample_bytes, simulate
 from flexarm_pin.simulation.results import RunResult
 from flexarm_pin.simulation.stepping import check_times

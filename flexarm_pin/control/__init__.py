@@ -1,6 +1,6 @@
 """Controllers: torque tables, PD, rigid feedforward torques, desired paths, user code.
 
-The names of the former module ``flexarm_pin.control`` (now ``flexarm_pin.control.controllers``) are still
+The names of the former module ``flexarm_pin.control`` (now ``flexarm_pin.control.controllers`` and its neighbours) are still
 importable from here, with a DeprecationWarning, for one release.
 """
 
@@ -9,29 +9,26 @@ from __future__ import annotations
 import importlib
 import warnings
 
-_MOVED = (  # the former module's public names
-    "ControllerSum",
-    "FD_STEP",
-    "FiniteDifferenceGains",
-    "INTEGRATOR_OPTIONS",
-    "JointPD",
-    "JointReference",
-    "REFRESH_CALLS",
-    "Summable",
-    "TorqueTable",
-    "check_gains",
-    "check_integrator_options",
-    "controller_reference",
-    "with_feedback_gains",
-)
+_MESSAGE = "flexarm_pin.control moved to flexarm_pin.control.controllers; the old path goes in the next release"
+_MOVED = {  # the former module's public names -> where each lives now
+    "ControllerSum": "flexarm_pin.simulation.feedback",
+    "FD_STEP": "flexarm_pin.simulation.feedback",
+    "FiniteDifferenceGains": "flexarm_pin.simulation.feedback",
+    "INTEGRATOR_OPTIONS": "flexarm_pin.control.controllers",
+    "JointPD": "flexarm_pin.control.controllers",
+    "JointReference": "flexarm_pin.control.controllers",
+    "REFRESH_CALLS": "flexarm_pin.simulation.feedback",
+    "Summable": "flexarm_pin.simulation.feedback",
+    "TorqueTable": "flexarm_pin.control.controllers",
+    "check_gains": "flexarm_pin.control.controllers",
+    "check_integrator_options": "flexarm_pin.control.controllers",
+    "controller_reference": "flexarm_pin.control.controllers",
+    "with_feedback_gains": "flexarm_pin.simulation.feedback",
+}
 
 
 def __getattr__(name: str):
     if name in _MOVED:
-        warnings.warn(
-            "flexarm_pin.control moved to flexarm_pin.control.controllers; the old path goes in the next release",
-            DeprecationWarning,
-            stacklevel=2,
-        )
-        return getattr(importlib.import_module("flexarm_pin.control.controllers"), name)
+        warnings.warn(_MESSAGE, DeprecationWarning, stacklevel=2)
+        return getattr(importlib.import_module(_MOVED[name]), name)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

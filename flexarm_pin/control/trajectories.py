@@ -173,6 +173,10 @@ class TipPath:
         u = roots[np.argmin(np.abs(roots.imag))].real
         return math.hypot(reach * (1.0 - u), self.l1 * u**2)
 
+    def ends_desired(self, t) -> np.ndarray:
+        """Desired link ends at times t, (K, 2, 2), m: ``ends_desired(self, t)`` (what a run's results keep)."""
+        return ends_desired(self, t)
+
 
 def _for_arm(make):
     """``make.for_arm(arm, **kw)``: the path on an arm's two link lengths (``ArmModel.link_lengths``)."""

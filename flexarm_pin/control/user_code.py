@@ -111,7 +111,7 @@ def user_controller(spec: str, arm, scenario):
     arm : ArmModel
     scenario : config.Scenario
     """
-    from flexarm_pin.control.controllers import with_feedback_gains
+    from flexarm_pin.simulation.feedback import with_feedback_gains
 
     factory = load_factory(spec)
     try:

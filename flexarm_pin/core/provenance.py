@@ -37,7 +37,7 @@ def code_fingerprint() -> str:
     ``urdf_templates/...``), each as its path and contents; computed once per
     process (an edit during a run does not change it).
     """
-    from flexarm_pin.model.urdf import template_dir
+    from flexarm_pin.core.templates import template_dir
 
     package = Path(__file__).resolve().parents[1]  # flexarm_pin/, this module being in core/
     files = [(p.relative_to(package.parent).as_posix(), p.read_bytes()) for p in package.rglob("*.py")]
@@ -59,7 +59,7 @@ def versions() -> dict[str, str]:
     import pinocchio
     import scipy
 
-    from flexarm_pin import __version__
+    from flexarm_pin.core.version import __version__
 
     return {
         "flexarm_pin": __version__,

@@ -39,10 +39,11 @@ import numpy as np
 import pinocchio as pin
 
 from flexarm_pin.core.fileio import write_bytes_atomic
-from flexarm_pin.model.arm import ArmModel
-from flexarm_pin.model.dynamics import state_jacobian
-from flexarm_pin.model.sensors import root_moment, root_moment_springs
-from flexarm_pin.model.torques import Disturbances, cogging_torque, spring_torque
+from flexarm_pin.core.version import __version__
+from flexarm_pin.model.arm import ArmModel, root_moment_springs
+from flexarm_pin.model.dynamics import holding_torques, state_jacobian
+from flexarm_pin.model.sensors import root_moment
+from flexarm_pin.model.torques import Disturbances
 
 OUTPUTS = ("motor_angles", "motor_rates", "root_moments", "end_positions", "tip_position", "deflections")
 DEFAULT_OUTPUTS = ("motor_angles", "tip_position")
@@ -146,28 +147,6 @@ def output_map(arm: ArmModel, outputs, q: np.ndarray, v: np.ndarray | None = Non
                 dlocal_y = (R.T @ (end_J[i - 1][:2] - Jm[:2]))[1] - local[0] * Jm[5]
                 add(f"deflection_{i}", local[1], dlocal_y)
     return names, np.array(rows_y), np.array(rows_q), np.array(rows_v)
-
-
-def holding_torques(
-    arm: ArmModel, q: np.ndarray, *, disturbances: Disturbances = Disturbances(), data: pin.Data | None = None
-) -> tuple[np.ndarray, np.ndarray]:
-    """Motor torques u0 that hold the arm at rest at q, and the torque imbalance left elsewhere.
-
-    Returns
-    -------
-    u0 : ndarray, (N,), N m
-        B^T (g(q) - spring(q)) - cogging(theta): what the motors must supply (g from
-        Pinocchio's RNEA at rest: gravity, if the model has it).
-    residual : ndarray, (nv,), N m
-        g(q) - spring(q) - B (u0 + cogging) on every joint: zero on the motors, and zero
-        elsewhere exactly when q is a static equilibrium.
-    """
-    zero = np.zeros(arm.nv)
-    g = pin.rnea(arm.model, arm.create_data() if data is None else data, q, zero, zero).copy()
-    need = g - spring_torque(arm.stiffness, q)
-    cog = np.zeros(arm.n_motors) if disturbances.cogging is None else cogging_torque(disturbances.cogging, q[arm.motor_v])
-    u0 = arm.B.T @ need - cog
-    return u0, need - arm.B @ (u0 + cog)
 
 
 @dataclass(frozen=True, eq=False)
@@ -383,8 +362,6 @@ def linearize(
     A, B = state_jacobian(arm, q0, v0, u0, z0, disturbances, data)
     names, _, Cq, Cv = output_map(arm, outputs, q0, v0, data)
     C = np.hstack([Cq, Cv, np.zeros((len(names), arm.n_motors if friction else 0))])
-    from flexarm_pin import __version__
-
     provenance = {
         "made_by": f"flexarm_pin {__version__} linearize",
         "urdf_sha256": _sha256(arm.urdf),

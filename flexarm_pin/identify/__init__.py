@@ -1,6 +1,6 @@
 """Identification: fit arm and sensor parameters to measured records.
 
-The names of the former module ``flexarm_pin.identify`` (now ``flexarm_pin.identify.fitting``) are still
+The names of the former module ``flexarm_pin.identify`` (now ``flexarm_pin.identify.fitting`` and its neighbours) are still
 importable from here, with a DeprecationWarning, for one release.
 """
 
@@ -9,26 +9,23 @@ from __future__ import annotations
 import importlib
 import warnings
 
-_MOVED = (  # the former module's public names
-    "CHECK_TOL",
-    "FD_STEP",
-    "IdentifyProblem",
-    "IdentifyResult",
-    "SHIFT_LIMIT",
-    "discretization_check",
-    "diverged_message",
-    "fit",
-    "run_record",
-    "signal_of",
-)
+_MESSAGE = "flexarm_pin.identify moved to flexarm_pin.identify.fitting; the old path goes in the next release"
+_MOVED = {  # the former module's public names -> where each lives now
+    "CHECK_TOL": "flexarm_pin.identify.fitting",
+    "FD_STEP": "flexarm_pin.identify.problem",
+    "IdentifyProblem": "flexarm_pin.identify.problem",
+    "IdentifyResult": "flexarm_pin.identify.problem",
+    "SHIFT_LIMIT": "flexarm_pin.identify.fitting",
+    "discretization_check": "flexarm_pin.identify.fitting",
+    "diverged_message": "flexarm_pin.identify.fitting",
+    "fit": "flexarm_pin.identify.fitting",
+    "run_record": "flexarm_pin.identify.problem",
+    "signal_of": "flexarm_pin.identify.problem",
+}
 
 
 def __getattr__(name: str):
     if name in _MOVED:
-        warnings.warn(
-            "flexarm_pin.identify moved to flexarm_pin.identify.fitting; the old path goes in the next release",
-            DeprecationWarning,
-            stacklevel=2,
-        )
-        return getattr(importlib.import_module("flexarm_pin.identify.fitting"), name)
+        warnings.warn(_MESSAGE, DeprecationWarning, stacklevel=2)
+        return getattr(importlib.import_module(_MOVED[name]), name)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -16,8 +16,9 @@ from flexarm_pin.config.files import arm_to_toml
 from flexarm_pin.core.fileio import write_text_atomic
 from flexarm_pin.core.provenance import provenance
 from flexarm_pin.identify.config import IdentifySpec
-from flexarm_pin.identify.fitting import SHIFT_LIMIT, IdentifyProblem, discretization_check, fit
+from flexarm_pin.identify.fitting import SHIFT_LIMIT, discretization_check, fit
 from flexarm_pin.identify.prefit import spectrum
+from flexarm_pin.identify.problem import IdentifyProblem
 from flexarm_pin.identify.records import window_slice
 from flexarm_pin.identify.statistics import rms_by_signal, statistics
 from flexarm_pin.model.arm import ArmModel

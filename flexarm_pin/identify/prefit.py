@@ -11,12 +11,12 @@ import numpy as np
 from scipy.ndimage import maximum_filter1d, minimum_filter1d
 
 from flexarm_pin.identify.config import RecordInput
-from flexarm_pin.identify.statistics import noise_level
+from flexarm_pin.identify.records import noise_level
 from flexarm_pin.model.arm import ArmModel
 from flexarm_pin.model.modes import natural_modes
 
 if TYPE_CHECKING:
-    from flexarm_pin.identify.fitting import IdentifyProblem
+    from flexarm_pin.identify.problem import IdentifyProblem
 
 PREFIT_PERIODS = 3.0  # the modal pre-fit needs the motors at rest for this many periods of the model's lowest mode
 PREFIT_PROMINENCE = 5.0  # ... and a spectral peak this many times the band's median amplitude

@@ -368,3 +368,20 @@ def _resample(t: np.ndarray, y: np.ndarray, grid: np.ndarray, *, gaps: bool) -> 
         inside = (grid > t[k]) & (grid < t[k + 1])
         out[(steps > _GAP_FACTOR * np.median(steps))[k] & inside] = np.nan
     return out
+
+
+NOISE_DIFFERENCE = np.array([1.0, -4.0, 6.0, -4.0, 1.0])  # fourth difference: white noise of std s -> std sqrt(70) s
+MAD_TO_STD = 1.4826  # std / median absolute deviation of a normal distribution
+
+
+def noise_level(y: np.ndarray) -> float:
+    """White-noise standard deviation of samples y (NaN left out): the robust spread of their fourth differences.
+
+    A smooth signal's fourth difference is (2 pi f dt)^4 of it (1e-2 at a twentieth of the
+    sampling rate), white noise's sqrt(70) times the noise: MAD / sqrt(70) estimates it.
+    """
+    d = np.convolve(np.asarray(y, dtype=float), NOISE_DIFFERENCE, mode="valid")
+    d = d[np.isfinite(d)]
+    if d.size < 10:
+        return float("nan")
+    return float(MAD_TO_STD * np.median(np.abs(d - np.median(d))) / np.sqrt(70.0))

@@ -1,4 +1,4 @@
-"""Statistics of an identification: noise levels, standard errors, correlations, identifiability, residual RMS.
+"""Statistics of an identification: standard errors, correlations, identifiability, residual RMS.
 
 fit (J at the optimum, |r|^2) -> Cov(z) = s^2 (J^T J)^-1 -> per parameter: standard error, verdict
 
@@ -15,27 +15,12 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 if TYPE_CHECKING:
-    from flexarm_pin.identify.fitting import IdentifyProblem, IdentifyResult
+    from flexarm_pin.identify.problem import IdentifyProblem, IdentifyResult
 
 MAX_RELATIVE_SE = 0.25  # a parameter whose standard error exceeds this fraction of its value is unidentifiable
 MAX_CORRELATION = 0.999  # ... or whose correlation with another exceeds this in magnitude (practically collinear)
 NEAR_ZERO = 0.01  # a linear parameter within this fraction of its bounds' width of zero: SE relative to the width
 STRONG_CORRELATION = 0.99  # noted (not a verdict): the pair is known mostly through a combination
-NOISE_DIFFERENCE = np.array([1.0, -4.0, 6.0, -4.0, 1.0])  # fourth difference: white noise of std s -> std sqrt(70) s
-MAD_TO_STD = 1.4826  # std / median absolute deviation of a normal distribution
-
-
-def noise_level(y: np.ndarray) -> float:
-    """White-noise standard deviation of samples y (NaN left out): the robust spread of their fourth differences.
-
-    A smooth signal's fourth difference is (2 pi f dt)^4 of it (1e-2 at a twentieth of the
-    sampling rate), white noise's sqrt(70) times the noise: MAD / sqrt(70) estimates it.
-    """
-    d = np.convolve(np.asarray(y, dtype=float), NOISE_DIFFERENCE, mode="valid")
-    d = d[np.isfinite(d)]
-    if d.size < 10:
-        return float("nan")
-    return float(MAD_TO_STD * np.median(np.abs(d - np.median(d))) / np.sqrt(70.0))
 
 
 def covariance(J: np.ndarray, cost: float) -> tuple[np.ndarray, float]:

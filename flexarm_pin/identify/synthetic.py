@@ -53,7 +53,7 @@ def synthetic_record(
     returns the noise levels used, signal -> standard deviation (signal units).  ``torques``: the
     record also holds ``tau_<i>``, the torques the drives applied (noise-free), for torque-driven fits.
     """
-    from flexarm_pin.identify.fitting import signal_of
+    from flexarm_pin.identify.problem import signal_of
 
     model = ArmModel.from_params(arm)
     prescribed = PrescribedMotion(tuple(range(model.n_motors)), motion)

@@ -9,18 +9,15 @@ from __future__ import annotations
 import importlib
 import warnings
 
-_MOVED = (  # the former module's public names
-    "ArmModel",
-    "DATA_BYTES_PER_NV3",
-)
+_MESSAGE = "flexarm_pin.model moved to flexarm_pin.model.arm; the old path goes in the next release"
+_MOVED = {  # the former module's public names -> where each lives now
+    "ArmModel": "flexarm_pin.model.arm",
+    "DATA_BYTES_PER_NV3": "flexarm_pin.model.arm",
+}
 
 
 def __getattr__(name: str):
     if name in _MOVED:
-        warnings.warn(
-            "flexarm_pin.model moved to flexarm_pin.model.arm; the old path goes in the next release",
-            DeprecationWarning,
-            stacklevel=2,
-        )
-        return getattr(importlib.import_module("flexarm_pin.model.arm"), name)
+        warnings.warn(_MESSAGE, DeprecationWarning, stacklevel=2)
+        return getattr(importlib.import_module(_MOVED[name]), name)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -19,7 +19,17 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from flexarm_pin.model.instruments import Mounted, mount
+from flexarm_pin.model.instruments import (
+    AXES,
+    Encoder,
+    Instrument,
+    Mounted,
+    MountedAccelerometer,
+    MountedEncoder,
+    MountedStrainGauge,
+    StrainGauge,
+    check_instruments,
+)
 from flexarm_pin.model.params import ArmParams
 from flexarm_pin.model.urdf import FLEXARM_NAMESPACE, UrdfText, arm_to_urdf
 
@@ -291,3 +301,89 @@ class ArmModel:
         """Link ends along a trajectory: q (K, nv) -> (K, N, 2), m; ``data`` as in ``nodes``."""
         data = self.create_data() if data is None else data
         return np.stack([self.ends(qk, data) for qk in np.atleast_2d(q)])
+
+
+# --------------------------------------------------------------------------------------
+# The arm file's instruments on the model's bodies (ArmModel.from_params)
+# --------------------------------------------------------------------------------------
+
+
+def root_moment_springs(arm: ArmModel) -> list[list[tuple[int, float]]]:
+    """Per link, the (velocity index, weight) of the springs whose weighted kappa sin(phi) is its root moment
+    (module docstring); empty for a rigid link.  ``linearize`` differentiates the same sum."""
+    model = arm.model
+    out = []
+    for i in range(1, arm.n_motors + 1):
+
+        def v_of(name):
+            return model.joints[model.getJointId(name)].idx_v if model.existJointName(name) else None
+
+        clamp, first, second = v_of(f"link{i}_clamp"), v_of(f"link{i}_joint1"), v_of(f"link{i}_joint2")
+        if clamp is not None:
+            out.append([(clamp, 1.0)])
+        elif first is not None and second is not None:
+            out.append([(first, 2.0), (second, -1.0)])
+        elif first is not None:
+            out.append([(first, 1.0)])
+        else:
+            out.append([])
+    return out
+
+
+def _moment_nodes(arm: ArmModel, i: int, link) -> list[tuple[float, dict[int, float]]]:
+    """(s, {velocity index: weight}) of the nodes of link i (1-based) where M is known (module docstring)."""
+    model = arm.model
+
+    def v_of(name: str) -> int | None:
+        return model.joints[model.getJointId(name)].idx_v if model.existJointName(name) else None
+
+    eta = link.rod_length
+    nodes = [(0.0, dict(root_moment_springs(arm)[i - 1]))]
+    for k in range(1, link.segments):
+        j = v_of(f"link{i}_joint{k}")
+        if j is not None:
+            nodes.append((k * eta, {j: 1.0}))
+    end = v_of(f"link{i}_end_clamp")
+    if end is not None:
+        nodes.append((link.length, {end: 1.0}))
+    return nodes
+
+
+def _interpolated(nodes: list[tuple[float, dict[int, float]]], s: float) -> tuple[tuple[int, float], ...]:
+    """The springs' weights of M(s), linear between the neighbouring nodes (beyond the last: the last two)."""
+    if len(nodes) == 1:
+        return tuple(nodes[0][1].items())
+    b = next((k for k in range(1, len(nodes)) if s <= nodes[k][0]), len(nodes) - 1)
+    (sa, ma), (sb, mb) = nodes[b - 1], nodes[b]
+    t = (s - sa) / (sb - sa)
+    weights: dict[int, float] = {}
+    for m, f in ((ma, 1.0 - t), (mb, t)):
+        for j, w in m.items():
+            weights[j] = weights.get(j, 0.0) + f * w
+    return tuple(weights.items())
+
+
+def mount(arm: ArmModel, links, instruments: tuple[Instrument, ...]) -> tuple[Mounted, ...]:
+    """The instruments on the bodies of ``arm`` (built by ``urdf.arm_to_urdf`` from ``links``)."""
+    import pinocchio as pin  # not needed to read an arm file
+
+    check_instruments(instruments, links)
+    model = arm.model
+    out: list[Mounted] = []
+    for s in instruments:
+        if isinstance(s, Encoder):
+            out.append(MountedEncoder(s.name, int(arm.motor_v[s.motor - 1]), s.counts_per_rev))
+            continue
+        link = links[s.link - 1]
+        position = link.length if s.position is None else s.position
+        if isinstance(s, StrainGauge):
+            springs = _interpolated(_moment_nodes(arm, s.link, link), position)
+            out.append(MountedStrainGauge(s.name, springs, s.half_thickness / link.EI))
+            continue
+        eta = link.length if link.rigid else link.rod_length
+        n_rods = 1 if link.rigid else link.segments
+        k = min(n_rods, int(position // eta) + 1)
+        frame = model.frames[model.getFrameId(f"link{s.link}_rod{k}", pin.FrameType.BODY)]
+        point = pin.SE3(np.eye(3), np.array([position - (k - 1) * eta, s.offset, 0.0]))
+        out.append(MountedAccelerometer(s.name, frame.parentJoint, frame.placement * point, tuple(AXES.index(a) for a in s.axes)))
+    return tuple(out)

@@ -143,3 +143,25 @@ def state_jacobian(arm: ArmModel, q, v, u, z, dist: Disturbances, data: pin.Data
         J[2 * nv + np.arange(n), nv + arm.motor_v] = gw
         J[2 * nv + np.arange(n), 2 * nv + np.arange(n)] = gz
     return J, G
+
+
+def holding_torques(
+    arm: ArmModel, q: np.ndarray, *, disturbances: Disturbances = Disturbances(), data: pin.Data | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Motor torques u0 that hold the arm at rest at q, and the torque imbalance left elsewhere.
+
+    Returns
+    -------
+    u0 : ndarray, (N,), N m
+        B^T (g(q) - spring(q)) - cogging(theta): what the motors must supply (g from
+        Pinocchio's RNEA at rest: gravity, if the model has it).
+    residual : ndarray, (nv,), N m
+        g(q) - spring(q) - B (u0 + cogging) on every joint: zero on the motors, and zero
+        elsewhere exactly when q is a static equilibrium.
+    """
+    zero = np.zeros(arm.nv)
+    g = pin.rnea(arm.model, arm.create_data() if data is None else data, q, zero, zero).copy()
+    need = g - spring_torque(arm.stiffness, q)
+    cog = np.zeros(arm.n_motors) if disturbances.cogging is None else cogging_torque(disturbances.cogging, q[arm.motor_v])
+    u0 = arm.B.T @ need - cog
+    return u0, need - arm.B @ (u0 + cog)

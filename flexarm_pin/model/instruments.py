@@ -1,7 +1,8 @@
 """Instruments mounted on the arm, named by the user (an arm file's ``[sensors]``; part of the results stage).
 
 arm file ``[sensors.<name>]`` -> ``ArmParams.sensors`` -> ``ArmModel.instruments`` (mounted on the
-model's bodies by ``mount``) -> ``RunResult.sensors["<name>"]``, saved as ``sensor_<name>``.
+model's bodies by ``arm.mount``) -> ``RunResult.sensors["<name>"]`` (read by ``sensors.instrument_signals``),
+saved as ``sensor_<name>``.  This module holds what they are (parsed, checked) and what a mounted one is.
 
 The URDF stays the arm alone: the instruments travel with the arm parameters and the model
 built from them (``ArmModel.from_params``), not in the URDF.  An arm given as URDF text has none.
@@ -29,12 +30,8 @@ import re
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
-import numpy as np
-
 if TYPE_CHECKING:
     import pinocchio as pin
-
-    from flexarm_pin.model.arm import ArmModel
 
 KINDS = ("accelerometer", "strain_gauge", "encoder")
 KEYS = {
@@ -189,116 +186,3 @@ class MountedEncoder:
 
 
 Mounted = MountedAccelerometer | MountedStrainGauge | MountedEncoder
-
-
-def _moment_nodes(arm: ArmModel, i: int, link) -> list[tuple[float, dict[int, float]]]:
-    """(s, {velocity index: weight}) of the nodes of link i (1-based) where M is known (module docstring)."""
-    from flexarm_pin.model.sensors import root_moment_springs
-
-    model = arm.model
-
-    def v_of(name: str) -> int | None:
-        return model.joints[model.getJointId(name)].idx_v if model.existJointName(name) else None
-
-    eta = link.rod_length
-    nodes = [(0.0, dict(root_moment_springs(arm)[i - 1]))]
-    for k in range(1, link.segments):
-        j = v_of(f"link{i}_joint{k}")
-        if j is not None:
-            nodes.append((k * eta, {j: 1.0}))
-    end = v_of(f"link{i}_end_clamp")
-    if end is not None:
-        nodes.append((link.length, {end: 1.0}))
-    return nodes
-
-
-def _interpolated(nodes: list[tuple[float, dict[int, float]]], s: float) -> tuple[tuple[int, float], ...]:
-    """The springs' weights of M(s), linear between the neighbouring nodes (beyond the last: the last two)."""
-    if len(nodes) == 1:
-        return tuple(nodes[0][1].items())
-    b = next((k for k in range(1, len(nodes)) if s <= nodes[k][0]), len(nodes) - 1)
-    (sa, ma), (sb, mb) = nodes[b - 1], nodes[b]
-    t = (s - sa) / (sb - sa)
-    weights: dict[int, float] = {}
-    for m, f in ((ma, 1.0 - t), (mb, t)):
-        for j, w in m.items():
-            weights[j] = weights.get(j, 0.0) + f * w
-    return tuple(weights.items())
-
-
-def mount(arm: ArmModel, links, instruments: tuple[Instrument, ...]) -> tuple[Mounted, ...]:
-    """The instruments on the bodies of ``arm`` (built by ``urdf.arm_to_urdf`` from ``links``)."""
-    import pinocchio as pin  # not needed to read an arm file
-
-    check_instruments(instruments, links)
-    model = arm.model
-    out: list[Mounted] = []
-    for s in instruments:
-        if isinstance(s, Encoder):
-            out.append(MountedEncoder(s.name, int(arm.motor_v[s.motor - 1]), s.counts_per_rev))
-            continue
-        link = links[s.link - 1]
-        position = link.length if s.position is None else s.position
-        if isinstance(s, StrainGauge):
-            springs = _interpolated(_moment_nodes(arm, s.link, link), position)
-            out.append(MountedStrainGauge(s.name, springs, s.half_thickness / link.EI))
-            continue
-        eta = link.length if link.rigid else link.rod_length
-        n_rods = 1 if link.rigid else link.segments
-        k = min(n_rods, int(position // eta) + 1)
-        frame = model.frames[model.getFrameId(f"link{s.link}_rod{k}", pin.FrameType.BODY)]
-        point = pin.SE3(np.eye(3), np.array([position - (k - 1) * eta, s.offset, 0.0]))
-        out.append(MountedAccelerometer(s.name, frame.parentJoint, frame.placement * point, tuple(AXES.index(a) for a in s.axes)))
-    return tuple(out)
-
-
-def units(arm: ArmModel) -> dict[str, str]:
-    """``meta["units"]`` entries of the arm's instruments: ``sensor_<name>`` -> unit."""
-    kinds = {MountedAccelerometer: "accelerometer", MountedStrainGauge: "strain_gauge", MountedEncoder: "encoder"}
-    return {f"sensor_{m.name}": UNITS[kinds[type(m)]] for m in arm.instruments}
-
-
-def axes_labels(arm: ArmModel) -> dict[str, list[str]]:
-    """The axes of each accelerometer, ``sensor_<name>`` -> ["x", "y"] (``meta["sensor_axes"]``)."""
-    return {f"sensor_{m.name}": [AXES[a] for a in m.axes] for m in arm.instruments if isinstance(m, MountedAccelerometer)}
-
-
-def instrument_signals(
-    arm: ArmModel, q: np.ndarray, v: np.ndarray, a: np.ndarray, data: pin.Data | None = None
-) -> dict[str, np.ndarray]:
-    """Every instrument's reading of samples q, v, a (K, nv): name -> (K,) or (K, n_axes).
-
-    Accelerometers by Pinocchio's kinematics, one ``forwardKinematics(q, v, a)`` per sample:
-    the joint's spatial velocity and acceleration moved to the mounting point, plus the
-    omega x v term (the classical acceleration), minus gravity, all in the rod's axes.
-    """
-    import pinocchio as pin
-
-    q, v, a = (np.atleast_2d(np.asarray(x, dtype=float)) for x in (q, v, a))
-    out: dict[str, np.ndarray] = {}
-    accelerometers = [m for m in arm.instruments if isinstance(m, MountedAccelerometer)]
-    for m in arm.instruments:
-        if isinstance(m, MountedStrainGauge):
-            moment = sum((w * arm.stiffness[j] * np.sin(q[:, j]) for j, w in m.springs), np.zeros(q.shape[0]))
-            out[m.name] = m.scale * moment
-        elif isinstance(m, MountedEncoder):
-            theta = q[:, m.v].copy()
-            if m.counts_per_rev is not None:
-                step = 2.0 * math.pi / m.counts_per_rev
-                theta = np.floor(theta / step) * step
-            out[m.name] = theta
-    if accelerometers:
-        model = arm.model
-        data = arm.create_data() if data is None else data
-        g = model.gravity.linear
-        readings = {m.name: np.empty((q.shape[0], len(m.axes))) for m in accelerometers}
-        for s in range(q.shape[0]):
-            pin.forwardKinematics(model, data, q[s], v[s], a[s])
-            for m in accelerometers:
-                vp = m.placement.actInv(data.v[m.joint])
-                ap = m.placement.actInv(data.a[m.joint])
-                rotation = data.oMi[m.joint].rotation @ m.placement.rotation
-                proper = ap.linear + np.cross(vp.angular, vp.linear) - rotation.T @ g
-                readings[m.name][s] = proper[list(m.axes)]
-        out.update(readings)
-    return {m.name: out[m.name] for m in arm.instruments}

@@ -32,6 +32,8 @@ import pinocchio as pin
 import scipy.linalg
 
 from flexarm_pin.model.arm import ArmModel
+from flexarm_pin.model.dynamics import holding_torques, state_jacobian
+from flexarm_pin.model.torques import Disturbances
 
 MOTORS = ("locked", "free")
 
@@ -207,8 +209,9 @@ def mode_deflections(arm: ArmModel, shapes: np.ndarray) -> tuple[np.ndarray, np.
 def damping_ratios(arm: ArmModel, modes: NaturalModes) -> np.ndarray:
     """Damping ratio of each of ``modes`` from the damped eigenproblem about their equilibrium ``modes.q``.
 
-    The second-order form M dv/dt + C_d v + K q = 0 is read off the linear model
-    (``linearize``: K = -M dA_v/dq, C_d = -M dA_v/dv), restricted to the moving joints
+    The second-order form M dv/dt + C_d v + K q = 0 is read off the plant's state Jacobian A at rest
+    under the holding torques (``dynamics.state_jacobian``, as ``linearize``: K = -M dA_v/dq,
+    C_d = -M dA_v/dv), restricted to the moving joints
     of ``modes.motors``; its eigenvalues lambda = -zeta omega_n +- j omega_n sqrt(1 - zeta^2)
     give zeta = -Re(lambda) / |lambda|.  Each undamped mode takes the underdamped
     eigenvalue whose eigenvector projects most on its shape (M-weighted).  With the
@@ -220,13 +223,12 @@ def damping_ratios(arm: ArmModel, modes: NaturalModes) -> np.ndarray:
     ndarray, (K,)
         Dimensionless; 0 without damping, 1 for a mode whose damping makes it aperiodic.
     """
-    from flexarm_pin.design.linear import linearize
-
     nv = arm.nv
     dofs = moving_dofs(arm, motors=modes.motors)
     data = arm.create_data()
     q = arm.neutral() if modes.q is None else modes.q
-    A = linearize(arm, q=q, data=data).A
+    u0, _ = holding_torques(arm, q, data=data)
+    A, _ = state_jacobian(arm, q, np.zeros(nv), u0, np.zeros(arm.n_motors), Disturbances(), data)
     M = pin.crba(arm.model, data, q)
     M = np.triu(M) + np.triu(M, 1).T
     K = -(M @ A[nv:, :nv])[np.ix_(dofs, dofs)]

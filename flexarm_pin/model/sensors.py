@@ -25,29 +25,8 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from flexarm_pin.model.arm import ArmModel
-
-
-def root_moment_springs(arm: ArmModel) -> list[list[tuple[int, float]]]:
-    """Per link, the (velocity index, weight) of the springs whose weighted kappa sin(phi) is its root moment
-    (module docstring); empty for a rigid link.  ``linearize`` differentiates the same sum."""
-    model = arm.model
-    out = []
-    for i in range(1, arm.n_motors + 1):
-
-        def v_of(name):
-            return model.joints[model.getJointId(name)].idx_v if model.existJointName(name) else None
-
-        clamp, first, second = v_of(f"link{i}_clamp"), v_of(f"link{i}_joint1"), v_of(f"link{i}_joint2")
-        if clamp is not None:
-            out.append([(clamp, 1.0)])
-        elif first is not None and second is not None:
-            out.append([(first, 2.0), (second, -1.0)])
-        elif first is not None:
-            out.append([(first, 1.0)])
-        else:
-            out.append([])
-    return out
+from flexarm_pin.model.arm import ArmModel, root_moment_springs
+from flexarm_pin.model.instruments import AXES, UNITS, MountedAccelerometer, MountedEncoder, MountedStrainGauge
 
 
 def root_moment(arm: ArmModel, q: np.ndarray) -> np.ndarray:
@@ -179,3 +158,55 @@ def planar_signals(chain: PlanarChain, q: np.ndarray, v: np.ndarray, a: np.ndarr
         q, v, a, chain.angle, chain.offset, chain.hubs, chain.end_joints, chain.end_offsets, deflection, acceleration
     )
     return deflection, acceleration
+
+
+def units(arm: ArmModel) -> dict[str, str]:
+    """``meta["units"]`` entries of the arm's instruments: ``sensor_<name>`` -> unit."""
+    kinds = {MountedAccelerometer: "accelerometer", MountedStrainGauge: "strain_gauge", MountedEncoder: "encoder"}
+    return {f"sensor_{m.name}": UNITS[kinds[type(m)]] for m in arm.instruments}
+
+
+def axes_labels(arm: ArmModel) -> dict[str, list[str]]:
+    """The axes of each accelerometer, ``sensor_<name>`` -> ["x", "y"] (``meta["sensor_axes"]``)."""
+    return {f"sensor_{m.name}": [AXES[a] for a in m.axes] for m in arm.instruments if isinstance(m, MountedAccelerometer)}
+
+
+def instrument_signals(
+    arm: ArmModel, q: np.ndarray, v: np.ndarray, a: np.ndarray, data: pin.Data | None = None
+) -> dict[str, np.ndarray]:
+    """Every instrument's reading of samples q, v, a (K, nv): name -> (K,) or (K, n_axes).
+
+    Accelerometers by Pinocchio's kinematics, one ``forwardKinematics(q, v, a)`` per sample:
+    the joint's spatial velocity and acceleration moved to the mounting point, plus the
+    omega x v term (the classical acceleration), minus gravity, all in the rod's axes.
+    """
+    import pinocchio as pin
+
+    q, v, a = (np.atleast_2d(np.asarray(x, dtype=float)) for x in (q, v, a))
+    out: dict[str, np.ndarray] = {}
+    accelerometers = [m for m in arm.instruments if isinstance(m, MountedAccelerometer)]
+    for m in arm.instruments:
+        if isinstance(m, MountedStrainGauge):
+            moment = sum((w * arm.stiffness[j] * np.sin(q[:, j]) for j, w in m.springs), np.zeros(q.shape[0]))
+            out[m.name] = m.scale * moment
+        elif isinstance(m, MountedEncoder):
+            theta = q[:, m.v].copy()
+            if m.counts_per_rev is not None:
+                step = 2.0 * math.pi / m.counts_per_rev
+                theta = np.floor(theta / step) * step
+            out[m.name] = theta
+    if accelerometers:
+        model = arm.model
+        data = arm.create_data() if data is None else data
+        g = model.gravity.linear
+        readings = {m.name: np.empty((q.shape[0], len(m.axes))) for m in accelerometers}
+        for s in range(q.shape[0]):
+            pin.forwardKinematics(model, data, q[s], v[s], a[s])
+            for m in accelerometers:
+                vp = m.placement.actInv(data.v[m.joint])
+                ap = m.placement.actInv(data.a[m.joint])
+                rotation = data.oMi[m.joint].rotation @ m.placement.rotation
+                proper = ap.linear + np.cross(vp.angular, vp.linear) - rotation.T @ g
+                readings[m.name][s] = proper[list(m.axes)]
+        out.update(readings)
+    return {m.name: out[m.name] for m in arm.instruments}

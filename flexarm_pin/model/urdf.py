@@ -25,13 +25,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import cache
-from importlib import resources
 from pathlib import Path
 from string import Template
 
 import numpy as np
 
-from flexarm_pin import __version__
+from flexarm_pin.core.templates import template_dir
+from flexarm_pin.core.version import __version__
 from flexarm_pin.model.params import ArmParams, LinkParams
 
 FLEXARM_NAMESPACE = "https://github.com/flexarm-pin/flexarm_pin/urdf"
@@ -46,16 +46,6 @@ VELOCITY_LIMIT = 1.0e3  # rad/s, informational
 @cache
 def _template(name: str) -> Template:
     return Template(template_dir().joinpath(f"{name}.xml").read_text())
-
-
-def template_dir():
-    """The templates beside the imported package: in a source checkout the top-level
-    folder itself (even when another checkout is installed editable), else the installed
-    ``flexarm_pin.urdf_templates`` (the wheel maps the top-level folder there)."""
-    checkout = Path(__file__).resolve().parents[2] / "urdf_templates"
-    if (checkout / "robot.xml").is_file():
-        return checkout
-    return resources.files("flexarm_pin.urdf_templates")
 
 
 def _num(x: float) -> str:

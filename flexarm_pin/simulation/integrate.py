@@ -52,18 +52,10 @@ from flexarm_pin.model.dynamics import (
 )
 from flexarm_pin.model.torques import Disturbances
 from flexarm_pin.simulation import stepper_kernels as kernels
+from flexarm_pin.simulation.feedback import Controller, with_feedback_gains
 from flexarm_pin.simulation.prescribed import PrescribedMotion, hold_driven, lock_driven, release_driven
 from flexarm_pin.simulation.results import RunResult
 from flexarm_pin.simulation.stepping import MAX_SAMPLES, MIN_STEP, Adaptive, Stepping, check_stepping, check_times
-
-Controller = Callable[[float, np.ndarray, np.ndarray], np.ndarray]
-"""u = controller(t, q, v): commanded motor torques (N,), N m.
-
-A controller may also declare its linear feedback on the motors with a method
-``feedback_gains()`` returning None or (motor_v, kp, kd), (N,) each, meaning
-du/dtheta = -diag(kp) and du/ddtheta = -diag(kd) on the joints motor_v (the arm's
-motors); the stepper then treats that feedback implicitly (``control.JointPD``).
-"""
 
 Progress = Callable[[float, float], None]
 """progress(t, duration), called about twice a second of wall time."""
@@ -170,7 +162,7 @@ def _explicit_feedback(arm: ArmModel, u_at, t: float, q: np.ndarray, v: np.ndarr
     explicitly, with its fix, in words; "" if none.
 
     Each motor's own negative slopes are implicit (declared, or estimated by
-    ``control.FiniteDifferenceGains``); a slope on a pseudo-joint, on another motor, or a
+    ``feedback.FiniteDifferenceGains``); a slope on a pseudo-joint, on another motor, or a
     positive own slope is explicit.  Slopes are ranked by the torque they give over one default
     step (an angle's slope times DEFAULT_DT^2, a rate's times DEFAULT_DT): how hard each kicks it.
     """
@@ -311,7 +303,7 @@ def sample_bytes(arm: ArmModel) -> int:
     return 8 * (3 * arm.nv + 2 * arm.n_motors + 1)
 
 
-def _with_drive(u: np.ndarray, driven: np.ndarray, drive: np.ndarray) -> np.ndarray:
+def with_drive(u: np.ndarray, driven: np.ndarray, drive: np.ndarray) -> np.ndarray:
     """Motor torques u (N,) with the driven motors' entries replaced by their drive torques."""
     if not driven.size:
         return u
@@ -330,7 +322,9 @@ def _initial_outputs(arm: ArmModel, q, v, u, z, disturbances, prescribed, steppe
     )  # fmt: skip
 
 
-def _initial_state(arm: ArmModel, q0, v0, z0, prescribed: PrescribedMotion | None = None):
+def start_state(arm: ArmModel, q0, v0, z0, prescribed: PrescribedMotion | None = None):
+    """A run's start (q, v, z): the given arrays checked (shape, finite), straight and at rest by default,
+    the driven motors put on their prescribed angle and rate at t = 0 (both integrators start here)."""
     n = arm.n_motors
     q = arm.neutral() if q0 is None else np.array(q0, dtype=float)
     v = np.zeros(arm.nv) if v0 is None else np.array(v0, dtype=float)
@@ -622,7 +616,7 @@ def simulate(
         ``feedback_gains()`` (``control.JointPD`` does) is linearized into the
         implicit step like a spring and damper; a controller (or a part of a
         ``ControllerSum``) that declares nothing gets its diagonal motor feedback
-        estimated by finite differences (``control.FiniteDifferenceGains``); any
+        estimated by finite differences (``feedback.FiniteDifferenceGains``); any
         other dependence on (q, v) is explicit.
     duration : float
         Simulated time, s.
@@ -679,7 +673,7 @@ def simulate(
     else:
         tol, dt = None, stepping.dt
     times = sample_times(duration, output_dt)
-    q, v, z = _initial_state(arm, q0, v0, z0, prescribed)
+    q, v, z = start_state(arm, q0, v0, z0, prescribed)
     meta = resolved_stepping(arm, stepping)  # the stepping as given, with the order it runs at
     order = meta["order"]
     data = arm.create_data() if data is None else data
@@ -687,8 +681,6 @@ def simulate(
     if controller is None:
         controller = zero_input(arm.n_motors)
     else:
-        from flexarm_pin.control.controllers import with_feedback_gains  # control builds on this module's Controller
-
         controller = with_feedback_gains(controller, arm.motor_v)
     u0 = np.asarray(controller(0.0, q, v), dtype=float)
     a0, drive0 = _initial_outputs(arm, q, v, u0, z, disturbances, prescribed, stepper)
@@ -696,7 +688,7 @@ def simulate(
     nv = arm.nv
     driven = stepper.driven
     sampler = _Sampler(times, nv, arm.n_motors, progress, duration)
-    sampler.record(q, v, z, _with_drive(u0, driven, drive0), a0)
+    sampler.record(q, v, z, with_drive(u0, driven, drive0), a0)
     if tol is None:
         sub = max(1, int(np.ceil(output_dt / dt - 1e-9)))
         h = output_dt / sub
@@ -753,7 +745,7 @@ def simulate(
                         dv = arm.motor_v[driven]
                         y[dv], y[nv + dv], ak[dv] = prescribed.at(tk)
                 qk, vk = y[:nv], y[nv : 2 * nv]
-                uk = _with_drive(np.asarray(controller(tk, qk, vk), dtype=float), driven, drive)
+                uk = with_drive(np.asarray(controller(tk, qk, vk), dtype=float), driven, drive)
                 sampler.record(qk, vk, y[2 * nv :], uk, ak)
                 k += 1
     except KeyboardInterrupt:

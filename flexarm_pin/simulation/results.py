@@ -34,8 +34,7 @@ import pinocchio as pin
 from flexarm_pin.core.fileio import write_bytes_atomic
 from flexarm_pin.core.provenance import provenance
 from flexarm_pin.model.arm import ArmModel
-from flexarm_pin.model.instruments import axes_labels, instrument_signals, units
-from flexarm_pin.model.sensors import kinematic_signals, root_moment
+from flexarm_pin.model.sensors import axes_labels, instrument_signals, kinematic_signals, root_moment, units
 
 SIGNALS = ("drive_torque", "root_moment", "deflection", "tip_acceleration")  # sensors' signals
 # What a run file keeps (``RunResult.save``): every mode keeps t, tau, ends, ends_desired, the
@@ -108,13 +107,11 @@ class RunResult:
 
         ``a`` (K, nv) are the joint accelerations (without them, or with ``signals`` False:
         no deflection and tip acceleration, which ``with_signals`` adds later from ``a``);
-        ``desired`` is a ``trajectories.TipPath`` (its ``ends_desired`` at
+        ``desired`` is a ``trajectories.TipPath`` (its ``ends_desired(t)`` at
         ``t``), or None; ``data`` is scratch space (``ArmModel.create_data``); further
         keyword arguments are fields (``status``, ``n_steps``, ``meta``, ...).  ``meta``
         gets the run's ``provenance``, with the integrator settings it holds.
         """
-        from flexarm_pin.control.trajectories import ends_desired
-
         meta = dict(fields.pop("meta", {}))
         meta["provenance"] = provenance(integrator={k: meta[k] for k in INTEGRATOR_KEYS if k in meta})
         data = arm.create_data() if data is None else data
@@ -133,7 +130,7 @@ class RunResult:
             ends=arm.ends_trajectory(q, data),
             urdf=arm.urdf,
             reach=arm.reach,
-            ends_desired=None if desired is None else ends_desired(desired, t),
+            ends_desired=None if desired is None else desired.ends_desired(t),
             meta=meta,
             a=a,
             drive_torque=u,

@@ -18,6 +18,10 @@ if TYPE_CHECKING:
 NOTES: list[str] = []
 
 
+class UserError(Exception):
+    """An error the user can fix; printed as one line (``cli.main``)."""
+
+
 def add_note(note: str | None) -> None:
     """Keep a ``note:`` line (if there is one) for stderr, printed when the command succeeds (``flush_notes``)."""
     if note is not None and note not in NOTES:

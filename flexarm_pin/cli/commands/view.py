@@ -27,7 +27,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from flexarm_pin.cli import UserError
+    from flexarm_pin.cli.commands.common import UserError
     from flexarm_pin.report import replay
     from flexarm_pin.simulation.results import RunResult
 

@@ -85,7 +85,7 @@ def _run_simulate(spec: PointSpec, runs_dir: str | None) -> tuple[dict, dict]:
     )
     arm, data = arm_and_data(spec.urdf)
     if spec.arm is not None and spec.arm.sensors:  # the URDF holds the arm only: mount its instruments
-        from flexarm_pin.model.instruments import mount
+        from flexarm_pin.model.arm import mount
 
         arm = dataclasses.replace(arm, instruments=mount(arm, spec.arm.links, spec.arm.sensors))
     result = run_scenario(
