@@ -29,6 +29,10 @@ LAYERS = (  # bottom to top; a module imports only from its own layer and the on
     "cli",
 )
 
+TOP_LEVEL = {  # modules at the package's top, for users' short imports, and the layer they sit in
+    "flexarm_pin.errors": "core",  # the typed errors every layer raises
+}
+
 # Cycles and private imports known at the time of writing, each to be resolved where it lives (by the
 # change that reworks those modules), then removed from here. Each entry must still be found: a
 # stale entry fails the check.
@@ -132,6 +136,8 @@ def graph(package: Path = PACKAGE) -> tuple[dict[str, set[str]], list[tuple[str,
 
 def layer(module: str) -> int:
     """Index of a module's layer; the package root sits above every layer."""
+    if module in TOP_LEVEL:
+        return LAYERS.index(TOP_LEVEL[module])
     parts = module.split(".")
     return len(LAYERS) if len(parts) == 1 else LAYERS.index(parts[1])
 
@@ -176,7 +182,7 @@ def upward(edges: dict[str, set[str]]) -> set[tuple[str, str]]:
 
 
 def test_every_module_is_in_a_layer():
-    outside = sorted(m for m in source_files() if m != "flexarm_pin" and m.split(".")[1] not in LAYERS)
+    outside = sorted(m for m in source_files() if m != "flexarm_pin" and m not in TOP_LEVEL and m.split(".")[1] not in LAYERS)
     assert not outside, f"modules outside every layer: {outside}"
 
 
