@@ -7,6 +7,9 @@ warnings.warn(
 )
 
 from flexarm_pin.model.chain import HUB_HEIGHT, HUB_RADIUS, PAYLOAD_RADIUS, Masses  # noqa: E402  (moved there from urdf)
+from flexarm_pin.core.templates import (  # noqa: E402
+    template_dir,
+)
 from flexarm_pin.model.urdf import (  # noqa: E402
     EFFORT_LIMIT,
     FLEXARM_NAMESPACE,
@@ -14,7 +17,6 @@ from flexarm_pin.model.urdf import (  # noqa: E402
     VELOCITY_LIMIT,
     UrdfText,
     arm_to_urdf,
-    template_dir,
 )
 
 __all__ = [
