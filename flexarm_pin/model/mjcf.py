@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import xml.etree.ElementTree as ET
 
-from flexarm_pin import __version__
+from flexarm_pin.core.version import __version__
 from flexarm_pin.errors import ConfigError
 from flexarm_pin.model.chain import BASE, Body, EndFrame, Joint, Shape, arm_chain
 from flexarm_pin.model.params import ArmParams, check_real
