@@ -1,0 +1,103 @@
+"""An arm file -> an FMI 2.0 co-simulation FMU (``flexarm fmu``), built with pythonfmu.
+
+The FMU carries the arm file, the inputs and outputs chosen, and a one-line model class
+(``SCRIPT``) over ``fmu_slave.ArmSlave``; it runs ``cosim.ArmCosimulation`` in the host's
+Python, which must have flexarm_pin installed (docs/fmu.md).  pythonfmu is the optional extra
+``.[fmu]``; it is imported only here, when an FMU is built.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import tempfile
+from collections.abc import Sequence
+from pathlib import Path
+
+from ..config import read_arm_file
+from ..fileio import write_bytes_atomic
+from ..model import ArmModel
+from .cosim import check_inputs, output_names
+
+MODEL_NAME = "FlexarmArm"  # the FMU's modelName and modelIdentifier (its binaries' name)
+SCRIPT_MODULE = "flexarm_arm_fmu"  # the model class's module in the FMU's resources
+SCRIPT = f'''"""The model class of an FMU written by flexarm fmu: the arm of the arm file beside it."""
+
+from flexarm_pin.bridges.fmu_slave import ArmSlave
+
+
+class {MODEL_NAME}(ArmSlave):
+    """The arm of ``arm.toml`` in the FMU's resources (flexarm_pin.bridges.fmu_slave)."""
+'''
+INSTALL_HINT = "pythonfmu is not installed: pip install 'flexarm-pin[fmu]'"
+
+
+def select_outputs(available: Sequence[str], asked: Sequence[str] | None) -> list[str]:
+    """The outputs ``asked`` (all of ``available`` if None), in the order asked; a ValueError names an
+    unknown or repeated one."""
+    if asked is None:
+        return list(available)
+    if not asked:
+        raise ValueError("outputs: none asked for")
+    seen: set[str] = set()
+    for name in asked:
+        if name not in available:
+            raise ValueError(f"unknown output {name!r}: this arm's outputs are {', '.join(available)}")
+        if name in seen:
+            raise ValueError(f"output {name!r} asked for twice")
+        seen.add(name)
+    return list(asked)
+
+
+def build_fmu(arm_path: str | Path, out: str | Path, *, inputs: str = "torques", outputs: Sequence[str] | None = None) -> Path:
+    """Write the FMU of the arm file ``arm_path`` to ``out`` (.fmu), atomically; return ``out``.
+
+    Parameters
+    ----------
+    arm_path : path
+        An arm file (TOML, docs/formats.md), with its ``[sensors]``.
+    out : path
+        The FMU to write; must end in ``.fmu``.
+    inputs : "torques" | "motor_angles"
+        The FMU's inputs: ``tau_<i>`` (N m) or ``theta_<i>`` (rad), one per motor.
+    outputs : sequence of str, optional
+        Names from ``cosim.output_names`` (every one if omitted).
+
+    Raises
+    ------
+    ValueError
+        A bad arm file, output name, inputs kind or file name; pythonfmu missing.
+    OSError
+        An arm file that cannot be read.
+    """
+    out = Path(out)
+    if out.suffix.lower() != ".fmu":
+        raise ValueError(f"output {out} must end in .fmu")
+    check_inputs(inputs)
+    arm_path = Path(arm_path)
+    if not arm_path.is_file():
+        raise ValueError(f"arm file {arm_path} does not exist")
+    arm_file = read_arm_file(arm_path)
+    arm = ArmModel.from_params(arm_file.arm)
+    selected = select_outputs(output_names(arm, inputs), outputs)
+    try:
+        from pythonfmu import FmuBuilder
+    except ImportError as e:
+        raise ValueError(INSTALL_HINT) from e
+    with tempfile.TemporaryDirectory(prefix="flexarm_fmu_") as tmp:
+        work = Path(tmp)
+        from .fmu_slave import ARM_FILE, CONFIG_FILE
+
+        (work / ARM_FILE).write_text(arm_path.read_text())
+        (work / CONFIG_FILE).write_text(json.dumps({"inputs": inputs, "outputs": selected}, indent=1))
+        script = work / f"{SCRIPT_MODULE}.py"
+        script.write_text(SCRIPT)
+        built = work / "build" / "arm.fmu"
+        built.parent.mkdir()
+        try:
+            FmuBuilder.build_FMU(script, dest=built, project_files=[work / ARM_FILE, work / CONFIG_FILE])
+        finally:  # pythonfmu leaves the script's folder on sys.path and its module imported
+            sys.path[:] = [p for p in sys.path if p != str(work)]
+            sys.modules.pop(SCRIPT_MODULE, None)
+        write_bytes_atomic(out, built.read_bytes())
+    return out
