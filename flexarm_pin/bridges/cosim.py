@@ -242,7 +242,7 @@ class ArmCosimulation:
         if abs(t - self.time) > TIME_MATCH * max(h, abs(t)):
             raise ValueError(f"step from t = {t:.17g} s, but the arm is at t = {self.time:.17g} s")
         self._set_inputs(self.time, values)
-        t_end = self.time + h
+        t_end = t + h  # the host's communication point, not a sum of the unit's steps, which drifts by rounding
         if self.tol is not None:
             self._adaptive_steps(t_end, self.tol)
         else:

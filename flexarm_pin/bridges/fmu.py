@@ -23,7 +23,9 @@ MODEL_NAME = "FlexarmArm"  # the FMU's modelName and modelIdentifier (its binari
 SCRIPT_MODULE = "flexarm_arm_fmu"  # the model class's module in the FMU's resources
 SCRIPT = f'''"""The model class of an FMU written by flexarm fmu: the arm of the arm file beside it."""
 
-from flexarm_pin.bridges.fmu_slave import ArmSlave
+from flexarm_pin.bridges.fmu_slave import ArmSlave, hold_namespace
+
+hold_namespace(globals())  # balances what pythonfmu's binary releases (flexarm_pin.bridges.fmu_slave.NAMESPACES)
 
 
 class {MODEL_NAME}(ArmSlave):

@@ -16,6 +16,7 @@ named as the scenario keys they stand for: ``friction``, ``friction_stiffness``,
 from __future__ import annotations
 
 import json
+import sys
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any
@@ -35,6 +36,18 @@ from .cosim import ArmCosimulation, input_names
 ARM_FILE = "arm.toml"  # in the FMU's resources
 CONFIG_FILE = "flexarm_fmu.json"  # in the FMU's resources: {"inputs": ..., "outputs": [...]}
 COMMUNICATION_STEP = 1e-3  # s, the default experiment's step
+# pythonfmu's binary (0.6.9 to 0.7.0) releases, each time it instantiates an FMU, a reference to the
+# model module's namespace that it does not own (findClass: Py_DECREF of PyModule_GetDict's borrowed
+# reference): the namespace is freed under the module, and the next instance in the same process
+# fails ("module has no attribute ..."), or worse.  The model module keeps one reference when it is
+# imported (``hold_namespace``), and each instance one more: every release is balanced.
+NAMESPACES: list[dict] = []
+
+
+def hold_namespace(namespace: dict) -> None:
+    """Keep a reference to a model module's namespace (``NAMESPACES``)."""
+    NAMESPACES.append(namespace)
+
 
 FRICTION = asdict(FrictionParams())
 COGGING = asdict(CoggingParams())
@@ -77,6 +90,9 @@ class ArmSlave(Fmi2Slave):
 
     def __init__(self, **kwargs) -> None:
         super().__init__(**kwargs)
+        module = sys.modules.get(type(self).__module__)
+        if module is not None:
+            hold_namespace(vars(module))
         resources = Path(self.resources)
         config = json.loads((resources / CONFIG_FILE).read_text())
         self.arm = ArmModel.from_params(read_arm_file(resources / ARM_FILE).arm)
