@@ -11,12 +11,12 @@ import zipfile
 import numpy as np
 import pytest
 
-from flexarm_pin.bridges.cosim import ExtrapolatedAngles
-from flexarm_pin.config import read_arm_file
-from flexarm_pin.control import TorqueTable
-from flexarm_pin.model import ArmModel
-from flexarm_pin.rigid import RigidFeedforward
-from flexarm_pin.trajectories import linear_path
+from flexarm_pin.config.files import read_arm_file
+from flexarm_pin.control.controllers import TorqueTable
+from flexarm_pin.control.rigid import RigidFeedforward
+from flexarm_pin.control.trajectories import linear_path
+from flexarm_pin.model.arm import ArmModel
+from flexarm_pin.simulation.cosim import ExtrapolatedAngles
 
 pytest.importorskip("pythonfmu", reason="flexarm fmu needs pythonfmu: pip install '.[fmu]'")
 fmpy = pytest.importorskip("fmpy", reason="the FMU is simulated by FMPy: pip install '.[test]'")
