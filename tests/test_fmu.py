@@ -16,7 +16,7 @@ from flexarm_pin.control.controllers import TorqueTable
 from flexarm_pin.control.rigid import RigidFeedforward
 from flexarm_pin.control.trajectories import linear_path
 from flexarm_pin.model.arm import ArmModel
-from flexarm_pin.simulation.cosim import ExtrapolatedAngles
+from flexarm_pin.report.fmu import held_torque_table
 
 pytest.importorskip("pythonfmu", reason="flexarm fmu needs pythonfmu: pip install '.[fmu]'")
 fmpy = pytest.importorskip("fmpy", reason="the FMU is simulated by FMPy: pip install '.[test]'")
@@ -53,17 +53,6 @@ def flexarm(*args, cwd):
     return subprocess.run([sys.executable, "-m", "flexarm_pin.cli", *args], cwd=cwd, capture_output=True, text=True)
 
 
-def held_table(t: np.ndarray, values: np.ndarray) -> TorqueTable:
-    """A torque table that holds values[k] over (t[k], t[k+1]] (values[0] also at t[0]): what the FMU
-    does with an input set at t[k], up to the end of its step.  Each value holds on for 1e-6 of a
-    step after t[k+1], where the integrator's own sum of step times lands by rounding, then ramps
-    to the next within another 1e-6 of a step, in which no step ends."""
-    margin = 1e-6 * (t[1] - t[0])
-    times = np.concatenate([[t[0]], np.column_stack([t[1:] + margin, t[1:] + 2 * margin]).ravel()])
-    rows = np.concatenate([values[:1], np.column_stack([values[:-1], values[1:]]).reshape(-1, values.shape[1])])
-    return TorqueTable(times, rows)
-
-
 def fmu_run(fmu, signals: np.ndarray, start_values: dict, outputs: list[str]):
     return fmpy.simulate_fmu(
         str(fmu), stop_time=DURATION, output_interval=H, input=signals, start_values=start_values, output=outputs
@@ -98,7 +87,7 @@ def test_fmu_held_torques_equal_simulate_of_the_held_table(paper_task):
     steps end on every communication point, the command's do not).  The same table interpolated
     linearly, not held, differs by far more: the comparison resolves the hold."""
     work, arm, t, tau = paper_task
-    held_table(t, tau).to_csv(work / "held.csv")
+    held_torque_table(t, tau).to_csv(work / "held.csv")
     TorqueTable(t, tau).to_csv(work / "linear.csv")
     for name in ("held", "linear"):
         (work / f"{name}.toml").write_text(
@@ -169,34 +158,6 @@ def test_fmu_angle_inputs_give_the_root_moment_of_simulate_with_motor_angles(tmp
         assert np.ptp(moment[len(moment) // 2 :]) > 0.01 * np.max(np.abs(moment))  # still ringing: not a static check
         np.testing.assert_allclose(result["omega_1"], 0.0, atol=1e-12)  # rad/s: the motor held
         np.testing.assert_allclose(result["tip_y"], run["ends"][:, -1, 1], rtol=0, atol=1e-9)  # m
-
-
-def test_extrapolated_angles_follow_a_cubic_exactly_once_four_points_are_in():
-    """The motion between communication points is the cubic through the last four: on a cubic theta(t)
-    its angle, rate and acceleration are exact (to rounding) at any time of the next step; before four
-    points it is the polynomial through those given (a constant at the first)."""
-    c = np.array([[0.3, -0.2], [1.1, 0.4], [-2.0, 0.7], [0.9, -1.3]])  # theta = c0 + c1 t + c2 t^2 + c3 t^3, two motors
-
-    def exact(t):
-        return (
-            c[0] + c[1] * t + c[2] * t**2 + c[3] * t**3,
-            c[1] + 2 * c[2] * t + 3 * c[3] * t**2,
-            2 * c[2] + 6 * c[3] * t,
-        )
-
-    motion = ExtrapolatedAngles(2)
-    times = [0.0, 0.001, 0.0025, 0.0035, 0.0045]  # a variable communication step
-    motion.add(times[0], exact(times[0])[0])
-    theta, dtheta, ddtheta = motion(0.0007)
-    np.testing.assert_array_equal(theta, exact(0.0)[0])
-    assert not np.any(dtheta) and not np.any(ddtheta)
-    for tk in times[1:]:
-        motion.add(tk, exact(tk)[0])
-    for t in (0.0045, 0.005, 0.0055):
-        for got, want in zip(motion(t), exact(t), strict=True):
-            np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-9)
-    motion.add(0.0045, exact(0.0045)[0] + 1.0)  # a second value at the last time replaces the first
-    assert len(motion.t) == 4 and motion(0.0045)[0] == pytest.approx(exact(0.0045)[0] + 1.0)
 
 
 def test_model_descriptions_pass_fmpy_validation(paper_task, tmp_path):

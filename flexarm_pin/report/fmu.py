@@ -14,7 +14,10 @@ import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 
+import numpy as np
+
 from flexarm_pin.config.files import read_arm_file
+from flexarm_pin.control.controllers import TorqueTable
 from flexarm_pin.core.fileio import write_bytes_atomic
 from flexarm_pin.model.arm import ArmModel
 from flexarm_pin.simulation.cosim import check_inputs, output_names
@@ -32,6 +35,23 @@ class {MODEL_NAME}(ArmSlave):
     """The arm of ``arm.toml`` in the FMU's resources (flexarm_pin.report.fmu_slave)."""
 '''
 INSTALL_HINT = "pythonfmu is not installed: pip install 'flexarm-pin[fmu]'"
+
+
+def held_torque_table(t: np.ndarray, values: np.ndarray) -> TorqueTable:
+    """The torque table of what an FMU does with torques set at the communication points t (K,), s:
+    values[k] (K, N), N m, held over (t[k], t[k + 1]] (values[0] also at t[0]), the end of the step
+    included.  ``flexarm simulate`` of it with fixed steps that end on the points runs the FMU's steps.
+
+    A table interpolates linearly between rows: each value holds on for 1e-6 of a step after
+    t[k + 1] (where a step ending at t[k + 1] may land by rounding) and ramps to the next within
+    another 1e-6 of a step, in which no such step ends.
+    """
+    t = np.asarray(t, dtype=float)
+    values = np.asarray(values, dtype=float)
+    margin = 1e-6 * float(np.min(np.diff(t)))
+    times = np.concatenate([t[:1], np.column_stack([t[1:] + margin, t[1:] + 2 * margin]).ravel()])
+    rows = np.concatenate([values[:1], np.column_stack([values[:-1], values[1:]]).reshape(-1, values.shape[1])])
+    return TorqueTable(times, rows)
 
 
 def select_outputs(available: Sequence[str], asked: Sequence[str] | None) -> list[str]:

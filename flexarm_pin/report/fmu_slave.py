@@ -10,7 +10,8 @@ Variables (docs/fmu.md): the inputs ``tau_<i>`` or ``theta_<i>``; the outputs of
 named as the scenario keys they stand for: ``friction``, ``friction_stiffness``,
 ``static_torque``, ``coulomb_torque``, ``stribeck_velocity``, ``cogging``, ``cogging_amplitude``,
 ``cogging_poles``, ``cogging_coefficients_<k>`` ([disturbances]) and ``tol``, ``dt``, ``order``
-([simulation]; ``tol = 0`` fixed steps of ``dt``, ``order = 0`` the integrator's default).
+([simulation]; ``tol = 0`` fixed steps of ``dt``, ``order = 0`` the integrator's default), and
+``restart_at_jumps`` (``simulation.cosim.ArmCosimulation``).
 """
 
 from __future__ import annotations
@@ -66,7 +67,11 @@ INTEGER_PARAMETERS = {
     "cogging_poles": (COGGING["poles"], "n_p of eq. 15"),
     "order": (0, "BDF order 1-3; 0: the integrator's default (3 adaptive on a damped arm, else 2)"),
 }
-BOOLEAN_PARAMETERS = {"friction": (False, "motor friction, eq. 14"), "cogging": (False, "motor cogging, eq. 15")}
+BOOLEAN_PARAMETERS = {
+    "friction": (False, "motor friction, eq. 14"),
+    "cogging": (False, "motor cogging, eq. 15"),
+    "restart_at_jumps": (True, "adaptive steps: restart the integrator's history where a torque input changed; false: continue"),
+}
 # unit of each output or input, by its name without the motor number
 UNITS = {
     "theta": "rad", "omega": "rad/s", "root_moment": "N m", "drive_torque": "N m", "end_x": "m", "end_y": "m",
@@ -174,6 +179,7 @@ class ArmSlave(Fmi2Slave):
             inputs=self.input_kind,
             disturbances=disturbances_from_dict(disturbances, where="parameter"),
             stepping=stepping_from_options(options, where="parameter"),
+            restart_at_jumps=bool(p["restart_at_jumps"]),
         )
 
     def do_step(self, current_time: float, step_size: float) -> bool:

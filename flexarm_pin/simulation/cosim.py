@@ -16,10 +16,17 @@ restarts at every communication point.  Between two points:
   one; the degree ramps up over the first three steps (the first one holds the start angle).
 
 Adaptive steps (``stepping.Adaptive``) end exactly on every communication point: the step that
-would cross it is shortened (by the rule of ``integrate.simulate`` near a run's end), and the
-next step starts with the size the error control had chosen before.  Fixed steps
-(``stepping.Fixed``) split each communication step into equal steps of at most ``dt``, as
-``simulate`` splits each output interval.
+would cross it is shortened (by the rule of ``integrate.simulate`` near a run's end).  Across a
+point where the inputs hold their value the stepper continues (history, order, the step size
+chosen before).  Where a torque input changes, the acceleration jumps, and the BDF history from
+before the jump no longer describes the solution after it, while Milne's estimate does not see
+the error this makes: on the paper's 2 x 20 arm with friction and cogging, torques held over
+1 ms steps, continuing put the tip 2.4 mm off the exact hold's solution at the default tol,
+restarting there (``restart_at_jumps``, the default: the state kept, the history dropped, the
+first step ``integrate.INITIAL_DT``, as a run starts) 0.12 mm, for twice the steps
+(benchmarks/fmu_overhead.py, docs/fmu.md).  Fixed steps (``stepping.Fixed``) split each
+communication step into equal steps of at most ``dt``, as ``simulate`` splits each output
+interval, and always continue: they are the steps of ``flexarm simulate``.
 
 The outputs (``output_names``) are the run file's signals at the communication point, under the
 CSV export's column names without units, by the functions that compute the run's: motor angles
@@ -163,6 +170,11 @@ class ArmCosimulation:
         Friction (eq. 14) and cogging (eq. 15); none if omitted.
     stepping : stepping.Fixed or stepping.Adaptive, optional
         As in ``integrate.simulate``; ``Adaptive()`` if omitted.
+    restart_at_jumps : bool
+        Adaptive steps with torque inputs: at a communication point where an input changed, the
+        stepper restarts from the state reached (its history dropped, order 1, a first step of
+        ``integrate.INITIAL_DT``), as ``simulate`` starts; False: it continues across the jump.
+        Fixed steps always continue (the steps of ``flexarm simulate``).  Module docstring.
     """
 
     def __init__(
@@ -172,6 +184,7 @@ class ArmCosimulation:
         inputs: str = "torques",
         disturbances: Disturbances | None = None,
         stepping: Stepping | None = None,
+        restart_at_jumps: bool = True,
     ):
         check_inputs(inputs)
         self.arm = arm
@@ -189,7 +202,8 @@ class ArmCosimulation:
         self.tol = stepping.tol if isinstance(stepping, Adaptive) else None  # m; None: fixed steps
         self.max_dt = stepping.max_dt if isinstance(stepping, Adaptive) else stepping.dt  # s
         self.h = self.max_dt if self.tol is None else min(self.max_dt, INITIAL_DT)  # s, the next adaptive step
-        self.n_steps = self.rejected = 0
+        self.restart_at_jumps = restart_at_jumps
+        self.n_steps = self.rejected = self.restarts = 0
         self.names = output_names(arm, inputs)
         self._flexible = [bool(s) for s in root_moment_springs(arm)]
         self._started = False
@@ -241,7 +255,10 @@ class ArmCosimulation:
             raise ValueError(f"communication step must be positive and finite, got {h!r}")
         if abs(t - self.time) > TIME_MATCH * max(h, abs(t)):
             raise ValueError(f"step from t = {t:.17g} s, but the arm is at t = {self.time:.17g} s")
+        held = self.held.u.copy()
         self._set_inputs(self.time, values)
+        if self.tol is not None and self.restart_at_jumps and self.angles is None and not np.array_equal(held, self.held.u):
+            self._restart()
         t_end = t + h  # the host's communication point, not a sum of the unit's steps, which drifts by rounding
         if self.tol is not None:
             self._adaptive_steps(t_end, self.tol)
@@ -250,6 +267,14 @@ class ArmCosimulation:
             for k in range(sub):
                 y1, _ = self.stepper.step(h / sub, self.held)
                 self._accept(t_end if k == sub - 1 else self.time + h / sub, y1)
+
+    def _restart(self) -> None:
+        """Drop the stepper's history at the state reached: the next step is its first (order 1, ``INITIAL_DT``)."""
+        stepper, nv = self.stepper, self.arm.nv
+        y = stepper.Y[0].copy()
+        stepper.reset(stepper.time, y[:nv], y[nv : 2 * nv], y[2 * nv :], stepper.A[0].copy(), stepper.D[0].copy())
+        self.h = min(self.max_dt, INITIAL_DT)
+        self.restarts += 1
 
     def _adaptive_steps(self, t_end: float, tol: float) -> None:
         stepper = self.stepper
