@@ -173,7 +173,8 @@ def test_model_descriptions_pass_fmpy_validation(paper_task, tmp_path):
         assert validate_fmu(str(fmu)) == []
         variables = fmu_variables(fmu)
         for name in ("friction", "cogging", "friction_stiffness", "static_torque", "coulomb_torque", "stribeck_velocity",
-                     "cogging_amplitude", "cogging_poles", "cogging_coefficients_1", "tol", "dt", "order"):  # fmt: skip
+                     "cogging_amplitude", "cogging_poles", "cogging_coefficients_1", "tol", "dt", "order",
+                     "restart_at_jumps"):  # fmt: skip
             assert variables[name].get("causality") == "parameter" and variables[name].get("variability") == "fixed", name
     assert fmu_variables(work / "arm.fmu")["tol"].find("Real").get("start") == "5e-06"
     assert fmu_variables(work / "arm.fmu")["friction"].find("Boolean").get("start") == "false"
@@ -205,3 +206,31 @@ def test_bad_input_is_one_line_and_no_file(args, message, tmp_path):
     assert res.returncode == 2 and res.stdout == ""
     assert res.stderr.startswith("flexarm fmu: error: ") and res.stderr.count("\n") == 1 and message in res.stderr, res.stderr
     assert sorted(p.name for p in tmp_path.iterdir()) == ["arm.toml", "bad.toml"]
+
+
+def test_an_fmu_runs_again_in_the_same_process(paper_task):
+    """A host runs an FMU many times in one process (a Simulink model simulated again; two FMUs side by
+    side): each run gives the same outputs (pythonfmu's binary releases a reference it does not own at
+    every instantiation, ``report.fmu_slave.NAMESPACES``)."""
+    work, _, t, tau = paper_task
+    k = 21  # 20 ms
+    signals = np.zeros(k, dtype=[("time", float), ("tau_1", float), ("tau_2", float)])
+    signals["time"], signals["tau_1"], signals["tau_2"] = t[:k], tau[:k, 0], tau[:k, 1]
+    runs = [
+        fmpy.simulate_fmu(str(work / "arm.fmu"), stop_time=0.02, output_interval=H, input=signals, output=["tip_y"])["tip_y"]
+        for _ in range(4)
+    ]
+    assert np.any(runs[0] != 0.0)
+    for run in runs[1:]:
+        np.testing.assert_array_equal(run, runs[0])
+
+
+def test_a_bad_parameter_fails_the_initialization_naming_it(paper_task):
+    work = paper_task[0]
+    messages = []
+    with pytest.raises(Exception, match="fmi2ExitInitializationMode failed"):
+        fmpy.simulate_fmu(
+            str(work / "arm.fmu"), stop_time=0.01, start_values={"friction": True, "friction_stiffness": -1.0},
+            debug_logging=True, logger=lambda *record: messages.append(record[-1].decode()),
+        )  # fmt: skip
+    assert "parameter: friction.stiffness must be positive, got -1.0" in messages
