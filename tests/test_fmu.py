@@ -7,6 +7,7 @@ import subprocess
 import sys
 import xml.etree.ElementTree as ET
 import zipfile
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -234,3 +235,39 @@ def test_a_bad_parameter_fails_the_initialization_naming_it(paper_task):
             debug_logging=True, logger=lambda *record: messages.append(record[-1].decode()),
         )  # fmt: skip
     assert "parameter: friction.stiffness must be positive, got -1.0" in messages
+
+
+def test_a_host_without_python_runs_the_fmu(paper_task, tmp_path):
+    """A C host (tests/fmu_host.c: the FMI calls Simulink or OpenModelica make, no Python of its own),
+    started outside any environment with what docs/fmu.md says such a host needs (the Python library
+    preloaded, PYTHONHOME), runs the FMU: the FMU finds flexarm_pin through the site directories it
+    recorded, and its tip after 0.1 s equals FMPy's.  The process may abort at its exit, after the FMU
+    is freed: numpy's, at the embedded interpreter's finalization (a bare pythonfmu FMU importing numpy
+    does the same); the host prints "freed" before."""
+    import shutil
+    import sysconfig
+
+    library = Path(sysconfig.get_config_var("LIBDIR") or "") / (sysconfig.get_config_var("INSTSONAME") or "")
+    headers = Path(fmpy.__file__).parent / "c-code"
+    if shutil.which("gcc") is None or not library.is_file() or not (headers / "fmi2Functions.h").is_file():
+        pytest.skip("needs gcc, a shared libpython and FMPy's FMI headers")
+    host = tmp_path / "host"
+    subprocess.run(["gcc", "-o", str(host), str(Path(__file__).parent / "fmu_host.c"), f"-I{headers}", "-ldl"], check=True)
+    work = paper_task[0]
+    unpacked = tmp_path / "arm"
+    with zipfile.ZipFile(work / "arm.fmu") as z:
+        z.extractall(unpacked)
+    root = ET.parse(unpacked / "modelDescription.xml").getroot()
+    refs = {v.get("name"): v.get("valueReference") for v in root.iter("ScalarVariable")}
+    env = {"PATH": "/usr/bin:/bin", "HOME": str(tmp_path), "PYTHONHOME": sys.base_prefix, "LD_PRELOAD": str(library)}
+    binary = unpacked / "binaries" / "linux64" / "FlexarmArm.so"
+    args = [str(host), str(binary), (unpacked / "resources").as_uri(), root.get("guid"), refs["tau_1"], refs["tip_y"]]
+    res = subprocess.run(args, env=env, capture_output=True, text=True, cwd=tmp_path)
+    lines = res.stdout.splitlines()
+    assert lines[-2:] == ["terminated", "freed"], res.stdout + res.stderr
+    assert res.returncode in (0, -6), res.stderr  # -6: SIGABRT at exit, after "freed"
+    tip_y = float(next(line.split()[1] for line in lines if line.startswith("tip_y")))
+    signals = np.zeros(2, dtype=[("time", float), ("tau_1", float), ("tau_2", float)])
+    signals["time"], signals["tau_1"] = [0.0, 1.0], 0.5
+    expected = fmpy.simulate_fmu(str(work / "arm.fmu"), stop_time=0.1, output_interval=H, input=signals, output=["tip_y"])
+    assert tip_y == expected["tip_y"][-1] and tip_y != 0.0

@@ -24,9 +24,22 @@ from flexarm_pin.simulation.cosim import check_inputs, output_names
 
 MODEL_NAME = "FlexarmArm"  # the FMU's modelName and modelIdentifier (its binaries' name)
 SCRIPT_MODULE = "flexarm_arm_fmu"  # the model class's module in the FMU's resources
+ARM_FILE = "arm.toml"  # in the FMU's resources: the arm file, as given
+CONFIG_FILE = "flexarm_fmu.json"  # in the FMU's resources: the inputs, the outputs, the site directories
 SCRIPT = f'''"""The model class of an FMU written by flexarm fmu: the arm of the arm file beside it."""
 
-from flexarm_pin.report.fmu_slave import ArmSlave, hold_namespace
+import json
+import site
+import sys
+from pathlib import Path
+
+# the site directories of the Python that built the FMU, after the host's own: a host started outside
+# that environment (Simulink, OpenModelica) still finds flexarm_pin and what it needs (docs/fmu.md)
+for _directory in json.loads((Path(__file__).parent / "{CONFIG_FILE}").read_text()).get("site_dirs", []):
+    if _directory not in sys.path and Path(_directory).is_dir():
+        site.addsitedir(_directory)
+
+from flexarm_pin.report.fmu_slave import ArmSlave, hold_namespace  # noqa: E402
 
 hold_namespace(globals())  # balances what pythonfmu's binary releases (flexarm_pin.report.fmu_slave.NAMESPACES)
 
@@ -52,6 +65,15 @@ def held_torque_table(t: np.ndarray, values: np.ndarray) -> TorqueTable:
     times = np.concatenate([t[:1], np.column_stack([t[1:] + margin, t[1:] + 2 * margin]).ravel()])
     rows = np.concatenate([values[:1], np.column_stack([values[:-1], values[1:]]).reshape(-1, values.shape[1])])
     return TorqueTable(times, rows)
+
+
+def site_dirs() -> list[str]:
+    """The site directories of this Python (pure and platform libraries), where flexarm_pin and its
+    dependencies are installed; the FMU adds them to the host's path (``SCRIPT``)."""
+    import sysconfig
+
+    paths = sysconfig.get_paths()
+    return list(dict.fromkeys(str(Path(paths[k]).resolve()) for k in ("purelib", "platlib")))
 
 
 def select_outputs(available: Sequence[str], asked: Sequence[str] | None) -> list[str]:
@@ -108,10 +130,9 @@ def build_fmu(arm_path: str | Path, out: str | Path, *, inputs: str = "torques",
         raise ValueError(INSTALL_HINT) from e
     with tempfile.TemporaryDirectory(prefix="flexarm_fmu_") as tmp:
         work = Path(tmp)
-        from flexarm_pin.report.fmu_slave import ARM_FILE, CONFIG_FILE
-
         (work / ARM_FILE).write_text(arm_path.read_text())
-        (work / CONFIG_FILE).write_text(json.dumps({"inputs": inputs, "outputs": selected}, indent=1))
+        config = {"inputs": inputs, "outputs": selected, "site_dirs": site_dirs()}
+        (work / CONFIG_FILE).write_text(json.dumps(config, indent=1))
         script = work / f"{SCRIPT_MODULE}.py"
         script.write_text(SCRIPT)
         built = work / "build" / "arm.fmu"

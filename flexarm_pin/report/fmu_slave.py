@@ -30,12 +30,11 @@ from flexarm_pin.config.files import disturbances_from_dict, read_arm_file, step
 from flexarm_pin.model.arm import ArmModel
 from flexarm_pin.model.instruments import units
 from flexarm_pin.model.torques import CoggingParams, FrictionParams
+from flexarm_pin.report.fmu import ARM_FILE, CONFIG_FILE
 from flexarm_pin.simulation.cosim import ArmCosimulation, input_names
 from flexarm_pin.simulation.integrate import SimulationDiverged
 from flexarm_pin.simulation.stepping import DEFAULT_DT, DEFAULT_TOL
 
-ARM_FILE = "arm.toml"  # in the FMU's resources
-CONFIG_FILE = "flexarm_fmu.json"  # in the FMU's resources: {"inputs": ..., "outputs": [...]}
 COMMUNICATION_STEP = 1e-3  # s, the default experiment's step
 # pythonfmu's binary (0.6.9 to 0.7.0) releases, each time it instantiates an FMU, a reference to the
 # model module's namespace that it does not own (findClass: Py_DECREF of PyModule_GetDict's borrowed
