@@ -271,3 +271,12 @@ def test_a_host_without_python_runs_the_fmu(paper_task, tmp_path):
     signals["time"], signals["tau_1"] = [0.0, 1.0], 0.5
     expected = fmpy.simulate_fmu(str(work / "arm.fmu"), stop_time=0.1, output_interval=H, input=signals, output=["tip_y"])
     assert tip_y == expected["tip_y"][-1] and tip_y != 0.0
+
+
+def test_the_command_offers_the_inputs_the_library_knows():
+    from flexarm_pin.cli import build_parser
+    from flexarm_pin.simulation.cosim import INPUT_KINDS
+
+    sub = next(a for a in build_parser()._actions if a.dest == "command").choices["fmu"]
+    inputs = next(a for a in sub._actions if a.dest == "inputs")
+    assert tuple(inputs.choices) == INPUT_KINDS and inputs.default == "torques"

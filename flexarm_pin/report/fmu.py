@@ -26,16 +26,17 @@ MODEL_NAME = "FlexarmArm"  # the FMU's modelName and modelIdentifier (its binari
 SCRIPT_MODULE = "flexarm_arm_fmu"  # the model class's module in the FMU's resources
 ARM_FILE = "arm.toml"  # in the FMU's resources: the arm file, as given
 CONFIG_FILE = "flexarm_fmu.json"  # in the FMU's resources: the inputs, the outputs, the site directories
-SCRIPT = f'''"""The model class of an FMU written by flexarm fmu: the arm of the arm file beside it."""
+# The model class's module.  pythonfmu's binary imports it once per process, then executes the text of
+# each further FMU's copy in the first one's namespace (whose folder may be gone): the text reads no file.
+SCRIPT = '''"""The model class of an FMU written by flexarm fmu: the arm of the arm file beside it."""
 
-import json
 import site
 import sys
 from pathlib import Path
 
 # the site directories of the Python that built the FMU, after the host's own: a host started outside
 # that environment (Simulink, OpenModelica) still finds flexarm_pin and what it needs (docs/fmu.md)
-for _directory in json.loads((Path(__file__).parent / "{CONFIG_FILE}").read_text()).get("site_dirs", []):
+for _directory in {site_dirs!r}:
     if _directory not in sys.path and Path(_directory).is_dir():
         site.addsitedir(_directory)
 
@@ -44,7 +45,7 @@ from flexarm_pin.report.fmu_slave import ArmSlave, hold_namespace  # noqa: E402
 hold_namespace(globals())  # balances what pythonfmu's binary releases (flexarm_pin.report.fmu_slave.NAMESPACES)
 
 
-class {MODEL_NAME}(ArmSlave):
+class {model}(ArmSlave):
     """The arm of ``arm.toml`` in the FMU's resources (flexarm_pin.report.fmu_slave)."""
 '''
 INSTALL_HINT = "pythonfmu is not installed: pip install 'flexarm-pin[fmu]'"
@@ -69,7 +70,7 @@ def held_torque_table(t: np.ndarray, values: np.ndarray) -> TorqueTable:
 
 def site_dirs() -> list[str]:
     """The site directories of this Python (pure and platform libraries), where flexarm_pin and its
-    dependencies are installed; the FMU adds them to the host's path (``SCRIPT``)."""
+    dependencies are installed; the FMU adds them to the host's path (``SCRIPT``, which holds them)."""
     import sysconfig
 
     paths = sysconfig.get_paths()
@@ -134,7 +135,7 @@ def build_fmu(arm_path: str | Path, out: str | Path, *, inputs: str = "torques",
         config = {"inputs": inputs, "outputs": selected, "site_dirs": site_dirs()}
         (work / CONFIG_FILE).write_text(json.dumps(config, indent=1))
         script = work / f"{SCRIPT_MODULE}.py"
-        script.write_text(SCRIPT)
+        script.write_text(SCRIPT.format(site_dirs=config["site_dirs"], model=MODEL_NAME))
         built = work / "build" / "arm.fmu"
         built.parent.mkdir()
         try:
