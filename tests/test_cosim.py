@@ -127,3 +127,36 @@ def test_outputs_and_bad_steps(arm_2x20):
         co.step(0.5, H, [0.0, 0.0])
     with pytest.raises(ValueError, match="inputs must be one of"):
         ArmCosimulation(arm_2x20, inputs="angles")
+
+
+def test_angle_inputs_converge_to_the_spline_of_the_same_motion_at_second_order(tmp_path):
+    """A one-link arm under gravity whose motor follows a quintic smoothstep from rest (0 to 0.6 rad in
+    0.5 s), set at the communication points: the root moment approaches that of ``simulate`` with the
+    motion's C2 spline (tabulated every 0.1 ms) at second order in the communication step, the order of
+    the cubic extrapolation's acceleration (same fixed steps, H / 2, in both: only the motion differs).
+    Measured: 2.5e-3, 6.2e-4 of the peak at 2 and 1 ms."""
+    from flexarm_pin.config.files import read_arm_file
+    from flexarm_pin.simulation.prescribed import AngleTable, PrescribedMotion
+
+    (tmp_path / "arm.toml").write_text("gravity = [0.0, -9.81]\n[[links]]\nsegments = 20\n")
+    arm = ArmModel.from_params(read_arm_file(tmp_path / "arm.toml").arm)
+    duration = 0.5
+
+    def theta(t):
+        s = np.minimum(t, duration) / duration
+        return 0.6 * s**3 * (10 - 15 * s + 6 * s**2)
+
+    samples = np.arange(5001) * 1e-4
+    motion = PrescribedMotion((0,), AngleTable(samples, theta(samples)[:, None]))
+    errors = []
+    for h in (2e-3, 1e-3):
+        t = np.arange(round(duration / h) + 1) * h
+        run = simulate(arm, None, duration=duration, prescribed=motion, stepping=Fixed(h / 2), output_dt=h)
+        co = ArmCosimulation(arm, inputs="motor_angles", stepping=Fixed(h / 2))
+        co.start(0.0, [theta(0.0)])
+        moment = [co.outputs()["root_moment_1"]]
+        for k in range(len(t) - 1):
+            co.step(t[k], t[k + 1] - t[k], [theta(t[k])])
+            moment.append(co.outputs()["root_moment_1"])
+        errors.append(np.max(np.abs(np.array(moment) - run.root_moment[:, 0])) / np.max(np.abs(run.root_moment[:, 0])))
+    assert errors[1] < 1e-3 and errors[0] / errors[1] > 3.5
