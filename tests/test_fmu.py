@@ -3,6 +3,7 @@ its modelDescription.xml through FMPy's validation; its bad input (docs/fmu.md, 
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 import xml.etree.ElementTree as ET
@@ -280,3 +281,19 @@ def test_the_command_offers_the_inputs_the_library_knows():
     sub = next(a for a in build_parser()._actions if a.dest == "command").choices["fmu"]
     inputs = next(a for a in sub._actions if a.dest == "inputs")
     assert tuple(inputs.choices) == INPUT_KINDS and inputs.default == "torques"
+
+
+def test_without_pythonfmu_the_command_says_how_to_install_it(tmp_path):
+    """pythonfmu hidden (a package of that name whose import fails, first on the path): one line naming
+    the extra, exit 2, no file."""
+    (tmp_path / "hide" / "pythonfmu").mkdir(parents=True)
+    (tmp_path / "hide" / "pythonfmu" / "__init__.py").write_text("raise ImportError('hidden')\n")
+    (tmp_path / "arm.toml").write_text(ONE_LINK)
+    env = {**os.environ, "PYTHONPATH": str(tmp_path / "hide")}
+    res = subprocess.run(
+        [sys.executable, "-m", "flexarm_pin.cli", "fmu", "arm.toml", "-o", "arm.fmu"], cwd=tmp_path, env=env,
+        capture_output=True, text=True,
+    )  # fmt: skip
+    assert res.returncode == 2
+    assert res.stderr == "flexarm fmu: error: pythonfmu is not installed: pip install 'flexarm-pin[fmu]'\n"
+    assert not (tmp_path / "arm.fmu").exists()
