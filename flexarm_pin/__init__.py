@@ -50,8 +50,9 @@ _EXPORTS = {  # name -> module, in the order of the data flow
     "simulate": "simulation.integrate",
     "simulate_reference": "simulation.reference",
     "sample_times": "simulation.integrate",
-    "SimulationDiverged": "simulation.integrate",
-    "SimulationStalled": "simulation.integrate",
+    "SimulationDiverged": "errors",
+    "SimulationStalled": "errors",
+    "SimulationInterrupted": "errors",
     # results, and scenarios run as the command does
     "RunResult": "simulation.results",
     "run_scenario": "config.scenario",

@@ -11,7 +11,14 @@ from flexarm_pin.model.dynamics import elastic_energy, forward_dynamics, kinetic
 from flexarm_pin.model.modes import natural_modes
 from flexarm_pin.model.params import ArmParams, LinkParams, PayloadParams, paper_arm
 from flexarm_pin.model.torques import CoggingParams, Disturbances, FrictionParams
-from flexarm_pin.simulation.integrate import ImexBdf, SimulationDiverged, default_order, simulate
+from flexarm_pin.simulation.integrate import (
+    ImexBdf,
+    SimulationDiverged,
+    SimulationInterrupted,
+    SimulationStalled,
+    default_order,
+    simulate,
+)
 from flexarm_pin.simulation.reference import simulate_reference
 from flexarm_pin.simulation.stepping import Adaptive, Fixed
 
@@ -132,8 +139,11 @@ def test_interrupt_keeps_what_was_computed(small_arm):
             raise KeyboardInterrupt
         return smooth_torque(t)
 
-    run = simulate(small_arm, duration=1.0, controller=interrupting, output_dt=0.01)
-    assert run.status == "interrupted"
+    with pytest.raises(SimulationInterrupted) as info:
+        simulate(small_arm, duration=1.0, controller=interrupting, output_dt=0.01)
+    assert isinstance(info.value, KeyboardInterrupt)  # every handler of Ctrl-C catches it
+    run = info.value.result
+    assert run.status == "interrupted" and run.t[-1] <= info.value.t <= 0.3 + 1e-3
     assert 0.25 <= run.t[-1] <= 0.3 and len(run.t) == len(run.q) == len(run.u)
     assert np.all(np.isfinite(run.q))
 
@@ -238,6 +248,12 @@ def test_divergence_error_pickles():
 
     e = pickle.loads(pickle.dumps(SimulationDiverged(0.25, "non-finite state")))
     assert isinstance(e, SimulationDiverged) and e.t == 0.25 and "t = 0.25 s" in str(e)
+    assert e.reason == "non-finite state" and e.result is None
+    s = pickle.loads(pickle.dumps(SimulationStalled(0.5, "crawls", result="a run")))  # the run stays behind
+    assert type(s) is SimulationStalled and isinstance(s, SimulationDiverged) and s.result is None
+    assert str(s) == "simulation stalled at t = 0.5 s: crawls" and s.reason == "crawls"
+    i = pickle.loads(pickle.dumps(SimulationInterrupted(0.75)))
+    assert type(i) is SimulationInterrupted and i.t == 0.75 and str(i) == "simulation interrupted at t = 0.75 s"
 
 
 def test_the_first_step_is_error_controlled(small_arm):

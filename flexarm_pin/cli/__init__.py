@@ -1,10 +1,15 @@
 """The ``flexarm`` command line: one subcommand per module of ``flexarm_pin.cli.commands``.
 
 Each command module defines ``HELP`` (one line), ``configure(parser)`` and
-``run(args) -> int``.  Errors a user can fix (bad input, a diverging run) are
-``ValueError``/``SimulationDiverged``/``OSError``: they print one line on stderr
-and exit 2, never a traceback.  An exception of the user's own code (``--controller``)
-prints the user's traceback, then one line, and exits 1.
+``run(args) -> int``.  What ``main`` does with an exception (``flexarm_pin.errors``):
+
+* ``ConfigError`` (bad input) or ``OSError`` (a file that cannot be read or written):
+  one line on stderr, exit 2;
+* Ctrl-C (``SimulationInterrupted``, or any ``KeyboardInterrupt``): one line, exit 130;
+* an exception of the user's own code (``--controller``, ``UserCodeError``): the user's
+  traceback, then one line, exit 1;
+* any other ``FlexarmError`` (a run that diverged or stalled, a fit that failed): one line, exit 1;
+* anything else is a bug: its traceback, as Python prints it.
 
 Building the parser imports every command module, so their top level stays light
 (``HELP``, ``configure`` with argparse and plain constants): a command imports what it
@@ -22,10 +27,6 @@ import sys
 COMMANDS = (
     "generate", "show", "simulate", "paper", "view", "modes", "linearize", "validate", "sweep", "export", "plot", "identify",
 )  # fmt: skip
-
-
-class UserError(Exception):
-    """An error the user can fix; printed as one line."""
 
 
 def _load(name: str):
@@ -46,15 +47,6 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _user_error_types() -> tuple[type[BaseException], ...]:
-    """The exceptions printed as one line with exit 2: bad input, a diverging run, a file that cannot be
-    read or written.  ``SimulationDiverged`` counts only once ``integrate`` is imported (nothing else
-    raises it), so that a command that never simulates does not import the integrator to catch it."""
-    integrate = sys.modules.get("flexarm_pin.simulation.integrate")
-    diverged = () if integrate is None else (integrate.SimulationDiverged,)
-    return (UserError, ValueError, OSError, *diverged)
-
-
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)  # --version, --help and bad options exit here, having imported little
     from threadpoolctl import threadpool_limits
@@ -62,6 +54,7 @@ def main(argv: list[str] | None = None) -> int:
     from flexarm_pin.cli.commands.common import flush_notes
     from flexarm_pin.control.user_code import UserCodeError
     from flexarm_pin.core.provenance import set_command_line
+    from flexarm_pin.errors import ConfigError, FlexarmError
 
     set_command_line(["flexarm", *(sys.argv[1:] if argv is None else argv)])
     flush_notes(print_them=False)
@@ -74,19 +67,17 @@ def main(argv: list[str] | None = None) -> int:
             code = int(args._run(args) or 0)
         ok = code == 0
         return code
+    except KeyboardInterrupt as e:  # SimulationInterrupted too; a command that saves what was computed says so itself
+        print(f"flexarm {args.command}: {str(e) or 'interrupted'}", file=sys.stderr)
+        return 130
     except UserCodeError as e:  # the user's own code: its traceback, then the one line
         print(e.traceback, end="", file=sys.stderr)
         print(f"flexarm {args.command}: error: {e}", file=sys.stderr)
         return 1
-    except Exception as e:
-        if not isinstance(e, _user_error_types()):
-            raise
+    except (OSError, FlexarmError) as e:  # ConfigError among them
         msg = str(e).splitlines()[0] if str(e) else type(e).__name__
         print(f"flexarm {args.command}: error: {msg}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print(f"flexarm {args.command}: interrupted", file=sys.stderr)
-        return 130
+        return 2 if isinstance(e, (ConfigError, OSError)) else 1
     finally:  # a command's notes (commands.common.add_note) once it succeeded; a failure's stderr is its one line
         flush_notes(print_them=ok)
 

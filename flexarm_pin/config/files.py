@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from flexarm_pin.control.trajectories import KINDS
+from flexarm_pin.errors import ConfigError
 from flexarm_pin.model.instruments import check_instruments, instrument_to_table, instruments_from_dict
 from flexarm_pin.model.params import ArmParams, EndBodyParams, LinkParams, PayloadParams, check_real
 from flexarm_pin.model.torques import CoggingParams, Disturbances, FrictionParams
@@ -63,35 +64,35 @@ def read_toml(path: str | Path) -> dict:
         with path.open("rb") as f:
             return tomllib.load(f)
     except FileNotFoundError as e:
-        raise ValueError(f"file not found: {path}") from e
+        raise ConfigError(f"file not found: {path}") from e
     except tomllib.TOMLDecodeError as e:
-        raise ValueError(f"malformed TOML in {path}: {e}") from e
+        raise ConfigError(f"malformed TOML in {path}: {e}") from e
     except OSError as e:
-        raise ValueError(f"cannot read {path}: {e.strerror}") from e
+        raise ConfigError(f"cannot read {path}: {e.strerror}") from e
 
 
 def _check_keys(table: Any, allowed: set[str], where: str) -> dict:
     if not isinstance(table, dict):
-        raise ValueError(f"{where} must be a table")
+        raise ConfigError(f"{where} must be a table")
     unknown = sorted(set(table) - allowed)
     if unknown:
-        raise ValueError(f"unknown key {where}.{unknown[0]} (allowed: {', '.join(sorted(allowed))})")
+        raise ConfigError(f"unknown key {where}.{unknown[0]} (allowed: {', '.join(sorted(allowed))})")
     return table
 
 
 def _number(table: dict, key: str, where: str) -> float:
     x = table[key]
     if isinstance(x, bool) or not isinstance(x, (int, float)):
-        raise ValueError(f"{where}.{key} must be a number, got {x!r}")
+        raise ConfigError(f"{where}.{key} must be a number, got {x!r}")
     return float(x)
 
 
 def _pair(table: dict, key: str, where: str) -> tuple[float, float]:
     x = table[key]
     if not isinstance(x, list) or len(x) != 2 or any(isinstance(a, bool) or not isinstance(a, (int, float)) for a in x):
-        raise ValueError(f"{where}.{key} must be an array of two numbers, got {x!r}")
+        raise ConfigError(f"{where}.{key} must be an array of two numbers, got {x!r}")
     if not all(math.isfinite(a) for a in x):
-        raise ValueError(f"{where}.{key} must be finite, got {x!r}")
+        raise ConfigError(f"{where}.{key} must be finite, got {x!r}")
     return (float(x[0]), float(x[1]))
 
 
@@ -100,14 +101,14 @@ def end_body_from_table(table: Any, where: str) -> EndBodyParams:
     _check_keys(table, END_BODY_KEYS, where)
     for key in END_BODY_REQUIRED:
         if key not in table:
-            raise ValueError(f"{where}.{key} is missing (an end body gives its mass and inertia)")
+            raise ConfigError(f"{where}.{key} is missing (an end body gives its mass and inertia)")
     kw: dict[str, Any] = {key: _number(table, key, where) for key in END_BODY_REQUIRED}
     if "offset" in table:
         kw["offset"] = _pair(table, "offset", where)
     try:
         return EndBodyParams(**kw)
     except ValueError as e:
-        raise ValueError(str(e).replace("end_body.", f"{where}.", 1)) from e
+        raise ConfigError(str(e).replace("end_body.", f"{where}.", 1)) from e
 
 
 def link_from_table(table: dict, where: str) -> LinkParams:
@@ -116,48 +117,48 @@ def link_from_table(table: dict, where: str) -> LinkParams:
     kw: dict[str, Any] = {}
     if "rigid" in table:
         if not isinstance(table["rigid"], bool):
-            raise ValueError(f"{where}.rigid must be true or false")
+            raise ConfigError(f"{where}.rigid must be true or false")
         kw["rigid"] = table["rigid"]
         if kw["rigid"]:
             given = [k for k in RIGID_EXCLUDED if k in table]
             if given:
-                raise ValueError(f"{where}.{given[0]} does not apply to a rigid link (rigid = true)")
+                raise ConfigError(f"{where}.{given[0]} does not apply to a rigid link (rigid = true)")
     for key in ("length", "mass", "EI", "damping", "hub_mass", "hub_inertia", "width", "thickness"):
         if key in table:
             kw[key] = _number(table, key, where)
     if "segments" in table:
         n = table["segments"]
         if isinstance(n, bool) or not isinstance(n, int):
-            raise ValueError(f"{where}.segments must be an integer, got {n!r}")
+            raise ConfigError(f"{where}.segments must be an integer, got {n!r}")
         kw["segments"] = n
     if "discretization" in table:
         if not isinstance(table["discretization"], str):
-            raise ValueError(f"{where}.discretization must be a string")
+            raise ConfigError(f"{where}.discretization must be a string")
         kw["discretization"] = table["discretization"]
     if "end_body" in table:
         kw["end_body"] = end_body_from_table(table["end_body"], f"{where}.end_body")
     material = {"youngs_modulus", "second_moment"} & table.keys()
     if material:
         if "EI" in table:
-            raise ValueError(f"{where}: give EI or youngs_modulus and second_moment, not both")
+            raise ConfigError(f"{where}: give EI or youngs_modulus and second_moment, not both")
         if material != {"youngs_modulus", "second_moment"}:
-            raise ValueError(f"{where}: youngs_modulus and second_moment go together")
+            raise ConfigError(f"{where}: youngs_modulus and second_moment go together")
         kw["EI"] = _number(table, "youngs_modulus", where) * _number(table, "second_moment", where)
     damping_given = [k for k in DAMPING_KEYS if k in table]
     if len(damping_given) > 1:
-        raise ValueError(f"{where}: give {damping_given[0]} or {damping_given[1]}, not both")
+        raise ConfigError(f"{where}: give {damping_given[0]} or {damping_given[1]}, not both")
     if "damping_ratio" in table:
         kw["damping_ratio"] = _number(table, "damping_ratio", where)
     if "viscous_modulus" in table:
         # material damping C_v (Pa s): c = C_v J_l / eta (paper, after eq. 10)
         if "second_moment" not in table:
-            raise ValueError(f"{where}.viscous_modulus needs second_moment")
+            raise ConfigError(f"{where}.viscous_modulus needs second_moment")
         eta = kw.get("length", LinkParams.length) / kw.get("segments", LinkParams.segments)
         kw["damping"] = _number(table, "viscous_modulus", where) * _number(table, "second_moment", where) / eta
     try:
         return LinkParams(**kw)
     except ValueError as e:
-        raise ValueError(str(e).replace("link.", f"{where}.", 1)) from e
+        raise ConfigError(str(e).replace("link.", f"{where}.", 1)) from e
 
 
 def arm_from_dict(d: dict, where: str = "arm") -> ArmParams:
@@ -168,7 +169,7 @@ def arm_from_dict(d: dict, where: str = "arm") -> ArmParams:
         link_params = ArmParams().links
     else:
         if not isinstance(links, list) or not links:
-            raise ValueError(f"{where}.links must be a non-empty array of tables ([[links]])")
+            raise ConfigError(f"{where}.links must be a non-empty array of tables ([[links]])")
         link_params = tuple(link_from_table(t, f"{where}.links[{i}]") for i, t in enumerate(links, start=1))
     payload = PayloadParams()
     if "payload" in d:
@@ -179,7 +180,7 @@ def arm_from_dict(d: dict, where: str = "arm") -> ArmParams:
                 kw["offset"] = _pair(p, "offset", f"{where}.payload")
             payload = PayloadParams(**kw)
         except ValueError as e:
-            raise ValueError(str(e).replace("payload.", f"{where}.payload.", 1)) from e
+            raise ConfigError(str(e).replace("payload.", f"{where}.payload.", 1)) from e
     gravity = _pair(d, "gravity", where) if "gravity" in d else None
     sensors = instruments_from_dict(d["sensors"], f"{where}.sensors") if "sensors" in d else ()
     check_instruments(sensors, link_params, f"{where}.sensors")
@@ -310,13 +311,13 @@ def with_segments(arm: ArmParams, *, links: int | None = None, segments: list[in
     ls = list(arm.links)
     if links is not None:
         if isinstance(links, bool) or not isinstance(links, int) or links < 1:
-            raise ValueError(f"links must be an integer of at least 1, got {links!r}")
+            raise ConfigError(f"links must be an integer of at least 1, got {links!r}")
         ls = (ls + [ls[-1]] * links)[:links]
     if segments is not None:
         if len(segments) == 1:
             segments = segments * len(ls)
         if len(segments) != len(ls):
-            raise ValueError(f"segments gives {len(segments)} values for {len(ls)} links")
+            raise ConfigError(f"segments gives {len(segments)} values for {len(ls)} links")
         ls = [replace(link, segments=n) for link, n in zip(ls, segments, strict=True)]
     return ArmParams(links=tuple(ls), payload=arm.payload, gravity=arm.gravity)
 
@@ -334,7 +335,7 @@ def disturbances_from_dict(d: dict, where: str = "disturbances") -> Disturbances
     _check_keys(d, {"friction", "cogging"} | set(FRICTION_KEYS) | set(COGGING_KEYS), where)
     for flag in ("friction", "cogging"):
         if flag in d and not isinstance(d[flag], bool):
-            raise ValueError(f"{where}.{flag} must be true or false")
+            raise ConfigError(f"{where}.{flag} must be true or false")
     fkw = {}
     for key, name in FRICTION_KEYS.items():
         if key in d:
@@ -345,18 +346,18 @@ def disturbances_from_dict(d: dict, where: str = "disturbances") -> Disturbances
     if "cogging_poles" in d:
         p = d["cogging_poles"]
         if isinstance(p, bool) or not isinstance(p, int):
-            raise ValueError(f"{where}.cogging_poles must be an integer")
+            raise ConfigError(f"{where}.cogging_poles must be an integer")
         ckw["poles"] = p
     if "cogging_coefficients" in d:
         c = d["cogging_coefficients"]
         if not isinstance(c, list) or not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in c):
-            raise ValueError(f"{where}.cogging_coefficients must be an array of numbers")
+            raise ConfigError(f"{where}.cogging_coefficients must be an array of numbers")
         ckw["coefficients"] = tuple(float(x) for x in c)
     try:
         friction = FrictionParams(**fkw) if d.get("friction", False) else None
         cogging = CoggingParams(**ckw) if d.get("cogging", False) else None
     except ValueError as e:
-        raise ValueError(f"{where}: {e}") from e
+        raise ConfigError(f"{where}: {e}") from e
     return Disturbances(friction=friction, cogging=cogging)
 
 
@@ -373,15 +374,15 @@ def stepping_from_options(options, where: str = "simulation") -> Stepping:
     options = {} if options is None else dict(options)
     unknown = sorted(set(options) - set(STEPPING_KEYS))
     if unknown:
-        raise ValueError(f"unknown key {where}.{unknown[0]} (stepping keys: {', '.join(STEPPING_KEYS)})")
+        raise ConfigError(f"unknown key {where}.{unknown[0]} (stepping keys: {', '.join(STEPPING_KEYS)})")
     for key, positive in (("tol", False), ("dt", True)):
         if options.get(key) is not None:
             check_real(where, key, options[key], positive=positive)
     tol, dt, order = (options.get(k) for k in ("tol", "dt", "order"))
     if dt is not None and dt < MIN_STEP:
-        raise ValueError(f"{where}.dt = {dt:g} s is below the smallest step the integrator takes, {MIN_STEP:g} s")
+        raise ConfigError(f"{where}.dt = {dt:g} s is below the smallest step the integrator takes, {MIN_STEP:g} s")
     if order is not None and (isinstance(order, bool) or not isinstance(order, int) or order not in ORDERS):
-        raise ValueError(f"{where}.order must be 1, 2 or 3, got {order!r}")
+        raise ConfigError(f"{where}.order must be 1, 2 or 3, got {order!r}")
     dt = DEFAULT_DT if dt is None else dt
     if tol == 0:
         return Fixed(dt) if order is None else Fixed(dt, order)
@@ -410,11 +411,11 @@ def control_from_dict(c: Any, n_motors: int, *, allowed: frozenset[str] = CONTRO
         try:
             theta = np.asarray(ref, dtype=float)
         except (TypeError, ValueError) as e:
-            raise ValueError(f"{where}.theta_ref must be numbers (rad), got {ref!r}") from e
+            raise ConfigError(f"{where}.theta_ref must be numbers (rad), got {ref!r}") from e
         if theta.shape != (n_motors,) or not np.all(np.isfinite(theta)):
-            raise ValueError(f"{where}.theta_ref must hold {n_motors} finite angles (rad, one per motor), got {ref!r}")
+            raise ConfigError(f"{where}.theta_ref must hold {n_motors} finite angles (rad, one per motor), got {ref!r}")
         if "kp" not in c:
-            raise ValueError(f"{where}.theta_ref needs {where}.kp and {where}.kd (the PD that holds it)")
+            raise ConfigError(f"{where}.theta_ref needs {where}.kp and {where}.kd (the PD that holds it)")
         out["theta_ref"] = theta.tolist()
     for name in sorted(set(allowed) - {"feedforward", "theta_ref"}):
         if name in c:
@@ -425,9 +426,9 @@ def control_from_dict(c: Any, n_motors: int, *, allowed: frozenset[str] = CONTRO
     if "feedforward" in allowed:
         out["feedforward"] = c.get("feedforward", "none")
         if out["feedforward"] not in FEEDFORWARDS:
-            raise ValueError(f"{where}.feedforward must be one of {FEEDFORWARDS}, got {out['feedforward']!r}")
+            raise ConfigError(f"{where}.feedforward must be one of {FEEDFORWARDS}, got {out['feedforward']!r}")
         if ("kp" in out) != ("kd" in out):
-            raise ValueError(f"{where}.kp and {where}.kd go together")
+            raise ConfigError(f"{where}.kp and {where}.kd go together")
     return out
 
 
@@ -456,13 +457,13 @@ class SimulationSettings:
             check_real(where, "tol", self.tol, positive=False)
         order = self.order
         if order is not None and (isinstance(order, bool) or not isinstance(order, int) or order not in ORDERS):
-            raise ValueError(f"{where}.order must be 1, 2 or 3, got {self.order!r}")
+            raise ConfigError(f"{where}.order must be 1, 2 or 3, got {self.order!r}")
         from flexarm_pin.simulation.results import (
             SAVE_MODES,  # the run file's owner; pinocchio, which a scenario's run imports anyway
         )
 
         if self.save not in SAVE_MODES:
-            raise ValueError(f"{where}.save must be one of {', '.join(repr(m) for m in SAVE_MODES)}, got {self.save!r}")
+            raise ConfigError(f"{where}.save must be one of {', '.join(repr(m) for m in SAVE_MODES)}, got {self.save!r}")
         stepping = self.stepping
         check_times(self.duration, self.output_dt, stepping, keys=SIMULATION_KEYS, output_at_least_dt=True)
 
@@ -485,12 +486,12 @@ class TrajectorySettings:
     def __post_init__(self) -> None:
         where = "trajectory"
         if self.kind not in KINDS:
-            raise ValueError(f"{where}.kind must be 'linear' or 'parabolic', got {self.kind!r}")
+            raise ConfigError(f"{where}.kind must be 'linear' or 'parabolic', got {self.kind!r}")
         if self.t_f is not None:
             check_real(where, "t_f", self.t_f, positive=True)
         check_real(where, "extension", self.extension, positive=False)
         if isinstance(self.elbow, bool) or not isinstance(self.elbow, int) or self.elbow not in (1, -1):
-            raise ValueError(f"{where}.elbow must be 1 or -1, got {self.elbow!r}")
+            raise ConfigError(f"{where}.elbow must be 1 or -1, got {self.elbow!r}")
 
 
 ArmSource = ArmParams | UrdfText  # a scenario's arm: parameters, or a URDF (model.ArmModel.from_source)
@@ -508,16 +509,16 @@ class InitialSettings:
 def _numbers(table: dict, key: str, where: str) -> tuple[float, ...]:
     x = table[key]
     if not isinstance(x, list) or not x or any(isinstance(a, bool) or not isinstance(a, (int, float)) for a in x):
-        raise ValueError(f"{where}.{key} must be a non-empty array of numbers, got {x!r}")
+        raise ConfigError(f"{where}.{key} must be a non-empty array of numbers, got {x!r}")
     if not all(math.isfinite(a) for a in x):
-        raise ValueError(f"{where}.{key} must be finite, got {x!r}")
+        raise ConfigError(f"{where}.{key} must be finite, got {x!r}")
     return tuple(float(a) for a in x)
 
 
 def initial_from_dict(d: dict, where: str = "initial") -> InitialSettings:
     _check_keys(d, {"theta", "rates", "equilibrium"}, where)
     if "equilibrium" in d and not isinstance(d["equilibrium"], bool):
-        raise ValueError(f"{where}.equilibrium must be true or false")
+        raise ConfigError(f"{where}.equilibrium must be true or false")
     return InitialSettings(
         theta=_numbers(d, "theta", where) if "theta" in d else None,
         rates=_numbers(d, "rates", where) if "rates" in d else None,
@@ -552,7 +553,7 @@ def _scenario_arm_file(path: Path) -> ArmFile:
     try:
         return read_arm_file(path)
     except ValueError as e:
-        raise ValueError(f"arm: {e}") from e
+        raise ConfigError(f"arm: {e}") from e
 
 
 def with_arm_file(d: dict, base: Path) -> dict:
@@ -575,16 +576,16 @@ def scenario_from_dict(d: dict, base: Path, *, extra_sections: frozenset[str] = 
         arm_file = _scenario_arm_file(base / arm_d)
         arm, arm_note = arm_file.arm, arm_file.note()
     elif not isinstance(arm_d, dict):
-        raise ValueError(f"arm must be an arm file name (a string) or a table, got {arm_d!r}")
+        raise ConfigError(f"arm must be an arm file name (a string) or a table, got {arm_d!r}")
     elif "urdf" in arm_d:
         _check_keys(arm_d, {"urdf"}, "arm")
         upath = base / str(arm_d["urdf"])
         try:
             arm = UrdfText(upath.read_text(), upath)
         except OSError as e:
-            raise ValueError(f"arm.urdf: cannot read {upath}: {e.strerror}") from e
+            raise ConfigError(f"arm.urdf: cannot read {upath}: {e.strerror}") from e
         except ValueError as e:
-            raise ValueError(f"arm.urdf: {upath} is empty") from e
+            raise ConfigError(f"arm.urdf: {upath} is empty") from e
     else:
         arm = arm_from_dict(arm_d, "arm")
     sim_d = _check_keys(d.get("simulation", {}), {f.name for f in fields(SimulationSettings)}, "simulation")
@@ -596,12 +597,12 @@ def scenario_from_dict(d: dict, base: Path, *, extra_sections: frozenset[str] = 
     inp = _check_keys(d.get("input", {}), INPUT_KEYS, "input")
     for key in ("torque_table", "motor_angles"):
         if key in inp and not isinstance(inp[key], str):
-            raise ValueError(f"input.{key} must be a file name (a string)")
+            raise ConfigError(f"input.{key} must be a file name (a string)")
     table = base / inp["torque_table"] if "torque_table" in inp else None
     angles = base / inp["motor_angles"] if "motor_angles" in inp else None
     after_end = inp.get("after_end")
     if after_end is not None and after_end not in AFTER_END:
-        raise ValueError(f"input.after_end must be one of {', '.join(repr(a) for a in AFTER_END)}, got {after_end!r}")
+        raise ConfigError(f"input.after_end must be one of {', '.join(repr(a) for a in AFTER_END)}, got {after_end!r}")
     dist = disturbances_from_dict(d.get("disturbances", {}))
     traj = None
     if "trajectory" in d:
@@ -615,7 +616,7 @@ def scenario_from_dict(d: dict, base: Path, *, extra_sections: frozenset[str] = 
     extra = {k: d[k] for k in extra_sections if k in d}
     control = d.get("control", {})
     if not isinstance(control, dict):
-        raise ValueError("control must be a table")
+        raise ConfigError("control must be a table")
     initial = initial_from_dict(d.get("initial", {}))
     return Scenario(
         arm, sim, table, dist, traj, extra, control, after_end, motor_angles=angles, initial=initial, arm_note=arm_note
@@ -652,7 +653,7 @@ def read_scenario(path: str | Path) -> dict:
         except (OSError, UnicodeDecodeError):
             both = False
         if both:
-            raise ValueError(f'{path}: give the arm as arm = "FILE" (an arm file) or as an [arm] table, not both') from e
+            raise ConfigError(f'{path}: give the arm as arm = "FILE" (an arm file) or as an [arm] table, not both') from e
         raise
 
 

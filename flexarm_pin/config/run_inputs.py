@@ -16,6 +16,7 @@ import numpy as np
 
 from flexarm_pin.config.files import InitialSettings, Scenario
 from flexarm_pin.control.controllers import TorqueTable, controller_reference
+from flexarm_pin.errors import ConfigError
 from flexarm_pin.model.arm import ArmModel
 from flexarm_pin.model.statics import closed_loop_equilibrium, configuration_record, static_equilibrium
 from flexarm_pin.simulation.integrate import Controller
@@ -29,7 +30,7 @@ def _vector(values, n: int, name: str) -> np.ndarray | None:
         return None
     x = np.asarray(values, dtype=float)
     if x.shape != (n,) or not np.all(np.isfinite(x)):
-        raise ValueError(f"initial.{name} must hold {n} finite values (one per motor), got {list(np.ravel(x))}")
+        raise ConfigError(f"initial.{name} must hold {n} finite values (one per motor), got {list(np.ravel(x))}")
     return x
 
 
@@ -112,7 +113,7 @@ def initial_record(
         angle, rate, _ = prescribed(0.0)
         for name, given, value in (("theta", theta, angle), ("rates", rates, rate)):
             if given is not None and np.any(np.abs(given[driven] - value) > PRESCRIBED_MATCH):
-                raise ValueError(
+                raise ConfigError(
                     f"initial.{name} differs from the prescribed motion at t = 0 for motor(s) "
                     f"{[int(m) + 1 for m in driven]}: {given[driven].tolist()} vs {value.tolist()}"
                 )
@@ -129,7 +130,7 @@ def initial_record(
         try:
             found = closed_loop_equilibrium(arm, controller, q0=q0, held_motors=driven)
         except ValueError as e:
-            raise ValueError(
+            raise ConfigError(
                 f"initial.equilibrium: {e}; give [initial] theta = [...] (rad, one per motor) near the equilibrium"
             ) from e
         record = configuration_record(arm, found.q, equilibrium=True, held_motors=held, residual=found.residual)
@@ -140,7 +141,7 @@ def initial_record(
     try:
         eq = static_equilibrium(arm, motors=motors, motor_torque=u0, q0=q0)
     except ValueError as e:
-        raise ValueError(f"initial.equilibrium: {e}") from e
+        raise ConfigError(f"initial.equilibrium: {e}") from e
     record = configuration_record(arm, eq.q, equilibrium=True, held_motors=held, residual=eq.residual)
     return eq.q.copy(), v0, {**record, "closed_loop": False}
 
@@ -150,15 +151,15 @@ def _torque_controller(path: Path, arm: ArmModel, driven: np.ndarray, after_end:
     t, motors, tau = torque_columns(path)
     for m in motors:
         if m > arm.n_motors:
-            raise ValueError(f"torque table {path}: column tau_{m}, but the arm has {arm.n_motors} motors")
+            raise ConfigError(f"torque table {path}: column tau_{m}, but the arm has {arm.n_motors} motors")
         if m - 1 in driven:
-            raise ValueError(f"motor {m} is both prescribed (input.motor_angles) and torque-driven (input.torque_table)")
+            raise ConfigError(f"motor {m} is both prescribed (input.motor_angles) and torque-driven (input.torque_table)")
     full = np.zeros((len(t), arm.n_motors))
     full[:, np.array(motors) - 1] = tau
     try:
         return TorqueTable(t, full, after_end)
     except ValueError as e:
-        raise ValueError(f"torque table {path}: {e}") from e
+        raise ConfigError(f"torque table {path}: {e}") from e
 
 
 def scenario_prescribed(sc: Scenario, arm: ArmModel) -> PrescribedMotion | None:

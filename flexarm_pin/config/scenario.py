@@ -19,7 +19,14 @@ from flexarm_pin.control.rigid import RigidFeedforward
 from flexarm_pin.control.trajectories import TipPath, linear_path, parabolic_path
 from flexarm_pin.model.arm import ArmModel
 from flexarm_pin.model.params import ArmParams
-from flexarm_pin.simulation.integrate import Controller, Progress, SimulationDiverged, sample_bytes, simulate
+from flexarm_pin.simulation.integrate import (
+    Controller,
+    Progress,
+    SimulationDiverged,
+    SimulationInterrupted,
+    sample_bytes,
+    simulate,
+)
 from flexarm_pin.simulation.results import RunResult
 from flexarm_pin.simulation.stepping import check_times
 
@@ -148,8 +155,7 @@ def run_scenario(
     Returns
     -------
     RunResult
-        With ``ends_desired`` when the scenario has a [trajectory]; its
-        ``status`` is "interrupted" if Ctrl-C stopped the run.
+        With ``ends_desired`` when the scenario has a [trajectory].
 
     Raises
     ------
@@ -161,6 +167,8 @@ def run_scenario(
         Its ``result`` the run until the last finite sample, with the scenario's metadata.
     SimulationStalled
         Its ``result`` the run until the stall, with the scenario's metadata.
+    SimulationInterrupted
+        On Ctrl-C; its ``result`` the samples computed so far, with the scenario's metadata.
     """
     arm = scenario_arm(scenario) if arm is None else arm
     sim = scenario.simulation
@@ -202,7 +210,7 @@ def run_scenario(
             data=data,
             progress=progress,
         )
-    except SimulationDiverged as e:  # stalled too
+    except (SimulationDiverged, SimulationInterrupted) as e:  # stalled too
         if e.result is not None:
             e.result = e.result.replace(meta={**e.result.meta, **info})
         raise

@@ -29,6 +29,7 @@ import numpy as np
 from flexarm_pin.config.files import AFTER_END
 from flexarm_pin.control.trajectories import TipPath, joint_desired
 from flexarm_pin.core.fileio import read_csv_table
+from flexarm_pin.errors import ConfigError
 from flexarm_pin.simulation.integrate import Controller, sample_times
 
 
@@ -80,18 +81,18 @@ def _check_table(t, columns: dict[str, object], owner: str) -> tuple[np.ndarray,
     """Sample times (K,) and value columns (K, N) of a table, or a ValueError naming the bad one."""
     t = np.asarray(t, dtype=float)
     if t.ndim != 1 or t.size < 2:
-        raise ValueError(f"{owner} needs t of shape (K,) with K >= 2, got {t.shape}")
+        raise ConfigError(f"{owner} needs t of shape (K,) with K >= 2, got {t.shape}")
     if not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0):
-        raise ValueError(f"{owner} times must be finite and strictly increasing")
+        raise ConfigError(f"{owner} times must be finite and strictly increasing")
     out: list[np.ndarray] = []
     for name, x in columns.items():
         x = np.asarray(x, dtype=float)
         if x.ndim == 1:
             x = x[:, None]
         if x.ndim != 2 or x.shape[0] != t.shape[0] or (out and x.shape != out[0].shape):
-            raise ValueError(f"{owner} needs {name} of shape (K, N) with K = {t.size}, got {x.shape}")
+            raise ConfigError(f"{owner} needs {name} of shape (K, N) with K = {t.size}, got {x.shape}")
         if not np.all(np.isfinite(x)):
-            raise ValueError(f"{owner} holds non-finite {name}")
+            raise ConfigError(f"{owner} holds non-finite {name}")
         out.append(x)
     return t, out
 
@@ -107,7 +108,7 @@ class TorqueTable(Summable):
 
     def __post_init__(self) -> None:
         if self.after_end is not None and self.after_end not in AFTER_END:
-            raise ValueError(f"torque table after_end must be one of {', '.join(AFTER_END)}, got {self.after_end!r}")
+            raise ConfigError(f"torque table after_end must be one of {', '.join(AFTER_END)}, got {self.after_end!r}")
         t, (tau,) = _check_table(self.t, {"tau": self.tau}, "torque table")
         object.__setattr__(self, "t", t)
         object.__setattr__(self, "tau", tau)
@@ -138,11 +139,11 @@ class TorqueTable(Summable):
         header, data = read_csv_table(path, "torque table")
         n = len(header) - 1
         if n < 1 or header != ["t"] + [f"tau_{i}" for i in range(1, n + 1)]:
-            raise ValueError(f"torque table {path}: header must be t,tau_1,...,tau_N, got {','.join(header)!r}")
+            raise ConfigError(f"torque table {path}: header must be t,tau_1,...,tau_N, got {','.join(header)!r}")
         try:
             return cls(data[:, 0], data[:, 1:], after_end)
         except ValueError as e:
-            raise ValueError(f"torque table {path}: {e}") from e
+            raise ConfigError(f"torque table {path}: {e}") from e
 
     def to_csv(self, path: str | Path) -> None:
         header = ",".join(["t"] + [f"tau_{i}" for i in range(1, self.n_motors + 1)])
@@ -183,11 +184,11 @@ def check_gains(name: str, gains, n_motors: int) -> np.ndarray:
     try:
         gain = np.asarray(gains, dtype=float)
     except (TypeError, ValueError) as e:
-        raise ValueError(f"PD gain {name} must be numbers, got {gains!r}") from e
+        raise ConfigError(f"PD gain {name} must be numbers, got {gains!r}") from e
     if gain.shape != (n_motors,):
-        raise ValueError(f"PD gain {name} must hold {n_motors} values (one per motor), got shape {gain.shape}")
+        raise ConfigError(f"PD gain {name} must hold {n_motors} values (one per motor), got shape {gain.shape}")
     if not np.all(np.isfinite(gain)) or np.any(gain < 0):
-        raise ValueError(f"PD gain {name} must be finite and non-negative, got {gain.tolist()}")
+        raise ConfigError(f"PD gain {name} must be finite and non-negative, got {gain.tolist()}")
     return gain
 
 
@@ -207,7 +208,7 @@ class JointPD(Summable):
         n = self.reference.n_motors
         motor_v = np.asarray(self.motor_v, dtype=int)
         if motor_v.shape != (n,):
-            raise ValueError(f"PD motor_v must have shape ({n},) like its reference, got {motor_v.shape}")
+            raise ConfigError(f"PD motor_v must have shape ({n},) like its reference, got {motor_v.shape}")
         object.__setattr__(self, "motor_v", motor_v)
         for name in ("kp", "kd"):
             object.__setattr__(self, name, check_gains(name, getattr(self, name), n))
@@ -257,7 +258,7 @@ def controller_reference(controller: Controller, t: float, n_motors: int) -> np.
         value = reference(t)
         theta = np.asarray(value[0] if isinstance(value, tuple) else value, dtype=float)
         if theta.shape != (n_motors,) or not np.all(np.isfinite(theta)):
-            raise ValueError(
+            raise ConfigError(
                 f"the controller's reference({t:g}) must give {n_motors} finite motor angles (rad), got {theta.tolist()}"
             )
         return theta
@@ -274,7 +275,7 @@ class ControllerSum(Summable):
     def __post_init__(self) -> None:
         object.__setattr__(self, "parts", tuple(self.parts))
         if not self.parts:
-            raise ValueError("a controller sum needs at least one part")
+            raise ConfigError("a controller sum needs at least one part")
         object.__setattr__(self, "_versioned", tuple(p for p in self.parts if hasattr(p, "gains_version")))
 
     def __call__(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -287,7 +288,7 @@ class ControllerSum(Summable):
             return None
         motor_v = gains[0][0]
         if any(not np.array_equal(g[0], motor_v) for g in gains):
-            raise ValueError("the parts of a controller sum feed back on different motor joints")
+            raise ConfigError("the parts of a controller sum feed back on different motor joints")
         return motor_v, sum(g[1] for g in gains), sum(g[2] for g in gains)
 
     @property
@@ -316,7 +317,7 @@ class FiniteDifferenceGains(Summable):
 
     def __init__(self, controller: Controller, motor_v, *, refresh: int = REFRESH_CALLS):
         if refresh < 1:
-            raise ValueError(f"refresh must be at least 1, got {refresh!r}")
+            raise ConfigError(f"refresh must be at least 1, got {refresh!r}")
         self.controller = controller
         self.motor_v = np.asarray(motor_v, dtype=int)
         self.refresh = refresh
@@ -373,5 +374,5 @@ def check_integrator_options(options) -> dict:
     options = {} if options is None else dict(options)
     unknown = sorted(set(options) - set(INTEGRATOR_OPTIONS))
     if unknown:
-        raise ValueError(f"unknown integrator option {unknown[0]!r} (allowed: {', '.join(INTEGRATOR_OPTIONS)})")
+        raise ConfigError(f"unknown integrator option {unknown[0]!r} (allowed: {', '.join(INTEGRATOR_OPTIONS)})")
     return options

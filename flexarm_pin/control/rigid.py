@@ -21,6 +21,7 @@ import pinocchio as pin
 
 from flexarm_pin.control.controllers import TorqueTable
 from flexarm_pin.control.trajectories import TipPath, joint_desired
+from flexarm_pin.errors import ConfigError
 from flexarm_pin.model.arm import ArmModel
 from flexarm_pin.simulation.integrate import sample_times
 
@@ -65,7 +66,7 @@ class RigidArm:
         n = self.n_motors
         for name, x in zip(("theta", "dtheta", "ddtheta"), arrays, strict=True):
             if x.ndim != 2 or x.shape[1] != n or x.shape != arrays[0].shape:
-                raise ValueError(f"{name} must have shape (K, {n}) like theta, got {x.shape}")
+                raise ConfigError(f"{name} must have shape (K, {n}) like theta, got {x.shape}")
         data = self.model.createData()
         return np.array([pin.rnea(self.model, data, q, v, a) for q, v, a in zip(*arrays, strict=True)]).reshape(-1, n)
 
@@ -88,7 +89,7 @@ def rigid_torques(arm: ArmModel, path: TipPath, t) -> np.ndarray:
         Rigid reference motor torques, N m.
     """
     if arm.n_motors != 2:
-        raise ValueError(f"the paper's desired paths need a two-link arm, got {arm.n_motors} motors")
+        raise ConfigError(f"the paper's desired paths need a two-link arm, got {arm.n_motors} motors")
     return RigidArm.from_arm(arm).inverse_dynamics(*joint_desired(path, t))
 
 

@@ -28,6 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from flexarm_pin.errors import ConfigError
 from flexarm_pin.model.params import check_real
 
 KINDS = ("linear", "parabolic")
@@ -99,16 +100,16 @@ class TipPath:
     def __post_init__(self) -> None:
         owner = "TipPath"
         if self.kind not in KINDS:
-            raise ValueError(f"{owner}.kind must be one of {KINDS}, got {self.kind!r}")
+            raise ConfigError(f"{owner}.kind must be one of {KINDS}, got {self.kind!r}")
         for name in ("l1", "l2", "t_f"):
             check_real(owner, name, getattr(self, name), positive=True)
         check_real(owner, "extension", self.extension, positive=False)
         is_int = isinstance(self.elbow, (int, np.integer)) and not isinstance(self.elbow, bool)
         if not is_int or self.elbow not in (1, -1):
-            raise ValueError(f"{owner}.elbow must be +1 or -1, got {self.elbow!r}")
+            raise ConfigError(f"{owner}.elbow must be +1 or -1, got {self.elbow!r}")
         r_min = self._closest_approach()
         if r_min <= abs(self.l1 - self.l2):
-            raise ValueError(
+            raise ConfigError(
                 f"{owner}.l1/l2 put part of the path out of reach: closest tip distance "
                 f"{r_min:.6g} m <= |l1 - l2| = {abs(self.l1 - self.l2):.6g} m"
             )
@@ -180,7 +181,7 @@ def _for_arm(make):
     def for_arm(arm, **kw) -> TipPath:
         lengths = tuple(arm.link_lengths)
         if len(lengths) != 2:
-            raise ValueError(f"the paths of eqs. 20-22 need a two-link arm, got {len(lengths)} links")
+            raise ConfigError(f"the paths of eqs. 20-22 need a two-link arm, got {len(lengths)} links")
         return make(*lengths, **kw)
 
     for_arm.__doc__ = f"``{make.__name__}`` on the two link lengths of ``arm`` (an ``ArmModel``); keywords as there."
@@ -209,7 +210,7 @@ def parabolic_path(l1: float, l2: float, *, t_f: float = 1.25, extension: float 
 def _as_times(t) -> np.ndarray:
     t = np.atleast_1d(np.asarray(t, dtype=float))
     if t.ndim != 1:
-        raise ValueError(f"t must have shape (K,), got {t.shape}")
+        raise ConfigError(f"t must have shape (K,), got {t.shape}")
     return t
 
 

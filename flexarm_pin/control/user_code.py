@@ -17,10 +17,12 @@ from pathlib import Path
 
 import numpy as np
 
+from flexarm_pin.errors import ConfigError
+
 PACKAGE_DIR = str(Path(__file__).resolve().parents[1])  # flexarm_pin/, this module being in control/
 
 
-class UserCodeError(Exception):
+class UserCodeError(ConfigError):
     """The user's code raised; ``traceback`` is its traceback, the package's own frames left out."""
 
     def __init__(self, origin: str, error: BaseException):
@@ -39,12 +41,12 @@ def parse_spec(spec: str) -> tuple[Path, str]:
     """``"path/file.py:make"`` -> (path, function name); ValueError naming what is wrong."""
     file, sep, name = spec.rpartition(":")
     if not sep or not file or not name.isidentifier():
-        raise ValueError(f"--controller must be FILE.py:FUNCTION, got {spec!r}")
+        raise ConfigError(f"--controller must be FILE.py:FUNCTION, got {spec!r}")
     path = Path(file)
     if path.suffix != ".py":
-        raise ValueError(f"--controller file must be a .py file, got {path}")
+        raise ConfigError(f"--controller file must be a .py file, got {path}")
     if not path.is_file():
-        raise ValueError(f"--controller file not found: {path}")
+        raise ConfigError(f"--controller file not found: {path}")
     return path, name
 
 
@@ -54,7 +56,7 @@ def load_factory(spec: str):
     module_name = f"flexarm_user_{path.stem}"
     module_spec = importlib.util.spec_from_file_location(module_name, path)
     if module_spec is None or module_spec.loader is None:
-        raise ValueError(f"--controller file {path} cannot be imported")
+        raise ConfigError(f"--controller file {path} cannot be imported")
     module = importlib.util.module_from_spec(module_spec)
     sys.modules[module_name] = module
     try:
@@ -63,7 +65,7 @@ def load_factory(spec: str):
         raise UserCodeError(f"importing {path}", e) from e
     factory = getattr(module, name, None)
     if not callable(factory):
-        raise ValueError(f"{path} has no function {name!r}")
+        raise ConfigError(f"{path} has no function {name!r}")
     return factory
 
 
@@ -85,9 +87,9 @@ class GuardedController:
         except Exception as e:
             raise UserCodeError(f"the controller of {self.origin}", e) from e
         if u.shape != (self.n_motors,):
-            raise ValueError(f"the controller of {self.origin} returned shape {u.shape}, the arm has {self.n_motors} motors")
+            raise ConfigError(f"the controller of {self.origin} returned shape {u.shape}, the arm has {self.n_motors} motors")
         if not np.all(np.isfinite(u)):
-            raise ValueError(f"the controller of {self.origin} returned non-finite torques {u.tolist()} at t = {t:.6g} s")
+            raise ConfigError(f"the controller of {self.origin} returned non-finite torques {u.tolist()} at t = {t:.6g} s")
         return u
 
     @property
@@ -119,5 +121,5 @@ def user_controller(spec: str, arm, scenario):
     except Exception as e:
         raise UserCodeError(spec, e) from e
     if not callable(controller):
-        raise ValueError(f"{spec} returned {type(controller).__name__}, not a controller u = c(t, q, v)")
+        raise ConfigError(f"{spec} returned {type(controller).__name__}, not a controller u = c(t, q, v)")
     return GuardedController(with_feedback_gains(controller, arm.motor_v), spec, arm.n_motors)

@@ -8,6 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
+from flexarm_pin.errors import ConfigError
+
 
 def write_text_atomic(path: str | Path, text: str) -> None:
     """Write ``text`` to ``path`` through a temporary file and a rename."""
@@ -43,22 +45,22 @@ def read_csv_table(path: str | Path, what: str, *, missing: float | None = None)
     try:
         lines = path.read_text().splitlines()
     except OSError as e:
-        raise ValueError(f"cannot read {what} {path}: {e.strerror}") from e
+        raise ConfigError(f"cannot read {what} {path}: {e.strerror}") from e
     if not lines or not lines[0].strip():
-        raise ValueError(f"{what} {path} is empty")
+        raise ConfigError(f"{what} {path} is empty")
     header = [h.strip() for h in lines[0].split(",")]
     rows = [ln for ln in lines[1:] if ln.strip()]
     if not rows:
-        raise ValueError(f"{what} {path} has a header but no rows")
+        raise ConfigError(f"{what} {path} has a header but no rows")
 
     def cell(x: str) -> float:
         return missing if missing is not None and not x.strip() else float(x)
 
     cells = [ln.split(",") for ln in rows]
     if any(len(c) != len(header) for c in cells):
-        raise ValueError(f"{what} {path}: every row needs {len(header)} values")
+        raise ConfigError(f"{what} {path}: every row needs {len(header)} values")
     try:
         data = np.array([[cell(x) for x in c] for c in cells], dtype=float)
     except ValueError as e:
-        raise ValueError(f"{what} {path}: {e}") from e
+        raise ConfigError(f"{what} {path}: {e}") from e
     return header, data

@@ -39,6 +39,7 @@ import numpy as np
 import pinocchio as pin
 
 from flexarm_pin.core.fileio import write_bytes_atomic
+from flexarm_pin.errors import ConfigError
 from flexarm_pin.model.arm import ArmModel
 from flexarm_pin.model.dynamics import state_jacobian
 from flexarm_pin.model.sensors import root_moment, root_moment_springs
@@ -54,12 +55,12 @@ def check_outputs(outputs) -> tuple[str, ...]:
     """Output groups as a tuple, or a ValueError naming an unknown or repeated one."""
     outputs = tuple(outputs)
     if not outputs:
-        raise ValueError(f"outputs must name at least one of {', '.join(OUTPUTS)}")
+        raise ConfigError(f"outputs must name at least one of {', '.join(OUTPUTS)}")
     for name in outputs:
         if name not in OUTPUTS:
-            raise ValueError(f"unknown output {name!r} (allowed: {', '.join(OUTPUTS)})")
+            raise ConfigError(f"unknown output {name!r} (allowed: {', '.join(OUTPUTS)})")
     if len(set(outputs)) != len(outputs):
-        raise ValueError(f"outputs repeat a group: {', '.join(outputs)}")
+        raise ConfigError(f"outputs repeat a group: {', '.join(outputs)}")
     return outputs
 
 
@@ -97,7 +98,7 @@ def output_map(arm: ArmModel, outputs, q: np.ndarray, v: np.ndarray | None = Non
     needs_kinematics = {"end_positions", "tip_position", "deflections"} & set(outputs)
     if needs_kinematics:
         if not arm.end_frames:
-            raise ValueError("the arm has no link{i}_end frames: no end positions or deflections")
+            raise ConfigError("the arm has no link{i}_end frames: no end positions or deflections")
         kin = arm.create_data() if data is None else data
         pin.computeJointJacobians(model, kin, q)
         pin.updateFramePlacements(model, kin)
@@ -124,7 +125,7 @@ def output_map(arm: ArmModel, outputs, q: np.ndarray, v: np.ndarray | None = Non
             moments = root_moment(arm, q)[0]
             for i, springs in enumerate(root_moment_springs(arm), start=1):
                 if not springs:
-                    raise ValueError(f"link {i} has no spring joint (a rigid link): no root moment to measure")
+                    raise ConfigError(f"link {i} has no spring joint (a rigid link): no root moment to measure")
                 cq = np.zeros(nv)
                 for k, w in springs:
                     cq[k] += w * arm.stiffness[k] * np.cos(q[k])
@@ -219,7 +220,7 @@ class LinearModel:
         for name, shape in (("A", (n, n)), ("B", (n, m)), ("C", (p, n)), ("D", (p, m))):
             x = np.asarray(getattr(self, name), dtype=float)
             if x.shape != shape:
-                raise ValueError(f"linear model {name} must have shape {shape}, got {x.shape}")
+                raise ConfigError(f"linear model {name} must have shape {shape}, got {x.shape}")
             x.setflags(write=False)
             object.__setattr__(self, name, x)
         for name in ("state_names", "input_names", "output_names"):
@@ -292,7 +293,7 @@ class LinearModel:
                 arrays[key] = np.array(arrays[key], dtype=object)  # a cell array of strings in MATLAB
             scipy.io.savemat(buf, arrays, oned_as="column")
         else:
-            raise ValueError(f"linear model file must end in .npz or .mat, got {path.name!r}")
+            raise ConfigError(f"linear model file must end in .npz or .mat, got {path.name!r}")
         write_bytes_atomic(path, buf.getvalue())
 
     @classmethod
@@ -302,7 +303,7 @@ class LinearModel:
             with np.load(path) as f:
                 d = {k: f[k] for k in f.files}
         except (OSError, ValueError) as e:
-            raise ValueError(f"cannot read linear model {path}: {e}") from e
+            raise ConfigError(f"cannot read linear model {path}: {e}") from e
         return cls(
             d["A"], d["B"], d["C"], d["D"],
             tuple(map(str, d["state_names"])), tuple(map(str, d["input_names"])), tuple(map(str, d["output_names"])),
@@ -322,7 +323,7 @@ def motor_configuration(arm: ArmModel, motor_angles) -> np.ndarray:
     """q with the motors at ``motor_angles`` (rad, (N,)) and every pseudo-joint straight."""
     theta = np.asarray(motor_angles, dtype=float)
     if theta.shape != (arm.n_motors,) or not np.all(np.isfinite(theta)):
-        raise ValueError(f"motor angles must be {arm.n_motors} finite numbers (rad), got {np.asarray(motor_angles).tolist()}")
+        raise ConfigError(f"motor angles must be {arm.n_motors} finite numbers (rad), got {np.asarray(motor_angles).tolist()}")
     q = arm.neutral()
     q[arm.motor_v] = theta
     return q
@@ -366,14 +367,14 @@ def linearize(
     """
     q0 = arm.neutral() if q is None else np.array(q, dtype=float)
     if q0.shape != (arm.nv,) or not np.all(np.isfinite(q0)):
-        raise ValueError(f"q must be {arm.nv} finite joint angles (rad), got shape {q0.shape}")
+        raise ConfigError(f"q must be {arm.nv} finite joint angles (rad), got shape {q0.shape}")
     outputs = check_outputs(outputs)
     data = arm.create_data() if data is None else data
     u0, residual = holding_torques(arm, q0, disturbances=disturbances, data=data)
     worst = int(np.argmax(np.abs(residual)))
     if abs(residual[worst]) > equilibrium_tol:
         joint = arm.model.names[1 + worst]
-        raise ValueError(
+        raise ConfigError(
             f"q is not a static equilibrium: {residual[worst]:.3g} N m unbalanced at joint {joint}; "
             "find one with flexarm_pin.model.statics.static_equilibrium (motors locked at the angles wanted), "
             "or flexarm linearize --equilibrium"
@@ -418,7 +419,7 @@ def with_motor_pd(model: LinearModel, arm: ArmModel, *, kp, kd) -> LinearModel:
     """
     nv = arm.nv
     if model.state_names[: 2 * nv] != tuple(state_names(arm, friction=False)):
-        raise ValueError("with_motor_pd needs a model with the full joint states of linearize")
+        raise ConfigError("with_motor_pd needs a model with the full joint states of linearize")
     gain = np.zeros((arm.n_motors, model.n_states))
     gain[np.arange(arm.n_motors), arm.motor_v] = np.asarray(kp, dtype=float)
     gain[np.arange(arm.n_motors), nv + arm.motor_v] = np.asarray(kd, dtype=float)

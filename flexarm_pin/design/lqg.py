@@ -37,6 +37,7 @@ import scipy.linalg
 import scipy.signal
 
 from flexarm_pin.design.linear import LinearModel, output_map
+from flexarm_pin.errors import ConfigError
 from flexarm_pin.model.arm import ArmModel
 
 MEASURED = ("motor_angles", "root_moments")
@@ -93,7 +94,7 @@ class LQGDesign:
         return np.linalg.eigvals(np.vstack([top, bottom]))
 
 
-class LQGDesignError(ValueError):
+class LQGDesignError(ConfigError):
     """A design's arguments are invalid, or its model admits no LQG (see ``design_lqg``)."""
 
 

@@ -23,6 +23,7 @@ from dataclasses import replace
 import numpy as np
 
 from flexarm_pin.design.linear import LinearModel
+from flexarm_pin.errors import ConfigError
 
 BALANCED_EXTRA = "pip install 'flexarm-pin[balanced]'  (python-control with slycot)"
 RIGID_SEPARATION = 1e-6  # 1/s: poles with a real part above -this are kept out of the balancing
@@ -33,7 +34,7 @@ def joint_count(model: LinearModel) -> int:
     nv = sum(1 for name in model.state_names if name.startswith("q_"))
     names = model.state_names
     if nv == 0 or not all(n.startswith("v_") for n in names[nv : 2 * nv]):
-        raise ValueError("modal truncation needs a model with the joint states (q, v) of linearize")
+        raise ConfigError("modal truncation needs a model with the joint states (q, v) of linearize")
     return nv
 
 
@@ -47,7 +48,7 @@ def modal_truncation(model: LinearModel, *, flexible_modes: int) -> LinearModel:
     A = model.A
     lam, Phi = np.linalg.eig(-A[nv : 2 * nv, :nv])
     if np.abs(lam.imag).max() > 1e-6 * np.abs(lam).max():
-        raise ValueError("the stiffness part of A has complex eigenvalues: not a mechanical model about an equilibrium")
+        raise ConfigError("the stiffness part of A has complex eigenvalues: not a mechanical model about an equilibrium")
     lam, Phi = lam.real, Phi.real
     order = np.argsort(lam)
     lam, Phi = lam[order], Phi[:, order]
@@ -57,7 +58,7 @@ def modal_truncation(model: LinearModel, *, flexible_modes: int) -> LinearModel:
         or not isinstance(flexible_modes, (int, np.integer))
         or not 1 <= flexible_modes <= nv - rigid
     ):
-        raise ValueError(f"flexible_modes must be an integer from 1 to {nv - rigid}, got {flexible_modes!r}")
+        raise ConfigError(f"flexible_modes must be an integer from 1 to {nv - rigid}, got {flexible_modes!r}")
     keep = rigid + flexible_modes
     Psi = np.linalg.inv(Phi)[:keep]
     Phi = Phi[:, :keep]

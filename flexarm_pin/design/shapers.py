@@ -32,6 +32,8 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.optimize
 
+from flexarm_pin.errors import ConfigError
+
 SHAPERS = ("zv", "zvd", "ei")
 EI_TOLERANCE = 0.05  # V_tol of the EI shaper: 5 % residual vibration at the design mode
 EI_ZETA_STEP = 0.02  # continuation step in zeta of the damped EI design
@@ -39,9 +41,9 @@ EI_ZETA_STEP = 0.02  # continuation step in zeta of the damped EI design
 
 def _check_mode(frequency_hz: float, zeta: float) -> tuple[float, float]:
     if not (np.isfinite(frequency_hz) and frequency_hz > 0):
-        raise ValueError(f"shaper frequency must be positive and finite (Hz), got {frequency_hz!r}")
+        raise ConfigError(f"shaper frequency must be positive and finite (Hz), got {frequency_hz!r}")
     if not (np.isfinite(zeta) and 0 <= zeta < 1):
-        raise ValueError(f"shaper damping ratio must be in [0, 1), got {zeta!r}")
+        raise ConfigError(f"shaper damping ratio must be in [0, 1), got {zeta!r}")
     return 2 * np.pi * float(frequency_hz), float(zeta)
 
 
@@ -56,11 +58,11 @@ class Shaper:
     def __post_init__(self) -> None:
         a, t = np.asarray(self.amplitudes, dtype=float), np.asarray(self.times, dtype=float)
         if a.ndim != 1 or a.shape != t.shape or a.size < 1:
-            raise ValueError("a shaper needs as many amplitudes as times, at least one")
+            raise ConfigError("a shaper needs as many amplitudes as times, at least one")
         if not (np.all(np.isfinite(a)) and np.all(np.isfinite(t))) or t[0] != 0 or np.any(np.diff(t) < 0):
-            raise ValueError("shaper times must be finite, ascending and start at 0")
+            raise ConfigError("shaper times must be finite, ascending and start at 0")
         if abs(a.sum() - 1.0) > 1e-9:
-            raise ValueError(f"shaper amplitudes must sum to 1, got {a.sum()!r}")
+            raise ConfigError(f"shaper amplitudes must sum to 1, got {a.sum()!r}")
         object.__setattr__(self, "amplitudes", tuple(a.tolist()))
         object.__setattr__(self, "times", tuple(t.tolist()))
 
@@ -125,7 +127,7 @@ def ei(frequency_hz: float, zeta: float = 0.0, *, tolerance: float = EI_TOLERANC
     """Extra-insensitive shaper of one mode: V = ``tolerance`` at the mode, zero on either side."""
     omega, zeta = _check_mode(frequency_hz, zeta)
     if not (np.isfinite(tolerance) and 0 < tolerance < 1):
-        raise ValueError(f"EI tolerance must be in (0, 1), got {tolerance!r}")
+        raise ConfigError(f"EI tolerance must be in (0, 1), got {tolerance!r}")
     v = tolerance
     period = 2 * np.pi / omega
     if zeta == 0.0:
@@ -157,7 +159,7 @@ def ei(frequency_hz: float, zeta: float = 0.0, *, tolerance: float = EI_TOLERANC
     a1, a2, t2, t3 = solution[:4]
     # fsolve may stop "without progress" at round-off: judge the conditions themselves
     if np.max(np.abs(conditions(solution, zeta))) > 1e-9 or not 0 < t2 < t3 or min(a1, a2, 1 - a1 - a2) <= 0:
-        raise ValueError(f"no EI shaper found for zeta = {zeta:g} (V_tol = {v:g})")
+        raise ConfigError(f"no EI shaper found for zeta = {zeta:g} (V_tol = {v:g})")
     return Shaper((a1, a2, 1 - a1 - a2), (0.0, t2 * period, t3 * period), "EI")
 
 
@@ -165,5 +167,5 @@ def make_shaper(name: str, frequency_hz: float, zeta: float = 0.0) -> Shaper:
     """``"zv"``, ``"zvd"`` or ``"ei"`` for one mode."""
     makers = {"zv": zv, "zvd": zvd, "ei": ei}
     if name not in makers:
-        raise ValueError(f"shaper must be one of {SHAPERS}, got {name!r}")
+        raise ConfigError(f"shaper must be one of {SHAPERS}, got {name!r}")
     return makers[name](frequency_hz, zeta)

@@ -34,6 +34,7 @@ from flexarm_pin.config.files import (
     read_toml,
     with_segments,
 )
+from flexarm_pin.errors import ConfigError
 from flexarm_pin.identify.records import Record, load_record, window_slice
 from flexarm_pin.identify.sensor_model import SensorModel
 from flexarm_pin.model.params import ArmParams
@@ -111,10 +112,10 @@ def load_identify(path: str | Path) -> IdentifySpec:
 
 def _window(x: Any, where: str) -> tuple[float, float]:
     if not isinstance(x, list) or len(x) != 2 or any(isinstance(a, bool) or not isinstance(a, (int, float)) for a in x):
-        raise ValueError(f"{where} must be an array of two times [t0, t1] (s), got {x!r}")
+        raise ConfigError(f"{where} must be an array of two times [t0, t1] (s), got {x!r}")
     t0, t1 = float(x[0]), float(x[1])
     if not (math.isfinite(t0) and math.isfinite(t1) and t0 < t1):
-        raise ValueError(f"{where} must hold finite times with t0 < t1, got {x!r}")
+        raise ConfigError(f"{where} must hold finite times with t0 < t1, got {x!r}")
     return t0, t1
 
 
@@ -122,7 +123,7 @@ def _integer(table: dict, key: str, where: str, low: int, high: int | None = Non
     x = table[key]
     if isinstance(x, bool) or not isinstance(x, int) or x < low or (high is not None and x > high):
         span = f"from {low} to {high}" if high is not None else f"of at least {low}"
-        raise ValueError(f"{where}.{key} must be an integer {span}, got {x!r}")
+        raise ConfigError(f"{where}.{key} must be an integer {span}, got {x!r}")
     return x
 
 
@@ -130,7 +131,7 @@ def identify_from_dict(d: dict, base: Path, *, source: str = "") -> IdentifySpec
     """A config dict -> IdentifySpec, or a one-line ValueError naming the bad key."""
     _check_keys(d, TOP_KEYS, "config")
     if not isinstance(d.get("arm"), str):
-        raise ValueError("config.arm must name the arm file with the start values (a string)")
+        raise ConfigError("config.arm must name the arm file with the start values (a string)")
     arm_file = read_arm_file(base / d["arm"])
     start = arm_file.arm
     sim = _check_keys(d.get("simulation", {}), SIMULATION_KEYS, "simulation")
@@ -138,7 +139,7 @@ def identify_from_dict(d: dict, base: Path, *, source: str = "") -> IdentifySpec
         seg = sim["segments"]
         seg = [seg] if isinstance(seg, int) and not isinstance(seg, bool) else seg
         if not isinstance(seg, list) or any(isinstance(n, bool) or not isinstance(n, int) for n in seg):
-            raise ValueError(f"simulation.segments must be an integer or an array of integers, got {sim['segments']!r}")
+            raise ConfigError(f"simulation.segments must be an integer or an array of integers, got {sim['segments']!r}")
         start = with_segments(
             start, segments=[1 if link.rigid else n for link, n in zip(start.links, _per_link(seg, start), strict=True)]
         )
@@ -147,11 +148,11 @@ def identify_from_dict(d: dict, base: Path, *, source: str = "") -> IdentifySpec
     try:
         stepping = Fixed(dt, order)
     except ValueError as e:
-        raise ValueError(str(e).replace("Fixed.", "simulation.")) from e
+        raise ConfigError(str(e).replace("Fixed.", "simulation.")) from e
 
     sensors_d = _check_keys(d.get("sensors", {}), set(d.get("sensors", {})), "sensors")
     if not sensors_d:
-        raise ValueError("config: name the signals to fit, one [sensors.<signal>] table each (an empty one: an ideal sensor)")
+        raise ConfigError("config: name the signals to fit, one [sensors.<signal>] table each (an empty one: an ideal sensor)")
     sensors, noise, sensor_parameters = {}, {}, []
     for name, table in sensors_d.items():
         sensors[name], given_noise, params = _sensor(name, table)
@@ -163,30 +164,30 @@ def identify_from_dict(d: dict, base: Path, *, source: str = "") -> IdentifySpec
     validation_window = _window(d["validation_window"], "validation_window") if "validation_window" in d else None
     records_d = d.get("record")
     if not isinstance(records_d, list) or not records_d:
-        raise ValueError("config: give at least one measured record ([[record]] with file = ...)")
+        raise ConfigError("config: give at least one measured record ([[record]] with file = ...)")
     records = tuple(
         _record(r, f"record[{i}]", base, start, set(sensors), fit_window, validation_window)
         for i, r in enumerate(records_d, start=1)
     )
     for name in sensors:
         if not any(name in r.record.signals for r in records):
-            raise ValueError(f"sensors.{name}: no record holds the signal {name}")
+            raise ConfigError(f"sensors.{name}: no record holds the signal {name}")
 
     arm_parameters = _arm_parameters(d, start)
     parameters = tuple(arm_parameters + sensor_parameters)
     if not parameters:
-        raise ValueError("config: give at least one parameter to fit ([[parameter]] or [parameters])")
+        raise ConfigError("config: give at least one parameter to fit ([[parameter]] or [parameters])")
     keys = [p.key for p in parameters]
     if len(set(keys)) != len(keys):
-        raise ValueError(f"parameter {next(k for k in keys if keys.count(k) > 1)} is given twice")
+        raise ConfigError(f"parameter {next(k for k in keys if keys.count(k) > 1)} is given twice")
 
     fit = _check_keys(d.get("fit", {}), FIT_KEYS, "fit")
     prefit = fit.get("prefit", "modal")
     if prefit not in PREFITS:
-        raise ValueError(f"fit.prefit must be one of {PREFITS}, got {prefit!r}")
+        raise ConfigError(f"fit.prefit must be one of {PREFITS}, got {prefit!r}")
     tolerance = _number(fit, "tolerance", "fit") if "tolerance" in fit else FIT_TOLERANCE
     if not (math.isfinite(tolerance) and tolerance > 0):
-        raise ValueError(f"fit.tolerance must be positive, got {tolerance!r}")
+        raise ConfigError(f"fit.tolerance must be positive, got {tolerance!r}")
     return IdentifySpec(
         start=start,
         records=records,
@@ -207,7 +208,7 @@ def _per_link(seg: list[int], arm: ArmParams) -> list[int]:
     if len(seg) == 1:
         return seg * arm.n_links
     if len(seg) != arm.n_links:
-        raise ValueError(f"simulation.segments gives {len(seg)} values for {arm.n_links} links")
+        raise ConfigError(f"simulation.segments gives {len(seg)} values for {arm.n_links} links")
     return seg
 
 
@@ -215,27 +216,27 @@ def _bounded(table: Any, where: str, default_start: float | None) -> tuple[float
     """A fitted value's table {start, bounds, log} -> (start, lower, upper, log)."""
     _check_keys(table, {"start", "bounds", "log"}, where)
     if "bounds" not in table:
-        raise ValueError(f"{where}: a fitted value needs bounds = [lower, upper]")
+        raise ConfigError(f"{where}: a fitted value needs bounds = [lower, upper]")
     lower, upper = _pair(table, "bounds", where)
     if not lower < upper:
-        raise ValueError(f"{where}.bounds must have lower < upper, got {table['bounds']!r}")
+        raise ConfigError(f"{where}.bounds must have lower < upper, got {table['bounds']!r}")
     start = _number(table, "start", where) if "start" in table else default_start
     if start is None:
-        raise ValueError(f"{where}: give its start value (start = ...)")
+        raise ConfigError(f"{where}: give its start value (start = ...)")
     if not (math.isfinite(start) and lower <= start <= upper):
-        raise ValueError(f"{where}: the start value {start!r} lies outside its bounds [{lower:g}, {upper:g}]")
+        raise ConfigError(f"{where}: the start value {start!r} lies outside its bounds [{lower:g}, {upper:g}]")
     log = table.get("log", lower > 0)
     if not isinstance(log, bool):
-        raise ValueError(f"{where}.log must be true or false")
+        raise ConfigError(f"{where}.log must be true or false")
     if log and lower <= 0:
-        raise ValueError(f"{where}: log = true needs a positive lower bound")
+        raise ConfigError(f"{where}: log = true needs a positive lower bound")
     return start, lower, upper, log
 
 
 def _sensor(name: str, table: Any) -> tuple[SensorModel, float | None, list[FitParameter]]:
     where = f"sensors.{name}"
     if _SIGNAL.match(name) is None:
-        raise ValueError(
+        raise ConfigError(
             f"{where}: unknown signal {name!r} (root_moment_<i>, deflection_<i>, drive_torque_<i>, tip_x, tip_y, "
             "tip_acceleration_x, tip_acceleration_y)"
         )
@@ -257,29 +258,29 @@ def _sensor(name: str, table: Any) -> tuple[SensorModel, float | None, list[FitP
         else:
             kw[key] = _number(table, key, where)
     if kw.get("filter_order", 0) > 0 and kw.get("cutoff_hz") is None:
-        raise ValueError(f"{where}: filter_order = {kw['filter_order']} needs cutoff_hz")
+        raise ConfigError(f"{where}: filter_order = {kw['filter_order']} needs cutoff_hz")
     noise = None
     if "noise" in table:
         noise = _number(table, "noise", where)
         if not (math.isfinite(noise) and noise > 0):
-            raise ValueError(f"{where}.noise must be a positive noise level in the signal's units, got {noise!r}")
+            raise ConfigError(f"{where}.noise must be a positive noise level in the signal's units, got {noise!r}")
     try:
         return SensorModel(**kw), noise, params
     except (TypeError, ValueError) as e:
-        raise ValueError(f"{where}: {e}") from e
+        raise ConfigError(f"{where}: {e}") from e
 
 
 def _record(r: Any, where: str, base: Path, arm: ArmParams, signals: set[str], fit_window, validation_window) -> RecordInput:
     _check_keys(r, RECORD_KEYS, where)
     if not isinstance(r.get("file"), str):
-        raise ValueError(f"{where}.file must name the record's CSV file (a string)")
+        raise ConfigError(f"{where}.file must name the record's CSV file (a string)")
     inputs = r.get("inputs", "motor_angles")
     if inputs not in INPUTS:
-        raise ValueError(f"{where}.inputs must be one of {INPUTS}, got {inputs!r}")
+        raise ConfigError(f"{where}.inputs must be one of {INPUTS}, got {inputs!r}")
     bias_window = _window(r["bias_window"], f"{where}.bias_window") if "bias_window" in r else None
     rate = _number(r, "rate_hz", where) if "rate_hz" in r else None
     if rate is not None and not (math.isfinite(rate) and rate > 0):
-        raise ValueError(f"{where}.rate_hz must be positive, got {rate!r}")
+        raise ConfigError(f"{where}.rate_hz must be positive, got {rate!r}")
     record = load_record(base / r["file"], n_motors=arm.n_links, rate_hz=rate)
     if bias_window is not None:  # read again, the bias of the fitted signals it holds removed (and said so in its notes)
         present = sorted(s for s in signals if s in record.signals)
@@ -287,32 +288,32 @@ def _record(r: Any, where: str, base: Path, arm: ArmParams, signals: set[str], f
     given = record.motor_angles if inputs == "motor_angles" else record.torques
     if given is None:
         column = "theta_<i>" if inputs == "motor_angles" else "tau_<i>"
-        raise ValueError(f"{where}: inputs = {inputs!r}, but {record.path} has no {column} columns")
+        raise ConfigError(f"{where}: inputs = {inputs!r}, but {record.path} has no {column} columns")
     if given.shape[1] != arm.n_links:
-        raise ValueError(f"{where}: {record.path} gives {inputs} of {given.shape[1]} motors, the arm has {arm.n_links}")
+        raise ConfigError(f"{where}: {record.path} gives {inputs} of {given.shape[1]} motors, the arm has {arm.n_links}")
     fit_w = _window(r["fit_window"], f"{where}.fit_window") if "fit_window" in r else fit_window
     val_w = _window(r["validation_window"], f"{where}.validation_window") if "validation_window" in r else validation_window
     if fit_w is None:
-        raise ValueError(f"{where}: no fit window (give fit_window = [t0, t1] at the top or in the record)")
+        raise ConfigError(f"{where}: no fit window (give fit_window = [t0, t1] at the top or in the record)")
     window_slice(record, fit_w, what=f"{where} fit_window")
     if val_w is not None:
         window_slice(record, val_w, what=f"{where} validation_window")
     if not any(name in record.signals for name in signals):
-        raise ValueError(f"{where}: {record.path} holds none of the fitted signals ({', '.join(sorted(signals))})")
+        raise ConfigError(f"{where}: {record.path} holds none of the fitted signals ({', '.join(sorted(signals))})")
     return RecordInput(record, inputs, fit_w, val_w, bias_window)
 
 
 def _arm_parameters(d: dict, start: ArmParams) -> list[FitParameter]:
     """The [[parameter]] array or the [parameters] table -> fitted arm coordinates."""
     if "parameter" in d and "parameters" in d:
-        raise ValueError("config: give [[parameter]] or [parameters], not both")
+        raise ConfigError("config: give [[parameter]] or [parameters], not both")
     if "parameters" in d:
         table = _check_keys(d["parameters"], set(d["parameters"]), "parameters")
         items = [(f"parameters.{k}", {"key": k, **(v if isinstance(v, dict) else {"bounds": v})}) for k, v in table.items()]
     else:
         entries = d.get("parameter", [])
         if not isinstance(entries, list):
-            raise ValueError("parameter must be an array of tables ([[parameter]])")
+            raise ConfigError("parameter must be an array of tables ([[parameter]])")
         items = [(f"parameter[{i}]", e) for i, e in enumerate(entries, start=1)]
     base = {"arm": arm_to_dict(start)}
     out = []
@@ -320,9 +321,9 @@ def _arm_parameters(d: dict, start: ArmParams) -> list[FitParameter]:
         _check_keys(entry, PARAMETER_KEYS, where)
         key = entry.get("key")
         if not isinstance(key, str):
-            raise ValueError(f"{where}.key must be a dotted key such as arm.links[2].EI")
+            raise ConfigError(f"{where}.key must be a dotted key such as arm.links[2].EI")
         if key.startswith("sensors."):
-            raise ValueError(f"{where}: fit a sensor's gain, bias or cutoff_hz in its [sensors.<signal>] table")
+            raise ConfigError(f"{where}: fit a sensor's gain, bias or cutoff_hz in its [sensors.<signal>] table")
         where = f"{where} ({key})"
         rest = {k: v for k, v in entry.items() if k != "key"}
         end_body = _end_body_key(key, start, where)
@@ -334,13 +335,13 @@ def _arm_parameters(d: dict, start: ArmParams) -> list[FitParameter]:
             check_key(key, "simulate", base)
             parts = parse_key(key)
         except ValueError as e:
-            raise ValueError(str(e).replace(f"parameters.{key}", where)) from e
+            raise ConfigError(str(e).replace(f"parameters.{key}", where)) from e
         if parts[0][0] != "arm" or parts[1][0] not in ("links", "payload"):
-            raise ValueError(f"{where}: only arm.links[i].<key>, arm.links.<key> and arm.payload.<key> can be fitted")
+            raise ConfigError(f"{where}: only arm.links[i].<key>, arm.links.<key> and arm.payload.<key> can be fitted")
         leaf = parts[2][0]
         allowed = FITTABLE_LINK_KEYS if parts[1][0] == "links" else FITTABLE_PAYLOAD_KEYS
         if leaf not in allowed:
-            raise ValueError(f"{where}: {leaf} cannot be fitted (fittable: {', '.join(allowed)})")
+            raise ConfigError(f"{where}: {leaf} cannot be fitted (fittable: {', '.join(allowed)})")
         value = _start_value(start, parts, where)
         if leaf == "offset":
             out += _offset_coordinates(rest, value, where)
@@ -360,15 +361,15 @@ def _end_body_key(key: str, start: ArmParams, where: str) -> float | None:
         return None
     i = parts[1][1]
     if i is None or len(parts) != 4 or parts[2][1] is not None or parts[3][1] is not None:
-        raise ValueError(f"{where}: an end body's value is fitted per link, as arm.links[i].end_body.mass or .inertia")
+        raise ConfigError(f"{where}: an end body's value is fitted per link, as arm.links[i].end_body.mass or .inertia")
     if not 1 <= i <= start.n_links:
-        raise ValueError(f"{where}: the start arm has links [1] to [{start.n_links}]")
+        raise ConfigError(f"{where}: the start arm has links [1] to [{start.n_links}]")
     leaf = parts[3][0]
     if leaf not in FITTABLE_END_BODY_KEYS:
-        raise ValueError(f"{where}: end_body.{leaf} cannot be fitted (fittable: {', '.join(FITTABLE_END_BODY_KEYS)})")
+        raise ConfigError(f"{where}: end_body.{leaf} cannot be fitted (fittable: {', '.join(FITTABLE_END_BODY_KEYS)})")
     body = start.links[i - 1].end_body
     if body is None:
-        raise ValueError(f"{where}: link {i} of the start arm has no end_body (give it one in the arm file, with start values)")
+        raise ConfigError(f"{where}: link {i} of the start arm has no end_body (give it one in the arm file, with start values)")
     return float(getattr(body, leaf))
 
 
@@ -387,14 +388,14 @@ def _start_value(arm: ArmParams, parts, where: str):
     key = ".".join(f"{n}[{i}]" if i is not None else n for n, i in parts)
     links = tied_links(arm, key)
     if not links:
-        raise ValueError(f"{where}: {leaf} does not apply to a rigid link")
+        raise ConfigError(f"{where}: {leaf} does not apply to a rigid link")
     if leaf == "damping_ratio":
         # a start arm given by damping starts from the ratio that damping gives
         values = {arm.links[j - 1].clamped_free_damping_ratio for j in links}
     else:
         values = {getattr(arm.links[j - 1], leaf) for j in links}
     if len(values) > 1:
-        raise ValueError(f"{where}: the links differ in {leaf} ({sorted(values)}): fit them one by one (arm.links[i].{leaf})")
+        raise ConfigError(f"{where}: the links differ in {leaf} ({sorted(values)}): fit them one by one (arm.links[i].{leaf})")
     return values.pop()
 
 
@@ -402,7 +403,7 @@ def _offset_coordinates(rest: dict, value: tuple[float, float], where: str) -> l
     """``arm.payload.offset`` -> two linear coordinates ``arm.payload.offset[1]`` (along), ``[2]`` (across)."""
     _check_keys(rest, {"bounds", "start"}, where)
     if "bounds" not in rest:
-        raise ValueError(f"{where}: needs bounds = [lower, upper] (m, for both components) or [[lo1, hi1], [lo2, hi2]]")
+        raise ConfigError(f"{where}: needs bounds = [lower, upper] (m, for both components) or [[lo1, hi1], [lo2, hi2]]")
     b = rest["bounds"]
     pairs = b if isinstance(b, list) and len(b) == 2 and all(isinstance(x, list) for x in b) else [b, b]
     start = _pair(rest, "start", where) if "start" in rest else value

@@ -31,6 +31,7 @@ import numpy as np
 
 from flexarm_pin.config.run_inputs import initial_state
 from flexarm_pin.control.controllers import TorqueTable
+from flexarm_pin.errors import ConfigError
 from flexarm_pin.identify.config import IdentifySpec, RecordInput, arm_with
 from flexarm_pin.identify.prefit import modal_prefit, prefit_start
 from flexarm_pin.identify.records import window_slice
@@ -59,7 +60,7 @@ def signal_of(run: RunResult, name: str) -> np.ndarray:
     field, i = name.rsplit("_", 1)
     values = getattr(run, field)
     if int(i) > values.shape[1]:
-        raise ValueError(f"signal {name}: the arm has {values.shape[1]} motors")
+        raise ConfigError(f"signal {name}: the arm has {values.shape[1]} motors")
     return values[:, int(i) - 1]
 
 
@@ -85,7 +86,7 @@ class IdentifyProblem:
                 y = rec.record.signals[name][window_slice(rec.record, rec.fit_window, what="fit window")]
                 level = noise_level(y)
                 if not (np.isfinite(level) and level > 0):
-                    raise ValueError(
+                    raise ConfigError(
                         f"{rec.record.name}: cannot estimate the noise of {name} (noise-free or too few samples): "
                         f"give it as sensors.{name}.noise"
                     )
@@ -218,8 +219,6 @@ def run_record(arm: ArmModel, rec: RecordInput, *, stepping: Stepping) -> RunRes
         controller = TorqueTable(t, r.torques)
     q0, v0 = initial_state(arm, equilibrium=arm.has_gravity, prescribed=prescribed, controller=controller)
     run = simulate(arm, controller, duration=k_end * dt, output_dt=dt, stepping=stepping, q0=q0, v0=v0, prescribed=prescribed)
-    if run.status == "interrupted":
-        raise KeyboardInterrupt
     if len(run.t) != k_end + 1:
         raise RuntimeError(f"the run of {r.name} has {len(run.t)} samples, expected {k_end + 1}")
     return run
@@ -268,7 +267,7 @@ def fit(
         try:
             evaluator.residuals(np.clip(tracker.x_best, lower, upper))
         except SimulationDiverged as e:
-            raise ValueError(diverged_message(e)) from e
+            raise ConfigError(diverged_message(e)) from e
         res = trust_region(
             problem, evaluator, tracker, np.clip(tracker.x_best, lower, upper), spec.max_evaluations, spec.tolerance,
             bounds=(lower, upper),

@@ -32,6 +32,7 @@ import numpy as np
 from scipy import signal
 
 from flexarm_pin.core.fileio import read_csv_table
+from flexarm_pin.errors import ConfigError
 
 UNITS = {
     "root_moment": "N m",
@@ -59,7 +60,7 @@ _GAP_FACTOR = 2.5  # a time step longer than this many median intervals is a gap
 _UNIFORM = 1e-6  # relative jitter of the time steps below which a grid is uniform
 
 
-class RecordError(ValueError):
+class RecordError(ConfigError):
     """A measured record that cannot be read or used; the message names the file and the problem."""
 
 

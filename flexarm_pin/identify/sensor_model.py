@@ -20,6 +20,8 @@ from functools import lru_cache
 import numpy as np
 from scipy import signal
 
+from flexarm_pin.errors import ConfigError
+
 
 @dataclass(frozen=True)
 class SensorModel:
@@ -49,19 +51,21 @@ class SensorModel:
         for name in ("gain", "bias", "damping_ratio"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-                raise ValueError(f"sensor model {name} must be a finite number, got {value!r}")
+                raise ConfigError(f"sensor model {name} must be a finite number, got {value!r}")
         if self.gain == 0.0:
-            raise ValueError("sensor model gain must be non-zero")
+            raise ConfigError("sensor model gain must be non-zero")
         if self.damping_ratio <= 0.0:
-            raise ValueError(f"sensor model damping_ratio must be positive, got {self.damping_ratio!r}")
+            raise ConfigError(f"sensor model damping_ratio must be positive, got {self.damping_ratio!r}")
         if isinstance(self.filter_order, bool) or self.filter_order not in (0, 1, 2):
-            raise ValueError(f"sensor model filter_order must be 0, 1 or 2, got {self.filter_order!r}")
+            raise ConfigError(f"sensor model filter_order must be 0, 1 or 2, got {self.filter_order!r}")
         c = self.cutoff_hz
         if self.filter_order == 0:
             if c is not None:
-                raise ValueError("sensor model cutoff_hz needs a filter (filter_order 1 or 2)")
+                raise ConfigError("sensor model cutoff_hz needs a filter (filter_order 1 or 2)")
         elif isinstance(c, bool) or not isinstance(c, int | float) or not math.isfinite(c) or c <= 0.0:
-            raise ValueError(f"sensor model cutoff_hz must be a positive number with filter_order {self.filter_order}, got {c!r}")
+            raise ConfigError(
+                f"sensor model cutoff_hz must be a positive number with filter_order {self.filter_order}, got {c!r}"
+            )
 
     def apply(self, t: np.ndarray, y: np.ndarray) -> np.ndarray:
         """The measured signal gain * F(y) + bias, (K,), of the model signal y (K,) on the uniform grid t (K,), s.
@@ -74,10 +78,10 @@ class SensorModel:
             return self.gain * y + self.bias
         t = np.asarray(t, dtype=float)
         if t.ndim != 1 or t.shape != y.shape or t.size < 2:
-            raise ValueError(f"sensor model needs t and y of one shape (K,), K >= 2, got {t.shape} and {y.shape}")
+            raise ConfigError(f"sensor model needs t and y of one shape (K,), K >= 2, got {t.shape} and {y.shape}")
         dt = (t[-1] - t[0]) / (t.size - 1)
         if not dt > 0.0 or np.max(np.abs(np.diff(t) - dt)) > 1e-6 * dt:
-            raise ValueError("sensor model needs a uniform, increasing time grid")
+            raise ConfigError("sensor model needs a uniform, increasing time grid")
         assert self.cutoff_hz is not None  # __post_init__
         b, a = _discrete_filter(self.filter_order, float(self.cutoff_hz), float(self.damping_ratio), float(dt))
         # the deviation from y[0] through the filter at rest: a steady start, exactly

@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from flexarm_pin.errors import ConfigError
 from flexarm_pin.model.instruments import Mounted, mount
 from flexarm_pin.model.params import ArmParams
 from flexarm_pin.model.urdf import FLEXARM_NAMESPACE, UrdfText, arm_to_urdf
@@ -31,7 +32,7 @@ def _parse(urdf: str) -> ET.Element:
     try:
         return ET.fromstring(urdf.encode() if isinstance(urdf, str) else urdf)
     except ET.ParseError as e:
-        raise ValueError(f"malformed URDF: {e}") from e
+        raise ConfigError(f"malformed URDF: {e}") from e
 
 
 def _read_gravity(root: ET.Element) -> np.ndarray | None:
@@ -42,9 +43,9 @@ def _read_gravity(root: ET.Element) -> np.ndarray | None:
     try:
         g = np.array([float(element.attrib["x"]), float(element.attrib["y"])])
     except (KeyError, ValueError) as e:
-        raise ValueError("flexarm:gravity needs numeric x and y attributes (m/s^2)") from e
+        raise ConfigError("flexarm:gravity needs numeric x and y attributes (m/s^2)") from e
     if not np.all(np.isfinite(g)):
-        raise ValueError(f"flexarm:gravity must be finite, got {g.tolist()}")
+        raise ConfigError(f"flexarm:gravity must be finite, got {g.tolist()}")
     return g
 
 
@@ -57,9 +58,9 @@ def _read_springs(root: ET.Element) -> dict[str, float]:
             try:
                 k = float(spring.attrib["stiffness"])
             except (KeyError, ValueError) as e:
-                raise ValueError(f"joint {joint.get('name')!r}: bad flexarm:spring stiffness") from e
+                raise ConfigError(f"joint {joint.get('name')!r}: bad flexarm:spring stiffness") from e
             if not np.isfinite(k) or k < 0:
-                raise ValueError(f"joint {joint.get('name')!r}: spring stiffness must be finite and >= 0, got {k}")
+                raise ConfigError(f"joint {joint.get('name')!r}: spring stiffness must be finite and >= 0, got {k}")
             springs[str(joint.get("name"))] = k
     return springs
 
@@ -109,21 +110,21 @@ class ArmModel:
         try:
             model = pin.buildModelFromXML(urdf)
         except (RuntimeError, ValueError) as e:
-            raise ValueError(f"URDF rejected by Pinocchio: {e}") from e
+            raise ConfigError(f"URDF rejected by Pinocchio: {e}") from e
         gravity = _read_gravity(root)
         if gravity is not None:
             # a vertical plane of motion: gravity lies in x-y (without the element it stays
             # Pinocchio's -9.81 m/s^2 along z, normal to the plane, which does no work)
             model.gravity = pin.Motion(np.array([gravity[0], gravity[1], 0.0]), np.zeros(3))
         if model.nq != model.nv:
-            raise ValueError("only revolute/prismatic one-dof joints are supported (nq must equal nv)")
+            raise ConfigError("only revolute/prismatic one-dof joints are supported (nq must equal nv)")
         names = list(model.names)[1:]
         motors = sorted(
             ((int(m.group(1)), j) for j, n in enumerate(names, start=1) if (m := _MOTOR.match(n))),
         )
         if motors:
             if [i for i, _ in motors] != list(range(1, len(motors) + 1)):
-                raise ValueError("motor joints must be named link1_motor .. linkN_motor")
+                raise ConfigError("motor joints must be named link1_motor .. linkN_motor")
             motor_joints = [j for _, j in motors]
         else:
             motor_joints = list(range(1, model.njoints))
@@ -133,7 +134,7 @@ class ArmModel:
         stiffness = np.zeros(model.nv)
         for name, k in springs.items():
             if not model.existJointName(name):
-                raise ValueError(f"flexarm:spring on unknown joint {name!r}")
+                raise ConfigError(f"flexarm:spring on unknown joint {name!r}")
             stiffness[model.joints[model.getJointId(name)].idx_v] = k
         end_frames = []
         i = 1
@@ -161,7 +162,7 @@ class ArmModel:
             return cls.from_params(source)
         if isinstance(source, UrdfText):
             return cls.from_urdf(source.text)
-        raise ValueError(f"an arm is ArmParams or UrdfText, got {type(source).__name__}")
+        raise ConfigError(f"an arm is ArmParams or UrdfText, got {type(source).__name__}")
 
     @classmethod
     def from_file(cls, path: str | Path) -> ArmModel:
@@ -169,7 +170,7 @@ class ArmModel:
         try:
             text = path.read_text()
         except OSError as e:
-            raise ValueError(f"cannot read URDF {path}: {e.strerror}") from e
+            raise ConfigError(f"cannot read URDF {path}: {e.strerror}") from e
         return cls.from_urdf(text)
 
     @property
@@ -232,7 +233,7 @@ class ArmModel:
     def link_slices(self) -> tuple[slice, ...]:
         """Per link, the slice of ``nodes`` from its motor to its end (the next link's motor), N of them."""
         if len(self.end_frames) != self.n_motors:
-            raise ValueError("the arm has no link{i}_end frame per link (a URDF not written by flexarm_pin)")
+            raise ConfigError("the arm has no link{i}_end frame per link (a URDF not written by flexarm_pin)")
         starts = [int(v) for v in self.motor_v] + [self.nv]
         return tuple(slice(a, b + 1) for a, b in pairwise(starts))
 

@@ -31,6 +31,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from flexarm_pin.errors import ConfigError
+
 if TYPE_CHECKING:
     import pinocchio as pin
 
@@ -80,52 +82,52 @@ Instrument = Accelerometer | StrainGauge | Encoder
 def _int(t: dict, key: str, where: str) -> int:
     x = t[key]
     if isinstance(x, bool) or not isinstance(x, int):
-        raise ValueError(f"{where}.{key} must be an integer, got {x!r}")
+        raise ConfigError(f"{where}.{key} must be an integer, got {x!r}")
     return x
 
 
 def _real(t: dict, key: str, where: str) -> float:
     x = t[key]
     if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
-        raise ValueError(f"{where}.{key} must be a finite number, got {x!r}")
+        raise ConfigError(f"{where}.{key} must be a finite number, got {x!r}")
     return float(x)
 
 
 def instruments_from_dict(d: Any, where: str = "sensors") -> tuple[Instrument, ...]:
     """A ``[sensors]`` table (name -> table with ``kind``) -> instruments; ValueError naming the key."""
     if not isinstance(d, dict):
-        raise ValueError(f"{where} must be a table of named sensors ([{where}.<name>])")
+        raise ConfigError(f"{where} must be a table of named sensors ([{where}.<name>])")
     out: list[Instrument] = []
     for name, t in d.items():
         w = f"{where}.{name}"
         if not _NAME.match(name):
-            raise ValueError(f"{w}: a sensor's name may hold only letters, digits and _")
+            raise ConfigError(f"{w}: a sensor's name may hold only letters, digits and _")
         if not isinstance(t, dict):
-            raise ValueError(f"{w} must be a table")
+            raise ConfigError(f"{w} must be a table")
         kind = t.get("kind")
         if kind not in KINDS:
-            raise ValueError(f"{w}.kind must be one of {', '.join(KINDS)}, got {kind!r}")
+            raise ConfigError(f"{w}.kind must be one of {', '.join(KINDS)}, got {kind!r}")
         unknown = sorted(set(t) - KEYS[kind])
         if unknown:
-            raise ValueError(f"unknown key {w}.{unknown[0]} (allowed for a {kind}: {', '.join(sorted(KEYS[kind]))})")
+            raise ConfigError(f"unknown key {w}.{unknown[0]} (allowed for a {kind}: {', '.join(sorted(KEYS[kind]))})")
         for key in ("motor",) if kind == "encoder" else ("link",):
             if key not in t:
-                raise ValueError(f"{w}.{key} is missing")
+                raise ConfigError(f"{w}.{key} is missing")
         if kind == "accelerometer":
             if ("position" in t) == ("at" in t):
-                raise ValueError(f'{w}: give position (m from the hub) or at = "tip", one of them')
+                raise ConfigError(f'{w}: give position (m from the hub) or at = "tip", one of them')
             if "at" in t and t["at"] != "tip":
-                raise ValueError(f'{w}.at must be "tip", got {t["at"]!r}')
+                raise ConfigError(f'{w}.at must be "tip", got {t["at"]!r}')
             axes = t.get("axes", list(AXES))
             if not isinstance(axes, list) or not axes or any(a not in AXES for a in axes) or len(set(axes)) != len(axes):
-                raise ValueError(f'{w}.axes must be distinct axes of "x", "y", got {axes!r}')
+                raise ConfigError(f'{w}.axes must be distinct axes of "x", "y", got {axes!r}')
             position = _real(t, "position", w) if "position" in t else None
             offset = _real(t, "offset", w) if "offset" in t else 0.0
             out.append(Accelerometer(name, _int(t, "link", w), position, offset, tuple(axes)))
         elif kind == "strain_gauge":
             for key in ("position", "half_thickness"):
                 if key not in t:
-                    raise ValueError(f"{w}.{key} is missing")
+                    raise ConfigError(f"{w}.{key} is missing")
             out.append(StrainGauge(name, _int(t, "link", w), _real(t, "position", w), _real(t, "half_thickness", w)))
         else:
             counts = _int(t, "counts_per_rev", w) if "counts_per_rev" in t else None
@@ -150,20 +152,20 @@ def check_instruments(instruments: tuple[Instrument, ...], links, where: str = "
         w = f"{where}.{s.name}"
         if isinstance(s, Encoder):
             if not 1 <= s.motor <= n:
-                raise ValueError(f"{w}.motor must be 1 .. {n} (the arm has {n} motors), got {s.motor}")
+                raise ConfigError(f"{w}.motor must be 1 .. {n} (the arm has {n} motors), got {s.motor}")
             if s.counts_per_rev is not None and s.counts_per_rev < 1:
-                raise ValueError(f"{w}.counts_per_rev must be a positive integer, got {s.counts_per_rev}")
+                raise ConfigError(f"{w}.counts_per_rev must be a positive integer, got {s.counts_per_rev}")
             continue
         if not 1 <= s.link <= n:
-            raise ValueError(f"{w}.link must be 1 .. {n} (the arm has {n} links), got {s.link}")
+            raise ConfigError(f"{w}.link must be 1 .. {n} (the arm has {n} links), got {s.link}")
         link = links[s.link - 1]
         if s.position is not None and not 0.0 <= s.position <= link.length:
-            raise ValueError(f"{w}.position must lie on the link, 0 .. {link.length:g} m, got {s.position:g}")
+            raise ConfigError(f"{w}.position must lie on the link, 0 .. {link.length:g} m, got {s.position:g}")
         if isinstance(s, StrainGauge):
             if s.half_thickness <= 0:
-                raise ValueError(f"{w}.half_thickness must be positive (m), got {s.half_thickness:g}")
+                raise ConfigError(f"{w}.half_thickness must be positive (m), got {s.half_thickness:g}")
             if link.rigid or (link.discretization == "paper" and link.segments < 2):
-                raise ValueError(f"{w}.link: a strain gauge needs a flexible link with springs (link {s.link} has none)")
+                raise ConfigError(f"{w}.link: a strain gauge needs a flexible link with springs (link {s.link} has none)")
 
 
 @dataclass(frozen=True)

@@ -31,6 +31,7 @@ import numpy as np
 import pinocchio as pin
 import scipy.linalg
 
+from flexarm_pin.errors import ConfigError
 from flexarm_pin.model.arm import ArmModel
 
 MOTORS = ("locked", "free")
@@ -39,7 +40,7 @@ MOTORS = ("locked", "free")
 def check_motors(motors: str) -> None:
     """Raise a ValueError unless ``motors`` is one of ``MOTORS``."""
     if motors not in MOTORS:
-        raise ValueError(f"motors must be one of {MOTORS}, got {motors!r}")
+        raise ConfigError(f"motors must be one of {MOTORS}, got {motors!r}")
 
 
 def moving_dofs(arm: ArmModel, *, motors: str | tuple[str, ...]) -> np.ndarray:
@@ -60,7 +61,7 @@ def moving_dofs(arm: ArmModel, *, motors: str | tuple[str, ...]) -> np.ndarray:
         motors = (motors,) * arm.n_motors
     motors = tuple(motors)
     if len(motors) != arm.n_motors:
-        raise ValueError(f"motors needs one choice per motor ({arm.n_motors}), got {len(motors)}")
+        raise ConfigError(f"motors needs one choice per motor ({arm.n_motors}), got {len(motors)}")
     for m in motors:
         check_motors(m)
     locked = [v for v, m in zip(arm.motor_v, motors, strict=True) if m == "locked"]
@@ -131,14 +132,14 @@ def natural_modes(arm: ArmModel, *, count: int | None = None, motors: str = "loc
     dofs = moving_dofs(arm, motors=motors)
     q = arm.neutral() if q is None else np.array(q, dtype=float)
     if q.shape != (arm.nv,) or not np.all(np.isfinite(q)):
-        raise ValueError(f"q must be finite with shape ({arm.nv},)")
+        raise ConfigError(f"q must be finite with shape ({arm.nv},)")
     spring = arm.stiffness * np.sin(q)
     data = arm.create_data()
     gravity = np.array(pin.computeGeneralizedGravity(arm.model, data, q))
     imbalance = float(np.max(np.abs((spring + gravity)[dofs]), initial=0.0))
     scale = max(float(np.max(np.abs(gravity))), float(np.max(np.abs(spring))), arm.gravity_torque_scale)
     if imbalance > EQUILIBRIUM_TOL * scale:
-        raise ValueError(
+        raise ConfigError(
             f"the arm is not in static equilibrium{' under gravity' if arm.has_gravity else ''} at this "
             f"configuration (torque imbalance {imbalance:.3g} N m): linearize about its equilibrium, "
             f"q = statics.static_equilibrium(arm, motors=..., q0=...).q in Python, or flexarm modes --equilibrium "
@@ -154,16 +155,16 @@ def natural_modes(arm: ArmModel, *, count: int | None = None, motors: str = "loc
     rigid = 0 if arm.has_gravity else int(np.count_nonzero(arm.stiffness[dofs] == 0.0))
     available = len(dofs) - rigid
     if available < 1:
-        raise ValueError(f"the arm has no flexible mode with the motors {motors}")
+        raise ConfigError(f"the arm has no flexible mode with the motors {motors}")
     count = available if count is None else count
     if isinstance(count, bool) or not isinstance(count, (int, np.integer)) or not 1 <= count <= available:
-        raise ValueError(f"count must be an integer from 1 to {available} (the flexible modes), got {count!r}")
+        raise ConfigError(f"count must be an integer from 1 to {available} (the flexible modes), got {count!r}")
     M = pin.crba(arm.model, data, q)[np.ix_(dofs, dofs)]
     # K is positive semi-definite with one zero eigenvalue per stiffness-free joint
     # (M is positive definite): skipping exactly that many drops the rigid modes.
     omega2, vectors = scipy.linalg.eigh(K, M, lower=False, subset_by_index=(rigid, rigid + count - 1))
     if omega2[0] < 0:
-        raise ValueError("the equilibrium is unstable (a negative stiffness eigenvalue): no natural modes about it")
+        raise ConfigError("the equilibrium is unstable (a negative stiffness eigenvalue): no natural modes about it")
     signs = np.sign(vectors[np.argmax(np.abs(vectors), axis=0), np.arange(count)])
     shapes = np.zeros((arm.nv, count))
     shapes[dofs] = vectors * signs
@@ -193,7 +194,7 @@ def mode_deflections(arm: ArmModel, shapes: np.ndarray) -> tuple[np.ndarray, np.
         Transverse deflections y at those points, m per unit of ``shapes``.
     """
     if not arm.end_frames:
-        raise ValueError("the arm has no link{i}_end frames: no tip to place")
+        raise ConfigError("the arm has no link{i}_end frames: no tip to place")
     model, data = arm.model, arm.create_data()
     q = arm.neutral()
     pin.computeJointJacobians(model, data, q)

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from flexarm_pin.errors import ConfigError
 from flexarm_pin.model.instruments import Instrument, check_instruments
 
 DISCRETIZATIONS = ("paper", "second_order")
@@ -24,19 +25,19 @@ def check_real(owner: str, name: str, value, *, positive: bool | None) -> None:
     (Python or numpy scalar), positive (``positive=True``), non-negative (``False``)
     or of any sign (``None``)."""
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise ValueError(f"{owner}.{name} must be a number, got {value!r}")
+        raise ConfigError(f"{owner}.{name} must be a number, got {value!r}")
     if not math.isfinite(value):
-        raise ValueError(f"{owner}.{name} must be finite, got {value!r}")
+        raise ConfigError(f"{owner}.{name} must be finite, got {value!r}")
     if positive and value <= 0:
-        raise ValueError(f"{owner}.{name} must be positive, got {value!r}")
+        raise ConfigError(f"{owner}.{name} must be positive, got {value!r}")
     if positive is False and value < 0:
-        raise ValueError(f"{owner}.{name} must be non-negative, got {value!r}")
+        raise ConfigError(f"{owner}.{name} must be non-negative, got {value!r}")
 
 
 def check_pair(owner: str, name: str, value) -> tuple[float, float]:
     """A finite (a, b) pair of numbers as a tuple of floats, or a ValueError naming ``owner.name``."""
     if isinstance(value, (str, bytes)) or not hasattr(value, "__len__") or len(value) != 2:
-        raise ValueError(f"{owner}.{name} must be a pair of numbers [a, b], got {value!r}")
+        raise ConfigError(f"{owner}.{name} must be a pair of numbers [a, b], got {value!r}")
     for x in value:
         check_real(owner, name, x, positive=None)
     return (float(value[0]), float(value[1]))
@@ -95,32 +96,32 @@ class LinkParams:
     def __post_init__(self) -> None:
         owner = "link"
         if not isinstance(self.rigid, bool):
-            raise ValueError(f"{owner}.rigid must be true or false, got {self.rigid!r}")
+            raise ConfigError(f"{owner}.rigid must be true or false, got {self.rigid!r}")
         if self.rigid:
             object.__setattr__(self, "segments", 1)
         if isinstance(self.segments, bool) or not isinstance(self.segments, (int, np.integer)):
-            raise ValueError(f"{owner}.segments must be an integer, got {self.segments!r}")
+            raise ConfigError(f"{owner}.segments must be an integer, got {self.segments!r}")
         if self.segments < 1:
-            raise ValueError(f"{owner}.segments must be at least 1, got {self.segments!r}")
+            raise ConfigError(f"{owner}.segments must be at least 1, got {self.segments!r}")
         for name in ("length", "mass", "EI", "width", "thickness"):
             check_real(owner, name, getattr(self, name), positive=True)
         for name in ("damping", "hub_mass", "hub_inertia"):
             check_real(owner, name, getattr(self, name), positive=False)
         if self.discretization not in DISCRETIZATIONS:
-            raise ValueError(f"{owner}.discretization must be one of {DISCRETIZATIONS}, got {self.discretization!r}")
+            raise ConfigError(f"{owner}.discretization must be one of {DISCRETIZATIONS}, got {self.discretization!r}")
         if self.damping_ratio is not None:
             check_real(owner, "damping_ratio", self.damping_ratio, positive=False)
             if self.rigid:
-                raise ValueError(f"{owner}.damping_ratio does not apply to a rigid link (rigid = true)")
+                raise ConfigError(f"{owner}.damping_ratio does not apply to a rigid link (rigid = true)")
             if self.discretization == "paper" and self.segments < 2:
-                raise ValueError(
+                raise ConfigError(
                     f"{owner}.damping_ratio needs a flexible mode: at least 2 segments with the paper's discretization"
                 )
             # the one place the ratio becomes the pseudo-joint coefficient: c = beta kappa, beta = 2 zeta / omega_1
             beta = 2.0 * float(self.damping_ratio) / self.clamped_free_omega
             object.__setattr__(self, "damping", beta * self.spring_stiffness)
         if self.end_body is not None and not isinstance(self.end_body, EndBodyParams):
-            raise ValueError(f"{owner}.end_body must be an EndBodyParams or None, got {type(self.end_body).__name__}")
+            raise ConfigError(f"{owner}.end_body must be an EndBodyParams or None, got {type(self.end_body).__name__}")
 
     @property
     def rod_length(self) -> float:
@@ -159,7 +160,7 @@ class LinkParams:
 
         eta, n = self.rod_length, self.segments
         if self.rigid or (self.discretization == "paper" and n < 2):
-            raise ValueError("link.clamped_free_omega: the link has no flexible mode (rigid, or one rod of the paper's chain)")
+            raise ConfigError("link.clamped_free_omega: the link has no flexible mode (rigid, or one rod of the paper's chain)")
         if self.discretization == "second_order":
             s = eta * np.arange(n)  # clamp at the hub, then the pseudo-joints
             k = np.full(n, self.spring_stiffness)
@@ -225,12 +226,12 @@ class ArmParams:
         if not isinstance(self.links, tuple):
             object.__setattr__(self, "links", tuple(self.links))
         if len(self.links) < 1:
-            raise ValueError("arm.links must hold at least one link")
+            raise ConfigError("arm.links must hold at least one link")
         for i, link in enumerate(self.links, start=1):
             if not isinstance(link, LinkParams):
-                raise ValueError(f"arm.links[{i}] must be a LinkParams, got {type(link).__name__}")
+                raise ConfigError(f"arm.links[{i}] must be a LinkParams, got {type(link).__name__}")
         if not isinstance(self.payload, PayloadParams):
-            raise ValueError(f"arm.payload must be a PayloadParams, got {type(self.payload).__name__}")
+            raise ConfigError(f"arm.payload must be a PayloadParams, got {type(self.payload).__name__}")
         if self.gravity is not None:
             object.__setattr__(self, "gravity", check_pair("arm", "gravity", self.gravity))
         object.__setattr__(self, "sensors", tuple(self.sensors))

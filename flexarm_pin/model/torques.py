@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from flexarm_pin.errors import ConfigError
 from flexarm_pin.model.params import check_real
 
 PAPER_COGGING_COEFFICIENTS = (-0.7937, -0.3586, -0.0341, 0.0039, -0.0016, -0.0064)
@@ -79,10 +80,10 @@ class CoggingParams:
     def __post_init__(self) -> None:
         check_real("cogging", "amplitude", self.amplitude, positive=False)
         if isinstance(self.poles, bool) or not isinstance(self.poles, (int, np.integer)) or self.poles < 1:
-            raise ValueError(f"cogging.poles must be a positive integer, got {self.poles!r}")
+            raise ConfigError(f"cogging.poles must be a positive integer, got {self.poles!r}")
         object.__setattr__(self, "coefficients", tuple(self.coefficients))
         if not self.coefficients:
-            raise ValueError("cogging.coefficients must not be empty")
+            raise ConfigError("cogging.coefficients must not be empty")
         for b in self.coefficients:
             check_real("cogging", "coefficients", b, positive=None)
 

@@ -32,6 +32,7 @@ from string import Template
 import numpy as np
 
 from flexarm_pin import __version__
+from flexarm_pin.errors import ConfigError
 from flexarm_pin.model.params import ArmParams, LinkParams
 
 FLEXARM_NAMESPACE = "https://github.com/flexarm-pin/flexarm_pin/urdf"
@@ -301,4 +302,4 @@ class UrdfText:
 
     def __post_init__(self) -> None:
         if not isinstance(self.text, str) or not self.text.strip():
-            raise ValueError(f"UrdfText.text must be a non-empty string (URDF {self.path or 'text'})")
+            raise ConfigError(f"UrdfText.text must be a non-empty string (URDF {self.path or 'text'})")

@@ -44,6 +44,7 @@ from dataclasses import asdict
 import numpy as np
 import pinocchio as pin
 
+from flexarm_pin.errors import ConfigError, SimulationDiverged, SimulationInterrupted, SimulationStalled
 from flexarm_pin.model.arm import ArmModel
 from flexarm_pin.model.dynamics import (
     forward_dynamics,
@@ -75,37 +76,6 @@ FRICTION_WEIGHT = 0.02  # m per N m: a friction-state error's effect on the late
 # a rejected step shrinks as for an O(h^2) error: the friction states' error across a motor-rate
 # sign change (the |w| kink of eq. 14) scales so, not as h^(k+1)
 REJECTED_EXPONENT = 0.5
-
-
-class SimulationDiverged(RuntimeError):
-    """The integration produced a non-finite or runaway state.
-
-    ``result`` holds the run until the last finite sample (``RunResult``, status
-    "diverged", its ``meta["diagnosis"]`` the message), or None.
-    """
-
-    def __init__(self, t: float, reason: str, result: RunResult | None = None):
-        super().__init__(f"simulation diverged at t = {t:.6g} s: {reason}")
-        self.t = t
-        self.reason = reason
-        self.result = result
-
-    def __reduce__(self):  # picklable, for worker processes (without the run)
-        return (type(self), (self.t, self.reason))
-
-
-class SimulationStalled(SimulationDiverged):
-    """The integration crawls: steps far below what the arm needs, or no progress for seconds of wall.
-
-    ``result`` holds the run until then (``RunResult``, status "stalled", its
-    ``meta["diagnosis"]`` the message).
-    """
-
-    def __init__(self, t: float, reason: str, result: RunResult | None = None):
-        RuntimeError.__init__(self, f"simulation stalled at t = {t:.6g} s: {reason}")
-        self.t = t
-        self.reason = reason
-        self.result = result
 
 
 STALL_STEPS = 2000  # accepted steps over which the mean step is watched
@@ -278,7 +248,7 @@ def feedback_gains(controller: Controller, arm: ArmModel) -> tuple[np.ndarray, n
         return np.zeros(arm.n_motors), np.zeros(arm.n_motors)
     motor_v, kp, kd = (np.asarray(x) for x in gains)
     if not np.array_equal(motor_v, arm.motor_v):
-        raise ValueError(f"feedback on joints {motor_v.tolist()}, but the arm's motors are {arm.motor_v.tolist()}")
+        raise ConfigError(f"feedback on joints {motor_v.tolist()}, but the arm's motors are {arm.motor_v.tolist()}")
     return kp.astype(float), kd.astype(float)
 
 
@@ -294,11 +264,11 @@ def sample_times(duration: float, dt: float) -> np.ndarray:
     tables (torques, references) built on them.
     """
     if not (np.isfinite(duration) and duration > 0):
-        raise ValueError(f"duration must be positive and finite, got {duration!r}")
+        raise ConfigError(f"duration must be positive and finite, got {duration!r}")
     if not (np.isfinite(dt) and dt > 0):
-        raise ValueError(f"output_dt must be positive and finite, got {dt!r}")
+        raise ConfigError(f"output_dt must be positive and finite, got {dt!r}")
     if duration / dt >= MAX_SAMPLES:
-        raise ValueError(
+        raise ConfigError(
             f"duration = {duration:g} s at output_dt = {dt:g} s gives more than the {MAX_SAMPLES:.0e} samples "
             "a run holds in memory"
         )
@@ -337,9 +307,9 @@ def _initial_state(arm: ArmModel, q0, v0, z0, prescribed: PrescribedMotion | Non
     z = np.zeros(n) if z0 is None else np.array(z0, dtype=float)
     for name, x, size in (("q0", q, arm.nv), ("v0", v, arm.nv), ("z0", z, n)):
         if x.shape != (size,):
-            raise ValueError(f"{name} must have shape ({size},), got {x.shape}")
+            raise ConfigError(f"{name} must have shape ({size},), got {x.shape}")
         if not np.all(np.isfinite(x)):
-            raise ValueError(f"{name} must be finite")
+            raise ConfigError(f"{name} must be finite")
     if prescribed is not None:
         prescribed.check_arm(n)
         theta, dtheta, _ = prescribed(0.0)
@@ -412,7 +382,7 @@ class ImexBdf:
         prescribed: PrescribedMotion | None = None,
     ):
         if order not in ERROR_CONSTANTS:
-            raise ValueError(f"order must be 1, 2 or 3, got {order!r}")
+            raise ConfigError(f"order must be 1, 2 or 3, got {order!r}")
         self.arm = arm
         self.order = order
         self.model = pin.Model(arm.model)  # private copy: its armature is the stepper's scratch
@@ -657,9 +627,8 @@ def simulate(
     Returns
     -------
     RunResult
-        Samples at 0, output_dt, ...; ``status`` "interrupted" if Ctrl-C stopped
-        the run (the samples computed so far are kept).  ``a`` holds the joint
-        accelerations: the steps' own at their ends, interpolated between.
+        Samples at 0, output_dt, ...  ``a`` holds the joint accelerations: the
+        steps' own at their ends, interpolated between.
 
     Raises
     ------
@@ -670,6 +639,9 @@ def simulate(
         less than ``STALL_FRACTION`` of the largest step, or ``STALL_WALL_S`` of wall
         time advance the run by less than it; a one-line diagnosis with the fix, and
         the run so far in its ``result``.
+    SimulationInterrupted
+        Ctrl-C stopped the run; its ``result`` holds the samples computed so far
+        (status "interrupted").  Also a ``KeyboardInterrupt``.
     """
     stepping = check_stepping(stepping)
     check_times(duration, output_dt, stepping, reach=arm.reach, sample_bytes=sample_bytes(arm))
@@ -704,7 +676,6 @@ def simulate(
         h = min(dt, INITIAL_DT)
     steps = rejected = 0
     accepted: list[float] = []  # times of the accepted steps, s
-    status = "ok"
     k = 1
     t_end = times[-1]
     sample_t, n_samples = times.tolist(), len(times)  # floats: a numpy scalar costs a lookup per use
@@ -757,7 +728,7 @@ def simulate(
                 sampler.record(qk, vk, y[2 * nv :], uk, ak)
                 k += 1
     except KeyboardInterrupt:
-        status = "interrupted"
+        raise SimulationInterrupted(stepper.time, result("interrupted")) from None
     except SimulationStalled as e:
         cause = stall_cause(arm, controller, stepper.time, stepper.Y[0], stepper.A[0], slow=watch.slow)
         stall = SimulationStalled(e.t, f"{e.reason}; {cause}")
@@ -766,4 +737,4 @@ def simulate(
     except SimulationDiverged as e:
         e.result = result("diverged", diagnosis=str(e))  # the samples recorded are finite (_Sampler.record)
         raise
-    return result(status)
+    return result("ok")

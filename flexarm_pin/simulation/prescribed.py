@@ -21,6 +21,7 @@ import numpy as np
 from numba import njit
 
 from flexarm_pin.core.fileio import read_csv_table
+from flexarm_pin.errors import ConfigError
 
 Motion = Callable[[float], tuple[np.ndarray, np.ndarray, np.ndarray]]
 """t (s) -> (theta, dtheta, ddtheta), each (n,): angles, rates and accelerations of the driven motors."""
@@ -50,15 +51,15 @@ class AngleTable:
         if theta.ndim == 1:
             theta = theta[:, None]
         if t.ndim != 1 or t.size < 2:
-            raise ValueError(f"motor angle table needs at least two rows, got t of shape {t.shape}")
+            raise ConfigError(f"motor angle table needs at least two rows, got t of shape {t.shape}")
         if not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0):
-            raise ValueError("motor angle table: the time column must be finite and strictly increasing")
+            raise ConfigError("motor angle table: the time column must be finite and strictly increasing")
         if theta.ndim != 2 or theta.shape[0] != t.size:
-            raise ValueError(f"motor angle table needs theta of shape ({t.size}, n), got {theta.shape}")
+            raise ConfigError(f"motor angle table needs theta of shape ({t.size}, n), got {theta.shape}")
         if not np.all(np.isfinite(theta)):
-            raise ValueError("motor angle table holds non-finite angles")
+            raise ConfigError("motor angle table holds non-finite angles")
         if self.after_end not in (None, "hold", "zero"):
-            raise ValueError(f"motor angle table after_end must be 'hold' or 'zero', got {self.after_end!r}")
+            raise ConfigError(f"motor angle table after_end must be 'hold' or 'zero', got {self.after_end!r}")
         from scipy.interpolate import CubicSpline  # scipy.interpolate (and scipy.optimize) only with an angle table
 
         spline = CubicSpline(t, theta, axis=0, bc_type="not-a-knot" if t.size > 3 else "natural")
@@ -80,14 +81,14 @@ class AngleTable:
         try:
             table = cls(data[:, 0], data[:, 1:], after_end)
         except ValueError as e:
-            raise ValueError(f"{path}: {e}") from e
+            raise ConfigError(f"{path}: {e}") from e
         return table, tuple(m - 1 for m in motors)
 
     def covers(self, duration: float) -> None:
         """Raise a ValueError unless the table spans [0, duration] s (from 0 on, if it holds after its end)."""
         if self.t[0] > 0.0 or (self.t[-1] < duration and self.after_end != "hold"):
             hint = ': extend it, or hold its last angles with [input] after_end = "hold"' if self.t[0] <= 0.0 else ""
-            raise ValueError(
+            raise ConfigError(
                 f"motor angle table covers t = {self.t[0]:g} .. {self.t[-1]:g} s, the run needs 0 .. {duration:g} s{hint}"
             )
 
@@ -138,18 +139,18 @@ class PrescribedMotion:
     def __post_init__(self) -> None:
         motors = tuple(int(m) for m in self.motors)
         if not motors or list(motors) != sorted(set(motors)) or motors[0] < 0:
-            raise ValueError(f"prescribed motors must be distinct, ascending 0-based indices, got {self.motors!r}")
+            raise ConfigError(f"prescribed motors must be distinct, ascending 0-based indices, got {self.motors!r}")
         object.__setattr__(self, "motors", motors)
         if not callable(self.motion):
-            raise ValueError("a prescribed motion must be callable t -> (theta, dtheta, ddtheta)")
+            raise ConfigError("a prescribed motion must be callable t -> (theta, dtheta, ddtheta)")
 
     def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(theta, dtheta, ddtheta) at t, checked: each a finite (n,) array."""
         out = tuple(np.asarray(x, dtype=float).reshape(-1) for x in self.motion(t))
         if len(out) != 3 or any(x.shape != (len(self.motors),) for x in out):
-            raise ValueError(f"a prescribed motion must return (theta, dtheta, ddtheta) with {len(self.motors)} values each")
+            raise ConfigError(f"a prescribed motion must return (theta, dtheta, ddtheta) with {len(self.motors)} values each")
         if not all(np.all(np.isfinite(x)) for x in out):
-            raise ValueError(f"the prescribed motion is not finite at t = {t:g} s")
+            raise ConfigError(f"the prescribed motion is not finite at t = {t:g} s")
         return out
 
     def at(self, t: float) -> np.ndarray:
@@ -160,21 +161,21 @@ class PrescribedMotion:
 
     def check_arm(self, n_motors: int) -> None:
         if self.motors[-1] >= n_motors:
-            raise ValueError(f"prescribed motor {self.motors[-1] + 1} does not exist: the arm has {n_motors} motors")
+            raise ConfigError(f"prescribed motor {self.motors[-1] + 1} does not exist: the arm has {n_motors} motors")
 
 
 def _column_motors(header: list[str], pattern: re.Pattern, form: str, path) -> list[int]:
     """1-based motor numbers of the columns after ``t``, ascending and distinct."""
     if len(header) < 2 or header[0] != "t":
-        raise ValueError(f"{path}: header must be t,{form}[,...], got {','.join(header)!r}")
+        raise ConfigError(f"{path}: header must be t,{form}[,...], got {','.join(header)!r}")
     motors = []
     for name in header[1:]:
         m = pattern.match(name)
         if m is None or int(m.group(1)) < 1:
-            raise ValueError(f"{path}: column {name!r} must be named {form} with i = 1, 2, ...")
+            raise ConfigError(f"{path}: column {name!r} must be named {form} with i = 1, 2, ...")
         motors.append(int(m.group(1)))
     if motors != sorted(set(motors)):
-        raise ValueError(f"{path}: motor columns must be distinct and in ascending order, got {header[1:]}")
+        raise ConfigError(f"{path}: motor columns must be distinct and in ascending order, got {header[1:]}")
     return motors
 
 

@@ -33,6 +33,7 @@ import pinocchio as pin
 
 from flexarm_pin.core.fileio import write_bytes_atomic
 from flexarm_pin.core.provenance import provenance
+from flexarm_pin.errors import ConfigError
 from flexarm_pin.model.arm import ArmModel
 from flexarm_pin.model.instruments import axes_labels, instrument_signals, units
 from flexarm_pin.model.sensors import kinematic_signals, root_moment
@@ -151,7 +152,7 @@ class RunResult:
         if self.a is None or (self.deflection is not None and self.tip_acceleration is not None and not instruments):
             return self
         if arm.urdf != self.urdf:
-            raise ValueError("arm is not the run's arm (their URDFs differ)")
+            raise ConfigError("arm is not the run's arm (their URDFs differ)")
         q, v = self.joint_states("the deflection and tip acceleration")
         deflection, tip_acceleration = kinematic_signals(arm, q, v, self.a, data)
         sensors = instrument_signals(arm, q, v, self.a, data)
@@ -169,7 +170,7 @@ class RunResult:
     def tip_error(self) -> np.ndarray:
         """|tip - tip_desired|, (K,), m."""
         if self.ends_desired is None:
-            raise ValueError("this run has no desired path")
+            raise ConfigError("this run has no desired path")
         return np.linalg.norm(self.ends[:, -1] - self.ends_desired[:, -1], axis=-1)
 
     def relative_tip_error(self) -> np.ndarray:
@@ -184,7 +185,7 @@ class RunResult:
         """(q, v) (K, nv) of every joint, or a ValueError saying that ``what`` (e.g. "the replay")
         needs them and how to get a run that has them."""
         if self.q is None or self.v is None:
-            raise ValueError(
+            raise ConfigError(
                 f'{what} needs every joint\'s angle, and this run was saved with save = "{self.save_mode}": '
                 'simulate it again with [simulation] save = "all" (the default)'
             )
@@ -201,12 +202,12 @@ class RunResult:
     def reduced(self, mode: str) -> RunResult:
         """The run as a file of save mode ``mode`` keeps it (``SAVE_MODES``); the modes only drop arrays."""
         if mode not in SAVE_MODES:
-            raise ValueError(f"save mode must be one of {', '.join(repr(m) for m in SAVE_MODES)}, got {mode!r}")
+            raise ConfigError(f"save mode must be one of {', '.join(repr(m) for m in SAVE_MODES)}, got {mode!r}")
         if mode == self.save_mode:
             return self
         if SAVE_MODES.index(mode) < SAVE_MODES.index(self.save_mode):
             lacks = f'a run saved with save = "{self.save_mode}" cannot be saved with "{mode}": it lacks what that keeps'
-            raise ValueError(lacks)
+            raise ConfigError(lacks)
         kept = dict.fromkeys(JOINT_FIELDS)
         if mode == "ends":
             states = self.motor_states(ArmModel.from_urdf(self.urdf))
@@ -231,11 +232,11 @@ class RunResult:
                 # a signal a link does not have (the root moment of a rigid link) is NaN throughout
                 absent = np.all(np.isnan(x), axis=0) if f.name in SIGNALS else False
                 if not np.all(np.isfinite(x) | absent):
-                    raise ValueError(f"refusing to save non-finite {f.name}")
+                    raise ConfigError(f"refusing to save non-finite {f.name}")
                 arrays[NPZ_KEYS.get(f.name, f.name)] = x
         for name, x in self.sensors.items():  # a strain gauge reads NaN nowhere; every reading must be finite
             if not np.all(np.isfinite(x)):
-                raise ValueError(f"refusing to save non-finite sensor_{name}")
+                raise ConfigError(f"refusing to save non-finite sensor_{name}")
             arrays[f"sensor_{name}"] = x
         arrays["urdf"] = np.array(self.urdf)
         record = {name: getattr(self, name) for name in RECORD_FIELDS}
@@ -251,15 +252,15 @@ class RunResult:
             with np.load(path, allow_pickle=False) as f:
                 d = {k: f[k] for k in f.files}
         except (OSError, ValueError) as e:
-            raise ValueError(f"cannot read run file {path}: {e}") from e
+            raise ConfigError(f"cannot read run file {path}: {e}") from e
         meta = json.loads(str(d.pop("meta"))) if "meta" in d else {}
         mode = meta.get("save_mode", "all")  # files written before save modes hold every joint
         if mode not in SAVE_MODES:
-            raise ValueError(f"run file {path} has an unknown save_mode {mode!r} (known: {', '.join(SAVE_MODES)})")
+            raise ConfigError(f"run file {path} has an unknown save_mode {mode!r} (known: {', '.join(SAVE_MODES)})")
         optional = {"z"} if mode == "all" else set()  # files written before z was saved hold every joint
         missing = ({"t", "tau", "ends", "urdf"} | set(KEPT[mode])) - optional - d.keys()
         if missing:
-            raise ValueError(f"run file {path} (save_mode {mode}) lacks {', '.join(sorted(missing))}")
+            raise ConfigError(f"run file {path} (save_mode {mode}) lacks {', '.join(sorted(missing))}")
         record = {name: meta.pop(name) for name in RECORD_FIELDS if name in meta}
         if "steps" in meta and "n_steps" not in record:  # files written before n_steps had its name
             record["n_steps"] = meta.pop("steps")

@@ -26,6 +26,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from flexarm_pin.errors import ConfigError
 from flexarm_pin.model.arm import ArmModel
 from flexarm_pin.model.torques import damper_torque, spring_torque
 
@@ -59,9 +60,9 @@ def end_sensitivities(arm: ArmModel, t, q, v, u, du_dx) -> np.ndarray:
         or du_dx.shape[:2] != (k_total, arm.n_motors)
         or t.shape != (k_total,)
     ):
-        raise ValueError(f"t, q, v, u, du_dx must have K = {k_total} samples of shape (,), (nv,), (nv,), (N,), (N, P)")
+        raise ConfigError(f"t, q, v, u, du_dx must have K = {k_total} samples of shape (,), (nv,), (nv,), (N,), (N, P)")
     if k_total < 2 or not np.allclose(np.diff(t), t[1] - t[0], rtol=1e-9, atol=0.0):
-        raise ValueError("t must hold at least two uniform samples")
+        raise ConfigError("t must hold at least two uniform samples")
     h = t[1] - t[0]
     model, data = arm.model, arm.model.createData()
     n_cols = du_dx.shape[2]

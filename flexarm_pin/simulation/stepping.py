@@ -15,6 +15,7 @@ import numbers
 from collections.abc import Mapping
 from dataclasses import dataclass
 
+from flexarm_pin.errors import ConfigError
 from flexarm_pin.model.params import check_real
 
 DEFAULT_TOL = 5.0e-6  # m, local tip error per step; see docs/integrator.md
@@ -41,12 +42,12 @@ def _check_order(owner: str, order, *, optional: bool) -> None:
     if optional and order is None:
         return
     if isinstance(order, bool) or not isinstance(order, numbers.Integral) or order not in ORDERS:
-        raise ValueError(f"{owner}.order must be 1, 2 or 3, got {order!r}")
+        raise ConfigError(f"{owner}.order must be 1, 2 or 3, got {order!r}")
 
 
 def _check_step(name: str, dt: float) -> None:
     if dt < MIN_STEP:
-        raise ValueError(f"{name} = {dt:g} s is below the smallest step the integrator takes, {MIN_STEP:g} s")
+        raise ConfigError(f"{name} = {dt:g} s is below the smallest step the integrator takes, {MIN_STEP:g} s")
 
 
 @dataclass(frozen=True)
@@ -91,7 +92,7 @@ def check_stepping(stepping) -> Stepping:
     if stepping is None:
         return Adaptive()
     if not isinstance(stepping, (Fixed, Adaptive)):
-        raise ValueError(f"stepping must be stepping.Fixed or stepping.Adaptive, got {stepping!r}")
+        raise ConfigError(f"stepping must be stepping.Fixed or stepping.Adaptive, got {stepping!r}")
     return stepping
 
 
@@ -121,17 +122,19 @@ def check_times(
     names.update({"tol": "Adaptive.tol"}, **(keys or {}))
     for key, x in (("duration", duration), ("output_dt", output_dt)):
         if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x) or x <= 0:
-            raise ValueError(f"{names[key]} must be a positive finite number of seconds, got {x!r}")
+            raise ConfigError(f"{names[key]} must be a positive finite number of seconds, got {x!r}")
     dt = stepping.dt if isinstance(stepping, Fixed) else stepping.max_dt
     duration_s = f"{names['duration']} = {duration:g} s"
     if dt < MIN_STEP:
-        raise ValueError(f"{names['dt']} = {dt:g} s is below the smallest step the integrator takes, {MIN_STEP:g} s")
+        raise ConfigError(f"{names['dt']} = {dt:g} s is below the smallest step the integrator takes, {MIN_STEP:g} s")
     if dt > max(duration, DEFAULT_DT):
-        raise ValueError(f"{names['dt']} = {dt:g} s exceeds {duration_s}")
+        raise ConfigError(f"{names['dt']} = {dt:g} s exceeds {duration_s}")
     if output_dt > duration:
-        raise ValueError(f"{names['output_dt']} = {output_dt:g} s exceeds {duration_s}: the run would hold its first sample only")
+        raise ConfigError(
+            f"{names['output_dt']} = {output_dt:g} s exceeds {duration_s}: the run would hold its first sample only"
+        )
     if fixed and output_at_least_dt and output_dt < dt * (1 - 1e-9):
-        raise ValueError(
+        raise ConfigError(
             f"{names['output_dt']} = {output_dt:g} s is below {names['dt']} = {dt:g} s: fixed steps "
             f"({names['tol']} = 0) would shrink to the sampling; lower {names['dt']} or raise {names['output_dt']}"
         )
@@ -139,13 +142,13 @@ def check_times(
     grid = f"{duration_s} at {names['output_dt']} = {output_dt:g} s gives {ratio + 1:.3g} samples"
     fix = f"raise {names['output_dt']} or shorten the run"
     if ratio >= MAX_SAMPLES:
-        raise ValueError(f"{grid}, more than the {MAX_SAMPLES:.0e} a run holds: {fix}")
+        raise ConfigError(f"{grid}, more than the {MAX_SAMPLES:.0e} a run holds: {fix}")
     samples = math.floor(ratio + 1e-9) + 1
     if sample_bytes is not None and samples * sample_bytes > MAX_SAMPLE_BYTES:
         size = f"{samples * sample_bytes / 2**30:.3g} GiB, more than the {MAX_SAMPLE_BYTES / 2**30:g} GiB"
-        raise ValueError(f"{grid} of {sample_bytes} bytes, {size} a run's samples may take: {fix}")
+        raise ConfigError(f"{grid} of {sample_bytes} bytes, {size} a run's samples may take: {fix}")
     if isinstance(stepping, Adaptive) and reach is not None and stepping.tol > reach:
-        raise ValueError(
+        raise ConfigError(
             f"{names['tol']} = {stepping.tol:g} m exceeds the arm's reach {reach:g} m: a local tip error per step "
             "larger than the arm itself bounds nothing"
         )

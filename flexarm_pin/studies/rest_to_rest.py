@@ -21,6 +21,7 @@ from flexarm_pin.control.controllers import JointPD, JointReference
 from flexarm_pin.control.trajectories import peisekah
 from flexarm_pin.design.linear import linearize, output_map, with_motor_pd
 from flexarm_pin.design.shapers import SHAPERS, Shaper, make_shaper
+from flexarm_pin.errors import ConfigError
 from flexarm_pin.model.arm import ArmModel
 from flexarm_pin.simulation.integrate import simulate
 from flexarm_pin.simulation.stepping import Adaptive
@@ -47,7 +48,7 @@ class MoveResult:
 def design_mode(arm: ArmModel, *, kp: float = KP, kd: float = KD) -> tuple[float, float]:
     """(f Hz, zeta) of the lowest underdamped mode of the PD-closed linear model of a one-link arm."""
     if arm.n_motors != 1:
-        raise ValueError(f"the rest-to-rest study moves one link, got an arm of {arm.n_motors} links")
+        raise ConfigError(f"the rest-to-rest study moves one link, got an arm of {arm.n_motors} links")
     f, zeta = with_motor_pd(linearize(arm), arm, kp=np.array([kp]), kd=np.array([kd])).oscillatory_modes()
     return float(f[0]), float(zeta[0])
 

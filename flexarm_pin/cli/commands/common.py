@@ -9,6 +9,8 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from flexarm_pin.errors import ConfigError
+
 if TYPE_CHECKING:
     from flexarm_pin.model.params import ArmParams
 
@@ -45,7 +47,7 @@ def load_arm_noting(path: str | Path | None) -> ArmParams:
 def check_output_dir(path: Path) -> None:
     """An output directory may be new or an existing directory, not a file (ValueError naming it)."""
     if path.exists() and not path.is_dir():
-        raise ValueError(f"output {path} exists and is not a directory")
+        raise ConfigError(f"output {path} exists and is not a directory")
 
 
 def progress_lines(quiet: bool) -> Callable[[str], None] | None:
@@ -78,7 +80,7 @@ def parse_numbers(option: str, words: str | list[str]) -> list[float]:
     parts = [x for x in text.replace(",", " ").split()]
     try:
         if not parts:
-            raise ValueError(text)
+            raise ConfigError(text)
         return [float(x) for x in parts]
     except ValueError as e:
-        raise ValueError(f"{option} must be comma-separated numbers (or separated by spaces), got {text!r}") from e
+        raise ConfigError(f"{option} must be comma-separated numbers (or separated by spaces), got {text!r}") from e

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from flexarm_pin.cli.commands.common import load_arm_noting
+from flexarm_pin.errors import ConfigError
 
 HELP = "write the URDF of an arm (the paper's two-link arm by default)"
 
@@ -11,10 +12,10 @@ def parse_segments(text: str) -> list[int]:
     try:
         values = [int(x) for x in text.split(",")]
     except ValueError as e:
-        raise ValueError(f"--segments must be an integer or a comma-separated list of integers, got {text!r}") from e
+        raise ConfigError(f"--segments must be an integer or a comma-separated list of integers, got {text!r}") from e
     for n in values:
         if n < 1:
-            raise ValueError(f"--segments must be at least 1, got {n}")
+            raise ConfigError(f"--segments must be at least 1, got {n}")
     return values
 
 
@@ -45,7 +46,7 @@ def run(args) -> int:
     arm = load_arm_noting(args.arm)
     segments = None if args.segments is None else parse_segments(args.segments)
     if args.links is not None and args.links < 1:
-        raise ValueError(f"--links must be at least 1, got {args.links}")
+        raise ConfigError(f"--links must be at least 1, got {args.links}")
     arm = with_segments(arm, links=args.links, segments=segments)
     urdf = arm_to_urdf(arm)
     write_text_atomic(args.output, urdf)

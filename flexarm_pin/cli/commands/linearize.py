@@ -7,6 +7,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from flexarm_pin.cli.commands.common import add_motor_angles_option, add_note, load_arm_noting, parse_numbers
+from flexarm_pin.errors import ConfigError
 
 if TYPE_CHECKING:
     from flexarm_pin.model.arm import ArmModel
@@ -66,7 +67,7 @@ def run(args: argparse.Namespace) -> int:
     from flexarm_pin.model.torques import Disturbances
 
     if args.output.suffix not in (".npz", ".mat"):
-        raise ValueError(f"output must end in .npz or .mat, got {args.output.name!r}")
+        raise ConfigError(f"output must end in .npz or .mat, got {args.output.name!r}")
     outputs = [s.strip() for s in args.outputs.split(",") if s.strip()]
     arm, disturbances = load_plant(args.arm)
     q = None if args.motor_angles is None else motor_configuration(arm, parse_numbers("--motor-angles", args.motor_angles))

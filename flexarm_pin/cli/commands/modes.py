@@ -6,6 +6,7 @@ import json
 from pathlib import Path
 
 from flexarm_pin.cli.commands.common import add_motor_angles_option, load_arm_noting, parse_numbers
+from flexarm_pin.errors import ConfigError
 
 HELP = "natural frequencies and damping ratios of the arm linearized about the straight configuration (or its equilibrium)"
 DEFAULT_COUNT = 5
@@ -34,7 +35,7 @@ def run(args) -> int:
     from flexarm_pin.model.statics import configuration_record, static_equilibrium
 
     if args.plot is not None and args.plot.exists() and not args.plot.is_dir():
-        raise ValueError(f"--plot {args.plot} exists and is not a directory")
+        raise ConfigError(f"--plot {args.plot} exists and is not a directory")
     arm = ArmModel.from_params(load_arm_noting(args.arm))
     q = None if args.motor_angles is None else motor_configuration(arm, parse_numbers("--motor-angles", args.motor_angles))
     if args.equilibrium:

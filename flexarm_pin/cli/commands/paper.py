@@ -14,6 +14,7 @@ from pathlib import Path
 
 from flexarm_pin.cli.commands.common import check_output_dir, load_arm_noting, progress_lines, resume_hint
 from flexarm_pin.cli.commands.generate import parse_segments
+from flexarm_pin.errors import ConfigError
 
 HELP = "run a paper case end to end: optimal pre-shaping, PD with friction and cogging, plain-PD baseline"
 # as in flexarm_pin.studies.paper, optimize and shaping, which import scipy and numba; a test checks that they agree
@@ -86,7 +87,7 @@ def parse_torques(text: str) -> tuple[float, float]:
     try:
         values = tuple(float(x) for x in text.split(","))
     except ValueError as e:
-        raise ValueError(f"--max-torque must be two torques T1,T2 in N m, got {text!r}") from e
+        raise ConfigError(f"--max-torque must be two torques T1,T2 in N m, got {text!r}") from e
     if len(values) != 2 or not all(math.isfinite(x) and x > 0 for x in values):
-        raise ValueError(f"--max-torque must be two positive torques T1,T2 in N m, got {text!r}")
+        raise ConfigError(f"--max-torque must be two positive torques T1,T2 in N m, got {text!r}")
     return values

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from flexarm_pin.cli.commands.common import check_output_dir
+from flexarm_pin.errors import ConfigError
 
 HELP = "plot a run: tip path, stroboscopic shapes, motor angles, deflections, torques, every signal it holds (PNG)"
 
@@ -18,7 +19,7 @@ def configure(p) -> None:
 def run(args) -> int:
     check_output_dir(args.output)
     if args.shapes < 2:
-        raise ValueError(f"--shapes must be at least 2, got {args.shapes}")
+        raise ConfigError(f"--shapes must be at least 2, got {args.shapes}")
     from flexarm_pin.simulation.results import RunResult
 
     run_result = RunResult.load(args.run)

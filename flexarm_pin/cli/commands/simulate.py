@@ -54,10 +54,10 @@ def run(args) -> int:
     from flexarm_pin.config.files import load_scenario
     from flexarm_pin.config.scenario import run_scenario, scenario_arm
     from flexarm_pin.control.user_code import file_sha256, parse_spec, user_controller
-    from flexarm_pin.simulation.integrate import SimulationDiverged
+    from flexarm_pin.errors import ConfigError, SimulationDiverged, SimulationInterrupted
 
     if not str(args.output).endswith(".npz"):
-        raise ValueError(f"output {args.output} must end in .npz (flexarm export converts a run to .mat or .csv)")
+        raise ConfigError(f"output {args.output} must end in .npz (flexarm export converts a run to .mat or .csv)")
     sc = load_scenario(args.scenario)
     add_note(sc.arm_note)
     arm = scenario_arm(sc)
@@ -70,20 +70,20 @@ def run(args) -> int:
     mode = sc.simulation.save
     try:
         result = run_scenario(sc, arm=arm, controller=controller, meta=meta, progress=progress)
-    except SimulationDiverged as e:  # stalled too: the one partial output, saved and said so
+    except (SimulationDiverged, SimulationInterrupted) as e:  # stalled too: the one partial output, saved and said so
         if progress is not None:
             progress.end()
         if e.result is None:
             raise
         e.result.save(args.output, mode=mode)
         print(closing_line(args.output, e.result))
+        if isinstance(e, SimulationInterrupted):
+            print(f"flexarm simulate: interrupted at t = {e.result.t[-1]:.3f} s; saved what was computed", file=sys.stderr)
+            return 130
         print(f"flexarm simulate: {e}; saved the {len(e.result.t)} samples computed to {args.output}", file=sys.stderr)
         return 1
     if progress is not None:
         progress.end()
     result.save(args.output, mode=mode)
     print(closing_line(args.output, result))
-    if result.status == "interrupted":
-        print(f"flexarm simulate: interrupted at t = {result.t[-1]:.3f} s; saved what was computed", file=sys.stderr)
-        return 130
     return 0

@@ -12,6 +12,7 @@ import json
 from pathlib import Path
 
 from flexarm_pin.cli.commands.common import check_output_dir, progress_lines
+from flexarm_pin.errors import ConfigError
 
 HELP = "run a parameter sweep or Monte Carlo study (simulate or the paper's pipeline at every point) on Dask"
 
@@ -35,9 +36,9 @@ def run(args: argparse.Namespace) -> int:
 
     study = load_study(args.study)
     if args.scheduler is not None and args.workers is not None:
-        raise ValueError("give --scheduler or --workers, not both (an existing cluster has its own workers)")
+        raise ConfigError("give --scheduler or --workers, not both (an existing cluster has its own workers)")
     if args.workers is not None and args.workers < 1:
-        raise ValueError(f"--workers must be at least 1, got {args.workers}")
+        raise ConfigError(f"--workers must be at least 1, got {args.workers}")
     check_output_dir(args.output)
     if args.dry_run:
         for p in study.points():

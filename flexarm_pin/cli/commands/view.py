@@ -27,7 +27,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from flexarm_pin.cli import UserError
+    from flexarm_pin.errors import ConfigError
     from flexarm_pin.report import replay
     from flexarm_pin.simulation.results import RunResult
 
@@ -48,9 +48,9 @@ def run(args: argparse.Namespace) -> int:
                 code = vis.window.server_proc.wait()
             except KeyboardInterrupt:
                 return 0
-            raise UserError(f"the meshcat server stopped on its own (exit code {code})")
+            raise ConfigError(f"the meshcat server stopped on its own (exit code {code})")
     except ImportError as e:
-        raise UserError(str(e)) from e
+        raise ConfigError(str(e)) from e
 
 
 def _interrupt(signum, frame):

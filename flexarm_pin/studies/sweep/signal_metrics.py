@@ -23,6 +23,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from flexarm_pin.errors import ConfigError
+
 ARGUMENTS = {  # function -> its keyword arguments (all numbers), required
     "peak": (),
     "rms": (),
@@ -34,7 +36,7 @@ _INDEXED = ("drive_torque", "root_moment", "deflection")  # (K, N) arrays: name_
 _SIGNAL = re.compile(r"^(?:(?:drive_torque|root_moment|deflection)_\d+|tip_acceleration_[xy]|tip_[xy]|sensor_\w+)$")
 
 
-class MetricError(ValueError):
+class MetricError(ConfigError):
     """A metric string that is malformed or names what the run does not have."""
 
 
