@@ -19,6 +19,7 @@ import numpy as np
 from flexarm_pin.config.files import read_arm_file
 from flexarm_pin.control.controllers import TorqueTable
 from flexarm_pin.core.fileio import write_bytes_atomic
+from flexarm_pin.errors import ConfigError
 from flexarm_pin.model.arm import ArmModel
 from flexarm_pin.simulation.cosim import check_inputs, output_names
 
@@ -78,18 +79,18 @@ def site_dirs() -> list[str]:
 
 
 def select_outputs(available: Sequence[str], asked: Sequence[str] | None) -> list[str]:
-    """The outputs ``asked`` (all of ``available`` if None), in the order asked; a ValueError names an
+    """The outputs ``asked`` (all of ``available`` if None), in the order asked; a ConfigError names an
     unknown or repeated one."""
     if asked is None:
         return list(available)
     if not asked:
-        raise ValueError("outputs: none asked for")
+        raise ConfigError("outputs: none asked for")
     seen: set[str] = set()
     for name in asked:
         if name not in available:
-            raise ValueError(f"unknown output {name!r}: this arm's outputs are {', '.join(available)}")
+            raise ConfigError(f"unknown output {name!r}: this arm's outputs are {', '.join(available)}")
         if name in seen:
-            raise ValueError(f"output {name!r} asked for twice")
+            raise ConfigError(f"output {name!r} asked for twice")
         seen.add(name)
     return list(asked)
 
@@ -110,25 +111,25 @@ def build_fmu(arm_path: str | Path, out: str | Path, *, inputs: str = "torques",
 
     Raises
     ------
-    ValueError
+    ConfigError
         A bad arm file, output name, inputs kind or file name; pythonfmu missing.
     OSError
         An arm file that cannot be read.
     """
     out = Path(out)
     if out.suffix.lower() != ".fmu":
-        raise ValueError(f"output {out} must end in .fmu")
+        raise ConfigError(f"output {out} must end in .fmu")
     check_inputs(inputs)
     arm_path = Path(arm_path)
     if not arm_path.is_file():
-        raise ValueError(f"arm file {arm_path} does not exist")
+        raise ConfigError(f"arm file {arm_path} does not exist")
     arm_file = read_arm_file(arm_path)
     arm = ArmModel.from_params(arm_file.arm)
     selected = select_outputs(output_names(arm, inputs), outputs)
     try:
         from pythonfmu import FmuBuilder
     except ImportError as e:
-        raise ValueError(INSTALL_HINT) from e
+        raise ConfigError(INSTALL_HINT) from e
     with tempfile.TemporaryDirectory(prefix="flexarm_fmu_") as tmp:
         work = Path(tmp)
         (work / ARM_FILE).write_text(arm_path.read_text())

@@ -27,12 +27,12 @@ from pythonfmu import Boolean, DefaultExperiment, Fmi2Causality, Fmi2Slave, Fmi2
 from pythonfmu.enums import Fmi2Status
 
 from flexarm_pin.config.files import disturbances_from_dict, read_arm_file, stepping_from_options
+from flexarm_pin.errors import SimulationDiverged
 from flexarm_pin.model.arm import ArmModel
 from flexarm_pin.model.instruments import units
 from flexarm_pin.model.torques import CoggingParams, FrictionParams
 from flexarm_pin.report.fmu import ARM_FILE, CONFIG_FILE
 from flexarm_pin.simulation.cosim import ArmCosimulation, input_names
-from flexarm_pin.simulation.integrate import SimulationDiverged
 from flexarm_pin.simulation.stepping import DEFAULT_DT, DEFAULT_TOL
 
 COMMUNICATION_STEP = 1e-3  # s, the default experiment's step
@@ -159,7 +159,7 @@ class ArmSlave(Fmi2Slave):
             raise
 
     def build(self) -> ArmCosimulation:
-        """The co-simulation of the parameters as set; a ValueError names a bad one."""
+        """The co-simulation of the parameters as set; a ValueError (a ConfigError) names a bad one."""
         p = self.parameters
         disturbances: dict[str, Any] = {"friction": bool(p["friction"]), "cogging": bool(p["cogging"])}
         if disturbances["friction"]:

@@ -41,6 +41,7 @@ from typing import TypeAlias
 
 import numpy as np
 
+from flexarm_pin.errors import ConfigError, SimulationDiverged, SimulationStalled
 from flexarm_pin.model.arm import ArmModel
 from flexarm_pin.model.dynamics import forward_dynamics, lock_armature, prescribed_forward_dynamics
 from flexarm_pin.model.instruments import AXES, MountedAccelerometer, instrument_signals
@@ -54,8 +55,6 @@ from flexarm_pin.simulation.integrate import (
     REJECTED_EXPONENT,
     SAFETY,
     ImexBdf,
-    SimulationDiverged,
-    SimulationStalled,
     resolved_stepping,
 )
 from flexarm_pin.simulation.prescribed import PrescribedMotion
@@ -76,7 +75,7 @@ def input_names(arm: ArmModel, inputs: str) -> list[str]:
 
 def check_inputs(inputs: str) -> None:
     if inputs not in INPUT_KINDS:
-        raise ValueError(f"inputs must be one of {', '.join(INPUT_KINDS)}, got {inputs!r}")
+        raise ConfigError(f"inputs must be one of {', '.join(INPUT_KINDS)}, got {inputs!r}")
 
 
 def sensor_names(arm: ArmModel) -> list[str]:
@@ -216,9 +215,9 @@ class ArmCosimulation:
     def _set_inputs(self, t: float, values: Values) -> None:
         x = np.asarray(values, dtype=float).reshape(-1)
         if x.shape != (self.arm.n_motors,):
-            raise ValueError(f"inputs: expected {self.arm.n_motors} values, got {x.size}")
+            raise ConfigError(f"inputs: expected {self.arm.n_motors} values, got {x.size}")
         if not np.all(np.isfinite(x)):
-            raise ValueError(f"inputs: non-finite value at t = {t:g} s")
+            raise ConfigError(f"inputs: non-finite value at t = {t:g} s")
         if self.angles is None:
             self.held.u[:] = x
         else:
@@ -245,16 +244,16 @@ class ArmCosimulation:
     def step(self, t: float, h: float, values: Values) -> None:
         """Advance from t (s, the unit's time) to t + h with the inputs ``values`` held (module docstring).
 
-        Raises ValueError for a t other than the unit's time or a non-positive h,
+        Raises ConfigError for a t other than the unit's time or a non-positive h,
         ``SimulationDiverged`` for a non-finite or runaway state, ``SimulationStalled`` when
         adaptive steps fall below ``stepping.MIN_STEP``.
         """
         if not self._started:
-            raise ValueError("the co-simulation was not started (start(t0, inputs) first)")
+            raise ConfigError("the co-simulation was not started (start(t0, inputs) first)")
         if not (np.isfinite(h) and h > 0):
-            raise ValueError(f"communication step must be positive and finite, got {h!r}")
+            raise ConfigError(f"communication step must be positive and finite, got {h!r}")
         if abs(t - self.time) > TIME_MATCH * max(h, abs(t)):
-            raise ValueError(f"step from t = {t:.17g} s, but the arm is at t = {self.time:.17g} s")
+            raise ConfigError(f"step from t = {t:.17g} s, but the arm is at t = {self.time:.17g} s")
         held = self.held.u.copy()
         self._set_inputs(self.time, values)
         if self.tol is not None and self.restart_at_jumps and self.angles is None and not np.array_equal(held, self.held.u):
