@@ -12,8 +12,9 @@ restarts at every communication point.  Between two points:
   each value over its step;
 * motor-angle inputs ``theta_<i>`` drive every motor exactly (``prescribed.PrescribedMotion``)
   along the cubic through the angles of the last four communication points, extrapolated over
-  the step (``ExtrapolatedAngles``): exact for motions cubic in time, within O(H^4) of a smooth
-  one; the degree ramps up over the first three steps (the first one holds the start angle).
+  the step (``ExtrapolatedAngles``): exact for motions cubic in time, within O(H^4) in angle and
+  O(H^2) in acceleration of a smooth one; the degree ramps up over the first three steps (the
+  first one holds the start angle).
 
 Adaptive steps (``stepping.Adaptive``) end exactly on every communication point: the step that
 would cross it is shortened (by the rule of ``integrate.simulate`` near a run's end).  Across a
@@ -28,8 +29,9 @@ first step ``integrate.INITIAL_DT``, as a run starts) 0.12 mm, for twice the ste
 communication step into equal steps of at most ``dt``, as ``simulate`` splits each output
 interval, and always continue: they are the steps of ``flexarm simulate``.
 
-The outputs (``output_names``) are the run file's signals at the communication point, under the
-CSV export's column names without units, by the functions that compute the run's: motor angles
+The outputs (``output_names``) are the run file's signals at the communication point, named as the
+CSV export's columns without units (but ``omega_<i>`` for its ``dtheta_<i>``, ``end_x_<i>`` for its
+``end_<i>_x``), by the functions that compute the run's: motor angles
 and rates, ``root_moment`` and ``drive_torque`` (``sensors``, ``results``), the link ends and
 the arm's named instruments (``instruments``).
 """
