@@ -8,6 +8,7 @@ warnings.warn(
     stacklevel=2,
 )
 
+from flexarm_pin.errors import SimulationDiverged, SimulationStalled  # noqa: E402
 from flexarm_pin.simulation.feedback import (  # noqa: E402
     Controller,
 )
@@ -32,8 +33,6 @@ from flexarm_pin.simulation.integrate import (  # noqa: E402
     STALL_WALL_S,
     ImexBdf,
     Progress,
-    SimulationDiverged,
-    SimulationStalled,
     default_order,
     feedback_gains,
     resolved_stepping,

@@ -17,6 +17,7 @@ from flexarm_pin.config.run_inputs import scenario_initial_state, scenario_presc
 from flexarm_pin.control.controllers import JointPD, TorqueTable
 from flexarm_pin.control.rigid import RigidFeedforward
 from flexarm_pin.control.trajectories import TipPath, linear_path, parabolic_path
+from flexarm_pin.errors import ConfigError, SimulationInterrupted
 from flexarm_pin.model.arm import ArmModel
 from flexarm_pin.model.params import ArmParams
 from flexarm_pin.simulation.feedback import ControllerSum
@@ -83,7 +84,7 @@ def scenario_controller(
         if torque_table.n_motors != arm.n_motors:
             raise ValueError(f"torque table has {torque_table.n_motors} motor columns, the arm has {arm.n_motors} motors")
         if torque_table.after_end is None and torque_table.t[-1] < duration - 1e-9 * output_dt:
-            raise ValueError(
+            raise ConfigError(
                 f"the torque table ends at t = {torque_table.t[-1]:g} s, before the run's end at {duration:g} s: "
                 'extend it, or say what follows with [input] after_end = "hold" or "zero"'
             )
@@ -98,7 +99,7 @@ def scenario_controller(
         parts.append(controller)
     if not parts:
         if path is not None:
-            raise ValueError(
+            raise ConfigError(
                 "the scenario has a [trajectory] but nothing drives the arm: add [control] kp, kd "
                 '(and feedforward = "rigid"), an [input] torque_table, or --controller'
             )
@@ -149,8 +150,7 @@ def run_scenario(
     Returns
     -------
     RunResult
-        With ``ends_desired`` when the scenario has a [trajectory]; its
-        ``status`` is "interrupted" if Ctrl-C stopped the run.
+        With ``ends_desired`` when the scenario has a [trajectory].
 
     Raises
     ------
@@ -162,6 +162,8 @@ def run_scenario(
         Its ``result`` the run until the last finite sample, with the scenario's metadata.
     SimulationStalled
         Its ``result`` the run until the stall, with the scenario's metadata.
+    SimulationInterrupted
+        On Ctrl-C; its ``result`` the samples computed so far, with the scenario's metadata.
     """
     arm = scenario_arm(scenario) if arm is None else arm
     sim = scenario.simulation
@@ -203,7 +205,7 @@ def run_scenario(
             data=data,
             progress=progress,
         )
-    except SimulationDiverged as e:  # stalled too
+    except (SimulationDiverged, SimulationInterrupted) as e:  # stalled too
         if e.result is not None:
             e.result = e.result.replace(meta={**e.result.meta, **info})
         raise

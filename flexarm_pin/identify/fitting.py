@@ -25,6 +25,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from flexarm_pin.errors import ConfigError
 from flexarm_pin.identify.prefit import modal_prefit, prefit_start
 from flexarm_pin.identify.problem import IdentifyProblem, IdentifyResult
 from flexarm_pin.identify.records import window_slice
@@ -58,7 +59,7 @@ def fit(
         try:
             evaluator.residuals(np.clip(tracker.x_best, lower, upper))
         except SimulationDiverged as e:
-            raise ValueError(diverged_message(e)) from e
+            raise ConfigError(diverged_message(e)) from e
         res = trust_region(
             problem, evaluator, tracker, np.clip(tracker.x_best, lower, upper), spec.max_evaluations, spec.tolerance,
             bounds=(lower, upper),

@@ -16,6 +16,7 @@ import numpy as np
 
 from flexarm_pin.config.run_inputs import initial_state
 from flexarm_pin.control.controllers import TorqueTable
+from flexarm_pin.errors import ConfigError
 from flexarm_pin.identify.config import IdentifySpec, RecordInput, arm_with
 from flexarm_pin.identify.records import noise_level, window_slice
 from flexarm_pin.identify.sensor_model import SensorModel
@@ -40,9 +41,9 @@ def signal_of(run: RunResult, name: str) -> np.ndarray:
     field, i = name.rsplit("_", 1)
     values = getattr(run, field)
     if values is None and field == "drive_deflection":
-        raise ValueError(f"signal {name}: the arm has no compliant drive (drive_stiffness)")
+        raise ConfigError(f"signal {name}: the arm has no compliant drive (drive_stiffness)")
     if int(i) > values.shape[1]:
-        raise ValueError(f"signal {name}: the arm has {values.shape[1]} motors")
+        raise ConfigError(f"signal {name}: the arm has {values.shape[1]} motors")
     return values[:, int(i) - 1]
 
 
@@ -68,7 +69,7 @@ class IdentifyProblem:
                 y = rec.record.signals[name][window_slice(rec.record, rec.fit_window, what="fit window")]
                 level = noise_level(y)
                 if not (np.isfinite(level) and level > 0):
-                    raise ValueError(
+                    raise ConfigError(
                         f"{rec.record.name}: cannot estimate the noise of {name} (noise-free or too few samples): "
                         f"give it as sensors.{name}.noise"
                     )

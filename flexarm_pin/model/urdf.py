@@ -18,6 +18,7 @@ import numpy as np
 
 from flexarm_pin.core.templates import template_dir
 from flexarm_pin.core.version import __version__
+from flexarm_pin.errors import ConfigError
 from flexarm_pin.model.chain import Body, Element, EndFrame, Joint, Shape, arm_chain
 from flexarm_pin.model.params import ArmParams
 
@@ -144,4 +145,4 @@ class UrdfText:
 
     def __post_init__(self) -> None:
         if not isinstance(self.text, str) or not self.text.strip():
-            raise ValueError(f"UrdfText.text must be a non-empty string (URDF {self.path or 'text'})")
+            raise ConfigError(f"UrdfText.text must be a non-empty string (URDF {self.path or 'text'})")

@@ -26,6 +26,8 @@ import numpy as np
 from numpy.polynomial import Legendre, Polynomial
 from scipy.interpolate import BSpline
 
+from flexarm_pin.errors import ConfigError
+
 BASES = ("monomial", "legendre", "bspline")
 SPLINE_ORDER = 3  # cubic B-splines
 
@@ -33,7 +35,7 @@ SPLINE_ORDER = 3  # cubic B-splines
 def _as_times(t) -> np.ndarray:
     t = np.atleast_1d(np.asarray(t, dtype=float))
     if t.ndim != 1:
-        raise ValueError(f"t must have shape (K,), got {t.shape}")
+        raise ConfigError(f"t must have shape (K,), got {t.shape}")
     return t
 
 

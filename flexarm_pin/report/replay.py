@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from flexarm_pin.errors import ConfigError
 from flexarm_pin.model.arm import ArmModel
 from flexarm_pin.simulation.results import RunResult
 
@@ -77,7 +78,7 @@ def _checked_arm(run: RunResult, *, strobe: int, speed: float, arm: ArmModel | N
     run.joint_states("the replay")  # it poses every rod: a file without every joint cannot be replayed
     arm = ArmModel.from_urdf(run.urdf) if arm is None else arm
     if arm.urdf != run.urdf:
-        raise ValueError("arm is not the run's arm (their URDFs differ)")
+        raise ConfigError("arm is not the run's arm (their URDFs differ)")
     if not arm.end_frames:
         raise ValueError("the run's URDF has no link{i}_end frames: nothing marks where the links end")
     t = np.asarray(run.t)

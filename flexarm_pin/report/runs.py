@@ -24,6 +24,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from flexarm_pin.core.fileio import write_bytes_atomic
+from flexarm_pin.errors import ConfigError
 from flexarm_pin.model.arm import ArmModel
 from flexarm_pin.simulation.results import RunResult
 
@@ -73,7 +74,7 @@ def plot_stroboscopic(run: RunResult, *, shapes: int = 9, arm: ArmModel | None =
         raise ValueError(f"shapes must be an integer >= 2, got {shapes!r}")
     arm = ArmModel.from_urdf(run.urdf) if arm is None else arm
     if arm.urdf != run.urdf:
-        raise ValueError("arm is not the run's arm (their URDFs differ)")
+        raise ConfigError("arm is not the run's arm (their URDFs differ)")
     fig = Figure(figsize=(6.4, 5.6), layout="constrained")
     ax = fig.subplots()
     data = arm.create_data() if data is None else data

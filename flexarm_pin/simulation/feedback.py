@@ -12,6 +12,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from flexarm_pin.errors import ConfigError
+
 Controller = Callable[[float, np.ndarray, np.ndarray], np.ndarray]
 """u = controller(t, q, v): commanded motor torques (N,), N m.
 
@@ -55,7 +57,7 @@ class ControllerSum(Summable):
     def __post_init__(self) -> None:
         object.__setattr__(self, "parts", tuple(self.parts))
         if not self.parts:
-            raise ValueError("a controller sum needs at least one part")
+            raise ConfigError("a controller sum needs at least one part")
         object.__setattr__(self, "_versioned", tuple(p for p in self.parts if hasattr(p, "gains_version")))
 
     def __call__(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -68,7 +70,7 @@ class ControllerSum(Summable):
             return None
         motor_v = gains[0][0]
         if any(not np.array_equal(g[0], motor_v) for g in gains):
-            raise ValueError("the parts of a controller sum feed back on different motor joints")
+            raise ConfigError("the parts of a controller sum feed back on different motor joints")
         return motor_v, sum(g[1] for g in gains), sum(g[2] for g in gains)
 
     @property
@@ -97,7 +99,7 @@ class FiniteDifferenceGains(Summable):
 
     def __init__(self, controller: Controller, motor_v, *, refresh: int = REFRESH_CALLS):
         if refresh < 1:
-            raise ValueError(f"refresh must be at least 1, got {refresh!r}")
+            raise ConfigError(f"refresh must be at least 1, got {refresh!r}")
         self.controller = controller
         self.motor_v = np.asarray(motor_v, dtype=int)
         self.refresh = refresh

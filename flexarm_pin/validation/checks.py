@@ -7,6 +7,7 @@ from typing import Any
 
 import numpy as np
 
+from flexarm_pin.errors import ConfigError
 from flexarm_pin.model.arm import ArmModel
 from flexarm_pin.model.params import DISCRETIZATIONS, ArmParams
 from flexarm_pin.validation.common import (
@@ -76,7 +77,7 @@ class ValidationSettings:
         if len(self.segments) < 2 or any(n < 1 for n in self.segments):
             raise ValueError(f"segments needs at least two positive rod counts, got {self.segments!r}")
         if self.reference_segments < 4:
-            raise ValueError(
+            raise ConfigError(
                 f"reference_segments must be at least 4 (a half circle needs n > pi), got {self.reference_segments!r}"
             )
         if not self.energy_steps or any(not (h > 0) for h in self.energy_steps):

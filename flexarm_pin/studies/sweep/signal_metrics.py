@@ -24,6 +24,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from flexarm_pin.errors import ConfigError
+
 ARGUMENTS = {  # function -> its keyword arguments (all numbers), required
     "peak": (),
     "rms": (),
@@ -37,7 +39,7 @@ _SIGNAL = re.compile(
 )
 
 
-class MetricError(ValueError):
+class MetricError(ConfigError):
     """A metric string that is malformed or names what the run does not have."""
 
 

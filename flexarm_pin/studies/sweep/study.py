@@ -29,6 +29,7 @@ from flexarm_pin.config.files import (
     with_arm_file,
 )
 from flexarm_pin.config.files import CONTROL_KEYS as SCENARIO_CONTROL_KEYS
+from flexarm_pin.errors import ConfigError
 from flexarm_pin.model.params import ArmParams
 from flexarm_pin.studies.sweep.common import check_table, choice, one_line
 from flexarm_pin.studies.sweep.signal_metrics import parse_metrics
@@ -294,7 +295,7 @@ def _parameter(key: str, spec: Any, sample: str, run: str, base: dict, base_dir:
     start, stop = _finite(spec["start"], f"{where}.start"), _finite(spec["stop"], f"{where}.stop")
     log = spec.get("log", False)
     if not isinstance(log, bool):
-        raise ValueError(f"{where}.log must be true or false")
+        raise ConfigError(f"{where}.log must be true or false")
     if log and (start <= 0 or stop <= 0):
         raise ValueError(f"{where}: log = true needs positive start and stop")
     x = np.geomspace(start, stop, num) if log else np.linspace(start, stop, num)
