@@ -148,14 +148,15 @@ def link_from_table(table: dict, where: str) -> LinkParams:
         raise ValueError(f"{where}: give {damping_given[0]} or {damping_given[1]}, not both")
     if "damping_ratio" in table:
         kw["damping_ratio"] = _number(table, "damping_ratio", where)
+    viscous = None  # C_v J_l, Pa s m^4, of material damping
     if "viscous_modulus" in table:
-        # material damping C_v (Pa s): c = C_v J_l / eta (paper, after eq. 10)
         if "second_moment" not in table:
             raise ValueError(f"{where}.viscous_modulus needs second_moment")
-        eta = kw.get("length", LinkParams.length) / kw.get("segments", LinkParams.segments)
-        kw["damping"] = _number(table, "viscous_modulus", where) * _number(table, "second_moment", where) / eta
+        viscous = _number(table, "viscous_modulus", where) * _number(table, "second_moment", where)
     try:
-        return LinkParams(**kw)
+        link = LinkParams(**kw)
+        # material damping C_v (Pa s): c = C_v J_l / eta (paper, after eq. 10), eta the link's own rod length
+        return link if viscous is None else replace(link, damping=viscous / link.rod_length)
     except ValueError as e:
         raise ValueError(str(e).replace("link.", f"{where}.", 1)) from e
 

@@ -9,13 +9,14 @@ user's code raises, at import, in ``make`` or during the run, comes back as a
 
 from __future__ import annotations
 
-import hashlib
 import importlib.util
 import sys
 import traceback
 from pathlib import Path
 
 import numpy as np
+
+from flexarm_pin.core.jsonio import sha256
 
 PACKAGE_DIR = str(Path(__file__).resolve().parents[1])  # flexarm_pin/, this module being in control/
 
@@ -32,7 +33,7 @@ class UserCodeError(Exception):
 
 def file_sha256(path: str | Path) -> str:
     """SHA-256 (hex) of a file's bytes: which version of the user's code ran."""
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    return sha256(Path(path).read_bytes())
 
 
 def parse_spec(spec: str) -> tuple[Path, str]:

@@ -39,6 +39,7 @@ import numpy as np
 import pinocchio as pin
 
 from flexarm_pin.core.fileio import write_bytes_atomic
+from flexarm_pin.core.jsonio import sha256
 from flexarm_pin.model.arm import ArmModel
 from flexarm_pin.model.dynamics import state_jacobian
 from flexarm_pin.model.sensors import root_moment, root_moment_springs
@@ -387,7 +388,7 @@ def linearize(
 
     provenance = {
         "made_by": f"flexarm_pin {__version__} linearize",
-        "urdf_sha256": _sha256(arm.urdf),
+        "urdf_sha256": sha256(arm.urdf),
         "disturbances": {"friction": friction, "cogging": disturbances.cogging is not None},
         "outputs": list(outputs),
         "linearization": "Pinocchio ABA derivatives + exact spring, damper, cogging and friction derivatives",
@@ -402,12 +403,6 @@ def linearize(
         tuple(state_names(arm, friction=friction)), tuple(f"tau_{i}" for i in range(1, arm.n_motors + 1)), tuple(names),
         q0, u0, provenance, configuration=configuration,
     )  # fmt: skip
-
-
-def _sha256(text: str) -> str:
-    import hashlib
-
-    return hashlib.sha256(text.encode()).hexdigest()
 
 
 def with_motor_pd(model: LinearModel, arm: ArmModel, *, kp, kd) -> LinearModel:

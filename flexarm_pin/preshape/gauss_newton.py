@@ -1,9 +1,14 @@
 """Gauss-Newton pre-shaping: Levenberg-Marquardt on Jacobians from the linearized dynamics.
 
-The ``"gauss_newton"`` method of ``optimize.optimize_shaping``: Jacobians of the link-end
-errors from the linearization of the arm (or of coarser copies of it) along the current run
-(``Linearization``), steps on a fixed-step copy of the problem (``cheap_problem``) shifted onto
-the problem's runs, Broyden updates between Jacobians.
+The ``"gauss_newton"`` method of ``optimize.optimize_shaping`` (the default): Jacobians of the
+link-end errors from the linearization (``sensitivity``, Pinocchio's ABA derivatives) of the
+arm or of coarser copies of it (``Linearization``: 2 x 20 and 2 x 30 rods, extrapolated in
+1/n) along the current run, Broyden-updated between refreshes.  Its iterates are runs of the
+problem, or, optionally, of a fixed-step copy of it (``cheap_problem``) shifted onto the
+problem's own runs (``SearchModel``).  Optional torque bounds (``max_torque``) are linear in
+the coefficients; each step solves its bounded least-squares subproblem as a least-distance
+program (NNLS).  docs/commands/paper.md gives what this costs and how well the Jacobians agree
+with finite differences on the paper's arm.
 """
 
 from __future__ import annotations
@@ -19,7 +24,8 @@ from scipy.optimize import OptimizeResult, nnls
 from flexarm_pin.control.controllers import TorqueTable
 from flexarm_pin.model.arm import ArmModel
 from flexarm_pin.model.params import ArmParams
-from flexarm_pin.preshape.optimize import TORQUE_SLACK, ShapingProblem, Tracker
+from flexarm_pin.preshape.common import SolverSettings, Tracker
+from flexarm_pin.preshape.problem import TORQUE_SLACK, ShapingProblem
 from flexarm_pin.simulation.integrate import SimulationDiverged, simulate
 from flexarm_pin.simulation.results import RunResult
 from flexarm_pin.simulation.sensitivity import end_sensitivities
@@ -34,6 +40,11 @@ GN_XTOL = 1e-10  # relative (scaled) step at which the iterate is resolved to ro
 MAPPING_ROUNDS = 3  # shifts of the cheap model onto the problem's runs
 CHEAP_DT = 2e-3  # s, fixed BDF2 steps (and samples) of the model Gauss-Newton iterates on: 2.4 mm off, half the wall
 GN_ACCEPT = 1e-4  # accept a step whose actual decrease is at least this fraction of the predicted one
+GN_UNDAMPED = 1e-8  # damping of the "undamped" step that tests for stationarity, relative to GN_LAMBDA0
+SCALE_FLOOR = 1e-300  # smallest column scale of the damping: a column of zeros (no effect on r) stays finite
+CONSTRAINT_RTOL = 1e-12  # relative violation of G x <= g taken as round-off
+NNLS_ITERATIONS_PER_COLUMN = 50  # iteration budget of the least-distance program's NNLS, per unknown
+LDP_ZERO_RESIDUAL = 1e-10  # an NNLS residual this small: the least-distance program is infeasible
 
 
 @dataclass(frozen=True, eq=False)
@@ -122,9 +133,9 @@ def _ldp(e: np.ndarray, f: np.ndarray) -> np.ndarray | None:
     a = np.vstack([e.T, f[None, :] / scale])
     target = np.zeros(n + 1)
     target[-1] = 1.0
-    u, _ = nnls(a, target, maxiter=50 * a.shape[1])
+    u, _ = nnls(a, target, maxiter=NNLS_ITERATIONS_PER_COLUMN * a.shape[1])
     res = a @ u - target
-    if np.linalg.norm(res) < 1e-10 or res[-1] > -1e-12:
+    if np.linalg.norm(res) < LDP_ZERO_RESIDUAL or res[-1] > -CONSTRAINT_RTOL:
         return None
     return -res[:n] / res[-1] * scale
 
@@ -159,14 +170,14 @@ def _lm_step(gram, grad, lam, scale, x, constraints) -> np.ndarray | None:
         return d_free
     g_mat, g = constraints
     slack = g - g_mat @ (x + d_free)
-    if np.all(slack >= -1e-12 * (1.0 + np.abs(g))):
+    if np.all(slack >= -CONSTRAINT_RTOL * (1.0 + np.abs(g))):
         return d_free
     g_r = solve_triangular(rm, g_mat.T, trans="T", lower=False).T  # G R^-1
     z = _ldp(-g_r, -slack)
     return None if z is None else d_free + solve_triangular(rm, z, lower=False)
 
 
-class _Model:
+class SearchModel:
     """The residuals Gauss-Newton iterates on: a cheaper fixed-step problem, shifted onto the problem's own runs.
 
     r_model(x) = r_cheap(x) evaluated on link ends moved by an offset, the difference
@@ -187,7 +198,12 @@ class _Model:
 
     @property
     def target(self) -> ShapingProblem:
+        """The problem whose runs the iterates are: the cheap copy if any, else the problem."""
         return self.problem if self.cheap is None else self.cheap
+
+    def drop_cheap_copy(self) -> None:
+        """Iterate on the problem itself from now on (the fixed-step copy diverges where the problem does not)."""
+        self.cheap, self.stride, self._last = None, 1, None
 
     def residuals(self, x) -> np.ndarray | None:
         """Model residuals at x (None if its run diverges); one simulation, counted."""
@@ -239,7 +255,25 @@ class _Model:
         return run
 
 
-def _gauss_newton(problem, model: _Model, tracker: Tracker, x0, max_nfev: int, tolerance: float, linearization: Linearization):
+def solve_gauss_newton(problem: ShapingProblem, tracker: Tracker, x_start, settings: SolverSettings) -> OptimizeResult:
+    """The ``"gauss_newton"`` solver of the registry: ``gauss_newton`` with the settings' model, budget and Jacobians."""
+    known = None if settings.start_run is None else (settings.x0, settings.start_run)
+    cheap = cheap_problem(problem) if settings.fixed_step_model else None
+    model = SearchModel(problem, cheap, settings.arm, tracker, settings.data, known)
+    budget = settings.max_evaluations or GN_EVALUATIONS
+    source = settings.linearization or Linearization.of_model(settings.arm)
+    return gauss_newton(problem, model, tracker, x_start, budget, settings.tolerance, source)
+
+
+def gauss_newton(
+    problem: ShapingProblem,
+    model: SearchModel,
+    tracker: Tracker,
+    x0,
+    max_nfev: int,
+    tolerance: float,
+    linearization: Linearization,
+) -> OptimizeResult:
     """Levenberg-Marquardt on linearized Jacobians (refreshed, Broyden-updated in between) and model residuals.
 
     The iterations run on ``model`` (a cheap fixed-step problem shifted onto the
@@ -250,86 +284,120 @@ def _gauss_newton(problem, model: _Model, tracker: Tracker, x0, max_nfev: int, t
     linearization (exact, and costly on a fine arm).  A start beyond the torque
     bound is first moved to the nearest point within it.
     """
-    constraints = problem.torque_constraints()
-    x = np.array(x0, dtype=float)
-    _, cost_accurate = model.accurate(x)
-    tracker.iteration()
-    if problem.torque_excess(x) > TORQUE_SLACK:
-        n = len(x)
-        nearest = _lm_step(np.zeros((n, n)), np.zeros(n), 1.0, np.ones(n), x, constraints)  # nearest point within the bound
-        if nearest is None:
-            return OptimizeResult(success=False, status="infeasible", message="no correction keeps the torques within max_torque")
-        x = x + nearest
-        _, cost_accurate = model.accurate(x)
-    if not np.isfinite(cost_accurate):
-        return OptimizeResult(success=False, status="diverged", message="the start diverges")
-    r = model.residuals(x)
+    start = _feasible_start(problem, model, tracker, x0)
+    if isinstance(start, OptimizeResult):
+        return start
+    r = model.residuals(start)
     if r is None:  # the fixed-step copy diverges where the problem's run does not: iterate on the problem itself
-        model.cheap, model.stride = None, 1
-        r = model.residuals(x)
+        model.drop_cheap_copy()
+        r = model.residuals(start)
     assert r is not None  # x's own run did not diverge
-    target = model.target
-    jac, fresh = linearization.jacobian(target, x), True
-    tracker.jacobians += 1
-    scale = np.maximum(np.linalg.norm(jac, axis=0), 1e-300)
-    lam, nu, rounds = GN_LAMBDA0, 2.0, 0
-    cost = float(r @ r)
+    search = _Search(problem, model, tracker, start, r, tolerance, linearization)
+    rounds = 0
     while tracker.nfev < max_nfev:
-        gram, grad = jac.T @ jac, jac.T @ r
-        d = _lm_step(gram, grad, lam, scale, x, constraints)
-        predicted = -float(2.0 * grad @ d + d @ gram @ d)
-        done = None
-        if predicted <= tolerance * tolerance * cost:
-            d_gn = _lm_step(gram, grad, GN_LAMBDA0 * 1e-8, scale, x, constraints)  # the undamped step: is x stationary?
-            if -float(2.0 * grad @ d_gn + d_gn @ gram @ d_gn) <= tolerance * tolerance * cost:
-                if not fresh:
-                    jac, fresh = linearization.jacobian(target, x), True
-                    tracker.jacobians += 1
-                    continue
-                done = "the linear model predicts no further decrease"
-        if done is None:
-            x_new = x + d
-            r_new = model.residuals(x_new)
-            cost_new = float(r_new @ r_new) if r_new is not None and np.all(np.isfinite(r_new)) else np.inf
-            if np.isfinite(cost_new):
-                assert r_new is not None and d is not None  # a finite cost has residuals, from a step
-                jac = jac + np.outer(r_new - r - jac @ d, d) / float(d @ d)  # Broyden's secant update
-                fresh = False
-            rho = (cost - cost_new) / predicted
-            if rho > GN_ACCEPT:
-                decrease = cost - cost_new
-                x, r, cost = x_new, r_new, cost_new
-                lam *= max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)
-                nu = 2.0
-                tracker.iteration(None if model.cheap is None else cost)
-                if decrease < tolerance * (cost + decrease):
-                    done = f"a step lowered J by less than {tolerance:g} of J"
-                elif np.linalg.norm(scale * d) <= GN_XTOL * (np.linalg.norm(scale * x) + GN_XTOL):
-                    done = "the step is below round-off of x"
-            else:
-                lam *= nu
-                nu *= 2.0
-                if lam > GN_MAX_LAMBDA:
-                    if linearization.arms == (model.arm,):
-                        return OptimizeResult(success=False, status="stalled", message="no step along the linear model lowers J")
-                    linearization = Linearization.of_model(model.arm)  # the coarse arms mislead here: the arm's own
-                    jac, fresh, lam, nu = linearization.jacobian(target, x), True, GN_LAMBDA0, 2.0
-                    tracker.jacobians += 1
-                if not fresh:  # a rejected step: the Jacobian may have drifted
-                    jac, fresh = linearization.jacobian(target, x), True
-                    tracker.jacobians += 1
-        if done is None:
+        outcome = search.iterate()
+        if outcome is None:
             continue
+        if isinstance(outcome, OptimizeResult):
+            return outcome
         if model.cheap is None:
-            return OptimizeResult(success=True, status="converged", message=done)
+            return OptimizeResult(success=True, status="converged", message=outcome)
         best_before = tracker.cost_best
-        _, cost_accurate = model.accurate(x)  # the problem's own run: new shift
+        model.accurate(search.x)  # the problem's own run: new shift
         tracker.iteration()
         rounds += 1
         if best_before - tracker.cost_best <= tolerance * best_before or rounds >= MAPPING_ROUNDS:
-            return OptimizeResult(success=True, status="converged", message=f"{done}; the problem's own run confirms it")
-        r_shifted = model.residuals(x)
+            return OptimizeResult(success=True, status="converged", message=f"{outcome}; the problem's own run confirms it")
+        r_shifted = model.residuals(search.x)
         if r_shifted is None:
             return OptimizeResult(success=False, status="stalled", message="the fixed-step copy diverges at the best point")
-        r, cost = r_shifted, float(r_shifted @ r_shifted)
+        search.r, search.cost = r_shifted, float(r_shifted @ r_shifted)
     return OptimizeResult(success=False, status="max_evaluations", message=f"budget of {max_nfev} simulations spent")
+
+
+def _feasible_start(problem: ShapingProblem, model: SearchModel, tracker: Tracker, x0) -> np.ndarray | OptimizeResult:
+    """x0 (its run recorded as the first iteration), moved to the nearest point within the torque bound if beyond it;
+    or the result "infeasible" (no point within it) or "diverged" (the start's run diverges)."""
+    x = np.array(x0, dtype=float)
+    _, cost = model.accurate(x)
+    tracker.iteration()
+    if problem.torque_excess(x) > TORQUE_SLACK:
+        n = len(x)
+        nearest = _lm_step(np.zeros((n, n)), np.zeros(n), 1.0, np.ones(n), x, problem.torque_constraints())
+        if nearest is None:
+            return OptimizeResult(success=False, status="infeasible", message="no correction keeps the torques within max_torque")
+        x = x + nearest
+        _, cost = model.accurate(x)
+    if not np.isfinite(cost):
+        return OptimizeResult(success=False, status="diverged", message="the start diverges")
+    return x
+
+
+class _Search:
+    """The state of one Levenberg-Marquardt search: iterate, model residuals and J, Jacobian, damping.
+
+    ``iterate`` takes one step (or refreshes the Jacobian) and says whether the search is done.
+    """
+
+    def __init__(self, problem, model: SearchModel, tracker: Tracker, x, r, tolerance: float, linearization: Linearization):
+        self.model, self.tracker, self.tolerance, self.linearization = model, tracker, tolerance, linearization
+        self.constraints = problem.torque_constraints()
+        self.x, self.r, self.cost = x, r, float(r @ r)
+        self.refresh()
+        self.scale = np.maximum(np.linalg.norm(self.jac, axis=0), SCALE_FLOOR)
+        self.lam, self.nu = GN_LAMBDA0, 2.0
+
+    def refresh(self) -> None:
+        """The Jacobian linearized afresh at x."""
+        self.jac, self.fresh = self.linearization.jacobian(self.model.target, self.x), True
+        self.tracker.jacobians += 1
+
+    def iterate(self) -> str | OptimizeResult | None:
+        """One step; None to go on, the reason the model search converged, or the result "stalled"."""
+        gram, grad = self.jac.T @ self.jac, self.jac.T @ self.r
+        d = _lm_step(gram, grad, self.lam, self.scale, self.x, self.constraints)
+        predicted = -float(2.0 * grad @ d + d @ gram @ d)
+        small = self.tolerance * self.tolerance * self.cost
+        if predicted <= small:
+            d_gn = _lm_step(gram, grad, GN_LAMBDA0 * GN_UNDAMPED, self.scale, self.x, self.constraints)  # is x stationary?
+            if -float(2.0 * grad @ d_gn + d_gn @ gram @ d_gn) <= small:
+                if not self.fresh:
+                    self.refresh()
+                    return None
+                return "the linear model predicts no further decrease"
+        x_new = self.x + d
+        r_new = self.model.residuals(x_new)
+        cost_new = float(r_new @ r_new) if r_new is not None and np.all(np.isfinite(r_new)) else np.inf
+        if np.isfinite(cost_new):
+            assert r_new is not None and d is not None  # a finite cost has residuals, from a step
+            self.jac = self.jac + np.outer(r_new - self.r - self.jac @ d, d) / float(d @ d)  # Broyden's secant update
+            self.fresh = False
+        rho = (self.cost - cost_new) / predicted
+        if rho > GN_ACCEPT:
+            return self._accept(x_new, r_new, cost_new, d, rho)
+        return self._reject()
+
+    def _accept(self, x_new, r_new, cost_new: float, d, rho: float) -> str | None:
+        decrease = self.cost - cost_new
+        self.x, self.r, self.cost = x_new, r_new, cost_new
+        self.lam *= max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)  # Nielsen's damping update
+        self.nu = 2.0
+        self.tracker.iteration(None if self.model.cheap is None else cost_new)
+        if decrease < self.tolerance * (cost_new + decrease):
+            return f"a step lowered J by less than {self.tolerance:g} of J"
+        if np.linalg.norm(self.scale * d) <= GN_XTOL * (np.linalg.norm(self.scale * x_new) + GN_XTOL):
+            return "the step is below round-off of x"
+        return None
+
+    def _reject(self) -> OptimizeResult | None:
+        self.lam *= self.nu
+        self.nu *= 2.0
+        if self.lam > GN_MAX_LAMBDA:
+            if self.linearization.arms == (self.model.arm,):
+                return OptimizeResult(success=False, status="stalled", message="no step along the linear model lowers J")
+            self.linearization = Linearization.of_model(self.model.arm)  # the coarse arms mislead here: the arm's own
+            self.refresh()
+            self.lam, self.nu = GN_LAMBDA0, 2.0
+        if not self.fresh:  # a rejected step: the Jacobian may have drifted
+            self.refresh()
+        return None

@@ -1,14 +1,13 @@
-"""Small helpers shared by the sweep modules: strict table checks, hashes, JSON, one-line errors."""
+"""Small helpers shared by the sweep modules: strict table checks, the key of a record, one-line errors."""
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 from pathlib import Path
 from typing import Any
 
-import numpy as np
+from flexarm_pin.core.jsonio import json_default, sha256
 
 
 def check_table(table: Any, allowed: set[str] | None, where: str) -> dict:
@@ -30,25 +29,13 @@ def choice(table: dict, key: str, default: str, allowed: tuple, where: str) -> s
     return value
 
 
+DIGEST_CHARS = 16  # hex characters of a record's key: 64 bits, no collision among a study's points
+
+
 def digest(obj: Any) -> str:
+    """The key of a JSON-able record: the leading DIGEST_CHARS of the SHA-256 of its canonical JSON."""
     text = json.dumps(obj, sort_keys=True, separators=(",", ":"), allow_nan=False, default=json_default)
-    return hashlib.sha256(text.encode()).hexdigest()[:16]
-
-
-def sha256(data: str | bytes) -> str:
-    return hashlib.sha256(data.encode() if isinstance(data, str) else data).hexdigest()
-
-
-def json_default(x):
-    if isinstance(x, np.ndarray):
-        return x.tolist()
-    if isinstance(x, (np.floating, np.integer, np.bool_)):
-        return x.item()
-    if isinstance(x, Path):
-        return str(x)
-    if isinstance(x, tuple):
-        return list(x)
-    raise TypeError(f"cannot record {type(x).__name__}")
+    return sha256(text)[:DIGEST_CHARS]
 
 
 def one_line(e: BaseException) -> str:

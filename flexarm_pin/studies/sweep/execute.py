@@ -10,7 +10,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from flexarm_pin.core.fileio import write_text_atomic
-from flexarm_pin.studies.sweep.common import fmt_value, json_default, one_line
+from flexarm_pin.core.jsonio import json_default
+from flexarm_pin.studies.sweep.common import fmt_value, one_line
 from flexarm_pin.studies.sweep.storage import POINTS_DIR, read_points, study_json, write_point
 from flexarm_pin.studies.sweep.study import Point, Study
 from flexarm_pin.studies.sweep.table import write_results

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from flexarm_pin.studies.sweep.common import sha256
+from flexarm_pin.core.jsonio import sha256
 
 _MODELS: dict[str, Any] = {}  # this process's ArmModel, by URDF digest (one kept)
 _DATA: dict[str, Any] = {}  # and its pin.Data (a 2 x 99 Data is 0.27 GB), built when a point simulates

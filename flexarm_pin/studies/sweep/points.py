@@ -21,10 +21,11 @@ from flexarm_pin.config.files import (
     control_from_dict,
     scenario_from_dict,
 )
+from flexarm_pin.core.jsonio import sha256
 from flexarm_pin.core.provenance import code_fingerprint
 from flexarm_pin.model.params import ArmParams
 from flexarm_pin.model.torques import Disturbances
-from flexarm_pin.studies.sweep.common import check_table, choice, digest, sha256
+from flexarm_pin.studies.sweep.common import check_table, choice, digest
 from flexarm_pin.studies.sweep.models import arm_model
 from flexarm_pin.studies.sweep.study import CONTROL_KEYS, INTEGRATOR_KEYS, PAPER_KEYS
 

@@ -8,8 +8,8 @@ from dataclasses import asdict
 from pathlib import Path
 
 from flexarm_pin.core.fileio import write_text_atomic
+from flexarm_pin.core.jsonio import json_default
 from flexarm_pin.core.provenance import provenance
-from flexarm_pin.studies.sweep.common import json_default
 from flexarm_pin.studies.sweep.points import FORMAT, code_fingerprint
 from flexarm_pin.studies.sweep.study import Point, Study
 
