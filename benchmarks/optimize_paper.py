@@ -31,6 +31,7 @@ from flexarm_pin.model.arm import ArmModel
 from flexarm_pin.model.params import paper_arm
 from flexarm_pin.preshape.optimize import METHODS, ShapingProblem
 from flexarm_pin.preshape.shaping import make_basis
+from flexarm_pin.report.paper import write_case_report
 from flexarm_pin.studies.paper import CASES, DEFAULT_DEGREE, case_path, run_case
 
 
@@ -91,8 +92,8 @@ def main(argv: list[str] | None = None) -> int:
             start = time.perf_counter()
             s = run_case(
                 case, arm=params, optimizer=args.optimizer, tolerance=args.tolerance, out_dir=None if args.no_outputs else tmp,
-                progress=mark,
-            )  # fmt: skip
+                progress=mark, report=write_case_report,
+            ).to_summary()  # fmt: skip
             wall = time.perf_counter() - start
         total += wall
         ratios.append(wall / sim)

@@ -23,7 +23,9 @@ from flexarm_pin.model.params import ArmParams, paper_arm
 from flexarm_pin.preshape.shaping import welch_window
 from flexarm_pin.simulation.results import RunResult
 from flexarm_pin.simulation.stepping import Fixed
-from flexarm_pin.studies import paper
+from flexarm_pin.report.paper import write_case_report
+from flexarm_pin.studies import continuation, paper
+from flexarm_pin.studies.case_result import CaseResult
 from flexarm_pin.studies.paper import CHECKPOINT, RUN_FILES, case_path, run_case
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -34,12 +36,18 @@ SMALL_CLI = ["--segments", "4", "--t-f", "0.5", "--extension", "0.1", "--degree"
 
 
 @pytest.fixture(scope="module")
-def case_dir(tmp_path_factory) -> tuple[Path, dict]:
+def case_run(tmp_path_factory) -> tuple[Path, CaseResult]:
     out = tmp_path_factory.mktemp("linear")
     lines = []
-    summary = run_case("linear", **CASE, out_dir=out, progress=lines.append)
+    result = run_case("linear", **CASE, out_dir=out, progress=lines.append, report=write_case_report)
     assert any("iteration" in line for line in lines)
-    return out, summary
+    return out, result
+
+
+@pytest.fixture
+def case_dir(case_run) -> tuple[Path, dict]:
+    out, result = case_run
+    return out, result.to_summary()
 
 
 def load(out: Path) -> dict[str, RunResult]:
@@ -60,6 +68,15 @@ def test_writes_the_contract_files(case_dir):
     ):
         assert key in on_disk, key
     assert on_disk == json.loads(json.dumps(summary))
+    assert list(on_disk) == list(summary)  # summary.json in the order of CaseResult's fields
+
+
+def test_the_case_result_is_what_summary_json_holds(case_run):
+    out, result = case_run
+    on_disk = json.loads((out / "summary.json").read_text())
+    assert CaseResult.from_summary(on_disk) == CaseResult.from_summary(json.loads(json.dumps(result.to_summary())))
+    assert result.max_rel_tip_error("pd") == on_disk["max_rel_tip_error_pd"] and result.peak_torque_rigid is None
+    assert "peak_torque_rigid" not in on_disk and on_disk["max_torque"] is None  # None kept where it is a value
     assert on_disk["stepping"] == {"method": "imex-bdf2", "stepping": "Fixed", "dt": 4e-3, "order": 2}  # FAST, resolved
     assert on_disk["provenance"]["integrator"] == on_disk["stepping"] and len(on_disk["provenance"]["code_fingerprint"]) == 64
     assert on_disk["provenance"]["code_fingerprint"] in (out / "report.md").read_text().split("## Provenance")[1]
@@ -147,8 +164,8 @@ def test_preshaping_beats_plain_pd_and_disturbances_act(case_dir):
 
 def test_run_case_without_out_dir_writes_nothing(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
-    summary = run_case("parabolic", **{**CASE, "degree": 2}, max_evaluations=2, workers=0)
-    assert summary["case"] == "parabolic" and len(summary["coefficients"]) == 2
+    result = run_case("parabolic", **{**CASE, "degree": 2}, max_evaluations=2, workers=0)
+    assert result.case == "parabolic" and result.coefficients is not None and len(result.coefficients) == 2
     assert list(tmp_path.iterdir()) == []
 
 
@@ -167,7 +184,7 @@ def test_an_interrupted_case_keeps_its_checkpoint_and_resumes(tmp_path):
     summary = run_case("linear", **CASE, out_dir=tmp_path, progress=lines.append)
     iterations = [line for line in lines if "iteration" in line]
     assert "iteration   3" in iterations[0]  # resumed where it stopped
-    assert summary["continuation"][0]["iterations"] >= 3
+    assert summary.continuation[0]["iterations"] >= 3
     assert not list(tmp_path.glob("optimize_checkpoint*.json"))
 
 
@@ -178,12 +195,12 @@ def test_the_continuation_reaches_a_hard_fast_task_in_rungs_that_stay_in_the_goo
     # in another basin (J = 0.77, open loop 35 %, not below half of tau_0's).
     arm = paper_arm(segments=4)
     summary = run_case("parabolic", arm=arm, t_f=0.35, extension=0.2, degree=6, stepping=FAST, workers=0)
-    rungs = summary["continuation"]
+    rungs = summary.continuation
     kept = [rung for rung in rungs if not rung.get("dropped")]
     assert kept[-1]["t_f"] == 0.35
     assert all(a["t_f"] > b["t_f"] for a, b in itertools.pairwise(kept))
-    assert kept[-1]["cost"] <= paper.CONTINUATION_GROWTH * kept[-2]["cost"]  # the final search stayed in the basin
-    assert summary["effective"] and summary["converged"]  # open loop at most half of tau_0's off
+    assert kept[-1]["cost"] <= continuation.CONTINUATION_GROWTH * kept[-2]["cost"]  # the final search stayed in the basin
+    assert summary.effective and summary.converged  # open loop at most half of tau_0's off
 
 
 @pytest.mark.slow
@@ -191,16 +208,16 @@ def test_a_rung_that_leaves_the_good_basin_is_dropped_for_a_shorter_step(monkeyp
     # The same task with a coarse continuation (t_f / 0.6 per rung, no shortening by the start's tracking):
     # the step from 0.97 s to 0.58 s lands at J = 0.62 against 0.062; kept, it leads to J = 3.2 at 0.35 s and
     # the result falls back to tau_0 alone (43 % off).
-    monkeypatch.setattr(paper, "CONTINUATION_FACTOR", 0.6)
-    monkeypatch.setattr(paper, "CONTINUATION_MIN_STEP", 0.5)
+    monkeypatch.setattr(continuation, "CONTINUATION_FACTOR", 0.6)
+    monkeypatch.setattr(continuation, "CONTINUATION_MIN_STEP", 0.5)
     arm = paper_arm(segments=4)
     summary = run_case("parabolic", arm=arm, t_f=0.35, extension=0.2, degree=6, stepping=FAST, workers=0)
-    rungs = summary["continuation"]
+    rungs = summary.continuation
     kept = [rung for rung in rungs if not rung.get("dropped")]
     assert len(kept) < len(rungs) and kept[-1]["t_f"] == 0.35
     assert all(a["t_f"] > b["t_f"] for a, b in itertools.pairwise(kept))
-    assert all(b["cost"] <= paper.CONTINUATION_GROWTH * a["cost"] for a, b in itertools.pairwise(kept))
-    assert summary["effective"]
+    assert all(b["cost"] <= continuation.CONTINUATION_GROWTH * a["cost"] for a, b in itertools.pairwise(kept))
+    assert summary.effective
 
 
 def test_cli_warns_of_an_unconverged_optimization_and_reports_an_infeasible_torque_bound(tmp_path, capsys):
@@ -298,7 +315,7 @@ def test_a_case_runs_on_one_blas_thread_and_restores_the_callers_setting(monkeyp
         seen.extend(p["num_threads"] for p in threadpool_info() if p["user_api"] == "blas")
         raise Seen
 
-    monkeypatch.setattr(paper, "_preshape", record)
+    monkeypatch.setattr(paper, "preshape_case", record)
     with threadpool_limits(limits=2, user_api="blas"):
         with pytest.raises(Seen):
             run_case("linear", **CASE)
@@ -312,7 +329,7 @@ def test_without_disturbances_pre_shaped_pd_is_the_open_loop_that_j_was_minimize
     and all the closed loop adds to the tip error comes from the friction and cogging it faces."""
     from flexarm_pin.model.torques import Disturbances
 
-    calm = run_case("linear", **CASE, disturbances=Disturbances())
+    calm = run_case("linear", **CASE, disturbances=Disturbances()).to_summary()
     _, rough = case_dir  # run_case("linear", **CASE), the paper's disturbances on (its files change no number)
     assert calm["basis_coefficients"] == rough["basis_coefficients"]  # the same optimization: disturbances play no part
     assert calm["max_rel_tip_error_preshaped_pd"] == pytest.approx(calm["max_rel_tip_error_open_loop"], rel=1e-3)

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import asdict, replace
-from typing import Any
 
 import pinocchio as pin
 
@@ -16,7 +15,7 @@ from flexarm_pin.config.files import SIMULATION_KEYS, Scenario, TrajectorySettin
 from flexarm_pin.config.run_inputs import scenario_initial_state, scenario_prescribed, scenario_torque_table
 from flexarm_pin.control.controllers import ControllerSum, JointPD, TorqueTable
 from flexarm_pin.control.rigid import RigidFeedforward
-from flexarm_pin.control.trajectories import TipPath, linear_path, parabolic_path
+from flexarm_pin.control.trajectories import TipPath, make_path
 from flexarm_pin.model.arm import ArmModel
 from flexarm_pin.model.params import ArmParams
 from flexarm_pin.simulation.integrate import Controller, Progress, SimulationDiverged, sample_bytes, simulate
@@ -26,13 +25,15 @@ from flexarm_pin.simulation.stepping import check_times
 
 def desired_path(traj: TrajectorySettings, arm: ArmModel) -> TipPath:
     """The scenario's TipPath from its [trajectory] table, on the arm's two link lengths (eqs. 20-22)."""
-    if len(arm.link_lengths) != 2:
-        raise ValueError("a [trajectory] needs a two-link arm (the paths of eqs. 20-22 are for 2R arms)")
-    make = linear_path if traj.kind == "linear" else parabolic_path
-    kw: dict[str, Any] = {"extension": traj.extension, "elbow": traj.elbow}
-    if traj.t_f is not None:
-        kw["t_f"] = traj.t_f
-    return make.for_arm(arm, **kw)
+    return make_path(traj.kind, arm, t_f=traj.t_f, extension=traj.extension, elbow=traj.elbow, where="[trajectory]")
+
+
+def check_control_path(control: Mapping, *, has_path: bool) -> None:
+    """A ValueError unless the ``control`` table fits a scenario with (``has_path``) or without a [trajectory]."""
+    if has_path and "theta_ref" in control:
+        raise ValueError("control.theta_ref is a fixed PD reference: a [trajectory] gives the PD its path instead, not both")
+    if not has_path and (("kp" in control and "theta_ref" not in control) or control.get("feedforward") == "rigid"):
+        raise ValueError("control needs a [trajectory] (PD and rigid feedforward follow its desired path)")
 
 
 def scenario_arm(scenario: Scenario) -> ArmModel:
@@ -73,10 +74,7 @@ def scenario_controller(
         and the PD reference are tabulated on (over the path's duration).
     """
     control = {} if control is None else control
-    if path is not None and "theta_ref" in control:
-        raise ValueError("control.theta_ref is a fixed PD reference: a [trajectory] gives the PD its path instead, not both")
-    if path is None and (("kp" in control and "theta_ref" not in control) or control.get("feedforward") == "rigid"):
-        raise ValueError("control needs a [trajectory] (PD and rigid feedforward follow its desired path)")
+    check_control_path(control, has_path=path is not None)
     parts: list[Controller] = []
     if torque_table is not None:
         if torque_table.n_motors != arm.n_motors:

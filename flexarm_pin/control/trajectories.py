@@ -28,9 +28,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from flexarm_pin.model.params import check_real
+from flexarm_pin.model.params import ArmParams, check_real
 
-KINDS = ("linear", "parabolic")
+DEFAULT_T_F = {"linear": 1.0, "parabolic": 1.25}  # s, the paper's task time of each path kind
+DEFAULT_EXTENSION = 0.5  # s, time past t_f with the end point held
+KINDS = tuple(DEFAULT_T_F)
 
 # |sin theta_2| below which the joint rates take their limit 0.  Near t = 0,
 # theta_2 ~ k t^2.5, so dtheta_2 ~ theta_2^0.6 and ddtheta_2 ~ theta_2^0.2: at
@@ -174,14 +176,23 @@ class TipPath:
         return math.hypot(reach * (1.0 - u), self.l1 * u**2)
 
 
+def two_link_lengths(arm, *, where: str = "") -> tuple[float, float]:
+    """(l1, l2), m, of a two-link arm: an ``ArmParams`` (its links' lengths) or an ``ArmModel`` (``link_lengths``).
+
+    A ValueError, prefixed with ``where`` if given, for any other number of links.
+    """
+    lengths = tuple(link.length for link in arm.links) if isinstance(arm, ArmParams) else tuple(arm.link_lengths)
+    if len(lengths) != 2:
+        prefix = f"{where}: " if where else ""
+        raise ValueError(f"{prefix}the paths of eqs. 20-22 need a two-link arm, got {len(lengths)} links")
+    return lengths[0], lengths[1]
+
+
 def _for_arm(make):
-    """``make.for_arm(arm, **kw)``: the path on an arm's two link lengths (``ArmModel.link_lengths``)."""
+    """``make.for_arm(arm, **kw)``: the path on an arm's two link lengths (``two_link_lengths``)."""
 
     def for_arm(arm, **kw) -> TipPath:
-        lengths = tuple(arm.link_lengths)
-        if len(lengths) != 2:
-            raise ValueError(f"the paths of eqs. 20-22 need a two-link arm, got {len(lengths)} links")
-        return make(*lengths, **kw)
+        return make(*two_link_lengths(arm), **kw)
 
     for_arm.__doc__ = f"``{make.__name__}`` on the two link lengths of ``arm`` (an ``ArmModel``); keywords as there."
     make.for_arm = for_arm
@@ -189,7 +200,9 @@ def _for_arm(make):
 
 
 @_for_arm
-def linear_path(l1: float, l2: float, *, t_f: float = 1.0, extension: float = 0.5, elbow: int = 1) -> TipPath:
+def linear_path(
+    l1: float, l2: float, *, t_f: float = DEFAULT_T_F["linear"], extension: float = DEFAULT_EXTENSION, elbow: int = 1
+) -> TipPath:
     """Straight tip path from (l1 + l2, 0) to (0, l1) (eq. 20), A_d = sqrt(l1^2 + (l1 + l2)^2).
 
     Lengths in m, times in s; ``elbow`` as in ``TipPath``.
@@ -198,12 +211,31 @@ def linear_path(l1: float, l2: float, *, t_f: float = 1.0, extension: float = 0.
 
 
 @_for_arm
-def parabolic_path(l1: float, l2: float, *, t_f: float = 1.25, extension: float = 0.5, elbow: int = 1) -> TipPath:
+def parabolic_path(
+    l1: float, l2: float, *, t_f: float = DEFAULT_T_F["parabolic"], extension: float = DEFAULT_EXTENSION, elbow: int = 1
+) -> TipPath:
     """Parabolic tip path x = (l1 + l2)(1 - s), y = l1 s^2 (eq. 22), A_d = 1.
 
     Lengths in m, times in s; ``elbow`` as in ``TipPath``.
     """
     return TipPath(kind="parabolic", l1=l1, l2=l2, t_f=t_f, extension=extension, elbow=elbow)
+
+
+PATHS = {"linear": linear_path, "parabolic": parabolic_path}  # kind -> (l1, l2, *, t_f, extension, elbow) -> TipPath
+
+
+def make_path(
+    kind: str, arm, *, t_f: float | None = None, extension: float = DEFAULT_EXTENSION, elbow: int = 1, where: str = ""
+) -> TipPath:
+    """The desired tip path of ``kind`` (``PATHS``: eq. 20 or 22) on a two-link arm (``two_link_lengths``).
+
+    ``t_f`` (s) defaults to the kind's ``DEFAULT_T_F``; ``extension`` (s) is the time past
+    t_f with the end point held; ``where`` prefixes the error of an arm without two links.
+    """
+    if kind not in PATHS:
+        raise ValueError(f"path kind must be one of {KINDS}, got {kind!r}")
+    t_f = DEFAULT_T_F[kind] if t_f is None else t_f
+    return PATHS[kind](*two_link_lengths(arm, where=where), t_f=t_f, extension=extension, elbow=elbow)
 
 
 def _as_times(t) -> np.ndarray:

@@ -11,15 +11,18 @@ from flexarm_pin.core.fileio import write_text_atomic
 from flexarm_pin.model.arm import ArmModel
 from flexarm_pin.report.runs import write_case_figures
 from flexarm_pin.simulation.results import RunResult
+from flexarm_pin.studies.case_result import CaseResult
 from flexarm_pin.studies.paper import RUN_FILES, Progress
 
 STROBE = 8  # ghost shapes in the replay
 
 
 def write_case_report(
-    out_dir: Path, summary: dict, runs: dict[str, RunResult], *, arm: ArmModel, progress: Progress, data=None
+    out_dir: Path, result: CaseResult, runs: dict[str, RunResult], *, arm: ArmModel, progress: Progress, data=None
 ) -> None:
     """The figures, ``replay.html`` and ``report.md`` of a case whose runs are ``runs`` (open_loop, preshaped_pd, pd).
+
+    The ``report`` of ``studies.paper.run_case``, as ``flexarm paper`` passes it.
 
     ``data``: a scratch Data of ``arm`` for the figures and the replay (one is built if omitted).
     """
@@ -34,7 +37,7 @@ def write_case_report(
             _stop(server)
             raise
         replay = _write_replay(runs["preshaped_pd"], out_dir / "replay.html", progress, arm=arm, data=data, server=server)
-    write_text_atomic(out_dir / "report.md", report_markdown(summary, figures=figures, replay=replay))
+    write_text_atomic(out_dir / "report.md", report_markdown(result, figures=figures, replay=replay))
 
 
 def _start_server(pool: ThreadPoolExecutor) -> Future | None:
@@ -74,7 +77,8 @@ def _arm_rods(segments: list[int]) -> str:
     return f"{len(segments)} links of {', '.join(map(str, segments[:-1]))} and {segments[-1]} rods"
 
 
-def _pct(x: float) -> str:
+def _pct(x: float | None) -> str:
+    assert x is not None  # the report is of a feasible case
     return f"{100.0 * x:.2f} %"
 
 
@@ -85,39 +89,39 @@ def _coefficient_table(title: str, rows, *, digits: int) -> list[str]:
     return lines + [f"| link {i} | " + " | ".join(f"{a:.{digits}g}" for a in row) + " |" for i, row in enumerate(rows, start=1)]
 
 
-def report_markdown(summary: dict, *, figures: dict[str, str], replay: bool) -> str:
+def report_markdown(result: CaseResult, *, figures: dict[str, str], replay: bool) -> str:
     """``report.md``: our numbers beside the paper's (its 4.5 %, about 30 %, Tables 1 and 2)."""
-    s, paper = summary, summary["paper"]
-    case = s["case"]
+    s = result
+    assert s.paper is not None and s.zvd is not None and s.kd_pd is not None and s.provenance is not None  # a feasible case
+    paper, zvd, case = s.paper, s.zvd, s.case
     table = "1" if case == "linear" else "2"
-    opt = s["optimization"]
+    opt = s.optimization
     lines = [
-        f"# Paper case: {case} (t_f = {s['t_f']:g} s, extended by {s['extension']:g} s)",
+        f"# Paper case: {case} (t_f = {s.t_f:g} s, extended by {s.extension:g} s)",
         "",
-        f"Arm: {_arm_rods(s['segments'])}. Pre-shaping: {s['basis']} basis, n_d = {s['degree']}, "
-        f"optimizer {s['optimizer']} ({opt['status']}, {opt['iterations']} iterations, {opt['simulations']} simulations, "
-        f"{opt['wall_time_s']:.1f} s). Whole case: {s['wall_time_s']:.1f} s.",
+        f"Arm: {_arm_rods(s.segments)}. Pre-shaping: {s.basis} basis, n_d = {s.degree}, "
+        f"optimizer {s.optimizer} ({opt['status']}, {opt['iterations']} iterations, {opt['simulations']} simulations, "
+        f"{opt['wall_time_s']:.1f} s). Whole case: {s.wall_time_s:.1f} s.",
         "",
         "## Maximum relative tip error, |tip - tip_d| / (l1 + l2)",
         "",
         "| run | ours | paper |",
         "|---|---|---|",
-        f"| pre-shaped + PD (eq. 19), friction and cogging on | {_pct(s['max_rel_tip_error_preshaped_pd'])} | "
+        f"| pre-shaped + PD (eq. 19), friction and cogging on | {_pct(s.max_rel_tip_error_preshaped_pd)} | "
         f"< {_pct(paper['max_rel_tip_error_preshaped_pd'])} |",
-        f"| plain collocated PD, K_D = {tuple(s['kd_pd'])} N m s | {_pct(s['max_rel_tip_error_pd'])} | "
+        f"| plain collocated PD, K_D = {tuple(s.kd_pd)} N m s | {_pct(s.max_rel_tip_error_pd)} | "
         f"about {_pct(paper['max_rel_tip_error_pd'])} (Fig. 8) |",
-        f"| open loop: optimal torques alone, no disturbances | {_pct(s['max_rel_tip_error_open_loop'])} | not reported |",
+        f"| open loop: optimal torques alone, no disturbances | {_pct(s.max_rel_tip_error_open_loop)} | not reported |",
         f"| ZVD-shaped rigid torques and joint path + PD (eq. 19 gains), friction and cogging on; "
-        f"shaper on {s['zvd']['frequency_hz']:.3g} Hz, zeta = {s['zvd']['damping_ratio']:.3g}, "
-        f"delay {s['zvd']['delay_s']:.3g} s, "
-        f"run over [0, {s['zvd']['duration_s']:.3g} s] | {_pct(s['max_rel_tip_error_zvd_pd'])} | not in the paper |",
+        f"shaper on {zvd['frequency_hz']:.3g} Hz, zeta = {zvd['damping_ratio']:.3g}, "
+        f"delay {zvd['delay_s']:.3g} s, "
+        f"run over [0, {zvd['duration_s']:.3g} s] | {_pct(s.max_rel_tip_error_zvd_pd)} | not in the paper |",
         "",
-        f"Cost J (eq. 16, R = diag{tuple(s['weights'])}, over [0, t_f + {s['extension']:g} s]) of the open-loop run: "
-        f"{s['cost']:.6g}.",
+        f"Cost J (eq. 16, R = diag{tuple(s.weights)}, over [0, t_f + {s.extension:g} s]) of the open-loop run: {s.cost:.6g}.",
         "",
-        f"## Coefficients a_h^(i) ({s['coefficients_form']}), and the paper's Table {table}",
+        f"## Coefficients a_h^(i) ({s.coefficients_form}), and the paper's Table {table}",
         "",
-        *_coefficient_table(f"ours, n_d = {s['degree']}", s["coefficients"], digits=6),
+        *_coefficient_table(f"ours, n_d = {s.degree}", s.coefficients, digits=6),
         "",
         *_coefficient_table(f"paper, Table {table}", paper["coefficients"], digits=5),
         "",
@@ -137,5 +141,5 @@ def report_markdown(summary: dict, *, figures: dict[str, str], replay: bool) -> 
     lines += [f"- `{name}`: {what}" for name, what in figures.items()]
     lines.append("- `replay.html`: replay of the pre-shaped + PD run" if replay else "- `replay.html`: not written (see the log)")
     lines += ["", "Runs: " + ", ".join(f"`{f}`" for f in RUN_FILES) + " (each with `ends_desired`).", ""]
-    lines += provenance.markdown(s["provenance"])
+    lines += provenance.markdown(s.provenance)
     return "\n".join(lines)

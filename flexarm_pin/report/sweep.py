@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from flexarm_pin.core.fileio import write_bytes_atomic
+from flexarm_pin.studies.case_result import RUN_LABELS, SWEPT_RUNS, error_key
 from flexarm_pin.studies.sweep.common import fmt_value
 
 if TYPE_CHECKING:
@@ -24,16 +25,7 @@ def _metric_groups(run: str, rows: list[dict]) -> tuple[list[str], list[str]]:
             names.setdefault(k)
     errors: list[str]
     if run == "paper":
-        errors = [
-            m
-            for m in (
-                "max_rel_tip_error_preshaped_pd",
-                "max_rel_tip_error_pd",
-                "max_rel_tip_error_open_loop",
-                "max_rel_tip_error_rigid_open_loop",
-            )
-            if m in names
-        ]
+        errors = [m for m in map(error_key, SWEPT_RUNS) if m in names]
         torques = [m for m in names if re.match(r"peak_tau_(preshaped_pd|pd)_\d+$", m)]
     else:
         errors = [m for m in ("max_rel_tip_error",) if m in names]
@@ -41,13 +33,7 @@ def _metric_groups(run: str, rows: list[dict]) -> tuple[list[str], list[str]]:
     return errors, torques
 
 
-_LABELS = {
-    "max_rel_tip_error": "max relative tip error",
-    "max_rel_tip_error_preshaped_pd": "pre-shaped + PD",
-    "max_rel_tip_error_pd": "plain PD",
-    "max_rel_tip_error_open_loop": "open loop",
-    "max_rel_tip_error_rigid_open_loop": "tau_0 alone, open loop",
-}
+_LABELS = {"max_rel_tip_error": "max relative tip error", **{error_key(run): RUN_LABELS[run] for run in SWEPT_RUNS}}
 
 
 def _label(metric: str) -> str:

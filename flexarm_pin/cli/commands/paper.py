@@ -42,6 +42,7 @@ def configure(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from flexarm_pin.config.files import with_segments
+    from flexarm_pin.report.paper import write_case_report
     from flexarm_pin.studies.paper import CHECKPOINT, run_case
 
     arm = load_arm_noting(args.arm)
@@ -50,7 +51,7 @@ def run(args: argparse.Namespace) -> int:
     check_output_dir(args.output)
     max_torque = None if args.max_torque is None else parse_torques(args.max_torque)
     with resume_hint("paper", args.output / CHECKPOINT):
-        summary = run_case(
+        result = run_case(
             args.case,
             arm=arm,
             t_f=args.t_f,
@@ -63,20 +64,23 @@ def run(args: argparse.Namespace) -> int:
             workers=args.workers,
             out_dir=args.output,
             progress=progress_lines(args.quiet),
+            report=write_case_report,
         )
-    for line in summary["warnings"]:
+    for line in result.warnings:
         print(f"warning: {line}", file=sys.stderr)
-    if summary["max_rel_tip_error_preshaped_pd"] is None:
-        rigid = 100 * summary["max_rel_tip_error_rigid_open_loop"]
-        print(f"{args.case}: {summary['warnings'][0]}; tau_0 alone {rigid:.2f} %; wrote {args.output}")
+    if result.max_rel_tip_error_preshaped_pd is None:
+        rigid = 100 * result.max_rel_tip_error_rigid_open_loop
+        print(f"{args.case}: {result.warnings[0]}; tau_0 alone {rigid:.2f} %; wrote {args.output}")
         return 0
+    assert result.max_rel_tip_error_pd is not None and result.max_rel_tip_error_open_loop is not None  # a feasible case
+    assert result.max_rel_tip_error_zvd_pd is not None and result.cost is not None
     print(
-        f"{args.case}: max relative tip error pre-shaped + PD {100 * summary['max_rel_tip_error_preshaped_pd']:.2f} %, "
-        f"plain PD {100 * summary['max_rel_tip_error_pd']:.2f} %, "
-        f"open loop {100 * summary['max_rel_tip_error_open_loop']:.2f} % "
-        f"(tau_0 alone {100 * summary['max_rel_tip_error_rigid_open_loop']:.2f} %), "
-        f"ZVD + PD {100 * summary['max_rel_tip_error_zvd_pd']:.2f} %; {summary['optimization']['status']}; "
-        f"J = {summary['cost']:.4g}; {summary['wall_time_s']:.0f} s; wrote {args.output}"
+        f"{args.case}: max relative tip error pre-shaped + PD {100 * result.max_rel_tip_error_preshaped_pd:.2f} %, "
+        f"plain PD {100 * result.max_rel_tip_error_pd:.2f} %, "
+        f"open loop {100 * result.max_rel_tip_error_open_loop:.2f} % "
+        f"(tau_0 alone {100 * result.max_rel_tip_error_rigid_open_loop:.2f} %), "
+        f"ZVD + PD {100 * result.max_rel_tip_error_zvd_pd:.2f} %; {result.optimization['status']}; "
+        f"J = {result.cost:.4g}; {result.wall_time_s:.0f} s; wrote {args.output}"
     )
     return 0
 

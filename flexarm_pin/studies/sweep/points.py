@@ -6,7 +6,6 @@ table as digests of their contents) and the code (``code_fingerprint``).
 
 from __future__ import annotations
 
-import inspect
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -16,18 +15,21 @@ import numpy as np
 from flexarm_pin.config.files import (
     COGGING_KEYS,
     FRICTION_KEYS,
+    STEPPING_KEYS,
     SimulationSettings,
     TrajectorySettings,
     control_from_dict,
     scenario_from_dict,
 )
+from flexarm_pin.config.scenario import check_control_path
+from flexarm_pin.control.trajectories import DEFAULT_T_F, two_link_lengths
 from flexarm_pin.core.jsonio import sha256
 from flexarm_pin.core.provenance import code_fingerprint
 from flexarm_pin.model.params import ArmParams
 from flexarm_pin.model.torques import Disturbances
 from flexarm_pin.studies.sweep.common import check_table, choice, digest
+from flexarm_pin.studies.sweep.keys import CONTROL_KEYS, PAPER_KEYS
 from flexarm_pin.studies.sweep.models import arm_model
-from flexarm_pin.studies.sweep.study import CONTROL_KEYS, INTEGRATOR_KEYS, PAPER_KEYS
 
 FORMAT = "flexarm-sweep/1"  # part of every point's hash: bump when a point's meaning changes
 
@@ -103,25 +105,17 @@ def unresolved_key(run: str, scenario: dict) -> str:
     return digest({"format": FORMAT, "code": code_fingerprint(), "run": run, "unresolved": scenario})
 
 
-def _default_t_f(kind: str) -> float:
-    from flexarm_pin.control.trajectories import linear_path, parabolic_path
-
-    make = linear_path if kind == "linear" else parabolic_path
-    return float(inspect.signature(make).parameters["t_f"].default)
-
-
 def _resolve_trajectory(sc) -> TrajectorySettings | None:
     t = sc.trajectory
     if t is None:
         return None
-    t_f = _default_t_f(t.kind) if t.t_f is None else t.t_f  # TrajectorySettings checked t_f and extension
+    t_f = DEFAULT_T_F[t.kind] if t.t_f is None else t.t_f  # TrajectorySettings checked t_f and extension
     return TrajectorySettings(kind=t.kind, t_f=float(t_f), extension=float(t.extension), elbow=t.elbow)
 
 
 def _resolve_simulate(sc, scenario: dict, control: dict, inputs: dict, urdf: str) -> PointSpec:
     traj = _resolve_trajectory(sc)
-    if traj is None and ("kp" in control or control.get("feedforward") == "rigid"):
-        raise ValueError("control needs a [trajectory] (PD and rigid feedforward follow its desired path)")
+    check_control_path(control, has_path=traj is not None)
     sim = sc.simulation
     if traj is not None and "duration" not in scenario.get("simulation", {}):
         # a task-time sweep must simulate the whole task: the duration follows the path
@@ -145,7 +139,7 @@ def _resolve_simulate(sc, scenario: dict, control: dict, inputs: dict, urdf: str
 def _integrator(sc, scenario: dict) -> dict:
     """The stepping keys the scenario gives, as in TOML (``config.stepping_from_options`` maps them)."""
     given = scenario.get("simulation", {})
-    return {k: getattr(sc.simulation, k) for k in INTEGRATOR_KEYS if k in given}
+    return {k: getattr(sc.simulation, k) for k in STEPPING_KEYS if k in given}
 
 
 def _resolve_paper(sc, scenario: dict, control: dict, inputs: dict, urdf: str) -> PointSpec:
@@ -155,8 +149,7 @@ def _resolve_paper(sc, scenario: dict, control: dict, inputs: dict, urdf: str) -
 
     if not isinstance(sc.arm, ArmParams):
         raise ValueError("run = 'paper' needs arm parameters, not a URDF")
-    if sc.arm.n_links != 2:
-        raise ValueError(f"run = 'paper' needs a two-link arm, got {sc.arm.n_links} links")
+    two_link_lengths(sc.arm, where="run = 'paper'")
     traj = _resolve_trajectory(sc)
     assert traj is not None  # paper_base gives every paper study a [trajectory]
     p = check_table(scenario.get("paper", {}), PAPER_KEYS, "paper")

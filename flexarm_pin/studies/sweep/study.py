@@ -28,9 +28,9 @@ from flexarm_pin.config.files import (
     read_toml,
     with_arm_file,
 )
-from flexarm_pin.config.files import CONTROL_KEYS as SCENARIO_CONTROL_KEYS
 from flexarm_pin.model.params import ArmParams
 from flexarm_pin.studies.sweep.common import check_table, choice, one_line
+from flexarm_pin.studies.sweep.keys import CONTROL_KEYS, PAPER_KEYS
 from flexarm_pin.studies.sweep.signal_metrics import parse_metrics
 
 if TYPE_CHECKING:
@@ -45,9 +45,6 @@ DISTRIBUTIONS = {
     "choice": ("values",),
 }
 STUDY_KEYS = {"name", "run", "scenario", "case", "sample", "samples", "seed", "save_runs", "metrics"}
-CONTROL_KEYS = {"simulate": set(SCENARIO_CONTROL_KEYS), "paper": {"kp", "kd", "kd_pd"}}
-PAPER_KEYS = {"basis", "degree", "optimizer", "max_evaluations", "max_torque"}
-INTEGRATOR_KEYS = STEPPING_KEYS  # [simulation] keys that choose the stepping (config.stepping_from_options)
 INTEGER_KEYS = {"segments", "cogging_poles", "elbow", "degree", "max_evaluations", "order"}
 PATH_KEYS = {("arm", "urdf"), ("input", "torque_table")}
 UNSUPPORTED = (("initial", None), ("input", "motor_angles"))  # scenario keys of flexarm simulate only, for now
@@ -226,7 +223,7 @@ def _sections(run: str) -> dict[str, set[str] | None]:
     if run == "paper":
         return {
             "arm": None,
-            "simulation": set(INTEGRATOR_KEYS),
+            "simulation": set(STEPPING_KEYS),
             "disturbances": dist_keys,
             "trajectory": {"kind", "t_f", "extension"},
             "control": CONTROL_KEYS["paper"],

@@ -116,13 +116,14 @@ def _run_paper(spec: PointSpec, runs_dir: str | None) -> tuple[dict, dict]:
     """(figures of merit, resolved integrator settings) of a paper point."""
     from flexarm_pin.config.files import stepping_from_options
     from flexarm_pin.simulation.results import RunResult
+    from flexarm_pin.studies.case_result import SWEPT_RUNS, error_key
     from flexarm_pin.studies.paper import run_case
 
     assert spec.trajectory is not None  # every paper point has one
     os.environ.setdefault("MPLBACKEND", "Agg")
     with tempfile.TemporaryDirectory(prefix="flexarm-sweep-") as tmp:
         out = Path(runs_dir) / spec.key if runs_dir is not None else Path(tmp)
-        summary = run_case(
+        result = run_case(
             spec.trajectory.kind,
             arm=spec.arm,
             t_f=spec.trajectory.t_f,
@@ -145,27 +146,26 @@ def _run_paper(spec: PointSpec, runs_dir: str | None) -> tuple[dict, dict]:
             if (out / f"{run}.npz").exists():  # not written for a task infeasible under its torque bound
                 peaks.update(_peaks(f"peak_tau_{run}_", RunResult.load(out / f"{run}.npz").u))
     gc.collect()  # run_case built its own ArmModel: free its Data (34 nv^3 bytes) before the next point
-    opt = summary.get("optimization", {})
-    errors = {
-        f"max_rel_tip_error_{run}": None
-        if summary[f"max_rel_tip_error_{run}"] is None
-        else float(summary[f"max_rel_tip_error_{run}"])
-        for run in ("preshaped_pd", "pd", "open_loop", "rigid_open_loop")
-    }
+    opt = result.optimization
+    errors = {error_key(run): _float(result.max_rel_tip_error(run)) for run in SWEPT_RUNS}
     return {
         **errors,
-        "cost": None if summary["cost"] is None else float(summary["cost"]),
+        "cost": _float(result.cost),
         **peaks,
-        "converged": bool(summary["converged"]),
-        "effective": bool(summary["effective"]),
-        "feasible": bool(summary["feasible"]),
-        "warnings": "; ".join(summary["warnings"]),
+        "converged": bool(result.converged),
+        "effective": bool(result.effective),
+        "feasible": bool(result.feasible),
+        "warnings": "; ".join(result.warnings),
         "optimizer_status": opt.get("status"),
         "optimizer_iterations": opt.get("iterations"),
         "optimizer_simulations": opt.get("simulations"),
-        "continuation_rungs": len(summary.get("continuation", [])),
-        "case_wall_time_s": float(summary["wall_time_s"]),
-    }, summary["provenance"]["integrator"]
+        "continuation_rungs": len(result.continuation),
+        "case_wall_time_s": float(result.wall_time_s),
+    }, result.provenance["integrator"]
+
+
+def _float(x: float | None) -> float | None:
+    return None if x is None else float(x)
 
 
 def warm_worker() -> int:
