@@ -9,6 +9,8 @@ warnings.warn(
 )
 
 from flexarm_pin.preshape.optimize import (  # noqa: E402
+    BOUNDED_METHODS,
+    DEFAULT_TOLERANCE,
     FD_TORQUE_STEP,
     LS_EVALUATIONS,
     LS_XTOL,
@@ -16,6 +18,7 @@ from flexarm_pin.preshape.optimize import (  # noqa: E402
     METHODS,
     PAPER_WEIGHTS,
     SIMPLEX_TORQUE_STEP,
+    SOLVERS,
     TORQUE_SLACK,
     Evaluator,
     IterationLog,
@@ -31,6 +34,8 @@ from flexarm_pin.preshape.optimize import (  # noqa: E402
 )
 
 __all__ = [
+    "BOUNDED_METHODS",
+    "DEFAULT_TOLERANCE",
     "FD_TORQUE_STEP",
     "LS_EVALUATIONS",
     "LS_XTOL",
@@ -38,6 +43,7 @@ __all__ = [
     "METHODS",
     "PAPER_WEIGHTS",
     "SIMPLEX_TORQUE_STEP",
+    "SOLVERS",
     "TORQUE_SLACK",
     "Evaluator",
     "IterationLog",

@@ -9,6 +9,7 @@ warnings.warn(
 )
 
 from flexarm_pin.config.scenario import (  # noqa: E402
+    check_control_path,
     desired_path,
     run_scenario,
     scenario_arm,
@@ -16,6 +17,7 @@ from flexarm_pin.config.scenario import (  # noqa: E402
 )
 
 __all__ = [
+    "check_control_path",
     "desired_path",
     "run_scenario",
     "scenario_arm",

@@ -21,9 +21,9 @@ from flexarm_pin.control.trajectories import joint_desired
 from flexarm_pin.model.arm import ArmModel
 from flexarm_pin.model.params import ArmParams, paper_arm
 from flexarm_pin.preshape.shaping import welch_window
+from flexarm_pin.report.paper import write_case_report
 from flexarm_pin.simulation.results import RunResult
 from flexarm_pin.simulation.stepping import Fixed
-from flexarm_pin.report.paper import write_case_report
 from flexarm_pin.studies import continuation, paper
 from flexarm_pin.studies.case_result import CaseResult
 from flexarm_pin.studies.paper import CHECKPOINT, RUN_FILES, case_path, run_case
@@ -70,13 +70,6 @@ def test_writes_the_contract_files(case_dir):
     assert on_disk == json.loads(json.dumps(summary))
     assert list(on_disk) == list(summary)  # summary.json in the order of CaseResult's fields
 
-
-def test_the_case_result_is_what_summary_json_holds(case_run):
-    out, result = case_run
-    on_disk = json.loads((out / "summary.json").read_text())
-    assert CaseResult.from_summary(on_disk) == CaseResult.from_summary(json.loads(json.dumps(result.to_summary())))
-    assert result.max_rel_tip_error("pd") == on_disk["max_rel_tip_error_pd"] and result.peak_torque_rigid is None
-    assert "peak_torque_rigid" not in on_disk and on_disk["max_torque"] is None  # None kept where it is a value
     assert on_disk["stepping"] == {"method": "imex-bdf2", "stepping": "Fixed", "dt": 4e-3, "order": 2}  # FAST, resolved
     assert on_disk["provenance"]["integrator"] == on_disk["stepping"] and len(on_disk["provenance"]["code_fingerprint"]) == 64
     assert on_disk["provenance"]["code_fingerprint"] in (out / "report.md").read_text().split("## Provenance")[1]
@@ -89,6 +82,14 @@ def test_the_case_result_is_what_summary_json_holds(case_run):
     assert "ZVD-shaped rigid torques and joint path + PD" in report
     assert f"{100 * summary['max_rel_tip_error_zvd_pd']:.2f} %" in report
     assert not (out / CHECKPOINT).exists()
+
+
+def test_the_case_result_is_what_summary_json_holds(case_run):
+    out, result = case_run
+    on_disk = json.loads((out / "summary.json").read_text())
+    assert CaseResult.from_summary(on_disk) == CaseResult.from_summary(json.loads(json.dumps(result.to_summary())))
+    assert result.max_rel_tip_error("pd") == on_disk["max_rel_tip_error_pd"] and result.peak_torque_rigid is None
+    assert "peak_torque_rigid" not in on_disk and on_disk["max_torque"] is None  # None kept where it is a value
 
 
 def test_summary_is_recomputed_from_the_saved_runs(case_dir):
