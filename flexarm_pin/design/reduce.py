@@ -23,7 +23,7 @@ from dataclasses import replace
 import numpy as np
 
 from flexarm_pin.design.linear import LinearModel
-from flexarm_pin.errors import ConfigError
+from flexarm_pin.errors import ConfigError, ModelError
 
 BALANCED_EXTRA = "pip install 'flexarm-pin[balanced]'  (python-control with slycot)"
 RIGID_SEPARATION = 1e-6  # 1/s: poles with a real part above -this are kept out of the balancing
@@ -48,7 +48,7 @@ def modal_truncation(model: LinearModel, *, flexible_modes: int) -> LinearModel:
     A = model.A
     lam, Phi = np.linalg.eig(-A[nv : 2 * nv, :nv])
     if np.abs(lam.imag).max() > 1e-6 * np.abs(lam).max():
-        raise ConfigError("the stiffness part of A has complex eigenvalues: not a mechanical model about an equilibrium")
+        raise ModelError("the stiffness part of A has complex eigenvalues: not a mechanical model about an equilibrium")
     lam, Phi = lam.real, Phi.real
     order = np.argsort(lam)
     lam, Phi = lam[order], Phi[:, order]

@@ -31,7 +31,7 @@ import numpy as np
 import pinocchio as pin
 import scipy.linalg
 
-from flexarm_pin.errors import ConfigError
+from flexarm_pin.errors import ConfigError, ModelError
 from flexarm_pin.model.arm import ArmModel
 
 MOTORS = ("locked", "free")
@@ -164,7 +164,7 @@ def natural_modes(arm: ArmModel, *, count: int | None = None, motors: str = "loc
     # (M is positive definite): skipping exactly that many drops the rigid modes.
     omega2, vectors = scipy.linalg.eigh(K, M, lower=False, subset_by_index=(rigid, rigid + count - 1))
     if omega2[0] < 0:
-        raise ConfigError("the equilibrium is unstable (a negative stiffness eigenvalue): no natural modes about it")
+        raise ModelError("the equilibrium is unstable (a negative stiffness eigenvalue): no natural modes about it")
     signs = np.sign(vectors[np.argmax(np.abs(vectors), axis=0), np.arange(count)])
     shapes = np.zeros((arm.nv, count))
     shapes[dofs] = vectors * signs
