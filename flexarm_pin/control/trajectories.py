@@ -28,6 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from flexarm_pin.errors import ConfigError
 from flexarm_pin.model.params import ArmParams, check_real
 
 DEFAULT_T_F = {"linear": 1.0, "parabolic": 1.25}  # s, the paper's task time of each path kind
@@ -101,16 +102,16 @@ class TipPath:
     def __post_init__(self) -> None:
         owner = "TipPath"
         if self.kind not in KINDS:
-            raise ValueError(f"{owner}.kind must be one of {KINDS}, got {self.kind!r}")
+            raise ConfigError(f"{owner}.kind must be one of {KINDS}, got {self.kind!r}")
         for name in ("l1", "l2", "t_f"):
             check_real(owner, name, getattr(self, name), positive=True)
         check_real(owner, "extension", self.extension, positive=False)
         is_int = isinstance(self.elbow, (int, np.integer)) and not isinstance(self.elbow, bool)
         if not is_int or self.elbow not in (1, -1):
-            raise ValueError(f"{owner}.elbow must be +1 or -1, got {self.elbow!r}")
+            raise ConfigError(f"{owner}.elbow must be +1 or -1, got {self.elbow!r}")
         r_min = self._closest_approach()
         if r_min <= abs(self.l1 - self.l2):
-            raise ValueError(
+            raise ConfigError(
                 f"{owner}.l1/l2 put part of the path out of reach: closest tip distance "
                 f"{r_min:.6g} m <= |l1 - l2| = {abs(self.l1 - self.l2):.6g} m"
             )
@@ -179,12 +180,12 @@ class TipPath:
 def two_link_lengths(arm, *, where: str = "") -> tuple[float, float]:
     """(l1, l2), m, of a two-link arm: an ``ArmParams`` (its links' lengths) or an ``ArmModel`` (``link_lengths``).
 
-    A ValueError, prefixed with ``where`` if given, for any other number of links.
+    A ConfigError, prefixed with ``where`` if given, for any other number of links.
     """
     lengths = tuple(link.length for link in arm.links) if isinstance(arm, ArmParams) else tuple(arm.link_lengths)
     if len(lengths) != 2:
         prefix = f"{where}: " if where else ""
-        raise ValueError(f"{prefix}the paths of eqs. 20-22 need a two-link arm, got {len(lengths)} links")
+        raise ConfigError(f"{prefix}the paths of eqs. 20-22 need a two-link arm, got {len(lengths)} links")
     return lengths[0], lengths[1]
 
 
@@ -233,7 +234,7 @@ def make_path(
     t_f with the end point held; ``where`` prefixes the error of an arm without two links.
     """
     if kind not in PATHS:
-        raise ValueError(f"path kind must be one of {KINDS}, got {kind!r}")
+        raise ConfigError(f"path kind must be one of {KINDS}, got {kind!r}")
     t_f = DEFAULT_T_F[kind] if t_f is None else t_f
     return PATHS[kind](*two_link_lengths(arm, where=where), t_f=t_f, extension=extension, elbow=elbow)
 
@@ -241,7 +242,7 @@ def make_path(
 def _as_times(t) -> np.ndarray:
     t = np.atleast_1d(np.asarray(t, dtype=float))
     if t.ndim != 1:
-        raise ValueError(f"t must have shape (K,), got {t.shape}")
+        raise ConfigError(f"t must have shape (K,), got {t.shape}")
     return t
 
 
