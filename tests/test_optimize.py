@@ -10,6 +10,7 @@ import pytest
 from scipy.integrate import trapezoid
 
 from flexarm_pin.control.trajectories import linear_path
+from flexarm_pin.errors import SimulationInterrupted
 from flexarm_pin.model.arm import ArmModel
 from flexarm_pin.model.params import paper_arm
 from flexarm_pin.preshape.optimize import IterationLog, ShapingProblem, ShapingResult, optimize_shaping
@@ -107,8 +108,10 @@ def test_checkpoint_resumes_an_interrupted_run(arm, problem, least_squares_run, 
         if entry.iteration == 2:
             raise KeyboardInterrupt
 
-    first = optimize_shaping(problem, arm=arm, method="least_squares", workers=0, checkpoint=ckpt, progress=interrupt_after_two)
-    assert first.status == "interrupted" and first.nit == 2
+    with pytest.raises(SimulationInterrupted) as interrupted:  # a KeyboardInterrupt, carrying the result so far
+        optimize_shaping(problem, arm=arm, method="least_squares", workers=0, checkpoint=ckpt, progress=interrupt_after_two)
+    first = interrupted.value.result
+    assert isinstance(interrupted.value, KeyboardInterrupt) and first.status == "interrupted" and first.nit == 2
     state = json.loads(ckpt.read_text())
     assert state["cost"] == first.cost and len(state["log"]) == 2
     second = optimize_shaping(problem, arm=arm, method="least_squares", workers=0, checkpoint=ckpt)
@@ -118,6 +121,28 @@ def test_checkpoint_resumes_an_interrupted_run(arm, problem, least_squares_run, 
     assert second.cost == pytest.approx(least_squares_run[0].cost, rel=1e-3)
     with pytest.raises(ValueError, match="another problem or optimizer"):
         optimize_shaping(problem, arm=arm, method="nelder_mead", checkpoint=ckpt, max_evaluations=5)
+
+
+@pytest.mark.parametrize("method", ["gauss_newton", "least_squares"])
+def test_a_simulation_interrupted_by_ctrl_c_stops_the_search_with_what_it_had(arm, problem, method, monkeypatch):
+    """Ctrl-C inside the third run: no truncated run enters the search; the result so far rides on the exception."""
+    import flexarm_pin.preshape.problem as problem_module
+
+    real, calls = problem_module.simulate, []
+
+    def interrupted_third_run(*args, **kw):
+        calls.append(1)
+        if len(calls) == 3:
+            run = real(*args, **kw)
+            raise SimulationInterrupted(0.1, result=run.replace(status="interrupted"))
+        return real(*args, **kw)
+
+    monkeypatch.setattr(problem_module, "simulate", interrupted_third_run)
+    with pytest.raises(SimulationInterrupted) as interrupted:
+        optimize_shaping(problem, arm=arm, method=method, workers=0)
+    so_far = interrupted.value.result
+    assert so_far.status == "interrupted" and so_far.nfev < len(calls) == 3  # the interrupted run is not counted
+    assert so_far.cost == pytest.approx(problem.cost_of(problem.simulate(arm, so_far.x).ends), rel=1e-12)
 
 
 def test_user_errors_are_value_errors(arm, problem):

@@ -16,6 +16,7 @@ from flexarm_pin.config.run_inputs import scenario_initial_state, scenario_presc
 from flexarm_pin.control.controllers import ControllerSum, JointPD, TorqueTable
 from flexarm_pin.control.rigid import RigidFeedforward
 from flexarm_pin.control.trajectories import TipPath, make_path
+from flexarm_pin.errors import ConfigError
 from flexarm_pin.model.arm import ArmModel
 from flexarm_pin.model.params import ArmParams
 from flexarm_pin.simulation.integrate import (
@@ -38,9 +39,9 @@ def desired_path(traj: TrajectorySettings, arm: ArmModel) -> TipPath:
 def check_control_path(control: Mapping, *, has_path: bool) -> None:
     """A ValueError unless the ``control`` table fits a scenario with (``has_path``) or without a [trajectory]."""
     if has_path and "theta_ref" in control:
-        raise ValueError("control.theta_ref is a fixed PD reference: a [trajectory] gives the PD its path instead, not both")
+        raise ConfigError("control.theta_ref is a fixed PD reference: a [trajectory] gives the PD its path instead, not both")
     if not has_path and (("kp" in control and "theta_ref" not in control) or control.get("feedforward") == "rigid"):
-        raise ValueError("control needs a [trajectory] (PD and rigid feedforward follow its desired path)")
+        raise ConfigError("control needs a [trajectory] (PD and rigid feedforward follow its desired path)")
 
 
 def scenario_arm(scenario: Scenario) -> ArmModel:
@@ -85,9 +86,9 @@ def scenario_controller(
     parts: list[Controller] = []
     if torque_table is not None:
         if torque_table.n_motors != arm.n_motors:
-            raise ValueError(f"torque table has {torque_table.n_motors} motor columns, the arm has {arm.n_motors} motors")
+            raise ConfigError(f"torque table has {torque_table.n_motors} motor columns, the arm has {arm.n_motors} motors")
         if torque_table.after_end is None and torque_table.t[-1] < duration - 1e-9 * output_dt:
-            raise ValueError(
+            raise ConfigError(
                 f"the torque table ends at t = {torque_table.t[-1]:g} s, before the run's end at {duration:g} s: "
                 'extend it, or say what follows with [input] after_end = "hold" or "zero"'
             )
@@ -102,7 +103,7 @@ def scenario_controller(
         parts.append(controller)
     if not parts:
         if path is not None:
-            raise ValueError(
+            raise ConfigError(
                 "the scenario has a [trajectory] but nothing drives the arm: add [control] kp, kd "
                 '(and feedforward = "rigid"), an [input] torque_table, or --controller'
             )

@@ -20,7 +20,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from flexarm_pin.core.fileio import write_text_atomic
-from flexarm_pin.simulation.integrate import SimulationDiverged
+from flexarm_pin.errors import ConfigError, SimulationDiverged
 from flexarm_pin.simulation.results import RunResult
 
 MAX_WORKERS = 2  # a 2 x 99 arm's Pinocchio Data is ~0.27 GB per process
@@ -38,7 +38,7 @@ class ResidualProblem(Protocol):
         ...
 
     def evaluate(self, workspace: Any, x: Any, /) -> np.ndarray:
-        """r(x), (n_residuals,), with this process's workspace; raises SimulationDiverged or KeyboardInterrupt."""
+        """r(x), (n_residuals,), with this process's workspace; raises SimulationDiverged or SimulationInterrupted."""
         ...
 
     def fd_steps(self) -> np.ndarray: ...
@@ -117,9 +117,9 @@ def resume(tracker: Tracker) -> None:
         log = [IterationLog(**e) for e in state["log"]]
         nfev, cost, fingerprint, method = int(state["nfev"]), float(state["cost"]), state["fingerprint"], state["method"]
     except (OSError, ValueError, KeyError, TypeError) as e:
-        raise ValueError(f"cannot resume from checkpoint {path}: {e}") from e
+        raise ConfigError(f"cannot resume from checkpoint {path}: {e}") from e
     if fingerprint != tracker.fingerprint or method != tracker.method or x.shape != tracker.x_best.shape:
-        raise ValueError(f"checkpoint {path} belongs to another problem or optimizer: delete it to start afresh")
+        raise ConfigError(f"checkpoint {path} belongs to another problem or optimizer: delete it to start afresh")
     tracker.x_best, tracker.cost_best, tracker.nfev, tracker.log = x, cost, nfev, log
 
 

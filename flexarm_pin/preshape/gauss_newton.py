@@ -22,11 +22,12 @@ from scipy.linalg import cho_solve, cholesky, solve_triangular
 from scipy.optimize import OptimizeResult, nnls
 
 from flexarm_pin.control.controllers import TorqueTable
+from flexarm_pin.errors import SimulationDiverged
 from flexarm_pin.model.arm import ArmModel
 from flexarm_pin.model.params import ArmParams
 from flexarm_pin.preshape.common import SolverSettings, Tracker
 from flexarm_pin.preshape.problem import TORQUE_SLACK, ShapingProblem
-from flexarm_pin.simulation.integrate import SimulationDiverged, simulate
+from flexarm_pin.simulation.integrate import simulate
 from flexarm_pin.simulation.results import RunResult
 from flexarm_pin.simulation.sensitivity import end_sensitivities
 from flexarm_pin.simulation.stepping import Fixed
@@ -115,8 +116,6 @@ class Linearization:
                 traj = simulate(arm, table, duration=problem.t[-1], output_dt=stride * h, stepping=steps, signals=False)
             except SimulationDiverged:  # too violent a run for these fixed steps: the problem's own stepping and sampling
                 traj = simulate(arm, table, duration=problem.t[-1], output_dt=h, stepping=problem.stepping, signals=False)
-            if traj.status == "interrupted":
-                raise KeyboardInterrupt
             states = traj.joint_states("the sensitivities")
             q, v = (np.array([np.interp(t, traj.t, y[:, j]) for j in range(arm.nv)]).T for y in states)
             sens = end_sensitivities(arm, t, q, v, u[grid], du_dx)
@@ -227,8 +226,6 @@ class SearchModel:
         key = np.asarray(x, dtype=float).tobytes()
         if self._known is not None and self._known[0].tobytes() == key:
             run, self._known = self._known[1], None
-            if run.status == "interrupted":
-                raise KeyboardInterrupt
         else:
             run = self._run(self.problem, x)
         ends = None if run is None else run.ends
@@ -250,8 +247,6 @@ class SearchModel:
             run = problem.simulate(self.arm, x, data=self.data, signals=False)  # only the link ends count
         except SimulationDiverged:
             return None
-        if run.status == "interrupted":
-            raise KeyboardInterrupt
         return run
 
 

@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import OptimizeResult
 
+from flexarm_pin.errors import ConfigError, SimulationInterrupted
 from flexarm_pin.model.arm import ArmModel
 from flexarm_pin.preshape.common import (
     MAX_WORKERS,
@@ -103,8 +104,8 @@ class ShapingResult(OptimizeResult):
     cost_start : float
         J at the first point evaluated in this run (x0 or the checkpoint's).
     status : str
-        "converged", "max_evaluations", "stalled", "infeasible", "diverged" or
-        "interrupted" (see ``optimize_shaping``).
+        "converged", "max_evaluations", "stalled", "infeasible", "diverged" or, in the
+        ``result`` of the SimulationInterrupted that Ctrl-C raises, "interrupted" (see ``optimize_shaping``).
     success : bool
         True if converged.
     message : str
@@ -195,12 +196,18 @@ def optimize_shaping(
         within the torque bound.  ``status``: "converged"; "max_evaluations" (budget spent);
         "stalled" (Gauss-Newton: no step along its model lowers J); "infeasible" (no
         correction keeps the torques within ``max_torque``); "diverged" (every start
-        diverges); "interrupted" after Ctrl-C (the checkpoint holds the best point so far).
+        diverges).
+
+    Raises
+    ------
+    SimulationInterrupted
+        After Ctrl-C (a KeyboardInterrupt): its ``result`` is the ShapingResult so far, status
+        "interrupted" (the checkpoint holds its best point).
     """
     _check_options(problem, method, workers, max_evaluations, tolerance)
     arm = ArmModel.from_urdf(problem.urdf) if arm is None else arm
     if arm.urdf != problem.urdf:
-        raise ValueError("arm is not the problem's arm (their URDFs differ)")
+        raise ConfigError("arm is not the problem's arm (their URDFs differ)")
     x0 = _checked_x0(problem, x0)
     tracker = Tracker(problem, method, None if checkpoint is None else Path(checkpoint), progress, x0)
     resume(tracker)
@@ -212,25 +219,26 @@ def optimize_shaping(
     )  # fmt: skip
     try:
         outcome = SOLVERS[method](problem, tracker, x_start, settings)
-    except KeyboardInterrupt:
-        outcome = None
+    except KeyboardInterrupt as e:  # a simulation's SimulationInterrupted, or Ctrl-C between simulations
+        t = e.t if isinstance(e, SimulationInterrupted) else float("nan")
+        raise SimulationInterrupted(t, result=_result(problem, method, tracker, None)) from e
     return _result(problem, method, tracker, outcome)
 
 
 def _check_options(problem: ShapingProblem, method: str, workers, max_evaluations, tolerance) -> None:
     """A ValueError naming the option unless the options of ``optimize_shaping`` are valid for ``problem``."""
     if method not in METHODS:
-        raise ValueError(f"optimizer must be one of {METHODS}, got {method!r}")
+        raise ConfigError(f"optimizer must be one of {METHODS}, got {method!r}")
     if isinstance(workers, bool) or not isinstance(workers, int) or not 0 <= workers <= MAX_WORKERS:
-        raise ValueError(f"workers must be an integer from 0 to {MAX_WORKERS}, got {workers!r}")
+        raise ConfigError(f"workers must be an integer from 0 to {MAX_WORKERS}, got {workers!r}")
     if max_evaluations is not None and (
         isinstance(max_evaluations, bool) or not isinstance(max_evaluations, int) or max_evaluations < 1
     ):
-        raise ValueError(f"max_evaluations must be a positive integer, got {max_evaluations!r}")
+        raise ConfigError(f"max_evaluations must be a positive integer, got {max_evaluations!r}")
     if not (np.isfinite(tolerance) and tolerance > 0):
-        raise ValueError(f"tolerance must be positive, got {tolerance!r}")
+        raise ConfigError(f"tolerance must be positive, got {tolerance!r}")
     if problem.max_torque is not None and method not in BOUNDED_METHODS:
-        raise ValueError(f"a torque bound (max_torque) needs the gauss_newton optimizer, not {method}")
+        raise ConfigError(f"a torque bound (max_torque) needs the gauss_newton optimizer, not {method}")
 
 
 def _checked_x0(problem: ShapingProblem, x0) -> np.ndarray:
@@ -238,7 +246,7 @@ def _checked_x0(problem: ShapingProblem, x0) -> np.ndarray:
         return np.zeros(problem.n_parameters)
     x0 = np.asarray(x0, dtype=float).ravel()
     if x0.shape != (problem.n_parameters,) or not np.all(np.isfinite(x0)):
-        raise ValueError(f"x0 must hold {problem.n_parameters} finite coefficients, got shape {np.shape(x0)}")
+        raise ConfigError(f"x0 must hold {problem.n_parameters} finite coefficients, got shape {np.shape(x0)}")
     return x0
 
 

@@ -28,6 +28,7 @@ from flexarm_pin.control.controllers import TorqueTable
 from flexarm_pin.control.rigid import rigid_torques
 from flexarm_pin.control.trajectories import TipPath, ends_desired
 from flexarm_pin.core.jsonio import sha256
+from flexarm_pin.errors import ConfigError
 from flexarm_pin.model.arm import ArmModel
 from flexarm_pin.preshape.shaping import Basis
 from flexarm_pin.simulation.integrate import sample_times, simulate
@@ -90,10 +91,10 @@ class ShapingProblem:
             Bound on the peak |tau_i| of each pre-shaped torque (eq. 17), N m.
         """
         if not np.isclose(basis.t_f, path.t_f, rtol=T_F_RTOL, atol=0.0):
-            raise ValueError(f"basis t_f = {basis.t_f} s differs from the path's t_f = {path.t_f} s")
+            raise ConfigError(f"basis t_f = {basis.t_f} s differs from the path's t_f = {path.t_f} s")
         weights = np.asarray(weights, dtype=float)
         if weights.shape != (2 * arm.n_motors,) or not np.all(np.isfinite(weights)) or np.any(weights < 0):
-            raise ValueError(f"weights must be {2 * arm.n_motors} finite non-negative numbers, got {weights.tolist()}")
+            raise ConfigError(f"weights must be {2 * arm.n_motors} finite non-negative numbers, got {weights.tolist()}")
         if stepping is not None:
             check_stepping(stepping)
         t = sample_times(path.duration, output_dt)
@@ -176,11 +177,9 @@ class ShapingProblem:
     def residuals(self, arm: ArmModel, x, *, data=None) -> np.ndarray:
         """Simulate under ``torques(x)`` and return the residuals of J, (K * 2N,).
 
-        Raises ``SimulationDiverged`` if the run diverges, ``KeyboardInterrupt`` if it was interrupted.
+        Raises ``SimulationDiverged`` if the run diverges, ``SimulationInterrupted`` on Ctrl-C.
         """
         run = self.simulate(arm, x, data=data, signals=False)  # only the link ends count
-        if run.status == "interrupted":
-            raise KeyboardInterrupt
         return self.residuals_of(run.ends)
 
     @property
@@ -224,7 +223,9 @@ def check_max_torque(max_torque, n_motors: int) -> np.ndarray | None:
     try:
         bound = np.asarray(max_torque, dtype=float).ravel()
     except (TypeError, ValueError) as e:
-        raise ValueError(f"max_torque must be {n_motors} numbers (N m), got {max_torque!r}") from e
+        raise ConfigError(f"max_torque must be {n_motors} numbers (N m), got {max_torque!r}") from e
     if bound.shape != (n_motors,) or not np.all(np.isfinite(bound)) or np.any(bound <= 0):
-        raise ValueError(f"max_torque must be {n_motors} positive finite torques (N m), got {np.atleast_1d(max_torque).tolist()}")
+        raise ConfigError(
+            f"max_torque must be {n_motors} positive finite torques (N m), got {np.atleast_1d(max_torque).tolist()}"
+        )
     return bound

@@ -11,9 +11,9 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import OptimizeResult, least_squares, minimize
 
+from flexarm_pin.errors import SimulationDiverged
 from flexarm_pin.preshape.common import Evaluator, ResidualProblem, SolverSettings, Tracker
 from flexarm_pin.preshape.problem import ShapingProblem
-from flexarm_pin.simulation.integrate import SimulationDiverged
 
 SIMPLEX_TORQUE_STEP = 0.5  # N m: peak torque change of an initial Nelder-Mead simplex edge
 LS_EVALUATIONS = 40  # default budget of least-squares residual evaluations (~ iterations; each adds a Jacobian)

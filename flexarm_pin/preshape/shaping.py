@@ -26,6 +26,8 @@ import numpy as np
 from numpy.polynomial import Legendre, Polynomial
 from scipy.interpolate import BSpline
 
+from flexarm_pin.errors import ConfigError
+
 BASES = ("monomial", "legendre", "bspline")
 SPLINE_ORDER = 3  # cubic B-splines
 
@@ -70,9 +72,9 @@ class Basis:
 
     def __post_init__(self) -> None:
         if isinstance(self.degree, bool) or not isinstance(self.degree, (int, np.integer)) or self.degree < 0:
-            raise ValueError(f"basis degree must be a non-negative integer, got {self.degree!r}")
+            raise ConfigError(f"basis degree must be a non-negative integer, got {self.degree!r}")
         if isinstance(self.t_f, bool) or not isinstance(self.t_f, (int, float)) or not (math.isfinite(self.t_f) and self.t_f > 0):
-            raise ValueError(f"basis t_f must be a positive number of seconds, got {self.t_f!r}")
+            raise ConfigError(f"basis t_f must be a positive number of seconds, got {self.t_f!r}")
 
     @property
     def size(self) -> int:
@@ -113,7 +115,7 @@ class Basis:
 
     def power_coefficients(self, coefficients) -> np.ndarray:
         """The same correction's coefficients in the paper's basis t^h (t in s), (N, n_d + 1)."""
-        raise ValueError(f"the {self.name} basis is not polynomial: it has no coefficients in t^h")
+        raise ConfigError(f"the {self.name} basis is not polynomial: it has no coefficients in t^h")
 
 
 @dataclass(frozen=True)
@@ -159,7 +161,7 @@ class BSplineBasis(Basis):
     def __post_init__(self) -> None:
         super().__post_init__()
         if self.degree < SPLINE_ORDER:
-            raise ValueError(f"the bspline basis needs degree >= {SPLINE_ORDER} (n_d + 1 >= 4 splines), got {self.degree}")
+            raise ConfigError(f"the bspline basis needs degree >= {SPLINE_ORDER} (n_d + 1 >= 4 splines), got {self.degree}")
 
     @property
     def knots(self) -> np.ndarray:
@@ -182,5 +184,5 @@ _CLASSES = {cls.name: cls for cls in (MonomialBasis, LegendreBasis, BSplineBasis
 def make_basis(name: str, *, degree: int, t_f: float) -> Basis:
     """The basis called ``name`` (one of ``BASES``) with n_d = ``degree`` on [0, t_f] (s)."""
     if name not in _CLASSES:
-        raise ValueError(f"basis must be one of {BASES}, got {name!r}")
+        raise ConfigError(f"basis must be one of {BASES}, got {name!r}")
     return _CLASSES[name](degree=degree, t_f=t_f)

@@ -159,14 +159,12 @@ class CaseSearch:
         return rel_tip_error(rung, run, self.params.reach) <= CONTINUATION_ON_TRACK
 
     def search(self, rung: ShapingProblem, x0, *, tolerance: float, checkpoint: Path | None, start_run=None) -> ShapingResult:
-        """``optimize_shaping`` on ``rung`` from x0 with the case's settings; KeyboardInterrupt if it was interrupted."""
+        """``optimize_shaping`` on ``rung`` from x0 with the case's settings (SimulationInterrupted on Ctrl-C)."""
         res = optimize_shaping(
             rung, method=self.optimizer, arm=self.model, linearization=self.linearization, x0=x0,
             max_evaluations=self.max_evaluations, tolerance=tolerance, workers=self.workers, progress=self._report,
             checkpoint=checkpoint, data=self.data, start_run=start_run,
         )  # fmt: skip
-        if res.status == "interrupted":
-            raise KeyboardInterrupt
         return res
 
     def final(self, x0) -> ShapingResult:

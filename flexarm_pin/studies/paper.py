@@ -34,6 +34,7 @@ from flexarm_pin.control.controllers import JointPD, JointReference, TorqueTable
 from flexarm_pin.control.trajectories import DEFAULT_EXTENSION, KINDS, TipPath, make_path
 from flexarm_pin.core.fileio import write_text_atomic
 from flexarm_pin.core.provenance import provenance
+from flexarm_pin.errors import ConfigError
 from flexarm_pin.model.arm import ArmModel
 from flexarm_pin.model.params import ArmParams
 from flexarm_pin.model.torques import Disturbances
@@ -139,7 +140,7 @@ def case_path(case: str, arm: ArmParams, *, t_f: float | None = None, extension:
     is the time past t_f with the end point held.
     """
     if case not in CASES:
-        raise ValueError(f"case must be one of {CASES}, got {case!r}")
+        raise ConfigError(f"case must be one of {CASES}, got {case!r}")
     return make_path(case, arm, t_f=t_f, extension=extension, where="the paper's cases")
 
 
@@ -203,8 +204,8 @@ def run_case(
 
     Raises
     ------
-    KeyboardInterrupt
-        If the optimization was interrupted (its checkpoint is kept in ``out_dir``).
+    SimulationInterrupted
+        On Ctrl-C (a KeyboardInterrupt); an interrupted optimization keeps its checkpoint in ``out_dir``.
     """
     start = time.perf_counter()
     say = progress or (lambda line: None)
@@ -292,8 +293,6 @@ def _simulate_runs(
         model, path, kp=gains["kp"], kd=gains["kd"], disturbances=disturbances, stepping=problem.stepping,
         output_dt=problem.output_dt, data=data,
     )  # fmt: skip
-    if any(run.status == "interrupted" for run in runs.values()):
-        raise KeyboardInterrupt
     return runs
 
 

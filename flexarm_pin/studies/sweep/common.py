@@ -8,16 +8,17 @@ from pathlib import Path
 from typing import Any
 
 from flexarm_pin.core.jsonio import json_default, sha256
+from flexarm_pin.errors import ConfigError
 
 
 def check_table(table: Any, allowed: set[str] | None, where: str) -> dict:
     if not isinstance(table, dict):
-        raise ValueError(f"{where or 'the study'} must be a table")
+        raise ConfigError(f"{where or 'the study'} must be a table")
     if allowed is not None:
         unknown = sorted(set(table) - allowed)
         if unknown:
             name = f"{where}.{unknown[0]}" if where else unknown[0]
-            raise ValueError(f"unknown key {name} (allowed: {', '.join(sorted(allowed))})")
+            raise ConfigError(f"unknown key {name} (allowed: {', '.join(sorted(allowed))})")
     return table
 
 
@@ -25,7 +26,7 @@ def choice(table: dict, key: str, default: str, allowed: tuple, where: str) -> s
     """table[key] (default if absent), or a ValueError unless it is one of ``allowed``."""
     value = table.get(key, default)
     if value not in allowed:
-        raise ValueError(f"{where}.{key} must be one of {allowed}, got {value!r}")
+        raise ConfigError(f"{where}.{key} must be one of {allowed}, got {value!r}")
     return value
 
 

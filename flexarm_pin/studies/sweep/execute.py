@@ -11,6 +11,7 @@ from pathlib import Path
 
 from flexarm_pin.core.fileio import write_text_atomic
 from flexarm_pin.core.jsonio import json_default
+from flexarm_pin.errors import ConfigError
 from flexarm_pin.studies.sweep.common import fmt_value, one_line
 from flexarm_pin.studies.sweep.storage import POINTS_DIR, read_points, study_json, write_point
 from flexarm_pin.studies.sweep.study import Point, Study
@@ -101,9 +102,9 @@ def run_study(
     out_dir = Path(out_dir)
     points = study.points()
     if out_dir.exists() and not out_dir.is_dir():
-        raise ValueError(f"output {out_dir} exists and is not a directory")
+        raise ConfigError(f"output {out_dir} exists and is not a directory")
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
-        raise ValueError(f"--workers must be a positive integer, got {workers!r}")
+        raise ConfigError(f"--workers must be a positive integer, got {workers!r}")
     (out_dir / POINTS_DIR).mkdir(parents=True, exist_ok=True)
     if study.source:
         write_text_atomic(out_dir / "study.toml", study.source)
@@ -158,7 +159,7 @@ def _execute(study, todo, records, out_dir: Path, by_key, scheduler, workers, do
     try:
         from distributed import Client, LocalCluster, as_completed
     except ImportError as e:
-        raise ValueError("the sweep needs dask.distributed: pip install 'dask[distributed]'") from e
+        raise ConfigError("the sweep needs dask.distributed: pip install 'dask[distributed]'") from e
     import logging
 
     runs_dir = str((out_dir / "runs").resolve()) if study.save_runs else None
@@ -169,7 +170,7 @@ def _execute(study, todo, records, out_dir: Path, by_key, scheduler, workers, do
             try:
                 client = Client(scheduler, timeout="10s")
             except (OSError, TimeoutError) as e:
-                raise ValueError(f"cannot connect to the Dask scheduler at {scheduler}: {e}") from e
+                raise ConfigError(f"cannot connect to the Dask scheduler at {scheduler}: {e}") from e
         else:
             nv = max(p.spec.nv for p in todo)
             n = default_workers(nv) if workers is None else workers
@@ -187,7 +188,7 @@ def _execute(study, todo, records, out_dir: Path, by_key, scheduler, workers, do
         try:
             client.wait_for_workers(1, timeout=60)
         except TimeoutError as e:
-            raise ValueError(f"no Dask worker joined {scheduler or 'the local cluster'} within 60 s") from e
+            raise ConfigError(f"no Dask worker joined {scheduler or 'the local cluster'} within 60 s") from e
         n_workers = len(client.run(warm_worker))
         where = f"scheduler {scheduler}" if scheduler else "local cluster"
         say(f"running {len(todo)} points on {n_workers} Dask workers ({where})")

@@ -25,6 +25,7 @@ from flexarm_pin.config.scenario import check_control_path
 from flexarm_pin.control.trajectories import DEFAULT_T_F, two_link_lengths
 from flexarm_pin.core.jsonio import sha256
 from flexarm_pin.core.provenance import code_fingerprint
+from flexarm_pin.errors import ConfigError
 from flexarm_pin.model.params import ArmParams
 from flexarm_pin.model.torques import Disturbances
 from flexarm_pin.studies.sweep.common import check_table, choice, digest
@@ -148,7 +149,7 @@ def _resolve_paper(sc, scenario: dict, control: dict, inputs: dict, urdf: str) -
     from flexarm_pin.studies.paper import DEFAULT_DEGREE, KD, KD_PD, KP
 
     if not isinstance(sc.arm, ArmParams):
-        raise ValueError("run = 'paper' needs arm parameters, not a URDF")
+        raise ConfigError("run = 'paper' needs arm parameters, not a URDF")
     two_link_lengths(sc.arm, where="run = 'paper'")
     traj = _resolve_trajectory(sc)
     assert traj is not None  # paper_base gives every paper study a [trajectory]
@@ -161,7 +162,7 @@ def _resolve_paper(sc, scenario: dict, control: dict, inputs: dict, urdf: str) -
     for name, default, low in (("degree", DEFAULT_DEGREE[traj.kind], 0), ("max_evaluations", None, 1)):
         x = p.get(name, default)
         if x is not None and (isinstance(x, bool) or not isinstance(x, int) or x < low):
-            raise ValueError(f"paper.{name} must be an integer of at least {low}, got {x!r}")
+            raise ConfigError(f"paper.{name} must be an integer of at least {low}, got {x!r}")
         paper[name] = x
     for gain, paper_gains in (("kp", KP), ("kd", KD), ("kd_pd", KD_PD)):
         control.setdefault(gain, [float(g) for g in paper_gains])
@@ -181,7 +182,7 @@ def _max_torque(value: Any) -> list[float] | None:
     try:
         bound = check_max_torque(value, 2)
     except ValueError as e:
-        raise ValueError(f"paper.{e}") from e
+        raise ConfigError(f"paper.{e}") from e
     return None if bound is None else bound.tolist()
 
 

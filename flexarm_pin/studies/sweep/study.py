@@ -28,6 +28,7 @@ from flexarm_pin.config.files import (
     read_toml,
     with_arm_file,
 )
+from flexarm_pin.errors import ConfigError
 from flexarm_pin.model.params import ArmParams
 from flexarm_pin.studies.sweep.common import check_table, choice, one_line
 from flexarm_pin.studies.sweep.keys import CONTROL_KEYS, PAPER_KEYS
@@ -132,7 +133,7 @@ class Study:
             else:
                 points.append(Point(i, values, spec.key, spec))
         if points and all(p.spec is None for p in points):
-            raise ValueError(f"no point of the study is valid; point 0: {points[0].error}")
+            raise ConfigError(f"no point of the study is valid; point 0: {points[0].error}")
         return points
 
 
@@ -151,40 +152,40 @@ def study_from_dict(d: dict, base_dir: Path, *, name: str = "study", source: str
     sample = choice(s, "sample", "grid", SAMPLES, "study")
     name = s.get("name", name)
     if not isinstance(name, str) or not name:
-        raise ValueError("study.name must be a non-empty string")
+        raise ConfigError("study.name must be a non-empty string")
     save_runs = s.get("save_runs", False)
     if not isinstance(save_runs, bool):
-        raise ValueError("study.save_runs must be true or false")
+        raise ConfigError("study.save_runs must be true or false")
     samples = seed = None
     if sample == "random":
         for key in ("samples", "seed"):
             if key not in s:
-                raise ValueError(f"study.{key} is needed with sample = 'random'")
+                raise ConfigError(f"study.{key} is needed with sample = 'random'")
             if isinstance(s[key], bool) or not isinstance(s[key], int) or s[key] < (1 if key == "samples" else 0):
-                raise ValueError(f"study.{key} must be a {'positive' if key == 'samples' else 'non-negative'} integer")
+                raise ConfigError(f"study.{key} must be a {'positive' if key == 'samples' else 'non-negative'} integer")
         samples, seed = s["samples"], s["seed"]
     else:
         for key in ("samples", "seed"):
             if key in s:
-                raise ValueError(f"study.{key} needs sample = 'random'")
+                raise ConfigError(f"study.{key} needs sample = 'random'")
 
     metrics: tuple[str, ...] = ()
     if "metrics" in s:
         if run != "simulate":
-            raise ValueError("study.metrics needs run = 'simulate'")
+            raise ConfigError("study.metrics needs run = 'simulate'")
         metrics = tuple(m.text for m in parse_metrics(s["metrics"]))
 
     base: dict = paper_base() if run == "paper" else {}
     if "scenario" in s:
         if not isinstance(s["scenario"], str):
-            raise ValueError("study.scenario must be a file name")
+            raise ConfigError("study.scenario must be a file name")
         spath = base_dir / s["scenario"]
         _merge(base, _absolute_paths(with_arm_file(read_scenario(spath), spath.parent), spath.parent))
     if "case" in s:
         if run != "paper":
-            raise ValueError("study.case needs run = 'paper' (with run = 'simulate' give [base.trajectory])")
+            raise ConfigError("study.case needs run = 'paper' (with run = 'simulate' give [base.trajectory])")
         if s["case"] not in ("linear", "parabolic"):
-            raise ValueError(f"study.case must be 'linear' or 'parabolic', got {s['case']!r}")
+            raise ConfigError(f"study.case must be 'linear' or 'parabolic', got {s['case']!r}")
         base["trajectory"]["kind"] = s["case"]
     if isinstance(d.get("base"), dict):
         _check_supported(d["base"], "base")
@@ -199,7 +200,7 @@ def study_from_dict(d: dict, base_dir: Path, *, name: str = "study", source: str
 
     ptable = check_table(d.get("parameters", {}), None, "parameters")
     if not ptable:
-        raise ValueError("parameters: give at least one key to vary")
+        raise ConfigError("parameters: give at least one key to vary")
     parameters = tuple(_parameter(key, spec, sample, run, base, base_dir) for key, spec in ptable.items())
     _check_effective(parameters, base)
     return Study(name, run, base, parameters, sample, samples, seed, save_runs, source, metrics)
@@ -244,9 +245,9 @@ def _check_supported(scenario: dict, where: str) -> None:
     for section, key in UNSUPPORTED:
         table = scenario.get(section)
         if key is None and table is not None:
-            raise ValueError(f"{where}.{section}: not supported in studies")
+            raise ConfigError(f"{where}.{section}: not supported in studies")
         if key is not None and isinstance(table, dict) and key in table:
-            raise ValueError(f"{where}.{section}.{key}: not supported in studies")
+            raise ConfigError(f"{where}.{section}.{key}: not supported in studies")
 
 
 def _parameter(key: str, spec: Any, sample: str, run: str, base: dict, base_dir: Path) -> Parameter:
@@ -255,51 +256,51 @@ def _parameter(key: str, spec: Any, sample: str, run: str, base: dict, base_dir:
     if isinstance(spec, list):
         spec = {"values": spec}
     if not isinstance(spec, dict):
-        raise ValueError(f"{where} must be a list of values or a table")
+        raise ConfigError(f"{where} must be a list of values or a table")
     if "distribution" in spec:
         if sample != "random":
-            raise ValueError(f"{where}: a distribution needs study.sample = 'random'")
+            raise ConfigError(f"{where}: a distribution needs study.sample = 'random'")
         dist = spec["distribution"]
         if dist not in DISTRIBUTIONS:
-            raise ValueError(f"{where}.distribution must be one of {tuple(DISTRIBUTIONS)}, got {dist!r}")
+            raise ConfigError(f"{where}.distribution must be one of {tuple(DISTRIBUTIONS)}, got {dist!r}")
         names = DISTRIBUTIONS[dist]
         check_table(spec, {"distribution", *names}, where)
         missing = [n for n in names if n not in spec]
         if missing:
-            raise ValueError(f"{where}: distribution {dist!r} needs {missing[0]}")
+            raise ConfigError(f"{where}: distribution {dist!r} needs {missing[0]}")
         if dist == "choice":
             return Parameter(key, _value_list(spec["values"], f"{where}.values", key, base_dir), "choice")
         args = {n: _finite(spec[n], f"{where}.{n}") for n in names}
         if dist == "uniform" and not args["low"] < args["high"]:
-            raise ValueError(f"{where}: low must be below high")
+            raise ConfigError(f"{where}: low must be below high")
         for n in ("std", "sigma", "median"):
             if n in args and args[n] <= 0:
-                raise ValueError(f"{where}.{n} must be positive, got {args[n]!r}")
+                raise ConfigError(f"{where}.{n} must be positive, got {args[n]!r}")
         return Parameter(key, None, dist, tuple(args.items()))
     if sample == "random":
-        raise ValueError(f"{where}: with sample = 'random' give a distribution (e.g. distribution = 'choice', values = [...])")
+        raise ConfigError(f"{where}: with sample = 'random' give a distribution (e.g. distribution = 'choice', values = [...])")
     if "values" in spec:
         check_table(spec, {"values"}, where)
         return Parameter(key, _value_list(spec["values"], f"{where}.values", key, base_dir))
     check_table(spec, {"start", "stop", "num", "log"}, where)
     for n in ("start", "stop", "num"):
         if n not in spec:
-            raise ValueError(f"{where}: give values = [...] or start, stop and num")
+            raise ConfigError(f"{where}: give values = [...] or start, stop and num")
     num = spec["num"]
     if isinstance(num, bool) or not isinstance(num, int) or num < 1:
-        raise ValueError(f"{where}.num must be a positive integer, got {num!r}")
+        raise ConfigError(f"{where}.num must be a positive integer, got {num!r}")
     start, stop = _finite(spec["start"], f"{where}.start"), _finite(spec["stop"], f"{where}.stop")
     log = spec.get("log", False)
     if not isinstance(log, bool):
-        raise ValueError(f"{where}.log must be true or false")
+        raise ConfigError(f"{where}.log must be true or false")
     if log and (start <= 0 or stop <= 0):
-        raise ValueError(f"{where}: log = true needs positive start and stop")
+        raise ConfigError(f"{where}: log = true needs positive start and stop")
     x = np.geomspace(start, stop, num) if log else np.linspace(start, stop, num)
     values: tuple
     if _leaf(key) in INTEGER_KEYS:
         values = tuple(dict.fromkeys(int(round(v)) for v in x))
         if len(values) < num:
-            raise ValueError(f"{where}: {num} integers between {start:g} and {stop:g} repeat; lower num")
+            raise ConfigError(f"{where}: {num} integers between {start:g} and {stop:g} repeat; lower num")
     else:
         values = tuple(float(v) for v in x)
     return Parameter(key, values)
@@ -307,14 +308,14 @@ def _parameter(key: str, spec: Any, sample: str, run: str, base: dict, base_dir:
 
 def _value_list(values: Any, where: str, key: str, base_dir: Path) -> tuple:
     if not isinstance(values, list) or not values:
-        raise ValueError(f"{where} must be a non-empty list")
+        raise ConfigError(f"{where} must be a non-empty list")
     for v in values:
         if not isinstance(v, (bool, int, float, str)) or (isinstance(v, float) and not math.isfinite(v)):
-            raise ValueError(f"{where} must hold numbers, booleans or strings, got {v!r}")
+            raise ConfigError(f"{where} must hold numbers, booleans or strings, got {v!r}")
     if _path_key(key):
         values = [str(base_dir / str(v)) for v in values]
     if len(set(map(repr, values))) != len(values):
-        raise ValueError(f"{where} repeats a value")
+        raise ConfigError(f"{where} repeats a value")
     return tuple(values)
 
 
@@ -323,7 +324,7 @@ def parse_key(key: str) -> list[tuple[str, int | None]]:
     for part in key.split("."):
         m = _KEY_PART.match(part)
         if m is None:
-            raise ValueError(f"parameters.{key}: malformed key (expected e.g. arm.links[1].segments)")
+            raise ConfigError(f"parameters.{key}: malformed key (expected e.g. arm.links[1].segments)")
         parts.append((m.group(1), None if m.group(2) is None else int(m.group(2))))
     return parts
 
@@ -345,46 +346,46 @@ def check_key(key: str, run: str, base: dict) -> None:
     (section, idx), rest = parts[0], parts[1:]
     for unsupported, name in UNSUPPORTED:
         if section == unsupported and (name is None or (rest and rest[0][0] == name)):
-            raise ValueError(f"{where}: not supported in studies")
+            raise ConfigError(f"{where}: not supported in studies")
     if section not in sections:
-        raise ValueError(f"{where}: unknown section {section!r} for run = {run!r} (allowed: {', '.join(sections)})")
+        raise ConfigError(f"{where}: unknown section {section!r} for run = {run!r} (allowed: {', '.join(sections)})")
     if idx is not None or not rest:
-        raise ValueError(f"{where}: name a key inside [{section}], e.g. {section}.<key>")
+        raise ConfigError(f"{where}: name a key inside [{section}], e.g. {section}.<key>")
     if section == "arm":
         arm = base.get("arm", {})
         name, i = rest[0]
         if name == "urdf" and len(rest) == 1 and i is None:
             if run == "paper":
-                raise ValueError(f"{where}: run = 'paper' needs arm parameters, not a URDF")
+                raise ConfigError(f"{where}: run = 'paper' needs arm parameters, not a URDF")
             return
         if "urdf" in arm:
-            raise ValueError(f"{where}: the base arm is a URDF; only arm.urdf can vary")
+            raise ConfigError(f"{where}: the base arm is a URDF; only arm.urdf can vary")
         if name == "links" and len(rest) == 2:
             leaf, j = rest[1]
             if j is not None or leaf not in LINK_KEYS:
-                raise ValueError(f"{where}: unknown link key {leaf!r} (allowed: {', '.join(sorted(LINK_KEYS))})")
+                raise ConfigError(f"{where}: unknown link key {leaf!r} (allowed: {', '.join(sorted(LINK_KEYS))})")
             n_links = len(arm.get("links", ArmParams().links))
             if i is not None and not 1 <= i <= n_links:
-                raise ValueError(f"{where}: the base arm has links [1] to [{n_links}]")
+                raise ConfigError(f"{where}: the base arm has links [1] to [{n_links}]")
             return
         if name == "payload" and len(rest) == 2 and i is None and rest[1][1] is None:
             if rest[1][0] not in PAYLOAD_KEYS:
-                raise ValueError(f"{where}: unknown payload key {rest[1][0]!r} (allowed: mass, inertia)")
+                raise ConfigError(f"{where}: unknown payload key {rest[1][0]!r} (allowed: mass, inertia)")
             return
-        raise ValueError(f"{where}: arm keys are arm.links.<key>, arm.links[i].<key>, arm.payload.<key> or arm.urdf")
+        raise ConfigError(f"{where}: arm keys are arm.links.<key>, arm.links[i].<key>, arm.payload.<key> or arm.urdf")
     if len(rest) != 1:
-        raise ValueError(f"{where}: [{section}] has no sub-tables")
+        raise ConfigError(f"{where}: [{section}] has no sub-tables")
     name, i = rest[0]
     allowed = sections[section] or set()  # None only for [arm], handled above
     if name not in allowed:
-        raise ValueError(f"{where}: unknown key {name!r} in [{section}] (allowed: {', '.join(sorted(allowed))})")
+        raise ConfigError(f"{where}: unknown key {name!r} in [{section}] (allowed: {', '.join(sorted(allowed))})")
     if i is not None:
         if name not in ("kp", "kd", "kd_pd", "cogging_coefficients"):
-            raise ValueError(f"{where}: {section}.{name} is not a list")
+            raise ConfigError(f"{where}: {section}.{name} is not a list")
         if not isinstance(_list_default(base, section, name), list):
-            raise ValueError(f"{where}: the base scenario has no {section}.{name} list to index")
+            raise ConfigError(f"{where}: the base scenario has no {section}.{name} list to index")
         if not 1 <= i <= len(_list_default(base, section, name)):
-            raise ValueError(f"{where}: {section}.{name} has items [1] to [{len(_list_default(base, section, name))}]")
+            raise ConfigError(f"{where}: {section}.{name} has items [1] to [{len(_list_default(base, section, name))}]")
 
 
 def _list_default(base: dict, section: str, name: str):
@@ -406,10 +407,10 @@ def _check_effective(parameters: tuple[Parameter, ...], base: dict) -> None:
         for p in parameters:
             parts = parse_key(p.key)
             if parts[0][0] == "disturbances" and parts[1][0] in keys and not on:
-                raise ValueError(f"parameters.{p.key} has no effect: disturbances.{flag} is off (set it in [base] or sweep it)")
+                raise ConfigError(f"parameters.{p.key} has no effect: disturbances.{flag} is off (set it in [base] or sweep it)")
     if any(parse_key(p.key)[:2] == [("arm", None), ("urdf", None)] for p in parameters):
         if any(p.key.startswith("arm.") and p.key != "arm.urdf" for p in parameters):
-            raise ValueError("parameters: arm.urdf cannot vary together with other arm keys")
+            raise ConfigError("parameters: arm.urdf cannot vary together with other arm keys")
 
 
 def apply_values(base: dict, values: dict) -> dict:
@@ -442,7 +443,7 @@ def apply_values(base: dict, values: dict) -> dict:
 
 def _finite(x: Any, where: str) -> float:
     if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
-        raise ValueError(f"{where} must be a finite number, got {x!r}")
+        raise ConfigError(f"{where} must be a finite number, got {x!r}")
     return float(x)
 
 

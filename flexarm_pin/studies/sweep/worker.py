@@ -36,7 +36,7 @@ def run_point(spec: PointSpec, *, runs_dir: str | None = None) -> dict:
         any other exception, retried by the next run), ``error`` (one line or None),
         ``metrics`` (figures of merit), ``integrator`` (resolved settings), ``wall_time_s``, ``cpu_time_s``, ``host``, ``pid``.
     """
-    from flexarm_pin.simulation.integrate import SimulationDiverged
+    from flexarm_pin.errors import SimulationDiverged
 
     start, cpu = time.perf_counter(), time.process_time()
     metrics: dict[str, Any] = {}
@@ -47,6 +47,8 @@ def run_point(spec: PointSpec, *, runs_dir: str | None = None) -> dict:
             metrics, integrator = _run_simulate(spec, runs_dir)
         else:
             metrics, integrator = _run_paper(spec, runs_dir)
+    except KeyboardInterrupt:  # Ctrl-C (SimulationInterrupted is an Exception too): stops the sweep, no record
+        raise
     except (SimulationDiverged, ValueError) as e:  # the point's own inputs: final
         status, error = "failed", f"{type(e).__name__}: {one_line(e)}"
     except Exception as e:  # anything else (a bug, memory): recorded, and retried by the next run
