@@ -158,7 +158,7 @@ def run_scenario(
 
     Raises
     ------
-    ValueError
+    ConfigError
         A torque table that does not fit the arm or ends before the run (unless its
         ``after_end`` says what follows), a trajectory on a non-2R arm or with
         nothing that drives the arm, a bad [control] table.
@@ -184,8 +184,23 @@ def run_scenario(
         duration=sim.duration, output_dt=sim.output_dt,
     )  # fmt: skip
     q0, v0, start = scenario_initial_state(scenario, arm, prescribed=prescribed, controller=controller)
-    info = {
-        "simulation": asdict(sim),
+    info = _run_meta(scenario, control, prescribed, start, meta)
+    try:
+        run = simulate(
+            arm, controller, duration=sim.duration, prescribed=prescribed, q0=q0, v0=v0, disturbances=scenario.disturbances,
+            stepping=sim.stepping, output_dt=sim.output_dt, desired=path, data=data, progress=progress,
+        )  # fmt: skip
+    except (SimulationDiverged, SimulationInterrupted) as e:  # stalled too
+        if e.result is not None:
+            e.result = e.result.replace(meta={**e.result.meta, **info})
+        raise
+    return run.replace(meta={**run.meta, **info})
+
+
+def _run_meta(scenario: Scenario, control: Mapping, prescribed, start, meta: Mapping | None) -> dict:
+    """What a scenario's run records of its settings in its metadata, ``meta`` added."""
+    return {
+        "simulation": asdict(scenario.simulation),
         "disturbances": asdict(scenario.disturbances),
         "arm": asdict(scenario.arm) if isinstance(scenario.arm, ArmParams) else {"urdf": str(scenario.arm.path)},
         "control": dict(control),
@@ -194,23 +209,3 @@ def run_scenario(
         **({} if start is None else {"initial_equilibrium": start}),
         **(meta or {}),
     }
-    try:
-        run = simulate(
-            arm,
-            controller,
-            duration=sim.duration,
-            prescribed=prescribed,
-            q0=q0,
-            v0=v0,
-            disturbances=scenario.disturbances,
-            stepping=sim.stepping,
-            output_dt=sim.output_dt,
-            desired=path,
-            data=data,
-            progress=progress,
-        )
-    except (SimulationDiverged, SimulationInterrupted) as e:  # stalled too
-        if e.result is not None:
-            e.result = e.result.replace(meta={**e.result.meta, **info})
-        raise
-    return run.replace(meta={**run.meta, **info})

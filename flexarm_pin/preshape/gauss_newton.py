@@ -251,7 +251,13 @@ class SearchModel:
 
 
 def solve_gauss_newton(problem: ShapingProblem, tracker: Tracker, x_start, settings: SolverSettings) -> OptimizeResult:
-    """The ``"gauss_newton"`` solver of the registry: ``gauss_newton`` with the settings' model, budget and Jacobians."""
+    """The ``"gauss_newton"`` solver of the registry: ``gauss_newton`` with the settings' model, budget and Jacobians.
+
+    Budget: GN_EVALUATIONS simulations (of the problem and of its fixed-step copy) by default.
+    Stops when a step lowers J by less than ``tolerance`` J, or when its freshly linearized model
+    predicts a decrease below tolerance^2 J.  ``settings.start_run`` (the run at x0) is used
+    instead of simulating x0 again, unless a checkpoint moved the start.
+    """
     known = None if settings.start_run is None else (settings.x0, settings.start_run)
     cheap = cheap_problem(problem) if settings.fixed_step_model else None
     model = SearchModel(problem, cheap, settings.arm, tracker, settings.data, known)

@@ -150,44 +150,31 @@ def optimize_shaping(
     Parameters
     ----------
     problem : ShapingProblem
-        With ``max_torque``, only corrections within the bound count (only the
-        ``BOUNDED_METHODS`` know it: the others are refused).
+        With ``max_torque``, only corrections within the bound count (only the ``BOUNDED_METHODS``
+        know it: the others are refused).
     method : {"gauss_newton", "least_squares", "nelder_mead"}
         The solver of ``SOLVERS``.
-    arm : ArmModel, optional
-        The problem's arm, to reuse this process's model; built from ``problem.urdf`` if omitted.
+    arm, data : ArmModel, pinocchio.Data, optional
+        The problem's arm (built from ``problem.urdf`` if omitted) and, for Gauss-Newton, a
+        scratch Data of it (one is created if omitted).
     linearization : Linearization, optional
         Gauss-Newton's Jacobian source; the problem's arm itself by default.
     x0 : array_like, (N (n_d + 1),), optional
         Start; zero (the rigid torques alone) by default.  A checkpoint overrides it.
     max_evaluations : int, optional
-        Budget of simulations of the problem's arm in this call (least squares: of residual
-        evaluations, about one per iteration, not counting Jacobian columns); by default
-        GN_EVALUATIONS (40), LS_EVALUATIONS (40), NM_EVALUATIONS_PER_PARAMETER (300) N (n_d + 1).
+        Budget of simulations in this call; each solver's own default (``solve_*``) if omitted.
     tolerance : float
-        Relative: Gauss-Newton and least squares stop when a step lowers J by less than
-        tolerance J (least squares: scipy's ftol, its xtol LS_XTOL, tiny: a short step after
-        a rejected one is no sign of convergence), Gauss-Newton also when its freshly linearized
-        model predicts a decrease below tolerance^2 J; Nelder-Mead when the simplex's J spread
-        is below tolerance J(x0) and its extent below tolerance |x|.
+        Relative tolerance on J; what each solver stops on is in its ``solve_*`` function.
     workers : int
-        Processes for the finite-difference Jacobian columns (least squares), at most
-        MAX_WORKERS; 0 or 1 computes them in this process.
-    progress : callable (IterationLog) -> None, optional
-        Called after every iteration.
-    checkpoint : path, optional
-        JSON file written after every iteration; if it exists, the run resumes from it (it
-        must come from the same problem and method).
+        Processes for the finite-difference Jacobian columns (least squares), 0 to MAX_WORKERS.
+    progress, checkpoint : callable (IterationLog) -> None, path, optional
+        Called, and a JSON file written, after every iteration; an existing checkpoint (of the
+        same problem and method) is resumed from.
     fixed_step_model : bool
-        Gauss-Newton with an adaptive-step problem: iterate on its fixed-step copy
-        (``cheap_problem``) shifted onto the problem's own runs, which check every converged
-        model result.  Off (the default): every iterate is a run of the problem.
-    data : pinocchio.Data, optional
-        Gauss-Newton: scratch Data of ``arm`` for its runs (one is created if omitted).
+        Gauss-Newton: iterate on the problem's fixed-step copy (``cheap_problem``) shifted onto
+        its own runs; off (the default): every iterate is a run of the problem.
     start_run : RunResult, optional
-        Gauss-Newton: the run of ``problem.simulate(arm, x0)`` if already simulated, used
-        instead of simulating x0 again (still counted in ``nfev``); ignored when a
-        checkpoint moves the start.
+        Gauss-Newton: the run at x0 if already simulated (still counted in ``nfev``).
 
     Returns
     -------
@@ -205,18 +192,14 @@ def optimize_shaping(
         "interrupted" (the checkpoint holds its best point).
     """
     _check_options(problem, method, workers, max_evaluations, tolerance)
-    arm = ArmModel.from_urdf(problem.urdf) if arm is None else arm
-    if arm.urdf != problem.urdf:
-        raise ConfigError("arm is not the problem's arm (their URDFs differ)")
+    arm = _checked_arm(problem, arm)
     x0 = _checked_x0(problem, x0)
     tracker = Tracker(problem, method, None if checkpoint is None else Path(checkpoint), progress, x0)
     resume(tracker)
     x_start = tracker.x_best
     tracker.start = time.perf_counter()
     workers = workers if method == "least_squares" else 0
-    settings = SolverSettings(
-        arm, x0, max_evaluations, tolerance, workers, linearization, fixed_step_model, data, start_run
-    )  # fmt: skip
+    settings = SolverSettings(arm, x0, max_evaluations, tolerance, workers, linearization, fixed_step_model, data, start_run)
     try:
         outcome = SOLVERS[method](problem, tracker, x_start, settings)
     except KeyboardInterrupt as e:  # a simulation's SimulationInterrupted, or Ctrl-C between simulations
@@ -239,6 +222,13 @@ def _check_options(problem: ShapingProblem, method: str, workers, max_evaluation
         raise ConfigError(f"tolerance must be positive, got {tolerance!r}")
     if problem.max_torque is not None and method not in BOUNDED_METHODS:
         raise ConfigError(f"a torque bound (max_torque) needs the gauss_newton optimizer, not {method}")
+
+
+def _checked_arm(problem: ShapingProblem, arm: ArmModel | None) -> ArmModel:
+    arm = ArmModel.from_urdf(problem.urdf) if arm is None else arm
+    if arm.urdf != problem.urdf:
+        raise ConfigError("arm is not the problem's arm (their URDFs differ)")
+    return arm
 
 
 def _checked_x0(problem: ShapingProblem, x0) -> np.ndarray:

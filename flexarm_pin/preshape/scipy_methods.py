@@ -24,7 +24,12 @@ NM_ITERATIONS_PER_EVALUATION = 10  # its iteration cap, far above the budget: th
 
 
 def solve_least_squares(problem: ShapingProblem, tracker: Tracker, x_start, settings: SolverSettings) -> OptimizeResult:
-    """The ``"least_squares"`` solver of the registry: ``trust_region`` with a (parallel) finite-difference Jacobian."""
+    """The ``"least_squares"`` solver of the registry: ``trust_region`` with a (parallel) finite-difference Jacobian.
+
+    Budget: LS_EVALUATIONS residual evaluations by default (about one per iteration, Jacobian
+    columns not counted).  Stops when a step lowers J by less than ``tolerance`` J (scipy's
+    ftol; its xtol is LS_XTOL, tiny: a short step after a rejected one is no sign of convergence).
+    """
     evaluator = Evaluator(problem, settings.workers, workspace=problem.workspace(settings.arm))
     try:
         budget = settings.max_evaluations or LS_EVALUATIONS
@@ -34,7 +39,11 @@ def solve_least_squares(problem: ShapingProblem, tracker: Tracker, x_start, sett
 
 
 def solve_nelder_mead(problem: ShapingProblem, tracker: Tracker, x_start, settings: SolverSettings) -> OptimizeResult:
-    """The ``"nelder_mead"`` solver of the registry, in this process."""
+    """The ``"nelder_mead"`` solver of the registry, in this process.
+
+    Budget: NM_EVALUATIONS_PER_PARAMETER simulations per coefficient by default.  Stops when the
+    simplex's J spread is below ``tolerance`` J(x0) and its extent below ``tolerance`` |x|.
+    """
     evaluator = Evaluator(problem, 0, workspace=problem.workspace(settings.arm))
     try:
         budget = settings.max_evaluations or NM_EVALUATIONS_PER_PARAMETER * problem.n_parameters

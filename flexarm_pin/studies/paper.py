@@ -38,7 +38,7 @@ from flexarm_pin.errors import ConfigError
 from flexarm_pin.model.arm import ArmModel
 from flexarm_pin.model.params import ArmParams
 from flexarm_pin.model.torques import Disturbances
-from flexarm_pin.preshape.optimize import DEFAULT_TOLERANCE, ShapingProblem
+from flexarm_pin.preshape.optimize import DEFAULT_TOLERANCE, ShapingProblem, ShapingResult
 from flexarm_pin.preshape.shaping import make_basis
 from flexarm_pin.simulation.integrate import resolved_stepping, simulate
 from flexarm_pin.simulation.results import RunResult
@@ -171,10 +171,8 @@ def run_case(
 
     Parameters
     ----------
-    case : {"linear", "parabolic"}
-        Eq. 20 or eq. 22.
-    arm : ArmParams, optional
-        A two-link arm; the paper's (2 x 99 rods) by default.
+    case, arm : {"linear", "parabolic"}, ArmParams
+        Eq. 20 or eq. 22, on a two-link arm (the paper's, 2 x 99 rods, by default).
     t_f, extension : float
         Task time (the paper's by default) and the time past it, simulated and in J, s.
     kp, kd, kd_pd : pair of float
@@ -182,69 +180,56 @@ def run_case(
     disturbances : Disturbances
         On both closed loops (``PAPER_DISTURBANCES`` by default); none in the optimization and the open loop.
     basis, degree : str, int
-        Functions p_h of eq. 17 and n_d (``DEFAULT_DEGREE`` by default; the paper's 6 and 8
-        leave about 5 % open-loop tip error on our model).
-    optimizer, max_evaluations, max_torque, tolerance, workers
-        As in ``optimize_shaping`` (the budget per rung of a continuation, ``continuation``;
-        ``max_torque``: peak |tau_i| per motor, N m, Gauss-Newton only).
-    stepping : stepping.Fixed or stepping.Adaptive, optional
-        Of ``integrate.simulate`` in every run; its default otherwise.
-    out_dir : path, optional
-        Where to write the summary and the runs; nothing is written if omitted.  An
-        interrupted optimization leaves its checkpoint there, and the next run resumes from it.
-    progress : callable (str) -> None, optional
-        Receives one line per optimizer iteration and per stage.
+        Functions p_h of eq. 17 and n_d (``DEFAULT_DEGREE`` by default; the paper's 6 and 8 leave 5 %).
+    optimizer, max_evaluations, max_torque, tolerance, workers, stepping
+        As in ``optimize_shaping`` (the budget per rung, ``continuation``) and ``integrate.simulate``.
+    out_dir, progress : path, callable (str) -> None, optional
+        Where to write the summary and the runs (nothing if omitted; a checkpoint left there
+        resumes), and what receives one line per optimizer iteration and per stage.
     report : callable, optional
         With ``out_dir``: writes the figures, report.md and replay.html (``report.paper.write_case_report``).
 
-    Returns
-    -------
-    CaseResult
-        Without a correction within the torque bound its errors are None and no runs are written.
-
-    Raises
-    ------
-    SimulationInterrupted
-        On Ctrl-C (a KeyboardInterrupt); an interrupted optimization keeps its checkpoint in ``out_dir``.
+    Returns ``CaseResult``; without a correction within the torque bound its errors are None and no
+    runs are written.  Raises ``SimulationInterrupted`` on Ctrl-C (a KeyboardInterrupt); an
+    interrupted optimization keeps its checkpoint in ``out_dir``.
     """
-    start = time.perf_counter()
-    say = progress or (lambda line: None)
+    start, say = time.perf_counter(), progress or (lambda line: None)
     params = ArmParams() if arm is None else arm
     path = case_path(case, params, t_f=t_f, extension=extension)
     shaping = make_basis(basis, degree=DEFAULT_DEGREE[case] if degree is None else degree, t_f=path.t_f)
     gains = {name: check_gains(name, g, 2) for name, g in (("kp", kp), ("kd", kd), ("kd_pd", kd_pd))}
     out_dir = None if out_dir is None else Path(out_dir)
-
     model = ArmModel.from_params(params)
     problem = ShapingProblem.from_path(model, path, shaping, stepping=stepping, max_torque=max_torque)
     say(f"{case}: {problem.n_parameters} coefficients ({shaping.name}, n_d = {shaping.degree}), optimizer {optimizer}")
     data = model.create_data()  # the one scratch Data of the case (large: DATA_BYTES_PER_NV3 nv^3 bytes)
     rigid_open_loop = problem.simulate(model, np.zeros(problem.n_parameters), data=data)
     result, rungs = preshape_case(
-        model, params, path, problem, rigid_open_loop, optimizer=optimizer, max_evaluations=max_evaluations,
+        model, params, path, problem, rigid_open_loop, optimizer=optimizer, max_evaluations=max_evaluations, data=data,
         tolerance=tolerance, workers=workers, checkpoint=None if out_dir is None else out_dir / CHECKPOINT, say=say,
-        data=data,
     )  # fmt: skip
-    meta = {**rigid_open_loop.meta, "case": path.kind, "t_f": path.t_f, "extension": path.extension, "run": "rigid_open_loop"}
-    runs = {"rigid_open_loop": rigid_open_loop.replace(ends_desired=problem.ends_desired, meta=meta)}
+    runs = {"rigid_open_loop": _rigid_run(rigid_open_loop, problem, path)}
     if result.status == "infeasible":
-        done = infeasible_result(
-            case, path, problem, result, runs["rigid_open_loop"], params=params, rungs=rungs, wall=time.perf_counter() - start
-        )  # fmt: skip
+        wall = time.perf_counter() - start
+        done = infeasible_result(case, path, problem, result, runs["rigid_open_loop"], params=params, rungs=rungs, wall=wall)
     else:
         say("simulating: open loop, pre-shaped + PD, plain PD")
-        open_run = result.get("trajectory")
-        runs = {**_simulate_runs(model, problem, result.x, path, gains, disturbances, open_run=open_run, data=data), **runs}
-        paper = _paper_numbers(case)
+        runs = {**_simulate_runs(model, problem, result, path, gains, disturbances, data=data), **runs}
         done = case_result(
-            case, path, problem, result, runs, gains=gains, disturbances=disturbances, params=params, paper=paper,
-            rungs=rungs, wall=time.perf_counter() - start,
+            case, path, problem, result, runs, gains=gains, disturbances=disturbances, params=params,
+            paper=_paper_numbers(case), rungs=rungs, wall=time.perf_counter() - start,
         )  # fmt: skip
     integrator = resolved_stepping(model, problem.stepping)  # every default filled in
     done = replace(done, stepping=integrator, provenance=provenance(integrator=integrator))
     if out_dir is not None:
         done = _write_outputs(out_dir, done, runs, model, say, data=data, report=report, start=start)
     return done
+
+
+def _rigid_run(rigid_open_loop: RunResult, problem: ShapingProblem, path: TipPath) -> RunResult:
+    """The run under tau_0 alone as saved: with the desired link ends and the case in its metadata."""
+    meta = {**rigid_open_loop.meta, "case": path.kind, "t_f": path.t_f, "extension": path.extension, "run": "rigid_open_loop"}
+    return rigid_open_loop.replace(ends_desired=problem.ends_desired, meta=meta)
 
 
 def _paper_numbers(case: str) -> dict:
@@ -257,20 +242,22 @@ def _paper_numbers(case: str) -> dict:
 
 
 def _simulate_runs(
-    model, problem: ShapingProblem, x, path: TipPath, gains, disturbances, *, open_run=None, data=None
+    model, problem: ShapingProblem, result: ShapingResult, path: TipPath, gains, disturbances, *, data=None
 ) -> dict[str, RunResult]:
     """The runs of a case: open loop, eq. 19 on the open loop's joint path, plain PD on the rigid one,
     and the ZVD-shaped rigid reference under the PD of eq. 19 (``shaped_pd``).
 
-    ``open_run``: the open-loop run under ``problem.torques(x)`` if already simulated (the optimizer's).
+    The open loop is the optimizer's run at ``result.x`` if it kept one (Gauss-Newton).
     """
+    x, kept = result.x, result.get("trajectory")
     t, motor = problem.t, model.motor_v
     data = model.create_data() if data is None else data
     meta = {"case": path.kind, "t_f": path.t_f, "extension": path.extension}
-    open_run = problem.simulate(model, x, data=data) if open_run is None else open_run.with_signals(model, data)
+    open_run: RunResult = problem.simulate(model, x, data=data) if kept is None else kept.with_signals(model, data)
     shaping = {"tau_rigid": problem.tau_rigid, "coefficients": problem.coefficients(x), "basis": problem.basis.name}
     open_loop = open_run.replace(ends_desired=problem.ends_desired, meta={**open_run.meta, **meta, "run": "open_loop", **shaping})
     # eq. 19: the desired joint path is the off-line (open-loop) run with the optimal torques
+    assert open_run.q is not None and open_run.v is not None  # a run of the problem keeps every joint
     reference = JointReference(t, open_run.q[:, motor], open_run.v[:, motor])
     closed = JointPD(reference, motor, kp=gains["kp"], kd=gains["kd"])
     baseline = JointPD.tracking(model, path, kp=gains["kp"], kd=gains["kd_pd"], sample_dt=problem.output_dt)

@@ -101,10 +101,7 @@ def run_study(
     start = time.perf_counter()
     out_dir = Path(out_dir)
     points = study.points()
-    if out_dir.exists() and not out_dir.is_dir():
-        raise ConfigError(f"output {out_dir} exists and is not a directory")
-    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
-        raise ConfigError(f"--workers must be a positive integer, got {workers!r}")
+    _check_outputs_and_workers(out_dir, workers)
     (out_dir / POINTS_DIR).mkdir(parents=True, exist_ok=True)
     if study.source:
         write_text_atomic(out_dir / "study.toml", study.source)
@@ -117,10 +114,7 @@ def run_study(
     for p in points:
         by_key.setdefault(p.key, p)
     reused = sum(1 for k in by_key if k in records)
-    for key, p in by_key.items():  # invalid points fail here, without a worker
-        if key not in records and p.spec is None:
-            records[key] = {"key": key, "status": "failed", "error": f"ValueError: {p.error}", "metrics": {}, "wall_time_s": 0.0}
-            write_point(out_dir, p, records[key])
+    _record_invalid(out_dir, by_key, records)
     todo = [p for k, p in by_key.items() if k not in records]
     done = len(by_key) - len(todo)
     invalid = sum(1 for p in by_key.values() if p.spec is None)
@@ -139,20 +133,25 @@ def run_study(
     status = [records.get(p.key, {}).get("status") for p in points]
     failed, errors = status.count("failed"), status.count("error")
     say(f"{study.name}: {status.count('ok')} ok, {failed} failed, {errors} errors (rerun to retry them); wrote {table}")
+    wall = time.perf_counter() - start
     return StudyReport(
-        out_dir,
-        len(points),
-        len(by_key),
-        reused,
-        len(todo),
-        failed,
-        errors,
-        time.perf_counter() - start,
-        compute,
-        table,
-        plots,
-        n_workers,
-    )
+        out_dir, len(points), len(by_key), reused, len(todo), failed, errors, wall, compute, table, plots, n_workers
+    )  # fmt: skip
+
+
+def _check_outputs_and_workers(out_dir: Path, workers) -> None:
+    if out_dir.exists() and not out_dir.is_dir():
+        raise ConfigError(f"output {out_dir} exists and is not a directory")
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
+        raise ConfigError(f"--workers must be a positive integer, got {workers!r}")
+
+
+def _record_invalid(out_dir: Path, by_key: dict[str, Point], records: dict) -> None:
+    """Record the points whose scenario does not resolve as failed, without a worker."""
+    for key, p in by_key.items():
+        if key not in records and p.spec is None:
+            records[key] = {"key": key, "status": "failed", "error": f"ValueError: {p.error}", "metrics": {}, "wall_time_s": 0.0}
+            write_point(out_dir, p, records[key])
 
 
 def _execute(study, todo, records, out_dir: Path, by_key, scheduler, workers, done, say) -> tuple[int, float]:
