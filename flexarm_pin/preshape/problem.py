@@ -38,6 +38,7 @@ from flexarm_pin.simulation.stepping import Stepping, check_stepping
 PAPER_WEIGHTS = (10.0, 10.0, 100.0, 100.0)  # R = diag(R11, R22, R33, R44), 1/(m^2 s): elbow x, y; tip x, y
 FD_TORQUE_STEP = 1e-6  # N m: peak torque change of a finite-difference step, ~sqrt(eps) of the torques
 TORQUE_SLACK = 1e-9  # N m: a torque this far beyond max_torque still counts as within it (round-off)
+OUTPUT_DT = 1e-3  # s, default sampling of the link ends in J
 T_F_RTOL = 1e-12  # relative difference of the basis's and the path's t_f still taken as the same t_f
 
 
@@ -67,7 +68,7 @@ class ShapingProblem:
         basis: Basis,
         *,
         weights=PAPER_WEIGHTS,
-        output_dt: float = 1e-3,
+        output_dt: float = OUTPUT_DT,
         stepping: Stepping | None = None,
         max_torque=None,
     ) -> ShapingProblem:

@@ -38,7 +38,7 @@ from flexarm_pin.errors import ConfigError
 from flexarm_pin.model.arm import ArmModel
 from flexarm_pin.model.params import ArmParams
 from flexarm_pin.model.torques import Disturbances
-from flexarm_pin.preshape.optimize import DEFAULT_TOLERANCE, ShapingProblem, ShapingResult
+from flexarm_pin.preshape.optimize import DEFAULT_TOLERANCE, MAX_WORKERS, ShapingProblem, ShapingResult
 from flexarm_pin.preshape.shaping import make_basis
 from flexarm_pin.simulation.integrate import resolved_stepping, simulate
 from flexarm_pin.simulation.results import RunResult
@@ -161,7 +161,7 @@ def run_case(
     max_evaluations: int | None = None,
     max_torque=None,
     tolerance: float = TOLERANCE,
-    workers: int = 2,
+    workers: int = MAX_WORKERS,
     stepping: Stepping | None = None,
     out_dir: str | Path | None = None,
     progress: Progress | None = None,
