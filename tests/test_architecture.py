@@ -33,23 +33,11 @@ TOP_LEVEL = {  # modules at the package's top, for users' short imports, and the
     "flexarm_pin.errors": "core",  # the typed errors every layer raises
 }
 
-# Cycles and private imports known at the time of writing, each to be resolved where it lives (by the
-# change that reworks those modules), then removed from here. Each entry must still be found: a
-# stale entry fails the check.
-KNOWN_CYCLES: set[frozenset[str]] = {
-    frozenset({"flexarm_pin.preshape.gauss_newton", "flexarm_pin.preshape.optimize"}),  # the optimizer split
-    frozenset({"flexarm_pin.studies.paper", "flexarm_pin.report.paper"}),  # the paper pipeline
-    frozenset({"flexarm_pin.studies.sweep.points", "flexarm_pin.studies.sweep.study"}),  # the sweep's keys
-}
-KNOWN_UPWARD: set[tuple[str, str]] = {
-    ("flexarm_pin.report.paper", "flexarm_pin.studies.paper"),  # the paper pipeline (RUN_FILES, Progress)
-    ("flexarm_pin.report.sweep", "flexarm_pin.studies.sweep.common"),  # a study's figures (fmt_value)
-    ("flexarm_pin.report.sweep", "flexarm_pin.studies.sweep.study"),  # a study's figures (Study)
-}
-KNOWN_PRIVATE: set[tuple[str, str]] = {
-    ("flexarm_pin.preshape.optimize", "flexarm_pin.preshape.gauss_newton._gauss_newton"),  # the optimizer split
-    ("flexarm_pin.preshape.optimize", "flexarm_pin.preshape.gauss_newton._Model"),  # the optimizer split
-}
+# Known exceptions to the rules (none today): an entry names a cycle, an upward import or a private
+# import that a change could not avoid yet. Each entry must still be found: a stale entry fails the check.
+KNOWN_CYCLES: set[frozenset[str]] = set()
+KNOWN_UPWARD: set[tuple[str, str]] = set()
+KNOWN_PRIVATE: set[tuple[str, str]] = set()
 
 MAX_MODULE_LINES = 500
 MAX_FUNCTION_LINES = 80

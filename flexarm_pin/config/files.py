@@ -128,14 +128,15 @@ def link_from_table(table: dict, where: str) -> LinkParams:
         raise ConfigError(f"{where}: give {damping_given[0]} or {damping_given[1]}, not both")
     if "damping_ratio" in table:
         kw["damping_ratio"] = read_number(table, "damping_ratio", where)
+    viscous = None  # C_v J_l, Pa s m^4, of material damping
     if "viscous_modulus" in table:
-        # material damping C_v (Pa s): c = C_v J_l / eta (paper, after eq. 10)
         if "second_moment" not in table:
             raise ConfigError(f"{where}.viscous_modulus needs second_moment")
-        eta = kw.get("length", LinkParams.length) / kw.get("segments", LinkParams.segments)
-        kw["damping"] = read_number(table, "viscous_modulus", where) * read_number(table, "second_moment", where) / eta
+        viscous = read_number(table, "viscous_modulus", where) * read_number(table, "second_moment", where)
     try:
-        return LinkParams(**kw)
+        link = LinkParams(**kw)
+        # material damping C_v (Pa s): c = C_v J_l / eta (paper, after eq. 10), eta the link's own rod length
+        return link if viscous is None else replace(link, damping=viscous / link.rod_length)
     except ValueError as e:
         raise ConfigError(str(e).replace("link.", f"{where}.", 1)) from e
 

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import asdict, replace
-from typing import Any
 
 import pinocchio as pin
 
@@ -16,7 +15,7 @@ from flexarm_pin.config.files import SIMULATION_KEYS, Scenario, TrajectorySettin
 from flexarm_pin.config.run_inputs import scenario_initial_state, scenario_prescribed, scenario_torque_table
 from flexarm_pin.control.controllers import JointPD, TorqueTable
 from flexarm_pin.control.rigid import RigidFeedforward
-from flexarm_pin.control.trajectories import TipPath, linear_path, parabolic_path
+from flexarm_pin.control.trajectories import TipPath, make_path
 from flexarm_pin.errors import ConfigError, SimulationInterrupted
 from flexarm_pin.model.arm import ArmModel
 from flexarm_pin.model.params import ArmParams
@@ -28,13 +27,15 @@ from flexarm_pin.simulation.stepping import check_times
 
 def desired_path(traj: TrajectorySettings, arm: ArmModel) -> TipPath:
     """The scenario's TipPath from its [trajectory] table, on the arm's two link lengths (eqs. 20-22)."""
-    if len(arm.link_lengths) != 2:
-        raise ValueError("a [trajectory] needs a two-link arm (the paths of eqs. 20-22 are for 2R arms)")
-    make = linear_path if traj.kind == "linear" else parabolic_path
-    kw: dict[str, Any] = {"extension": traj.extension, "elbow": traj.elbow}
-    if traj.t_f is not None:
-        kw["t_f"] = traj.t_f
-    return make.for_arm(arm, **kw)
+    return make_path(traj.kind, arm, t_f=traj.t_f, extension=traj.extension, elbow=traj.elbow, where="[trajectory]")
+
+
+def check_control_path(control: Mapping, *, has_path: bool) -> None:
+    """A ValueError unless the ``control`` table fits a scenario with (``has_path``) or without a [trajectory]."""
+    if has_path and "theta_ref" in control:
+        raise ConfigError("control.theta_ref is a fixed PD reference: a [trajectory] gives the PD its path instead, not both")
+    if not has_path and (("kp" in control and "theta_ref" not in control) or control.get("feedforward") == "rigid"):
+        raise ConfigError("control needs a [trajectory] (PD and rigid feedforward follow its desired path)")
 
 
 def scenario_arm(scenario: Scenario) -> ArmModel:
@@ -75,14 +76,11 @@ def scenario_controller(
         and the PD reference are tabulated on (over the path's duration).
     """
     control = {} if control is None else control
-    if path is not None and "theta_ref" in control:
-        raise ValueError("control.theta_ref is a fixed PD reference: a [trajectory] gives the PD its path instead, not both")
-    if path is None and (("kp" in control and "theta_ref" not in control) or control.get("feedforward") == "rigid"):
-        raise ValueError("control needs a [trajectory] (PD and rigid feedforward follow its desired path)")
+    check_control_path(control, has_path=path is not None)
     parts: list[Controller] = []
     if torque_table is not None:
         if torque_table.n_motors != arm.n_motors:
-            raise ValueError(f"torque table has {torque_table.n_motors} motor columns, the arm has {arm.n_motors} motors")
+            raise ConfigError(f"torque table has {torque_table.n_motors} motor columns, the arm has {arm.n_motors} motors")
         if torque_table.after_end is None and torque_table.t[-1] < duration - 1e-9 * output_dt:
             raise ConfigError(
                 f"the torque table ends at t = {torque_table.t[-1]:g} s, before the run's end at {duration:g} s: "
@@ -154,7 +152,7 @@ def run_scenario(
 
     Raises
     ------
-    ValueError
+    ConfigError
         A torque table that does not fit the arm or ends before the run (unless its
         ``after_end`` says what follows), a trajectory on a non-2R arm or with
         nothing that drives the arm, a bad [control] table.
@@ -180,8 +178,23 @@ def run_scenario(
         duration=sim.duration, output_dt=sim.output_dt,
     )  # fmt: skip
     q0, v0, start = scenario_initial_state(scenario, arm, prescribed=prescribed, controller=controller)
-    info = {
-        "simulation": asdict(sim),
+    info = _run_meta(scenario, control, prescribed, start, meta)
+    try:
+        run = simulate(
+            arm, controller, duration=sim.duration, prescribed=prescribed, q0=q0, v0=v0, disturbances=scenario.disturbances,
+            stepping=sim.stepping, output_dt=sim.output_dt, desired=path, data=data, progress=progress,
+        )  # fmt: skip
+    except (SimulationDiverged, SimulationInterrupted) as e:  # stalled too
+        if e.result is not None:
+            e.result = e.result.replace(meta={**e.result.meta, **info})
+        raise
+    return run.replace(meta={**run.meta, **info})
+
+
+def _run_meta(scenario: Scenario, control: Mapping, prescribed, start, meta: Mapping | None) -> dict:
+    """What a scenario's run records of its settings in its metadata, ``meta`` added."""
+    return {
+        "simulation": asdict(scenario.simulation),
         "disturbances": asdict(scenario.disturbances),
         "arm": asdict(scenario.arm) if isinstance(scenario.arm, ArmParams) else {"urdf": str(scenario.arm.path)},
         "control": dict(control),
@@ -190,23 +203,3 @@ def run_scenario(
         **({} if start is None else {"initial_equilibrium": start}),
         **(meta or {}),
     }
-    try:
-        run = simulate(
-            arm,
-            controller,
-            duration=sim.duration,
-            prescribed=prescribed,
-            q0=q0,
-            v0=v0,
-            disturbances=scenario.disturbances,
-            stepping=sim.stepping,
-            output_dt=sim.output_dt,
-            desired=path,
-            data=data,
-            progress=progress,
-        )
-    except (SimulationDiverged, SimulationInterrupted) as e:  # stalled too
-        if e.result is not None:
-            e.result = e.result.replace(meta={**e.result.meta, **info})
-        raise
-    return run.replace(meta={**run.meta, **info})

@@ -85,7 +85,7 @@ def write_results(study: Study, points: list[Point], records: dict[str, dict], o
         sink = pa.BufferOutputStream()
         pq.write_table(pa.table(arrays), sink)
         write_bytes_atomic(out_dir / "results.parquet", sink.getvalue().to_pybytes())
-    from flexarm_pin.report.sweep import plot_study  # the report layer sits above the sweep
+    from flexarm_pin.studies.sweep.plots import plot_study  # matplotlib only when the table is written
 
     plots = plot_study(study, rows, out_dir / "plots")
     return table, plots
