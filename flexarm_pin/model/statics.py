@@ -32,9 +32,11 @@ g = (0, -g) a link is found hanging down, from 0 the sagged cantilever.
 ``closed_loop_equilibrium`` finds the rest state under a feedback controller
 u(t, q, 0) instead of constant torques (Newton on q with the controller inside).
 
-``configuration_record`` is the description of an operating point that the
-modes and linear-model outputs carry (motor angles, q, whether it came from the
-equilibrium search, its torque imbalance, the held motors).
+The tip load's torque and derivative, Pi, the torque imbalance and
+``configuration_record`` (the description of an operating point that the modes and
+linear-model outputs carry: motor angles, q, whether it came from the equilibrium
+search, its torque imbalance, the held motors) are defined in ``static_loads`` and
+importable from here.
 """
 
 from __future__ import annotations
@@ -45,151 +47,27 @@ import numpy as np
 import pinocchio as pin
 import scipy.linalg
 
+from flexarm_pin.errors import ConfigError, ModelError
 from flexarm_pin.model.arm import ArmModel
-from flexarm_pin.model.dynamics import gravity_energy
 from flexarm_pin.model.modes import moving_dofs
+from flexarm_pin.model.static_loads import configuration_record, potential_energy, tip_load_torque, torque_imbalance
+
+__all__ = [  # the loads are defined in static_loads and read from here as before
+    "Equilibrium",
+    "closed_loop_equilibrium",
+    "configuration_record",
+    "potential_energy",
+    "static_equilibrium",
+    "tip_load_torque",
+    "torque_imbalance",
+]
 
 _ARMIJO = 1e-4  # sufficient-decrease constant of the line search
 _BACKTRACKS = 40  # halvings of the Newton step before giving up
 _MAX_STEP = 0.5  # rad, largest joint-angle change of one Newton step (free motors can spin)
-
-
-def tip_load_torque(arm: ArmModel, q: np.ndarray, *, force, moment: float = 0.0, data: pin.Data | None = None):
-    """Generalized force of a dead tip load and its derivative (planar serial chain).
-
-    With p_j the origin of joint j (all turning about z) and p the tip,
-
-        tau_j = ((p - p_j) x F)_z + M,       i.e. J^T (F, M),
-        dtau_j / dq_k = -(p - p_max(j, k)) . F,
-
-    since d(p - p_j)/dq_k = e_z x (p - p_max(j, k)) and (e_z x d) x F = -(d . F) e_z.
-    The derivative is symmetric, as it must be for a conservative load.
-
-    Parameters
-    ----------
-    arm : ArmModel
-    q : ndarray, (nv,)
-        Relative joint angles, rad.
-    force : array_like, (2,)
-        Tip force (F_x, F_y) in the world frame, N.
-    moment : float
-        Tip couple about z, N m.
-    data : pinocchio.Data, optional
-        Scratch space (``ArmModel.create_data``), a new one if omitted.
-
-    Returns
-    -------
-    tau : ndarray, (nv,)
-        J(q)^T w, N m.
-    G : ndarray, (nv, nv)
-        d tau / d q, N m/rad.
-    """
-    if not arm.end_frames:
-        raise ValueError("the arm has no link{i}_end frames: no tip to load")
-    points = arm.nodes(q, data)[:, :2]
-    force = np.asarray(force, dtype=float)
-    lever = points[-1] - points[:-1]
-    tau = lever[:, 0] * force[1] - lever[:, 1] * force[0] + moment
-    along = lever @ force
-    index = np.arange(arm.nv)
-    G = -along[np.maximum.outer(index, index)]
-    return tau, G
-
-
-def potential_energy(
-    arm: ArmModel,
-    q: np.ndarray,
-    *,
-    force,
-    moment: float = 0.0,
-    motor_torque=None,
-    gravity: float = 1.0,
-    data: pin.Data | None = None,
-) -> float:
-    """Pi(q) of the module docstring, J: springs (eq. 9) minus the work of the loads from q = 0.
-
-    Parameters
-    ----------
-    arm : ArmModel
-    q : ndarray, (nv,)
-        Relative joint angles, rad.
-    force : array_like, (2,)
-        Dead tip force, N.
-    moment : float
-        Tip couple, N m.
-    motor_torque : array_like, (N,), optional
-        Constant motor torques, N m (none by default).
-    gravity : float
-        Factor on the model's gravity (1: as it is).
-    data : pinocchio.Data, optional
-        Scratch space (``ArmModel.create_data``), a new one if omitted.
-    """
-    data = arm.create_data() if data is None else data
-    tip = arm.ends(q, data)[-1] - arm.ends(arm.neutral(), data)[-1]
-    work = np.asarray(force, dtype=float) @ tip + moment * float(np.sum(q))
-    if motor_torque is not None:
-        work += float(np.asarray(motor_torque, dtype=float) @ q[arm.motor_v])
-    if arm.has_gravity:
-        work -= gravity * (gravity_energy(arm, q, data) - gravity_energy(arm, arm.neutral(), data))
-    return float(np.sum(arm.stiffness * (1.0 - np.cos(q)))) - work
-
-
-def torque_imbalance(arm: ArmModel, q: np.ndarray, *, held_motors=(), data: pin.Data | None = None) -> float:
-    """Largest torque imbalance kappa sin q + g(q) at rest on the joints not held, N m (no tip load, no motor torque).
-
-    Parameters
-    ----------
-    arm : ArmModel
-    q : ndarray, (nv,)
-        Relative joint angles, rad.
-    held_motors : sequence of int
-        Motors (numbered from 1) whose torque holds them: their joints are left out.
-    data : pinocchio.Data, optional
-        Scratch space (``ArmModel.create_data``), a new one if omitted.
-    """
-    data = arm.create_data() if data is None else data
-    q = np.asarray(q, dtype=float)
-    r = arm.stiffness * np.sin(q)
-    if arm.has_gravity:
-        r = r + pin.computeGeneralizedGravity(arm.model, data, q)
-    free = np.setdiff1d(np.arange(arm.nv), [arm.motor_v[i - 1] for i in held_motors])
-    return float(np.max(np.abs(r[free]), initial=0.0))
-
-
-def configuration_record(
-    arm: ArmModel, q: np.ndarray, *, equilibrium: bool, held_motors=(), residual: float | None = None
-) -> dict:
-    """The operating point an output is about, as JSON-ready values.
-
-    Parameters
-    ----------
-    arm : ArmModel
-    q : ndarray, (nv,)
-        The configuration, rad.
-    equilibrium : bool
-        Whether q came from the equilibrium search (``static_equilibrium``).
-    held_motors : sequence of int
-        Motors (numbered from 1) held at their angles (locked, or by constant torques).
-    residual : float, optional
-        Largest torque imbalance on the joints not held, N m; ``torque_imbalance`` by default.
-
-    Returns
-    -------
-    dict
-        ``motor_angles`` (rad, (N,)), ``q`` (rad, (nv,)), ``equilibrium``,
-        ``equilibrium_residual`` (N m) and ``held_motors`` (motor numbers from 1).
-    """
-    q = np.asarray(q, dtype=float)
-    held = sorted(int(i) for i in held_motors)
-    if residual is None:
-        residual = torque_imbalance(arm, q, held_motors=held)
-    return {
-        "motor_angles": q[arm.motor_v].tolist(),
-        "q": q.tolist(),
-        "equilibrium": bool(equilibrium),
-        "equilibrium_residual": float(residual),
-        "held_motors": held,
-    }
+_FULL_LOAD = 1.0 - 1e-12  # a continuation step reaching past this load factor goes to 1 exactly
+_MIN_LOAD_STEP = 1e-6  # smallest continuation step in the load factor before giving up
+_CONTROLLER_STEP = 1e-6  # rad, central-difference step of the controller's du/dq
 
 
 @dataclass(frozen=True, eq=False)
@@ -257,6 +135,133 @@ def _tangent(H: np.ndarray, g: np.ndarray) -> np.ndarray | None:
         return None
 
 
+class _Loading:
+    """The loads of one equilibrium search at full load factor, seen from the moving joints ``dofs``."""
+
+    def __init__(self, arm: ArmModel, dofs: np.ndarray, *, force: np.ndarray, moment: float, u: np.ndarray) -> None:
+        self.arm, self.dofs, self.force, self.moment, self.u = arm, dofs, force, moment, u
+        self.kappa = arm.stiffness
+        self.actuation = arm.B @ u
+        self.floor = np.finfo(float).eps * max(1.0, float(np.max(self.kappa)))
+        self.gravity_scale = arm.gravity_torque_scale  # gravity's torques vanish at a hanging equilibrium
+        self.data = arm.create_data()
+
+    def loads(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """All load torques on every joint, (nv,), and their derivative -d/dq, (nv, nv)."""
+        arm, data = self.arm, self.data
+        tau, G = tip_load_torque(arm, q, force=self.force, moment=self.moment, data=data)
+        tau = tau + self.actuation
+        if arm.has_gravity:
+            tau = tau - pin.computeGeneralizedGravity(arm.model, data, q)
+            G = G - pin.computeGeneralizedGravityDerivatives(arm.model, data, q)
+        return tau, G
+
+    def balance(self, q: np.ndarray, lam: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Residual r, tangent H = -dr/dq and unit load torque g = dr/dlambda on the moving joints."""
+        dofs, kappa = self.dofs, self.kappa
+        tau, G = self.loads(q)
+        g = tau[dofs]
+        r = -kappa[dofs] * np.sin(q[dofs]) + lam * g
+        H = np.diag(kappa[dofs] * np.cos(q[dofs])) - lam * G[np.ix_(dofs, dofs)]
+        return r, H, g
+
+    def potential(self, q: np.ndarray, lam: float) -> float:
+        return potential_energy(
+            self.arm, q, force=lam * self.force, moment=lam * self.moment, motor_torque=lam * self.u, gravity=lam, data=self.data
+        )
+
+    def tolerance(self, lam: float, g: np.ndarray, tol: float) -> float:
+        """Largest torque imbalance accepted at load factor lam: ``tol`` times the largest load torque."""
+        return tol * max(lam * max(float(np.max(np.abs(g))), self.gravity_scale), self.floor)
+
+
+def _check_loads(arm: ArmModel, *, force, moment: float, motor_torque, motors) -> tuple[np.ndarray, np.ndarray]:
+    """(force, u) of ``static_equilibrium`` as finite arrays, or ConfigError naming the argument."""
+    force = np.asarray(force, dtype=float)
+    if force.shape != (2,) or not np.all(np.isfinite(force)):
+        raise ConfigError(f"force must be a finite (F_x, F_y), got {force!r}")
+    if not np.isfinite(moment):
+        raise ConfigError(f"moment must be finite, got {moment!r}")
+    if motor_torque is not None and isinstance(motors, str) and motors == "locked":
+        raise ConfigError("motor_torque needs motors='free' (locked motors return the torques that hold them)")
+    u = np.zeros(arm.n_motors) if motor_torque is None else np.asarray(motor_torque, dtype=float)
+    if u.shape != (arm.n_motors,) or not np.all(np.isfinite(u)):
+        raise ConfigError(f"motor_torque must be finite with shape ({arm.n_motors},), got {u.shape}")
+    return force, u
+
+
+def _check_start(arm: ArmModel, q0) -> np.ndarray:
+    """q0 as a finite (nv,) array, or ConfigError."""
+    q = np.array(q0, dtype=float)
+    if q.shape != (arm.nv,) or not np.all(np.isfinite(q)):
+        raise ConfigError(f"q0 must be finite with shape ({arm.nv},)")
+    return q
+
+
+def _line_search(loading: _Loading, q: np.ndarray, lam: float, d: np.ndarray, r: np.ndarray) -> np.ndarray | None:
+    """q + alpha d with alpha backtracked from the step limit until Pi (or the residual) decreases; None if never."""
+    pi0, slope, size = loading.potential(q, lam), -float(r @ d), float(np.max(np.abs(r)))
+    alpha = _limited(d)
+    for _ in range(_BACKTRACKS):
+        trial = q.copy()
+        trial[loading.dofs] += alpha * d
+        # Sufficient decrease of Pi; near the solution, where rounding hides
+        # the decrease of Pi, a decrease of the residual.
+        if loading.potential(trial, lam) <= pi0 + _ARMIJO * alpha * slope:
+            return trial
+        if np.max(np.abs(loading.balance(trial, lam)[0])) <= (1.0 - _ARMIJO * alpha) * size:
+            return trial
+        alpha *= 0.5
+    return None
+
+
+def _newton(loading: _Loading, q: np.ndarray, lam: float, *, tol: float, max_iterations: int) -> tuple[np.ndarray, int] | None:
+    """Newton iterations at load factor lam: (q, iterations), or None if they fail."""
+    for it in range(max_iterations + 1):
+        r, H, g = loading.balance(q, lam)
+        if np.max(np.abs(r)) <= loading.tolerance(lam, g, tol):
+            return q, it
+        if it == max_iterations:
+            return None
+        trial = _line_search(loading, q, lam, _newton_direction(H, r), r)
+        if trial is None:
+            return None
+        q = trial
+    return None
+
+
+def _predict(loading: _Loading, q: np.ndarray, lam: float, target: float) -> np.ndarray:
+    """Euler predictor along the branch, H dq/dlambda = g, where the branch is stable (q itself elsewhere)."""
+    _, H, g = loading.balance(q, lam)
+    guess = q.copy()
+    tangent = _tangent(H, g)
+    if tangent is not None:
+        predicted = (target - lam) * tangent
+        guess[loading.dofs] += _limited(predicted) * predicted
+    return guess
+
+
+def _continuation(
+    loading: _Loading, q: np.ndarray, *, load_steps: int, tol: float, max_iterations: int
+) -> tuple[np.ndarray, int, int]:
+    """The load factor raised from 0 to 1 in adaptive steps, each solved by Newton: (q, iterations, accepted steps)."""
+    lam, step, iterations, accepted = 0.0, 1.0 / load_steps, 0, 0
+    while lam < 1.0:
+        target = 1.0 if lam + step > _FULL_LOAD else lam + step
+        solved = _newton(loading, _predict(loading, q, lam, target), target, tol=tol, max_iterations=max_iterations)
+        if solved is None:
+            step *= 0.5
+            if step < _MIN_LOAD_STEP:
+                raise ModelError(f"no static equilibrium found beyond load factor {lam:.6g}")
+            continue
+        q, it = solved
+        iterations += it
+        accepted += 1
+        lam = target
+        step = min(2.0 * step, 1.0 / load_steps)
+    return q, iterations, accepted
+
+
 def static_equilibrium(
     arm: ArmModel,
     *,
@@ -309,104 +314,22 @@ def static_equilibrium(
         torques the tip load cannot balance): the message says at which load factor.
     """
     dofs = moving_dofs(arm, motors=motors)
-    force = np.asarray(force, dtype=float)
-    if force.shape != (2,) or not np.all(np.isfinite(force)):
-        raise ValueError(f"force must be a finite (F_x, F_y), got {force!r}")
-    if not np.isfinite(moment):
-        raise ValueError(f"moment must be finite, got {moment!r}")
-    if motor_torque is not None and isinstance(motors, str) and motors == "locked":
-        raise ValueError("motor_torque needs motors='free' (locked motors return the torques that hold them)")
-    u = np.zeros(arm.n_motors) if motor_torque is None else np.asarray(motor_torque, dtype=float)
-    if u.shape != (arm.n_motors,) or not np.all(np.isfinite(u)):
-        raise ValueError(f"motor_torque must be finite with shape ({arm.n_motors},), got {u.shape}")
-    q = arm.neutral() if q0 is None else np.array(q0, dtype=float)
-    if q.shape != (arm.nv,) or not np.all(np.isfinite(q)):
-        raise ValueError(f"q0 must be finite with shape ({arm.nv},)")
+    force, u = _check_loads(arm, force=force, moment=moment, motor_torque=motor_torque, motors=motors)
+    q = _check_start(arm, arm.neutral() if q0 is None else q0)
     if isinstance(load_steps, bool) or not isinstance(load_steps, (int, np.integer)) or load_steps < 1:
-        raise ValueError(f"load_steps must be a positive integer, got {load_steps!r}")
+        raise ConfigError(f"load_steps must be a positive integer, got {load_steps!r}")
     if len(dofs) == 0:
-        raise ValueError("nothing moves: every joint of the arm is a locked motor")
-    kappa = arm.stiffness
-    actuation = arm.B @ u
-    floor = np.finfo(float).eps * max(1.0, float(np.max(kappa)))
-    gravity_scale = arm.gravity_torque_scale  # gravity's torques vanish at a hanging equilibrium
-    data = arm.create_data()
-
-    def loads(q):
-        """All load torques on every joint, (nv,), and their derivative -d/dq, (nv, nv)."""
-        tau, G = tip_load_torque(arm, q, force=force, moment=moment, data=data)
-        tau = tau + actuation
-        if arm.has_gravity:
-            tau = tau - pin.computeGeneralizedGravity(arm.model, data, q)
-            G = G - pin.computeGeneralizedGravityDerivatives(arm.model, data, q)
-        return tau, G
-
-    def balance(q, lam):
-        """Residual r, tangent H = -dr/dq and unit load torque g = dr/dlambda on the moving joints."""
-        tau, G = loads(q)
-        g = tau[dofs]
-        r = -kappa[dofs] * np.sin(q[dofs]) + lam * g
-        H = np.diag(kappa[dofs] * np.cos(q[dofs])) - lam * G[np.ix_(dofs, dofs)]
-        return r, H, g
-
-    def potential(q, lam):
-        return potential_energy(arm, q, force=lam * force, moment=lam * moment, motor_torque=lam * u, gravity=lam, data=data)
-
-    def newton(q, lam):
-        """Newton iterations at load factor lam: (q, iterations), or None if they fail."""
-        for it in range(max_iterations + 1):
-            r, H, g = balance(q, lam)
-            if np.max(np.abs(r)) <= tol * max(lam * max(float(np.max(np.abs(g))), gravity_scale), floor):
-                return q, it
-            if it == max_iterations:
-                return None
-            d = _newton_direction(H, r)
-            pi0, slope, size = potential(q, lam), -float(r @ d), float(np.max(np.abs(r)))
-            alpha = _limited(d)
-            for _ in range(_BACKTRACKS):
-                trial = q.copy()
-                trial[dofs] += alpha * d
-                # Sufficient decrease of Pi; near the solution, where rounding hides
-                # the decrease of Pi, a decrease of the residual.
-                if potential(trial, lam) <= pi0 + _ARMIJO * alpha * slope:
-                    break
-                if np.max(np.abs(balance(trial, lam)[0])) <= (1.0 - _ARMIJO * alpha) * size:
-                    break
-                alpha *= 0.5
-            else:
-                return None
-            q = trial
-        return None
-
-    lam, step, iterations, accepted = 0.0, 1.0 / load_steps, 0, 0
-    while lam < 1.0:
-        target = 1.0 if lam + step > 1.0 - 1e-12 else lam + step
-        # Euler predictor along the branch, H dq/dlambda = g, where the branch is stable.
-        _, H, g = balance(q, lam)
-        guess = q.copy()
-        tangent = _tangent(H, g)
-        if tangent is not None:
-            predicted = (target - lam) * tangent
-            guess[dofs] += _limited(predicted) * predicted
-        solved = newton(guess, target)
-        if solved is None:
-            step *= 0.5
-            if step < 1e-6:
-                raise ValueError(f"no static equilibrium found beyond load factor {lam:.6g}")
-            continue
-        q, it = solved
-        iterations += it
-        accepted += 1
-        lam = target
-        step = min(2.0 * step, 1.0 / load_steps)
-    tau, _ = loads(q)
-    r = -kappa * np.sin(q) + tau
+        raise ModelError("nothing moves: every joint of the arm is a locked motor")
+    loading = _Loading(arm, dofs, force=force, moment=moment, u=u)
+    q, iterations, accepted = _continuation(loading, q, load_steps=load_steps, tol=tol, max_iterations=max_iterations)
+    tau, _ = loading.loads(q)
+    r = -loading.kappa * np.sin(q) + tau
     locked = ~np.isin(arm.motor_v, dofs)
     held = np.where(locked, u - r[arm.motor_v], u)
     return Equilibrium(
         q=q,
         motor_torque=np.array(held, dtype=float),
-        ends=arm.ends(q, data),
+        ends=arm.ends(q, loading.data),
         tip_rotation=float(np.sum(q)),
         residual=float(np.max(np.abs(r[dofs]))),
         iterations=iterations,
@@ -414,7 +337,54 @@ def static_equilibrium(
     )
 
 
-_CONTROLLER_STEP = 1e-6  # rad, central-difference step of the controller's du/dq
+class _ClosedLoop:
+    """The rest balance -kappa sin q - g(q) + B u(t, q, 0) of ``closed_loop_equilibrium`` on the joints ``dofs``."""
+
+    def __init__(self, arm: ArmModel, controller, *, held: list[int], t: float) -> None:
+        self.arm, self.controller, self.t = arm, controller, t
+        self.dofs = np.setdiff1d(np.arange(arm.nv), arm.motor_v[held]) if held else np.arange(arm.nv)
+        self.mask = np.ones(arm.n_motors)
+        self.mask[held] = 0.0
+        self.data = arm.create_data()
+        self.rest = np.zeros(arm.nv)
+
+    def control(self, q: np.ndarray) -> np.ndarray:
+        """The controller's torques at rest at q, zero on held motors."""
+        n = self.arm.n_motors
+        u = np.asarray(self.controller(self.t, q, self.rest), dtype=float)
+        if u.shape != (n,) or not np.all(np.isfinite(u)):
+            raise ConfigError(f"the controller must return {n} finite torques at rest, got {u.tolist()}")
+        return u * self.mask
+
+    def residual(self, q: np.ndarray) -> np.ndarray:
+        arm = self.arm
+        r = -arm.stiffness * np.sin(q) + arm.B @ self.control(q)
+        if arm.has_gravity:
+            r = r - pin.computeGeneralizedGravity(arm.model, self.data, q)
+        return r
+
+    def jacobian(self, q: np.ndarray) -> np.ndarray:
+        """d residual / dq on the moving joints: springs and gravity exact, the controller by central differences."""
+        arm = self.arm
+        J = -np.diag(arm.stiffness * np.cos(q))
+        if arm.has_gravity:
+            J = J - pin.computeGeneralizedGravityDerivatives(arm.model, self.data, q)
+        for k in self.dofs:
+            e = np.zeros(arm.nv)
+            e[k] = _CONTROLLER_STEP
+            J[:, k] += arm.B @ ((self.control(q + e) - self.control(q - e)) / (2.0 * _CONTROLLER_STEP))
+        return J[np.ix_(self.dofs, self.dofs)]
+
+    def line_search(self, q: np.ndarray, d: np.ndarray, norm: float) -> np.ndarray | None:
+        """q + alpha d, alpha backtracked from the step limit until the residual's norm decreases; None if never."""
+        alpha = _limited(d)
+        for _ in range(_BACKTRACKS):
+            trial = q.copy()
+            trial[self.dofs] += alpha * d
+            if float(np.linalg.norm(self.residual(trial)[self.dofs])) <= (1.0 - _ARMIJO * alpha) * norm:
+                return trial
+            alpha *= 0.5
+        return None
 
 
 def closed_loop_equilibrium(
@@ -463,55 +433,24 @@ def closed_loop_equilibrium(
         When no equilibrium is found from ``q0``; the message gives the motor angles it started from.
     """
     held = sorted(int(m) for m in held_motors)
-    q = np.array(q0, dtype=float)
-    if q.shape != (arm.nv,) or not np.all(np.isfinite(q)):
-        raise ValueError(f"q0 must be finite with shape ({arm.nv},)")
+    q = _check_start(arm, q0)
     start = q[arm.motor_v].tolist()
     failed = f"no static equilibrium of the closed loop found from motor angles {np.round(start, 6).tolist()} rad"
     try:
         q = static_equilibrium(arm, motors="locked", q0=q).q.copy()
     except ValueError as e:
-        raise ValueError(f"{failed} ({e})") from e
-    dofs = np.setdiff1d(np.arange(arm.nv), arm.motor_v[held]) if held else np.arange(arm.nv)
-    mask = np.ones(arm.n_motors)
-    mask[held] = 0.0
-    kappa = arm.stiffness
-    data = arm.create_data()
-    rest = np.zeros(arm.nv)
-
-    def control(q):
-        u = np.asarray(controller(t, q, rest), dtype=float)
-        if u.shape != (arm.n_motors,) or not np.all(np.isfinite(u)):
-            raise ValueError(f"the controller must return {arm.n_motors} finite torques at rest, got {u.tolist()}")
-        return u * mask
-
-    def residual(q):
-        r = -kappa * np.sin(q) + arm.B @ control(q)
-        if arm.has_gravity:
-            r = r - pin.computeGeneralizedGravity(arm.model, data, q)
-        return r
-
-    def jacobian(q):
-        J = -np.diag(kappa * np.cos(q))
-        if arm.has_gravity:
-            J = J - pin.computeGeneralizedGravityDerivatives(arm.model, data, q)
-        for k in dofs:
-            e = np.zeros(arm.nv)
-            e[k] = _CONTROLLER_STEP
-            J[:, k] += arm.B @ ((control(q + e) - control(q - e)) / (2.0 * _CONTROLLER_STEP))
-        return J[np.ix_(dofs, dofs)]
-
-    scale = max(arm.gravity_torque_scale, float(np.max(np.abs(control(q)), initial=0.0)), np.finfo(float).eps)
+        raise ModelError(f"{failed} ({e})") from e
+    loop = _ClosedLoop(arm, controller, held=held, t=t)
+    dofs = loop.dofs
+    scale = max(arm.gravity_torque_scale, float(np.max(np.abs(loop.control(q)), initial=0.0)), np.finfo(float).eps)
     for it in range(max_iterations + 1):
-        r = residual(q)
+        r = loop.residual(q)
         size = float(np.max(np.abs(r[dofs])))
-        norm = float(np.linalg.norm(r[dofs]))
         if size <= tol * scale:
-            u = control(q)
             return Equilibrium(
                 q=q,
-                motor_torque=u,
-                ends=arm.ends(q, data),
+                motor_torque=loop.control(q),
+                ends=arm.ends(q, loop.data),
                 tip_rotation=float(np.sum(q)),
                 residual=size,
                 iterations=it,
@@ -519,15 +458,9 @@ def closed_loop_equilibrium(
             )
         if it == max_iterations:
             break
-        d = -np.linalg.lstsq(jacobian(q), r[dofs], rcond=None)[0]
-        alpha = _limited(d)
-        for _ in range(_BACKTRACKS):
-            trial = q.copy()
-            trial[dofs] += alpha * d
-            if float(np.linalg.norm(residual(trial)[dofs])) <= (1.0 - _ARMIJO * alpha) * norm:
-                break
-            alpha *= 0.5
-        else:
+        d = -np.linalg.lstsq(loop.jacobian(q), r[dofs], rcond=None)[0]
+        trial = loop.line_search(q, d, float(np.linalg.norm(r[dofs])))
+        if trial is None:
             break
         q = trial
-    raise ValueError(failed)
+    raise ModelError(failed)
