@@ -14,6 +14,7 @@ import numpy as np
 
 from flexarm_pin.core import provenance
 from flexarm_pin.core.fileio import write_bytes_atomic, write_text_atomic
+from flexarm_pin.errors import ConfigError
 from flexarm_pin.model.params import DISCRETIZATIONS
 from flexarm_pin.validation import (
     HALF_CIRCLE,
@@ -44,14 +45,8 @@ def _guides(ax, x, y0, orders=(1, 2)) -> None:
         ax.annotate(f"$n^{{-{p}}}$", (x[-1], y0 * (x[-1] / x[0]) ** -p), color="0.4", fontsize=8)
 
 
-def figures(report: ValidationReport) -> dict[str, bytes]:
-    """Render every figure of the report: file name -> PNG bytes."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    out = {}
+def _frequency_convergence(plt, report: ValidationReport):
+    """Clamped-free frequency errors against the rod count, without and with a tip body."""
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), sharey=True)
     for ax, with_payload in zip(axes, (False, True), strict=True):
         for study in report.frequencies:
@@ -72,8 +67,11 @@ def figures(report: ValidationReport) -> dict[str, bytes]:
         ax.grid(True, which="both", alpha=0.3)
     axes[0].set_ylabel("|f / f_Euler-Bernoulli - 1|, %")
     axes[1].legend(fontsize=7)
-    out["frequency_convergence.png"] = _png(fig)
+    return fig
 
+
+def _rods_per_wavelength(plt, report: ValidationReport):
+    """Frequency errors against rods per wavelength, the 13-rod rule and the chain's dispersion."""
     fig, ax = plt.subplots(figsize=(6, 4.2))
     for study in report.frequencies:
         if study.payload != NO_PAYLOAD:
@@ -94,8 +92,11 @@ def figures(report: ValidationReport) -> dict[str, bytes]:
     ax.set_title("no tip body; vertical: 13 rods per wavelength")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=7)
-    out["rods_per_wavelength.png"] = _png(fig)
+    return fig
 
+
+def _elastica_convergence(plt, report: ValidationReport):
+    """Tip errors of the large static deflections against the rod count."""
     fig, ax = plt.subplots(figsize=(6.5, 4.2))
     for comparison in report.tip_force + report.end_moment:
         label = (
@@ -115,8 +116,11 @@ def figures(report: ValidationReport) -> dict[str, bytes]:
     ax.set_ylabel("|tip - elastica tip| / L, %")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=7)
-    out["elastica_convergence.png"] = _png(fig)
+    return fig
 
+
+def _elastica_shapes(plt, report: ValidationReport):
+    """The deflected shapes over the elastica's, at the reference rod count."""
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.6))
     n_ref = report.settings.reference_segments
     for comparison in report.tip_force:
@@ -138,8 +142,11 @@ def figures(report: ValidationReport) -> dict[str, bytes]:
     for d, style in STYLES.items():
         axes[1].plot([], [], style, color="k", lw=1, label=d)
     axes[1].legend(fontsize=8)
-    out["elastica_shapes.png"] = _png(fig)
+    return fig
 
+
+def _energy_balance(plt, report: ValidationReport):
+    """The energy terms of the simulated motion, and the residual against the fixed step."""
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
     balance = report.energy.adaptive
     stored = balance.kinetic - balance.kinetic[0] + balance.elastic - balance.elastic[0]
@@ -168,8 +175,12 @@ def figures(report: ValidationReport) -> dict[str, bytes]:
     axes[1].set_ylabel("%")
     axes[1].legend(fontsize=8)
     axes[1].grid(True, which="both", alpha=0.3)
-    out["energy_balance.png"] = _png(fig)
+    return fig
 
+
+def _paper_arm_modes(plt, report: ValidationReport):
+    """The paper arm's lowest mode shapes, motors locked and free."""
+    n_ref = report.settings.reference_segments
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), sharey=True)
     modes = report.paper_arm[0]
     for ax, shapes, result, title in (
@@ -184,8 +195,27 @@ def figures(report: ValidationReport) -> dict[str, bytes]:
         ax.legend(fontsize=8)
         ax.grid(True, alpha=0.3)
     axes[0].set_ylabel("transverse deflection (normalized)")
-    out["paper_arm_modes.png"] = _png(fig)
-    return out
+    return fig
+
+
+FIGURES = {  # file name -> the function that draws it
+    "frequency_convergence.png": _frequency_convergence,
+    "rods_per_wavelength.png": _rods_per_wavelength,
+    "elastica_convergence.png": _elastica_convergence,
+    "elastica_shapes.png": _elastica_shapes,
+    "energy_balance.png": _energy_balance,
+    "paper_arm_modes.png": _paper_arm_modes,
+}
+
+
+def figures(report: ValidationReport) -> dict[str, bytes]:
+    """Render every figure of the report: file name -> PNG bytes."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return {name: _png(draw(plt, report)) for name, draw in FIGURES.items()}
 
 
 def _hz(frequencies) -> str:
@@ -198,11 +228,9 @@ def _table(header: list[str], rows: list[list[str]]) -> str:
     return "\n".join(lines)
 
 
-def markdown(report: ValidationReport) -> str:
-    """The report text; figures are referenced by the names of ``figures``."""
-    n_ref = report.settings.reference_segments
-    adaptive_name = f"adaptive, tol {report.energy.tol:g} m, samples every {report.energy.adaptive.dt:g} s"
-    parts = [
+def _checks_section(report: ValidationReport) -> list[str]:
+    """The title, the introduction and the table of checks against their bands."""
+    return [
         "# flexarm_pin validation report",
         "",
         "Regenerate with `flexarm validate -o DIR` (or `python scripts/validate.py -o DIR`). "
@@ -239,6 +267,11 @@ def markdown(report: ValidationReport) -> str:
         "on log n over all rod counts; local order: between the last two.",
         "",
     ]
+
+
+def _frequency_section(report: ValidationReport) -> list[str]:
+    """The clamped-free frequencies against Euler-Bernoulli, one table per study."""
+    parts = []
     for study in report.frequencies:
         payload = "no tip body" if study.payload == NO_PAYLOAD else "tip mass 0.1 kg, tip inertia 0.005 kg m^2"
         K = study.relative_error.shape[1]
@@ -253,7 +286,12 @@ def markdown(report: ValidationReport) -> str:
             _table(["rods"] + [f"mode {k + 1}, %" for k in range(K)], rows),
             "",
         ]
-    parts += ["![frequency convergence](frequency_convergence.png)", "", "### 13 rods per wavelength", ""]
+    return parts
+
+
+def _wavelength_section(report: ValidationReport) -> list[str]:
+    """The 13 rods per wavelength rule, mode by mode."""
+    parts = ["![frequency convergence](frequency_convergence.png)", "", "### 13 rods per wavelength", ""]
     rule = report.wavelength[0]
     parts += [
         f"Mode k has wavelength 2 pi L / (beta_k L); each mode is computed with the fewest rods giving at "
@@ -272,6 +310,14 @@ def markdown(report: ValidationReport) -> str:
         "",
         "![rods per wavelength](rods_per_wavelength.png)",
         "",
+    ]
+    return parts
+
+
+def _elastica_section(report: ValidationReport) -> list[str]:
+    """The large static deflections against the elastica: tip force, end moment, the moment sweep."""
+    n_ref = report.settings.reference_segments
+    parts = [
         "## Large static deflection against the elastica",
         "",
         "Motor locked; dead tip force along -y (`beam_theory.elastica_tip_force`, elliptic integrals) "
@@ -297,6 +343,15 @@ def markdown(report: ValidationReport) -> str:
         "",
         "![elastica shapes](elastica_shapes.png)",
         "",
+    ]
+    return parts
+
+
+def _energy_section(report: ValidationReport) -> list[str]:
+    """The energy balance of the simulated motion, fixed steps and adaptive."""
+    n_ref = report.settings.reference_segments
+    adaptive_name = f"adaptive, tol {report.energy.tol:g} m, samples every {report.energy.adaptive.dt:g} s"
+    return [
         "## Energy balance of a simulated motion",
         "",
         f"The paper's {n_ref}-rod two-link arm driven open loop along the linear case by its rigid torques "
@@ -339,6 +394,13 @@ def markdown(report: ValidationReport) -> str:
         "",
         "![energy balance](energy_balance.png)",
         "",
+    ]
+
+
+def _paper_arm_section(report: ValidationReport) -> list[str]:
+    """The paper arm's lowest natural frequencies, motors locked and free."""
+    n_ref = report.settings.reference_segments
+    return [
         f"## The paper's 2 x {n_ref} arm",
         "",
         "Lowest natural frequencies about the straight configuration (`modes.natural_modes`), Hz.",
@@ -353,15 +415,27 @@ def markdown(report: ValidationReport) -> str:
         "",
         "![paper arm modes](paper_arm_modes.png)",
         "",
+    ]
+
+
+def markdown(report: ValidationReport) -> str:
+    """The report text; figures are referenced by the names of ``figures``."""
+    parts = [
+        *_checks_section(report),
+        *_frequency_section(report),
+        *_wavelength_section(report),
+        *_elastica_section(report),
+        *_energy_section(report),
+        *_paper_arm_section(report),
         *provenance.markdown(provenance.provenance(integrator=report.energy.integrator)),
     ]
     return "\n".join(parts)
 
 
 def check_directory(directory: Path) -> None:
-    """A ValueError unless ``directory`` is a directory or does not exist yet."""
+    """A ConfigError unless ``directory`` is a directory or does not exist yet."""
     if directory.exists() and not directory.is_dir():
-        raise ValueError(f"{directory} exists and is not a directory")
+        raise ConfigError(f"{directory} exists and is not a directory")
 
 
 def write_report(report: ValidationReport, directory: str | Path) -> None:

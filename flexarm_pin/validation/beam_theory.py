@@ -28,6 +28,8 @@ from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 from scipy.special import ellipeinc, ellipj, ellipkinc, ellipkm1
 
+from flexarm_pin.errors import ConfigError
+
 ELASTICA_METHODS = ("elliptic", "shooting")
 
 # Grid of the root scan of the frequency equation, in beta L: geometric below 1 (the
@@ -35,6 +37,8 @@ ELASTICA_METHODS = ("elliptic", "shooting")
 _SCAN_RATIO = 1.002
 _SCAN_STEP = 0.002
 _SCAN_CHUNK = 4.0  # extent of beta L scanned at a time while roots are missing
+_ROOT_XTOL = 1e-14  # brentq's absolute tolerance on every root found here
+_ROOT_RTOL = 4 * np.finfo(float).eps  # and its relative one, the smallest brentq accepts
 
 _ODE_TOLERANCES = {"method": "DOP853", "rtol": 1e-12, "atol": 1e-14}
 
@@ -42,20 +46,20 @@ _ODE_TOLERANCES = {"method": "DOP853", "rtol": 1e-12, "atol": 1e-14}
 def _check_real(name: str, value, *, sign: str) -> float:
     """`value` as a float; `sign` is "any", "positive" or "non-negative"."""
     if isinstance(value, bool) or not isinstance(value, Real):
-        raise ValueError(f"{name} must be a real number, got {value!r}")
+        raise ConfigError(f"{name} must be a real number, got {value!r}")
     value = float(value)
     if not math.isfinite(value):
-        raise ValueError(f"{name} must be finite, got {value!r}")
+        raise ConfigError(f"{name} must be finite, got {value!r}")
     if (sign == "positive" and value <= 0.0) or (sign == "non-negative" and value < 0.0):
-        raise ValueError(f"{name} must be {sign}, got {value!r}")
+        raise ConfigError(f"{name} must be {sign}, got {value!r}")
     return value
 
 
 def _check_count(name: str, value, *, minimum: int) -> int:
     if isinstance(value, bool) or not isinstance(value, Integral):
-        raise ValueError(f"{name} must be an integer, got {value!r}")
+        raise ConfigError(f"{name} must be an integer, got {value!r}")
     if value < minimum:
-        raise ValueError(f"{name} must be at least {minimum}, got {value!r}")
+        raise ConfigError(f"{name} must be at least {minimum}, got {value!r}")
     return int(value)
 
 
@@ -93,6 +97,25 @@ def _frequency_equation(b: np.ndarray, alpha: float, j: float) -> np.ndarray:
     sech = 2.0 * decay / (1.0 + decay**2)  # no overflow, unlike 1 / cosh(b)
     tanh, c, s = np.tanh(b), np.cos(b), np.sin(b)
     return sech + c + alpha * b * (c * tanh - s) - j * b**3 * (c * tanh + s) + alpha * j * b**4 * (sech - c)
+
+
+def _frequency_roots(alpha: float, j: float, count: int) -> list[float]:
+    """At least ``count`` lowest roots b = beta L of the frequency equation, ascending (``cantilever_modes``'s Solution)."""
+
+    def residual(b: float) -> float:
+        return float(_frequency_equation(np.asarray(b), alpha, j))
+
+    low = 0.5 * (1.0 / 12.0 + alpha / 3.0 + j) ** -0.25  # < 0.94
+    n_geometric = math.ceil(math.log(1.0 / low) / math.log(_SCAN_RATIO))
+    segment = np.append(low * _SCAN_RATIO ** np.arange(n_geometric), 1.0)
+    roots: list[float] = []
+    while len(roots) < count:
+        values = _frequency_equation(segment, alpha, j)
+        # A root on a grid point is kept once: as the left end of its interval.
+        brackets = np.flatnonzero((values[:-1] == 0.0) | (values[:-1] * values[1:] < 0.0))
+        roots += [brentq(residual, segment[i], segment[i + 1], xtol=_ROOT_XTOL, rtol=_ROOT_RTOL) for i in brackets]
+        segment = segment[-1] + _SCAN_STEP * np.arange(round(_SCAN_CHUNK / _SCAN_STEP) + 1)
+    return roots
 
 
 def cantilever_modes(
@@ -152,7 +175,7 @@ def cantilever_modes(
 
     Raises
     ------
-    ValueError
+    ConfigError (a ValueError)
         If an argument is not finite or out of range; the message names it.
     """
     length = _check_real("length", length, sign="positive")
@@ -164,22 +187,7 @@ def cantilever_modes(
 
     alpha = tip_mass / mass
     j = tip_inertia / (mass * length**2)
-
-    def residual(b: float) -> float:
-        return float(_frequency_equation(np.asarray(b), alpha, j))
-
-    low = 0.5 * (1.0 / 12.0 + alpha / 3.0 + j) ** -0.25  # < 0.94
-    n_geometric = math.ceil(math.log(1.0 / low) / math.log(_SCAN_RATIO))
-    segment = np.append(low * _SCAN_RATIO ** np.arange(n_geometric), 1.0)
-    roots: list[float] = []
-    while len(roots) < count:
-        values = _frequency_equation(segment, alpha, j)
-        # A root on a grid point is kept once: as the left end of its interval.
-        brackets = np.flatnonzero((values[:-1] == 0.0) | (values[:-1] * values[1:] < 0.0))
-        roots += [brentq(residual, segment[i], segment[i + 1], xtol=1e-14, rtol=4 * np.finfo(float).eps) for i in brackets]
-        segment = segment[-1] + _SCAN_STEP * np.arange(round(_SCAN_CHUNK / _SCAN_STEP) + 1)
-
-    beta_L = np.array(roots[:count])
+    beta_L = np.array(_frequency_roots(alpha, j, count)[:count])
     frequencies_hz = beta_L**2 * math.sqrt(EI / (mass * length**3)) / (2.0 * math.pi)
     return CantileverModes(beta_L=beta_L, frequencies_hz=frequencies_hz)
 
@@ -274,7 +282,7 @@ def _elastica_elliptic(load: float, angle: float, s: np.ndarray):
     low = min(high, math.log(16.0) - 2.0 * (k + math.atanh(sin_half0) + 1.0))
     while mismatch(low) <= 0.0:
         low -= 2.0
-    m1 = math.exp(brentq(mismatch, low, high, xtol=1e-14, rtol=4 * np.finfo(float).eps))
+    m1 = math.exp(brentq(mismatch, low, high, xtol=_ROOT_XTOL, rtol=_ROOT_RTOL))
     m, p = 1.0 - m1, math.sqrt(1.0 - m1)
     u0 = amplitude0(m1)
 
@@ -320,9 +328,20 @@ def _elastica_shooting(load: float, angle: float, s: np.ndarray):
     # kappa0 = 0 is the upper end: scipy counts the event at s = 0 (kappa starts at 0
     # and rises), so the residual there is +load.
     separatrix = -2.0 * math.sqrt(load) * math.sin(-0.5 * angle)
-    kappa0 = brentq(residual, separatrix, 0.0, xtol=1e-14, rtol=4 * np.finfo(float).eps)
+    kappa0 = brentq(residual, separatrix, 0.0, xtol=_ROOT_XTOL, rtol=_ROOT_RTOL)
     sol = solve_ivp(shape, (0.0, 1.0), (0.0, kappa0, 0.0, 0.0), t_eval=s, **_ODE_TOLERANCES)
     return sol.y[2:].T, sol.y[0]
+
+
+def _principal_elastica(load: float, angle: float, method: str, s: np.ndarray):
+    """(xy, theta) of ``elastica_tip_force`` in units of L at the arclengths s / L, for P L^2 / EI = ``load``."""
+    if load == 0.0 or angle == 0.0:  # unloaded, or pulled along its axis: stays straight
+        return np.column_stack((s, np.zeros_like(s))), np.zeros_like(s)
+    # Solve with the force pointing below the beam; mirror about the x axis for a > 0.
+    mirror = 1.0 if angle < 0.0 else -1.0
+    solver = _elastica_elliptic if method == "elliptic" else _elastica_shooting
+    xy, theta = solver(load, mirror * angle, s)
+    return xy * (1.0, mirror), theta * mirror
 
 
 def elastica_tip_force(
@@ -380,7 +399,7 @@ def elastica_tip_force(
 
     Raises
     ------
-    ValueError
+    ConfigError (a ValueError)
         If an argument is not finite or out of range; the message names it.
 
     References
@@ -394,21 +413,13 @@ def elastica_tip_force(
     force = _check_real("force", force, sign="non-negative")
     angle = _check_real("angle", angle, sign="any")
     if not -math.pi < angle < math.pi:
-        raise ValueError(f"angle must lie in the open interval (-pi, pi), got {angle!r}")
+        raise ConfigError(f"angle must lie in the open interval (-pi, pi), got {angle!r}")
     if method not in ELASTICA_METHODS:
-        raise ValueError(f"method must be one of {ELASTICA_METHODS}, got {method!r}")
+        raise ConfigError(f"method must be one of {ELASTICA_METHODS}, got {method!r}")
     samples = _check_count("samples", samples, minimum=2)
 
     s = np.linspace(0.0, 1.0, samples)
-    load = force * length**2 / EI
-    if load == 0.0 or angle == 0.0:  # unloaded, or pulled along its axis: stays straight
-        xy, theta = np.column_stack((s, np.zeros_like(s))), np.zeros_like(s)
-    else:
-        # Solve with the force pointing below the beam; mirror about the x axis for a > 0.
-        mirror = 1.0 if angle < 0.0 else -1.0
-        solver = _elastica_elliptic if method == "elliptic" else _elastica_shooting
-        xy, theta = solver(load, mirror * angle, s)
-        xy, theta = xy * (1.0, mirror), theta * mirror
+    xy, theta = _principal_elastica(force * length**2 / EI, angle, method, s)
     return ElasticaResult(s=length * s, xy=length * xy, theta=theta)
 
 
@@ -439,7 +450,7 @@ def elastica_end_moment(*, length: float, EI: float, moment: float, samples: int
 
     Raises
     ------
-    ValueError
+    ConfigError (a ValueError)
         If an argument is not finite or out of range; the message names it.
     """
     length = _check_real("length", length, sign="positive")

@@ -7,6 +7,7 @@ from typing import Any
 
 import numpy as np
 
+from flexarm_pin.errors import ConfigError
 from flexarm_pin.model.arm import ArmModel
 from flexarm_pin.model.params import DISCRETIZATIONS, ArmParams
 from flexarm_pin.validation.common import (
@@ -32,6 +33,7 @@ from flexarm_pin.validation.frequencies import (
 )
 
 SMOKE_RUN = "smoke run: bands apply to the default sizes"
+MOMENT_SWEEP = (0.25, 0.5, 0.75, 1.0)  # end moments of the sweep, fractions of the half circle
 
 
 @dataclass(frozen=True)
@@ -74,13 +76,13 @@ class ValidationSettings:
 
     def __post_init__(self) -> None:
         if len(self.segments) < 2 or any(n < 1 for n in self.segments):
-            raise ValueError(f"segments needs at least two positive rod counts, got {self.segments!r}")
+            raise ConfigError(f"segments needs at least two positive rod counts, got {self.segments!r}")
         if self.reference_segments < 4:
-            raise ValueError(
+            raise ConfigError(
                 f"reference_segments must be at least 4 (a half circle needs n > pi), got {self.reference_segments!r}"
             )
         if not self.energy_steps or any(not (h > 0) for h in self.energy_steps):
-            raise ValueError(f"energy_steps must be positive, got {self.energy_steps!r}")
+            raise ConfigError(f"energy_steps must be positive, got {self.energy_steps!r}")
 
 
 @dataclass(frozen=True, eq=False)
@@ -102,26 +104,19 @@ def _find(items, **attributes):
     return next(i for i in items if all(getattr(i, k) == v for k, v in attributes.items()))
 
 
-def run_validation(settings: ValidationSettings = ValidationSettings(), *, progress=None) -> ValidationReport:
-    """Run every validation study and measure the checks against their bands.
-
-    Parameters
-    ----------
-    settings : ValidationSettings
-    progress : callable (str) -> None, optional
-        Told the name of each stage as it starts.
-    """
-    say = progress or (lambda _msg: None)
-    n_ref = settings.reference_segments
-    segments = tuple(sorted(set(settings.segments) | {n_ref}))
-    say("clamped-free frequencies")
+def _frequency_studies(settings: ValidationSettings, segments: tuple[int, ...]):
+    """The clamped-free convergence (discretization x payload) and the wavelength rule (per discretization)."""
     frequencies = tuple(
         cantilever_convergence(discretization=d, segments=segments, payload=p, count=settings.count)
         for d in DISCRETIZATIONS
         for p in (NO_PAYLOAD, PAPER_PAYLOAD)
     )
     wavelength = tuple(wavelength_rule(discretization=d, count=settings.count) for d in DISCRETIZATIONS)
-    say("elastica")
+    return frequencies, wavelength
+
+
+def _elastica_studies(segments: tuple[int, ...], n_ref: int):
+    """(tip_force, end_moment, moment_sweep) of ``ValidationReport``."""
     tip_force = tuple(
         elastica_comparison(discretization=d, kind="tip_force", loads=load, segments=segments)
         for d in DISCRETIZATIONS
@@ -131,11 +126,15 @@ def run_validation(settings: ValidationSettings = ValidationSettings(), *, progr
         elastica_comparison(discretization=d, kind="end_moment", loads=HALF_CIRCLE, segments=segments) for d in DISCRETIZATIONS
     )
     moment_sweep = tuple(
-        elastica_comparison(
-            discretization=d, kind="end_moment", loads=HALF_CIRCLE * np.array([0.25, 0.5, 0.75, 1.0]), segments=n_ref
-        )
+        elastica_comparison(discretization=d, kind="end_moment", loads=HALF_CIRCLE * np.array(MOMENT_SWEEP), segments=n_ref)
         for d in DISCRETIZATIONS
     )
+    return tip_force, end_moment, moment_sweep
+
+
+def _paper_arm_studies(settings: ValidationSettings, say) -> tuple[list[ArmModes], EnergyStudy]:
+    """The paper arm's modes per discretization, and the energy balance of its paper discretization."""
+    n_ref = settings.reference_segments
     paper_arm: list[ArmModes] = []
     energy: EnergyStudy | None = None
     for d in DISCRETIZATIONS:
@@ -149,6 +148,12 @@ def run_validation(settings: ValidationSettings = ValidationSettings(), *, progr
         del arm  # one large model at a time
 
     assert energy is not None  # DISCRETIZATIONS holds "paper"
+    return paper_arm, energy
+
+
+def _checks(settings: ValidationSettings, segments: tuple[int, ...], frequencies, tip_force, energy: EnergyStudy) -> list[Check]:
+    """The measured numbers against their bands, each with the sizes its band is meant for."""
+    n_ref = settings.reference_segments
 
     def at(study, values, n):
         return values[list(study.segments).index(n)]
@@ -163,7 +168,7 @@ def run_validation(settings: ValidationSettings = ValidationSettings(), *, progr
     reference: dict[str, Any] = {"sizes": f"{DEFAULT_REFERENCE_SEGMENTS} rods", "at_sizes": at_reference}
     fitted: dict[str, Any] = {"sizes": f"fitted over {', '.join(map(str, DEFAULT_SEGMENTS))} rods", "at_sizes": at_segments}
     paper_arm_sizes: dict[str, Any] = {"sizes": f"2 x {DEFAULT_REFERENCE_SEGMENTS} rods", "at_sizes": at_reference}
-    checks = [
+    return [
         Check(
             f"paper: mode 1 error at {n_ref} rods, no tip body",
             100 * at(paper_free, paper_free.relative_error, n_ref)[0],
@@ -205,6 +210,26 @@ def run_validation(settings: ValidationSettings = ValidationSettings(), *, progr
             **paper_arm_sizes,
         ),
     ]
+
+
+def run_validation(settings: ValidationSettings = ValidationSettings(), *, progress=None) -> ValidationReport:
+    """Run every validation study and measure the checks against their bands.
+
+    Parameters
+    ----------
+    settings : ValidationSettings
+    progress : callable (str) -> None, optional
+        Told the name of each stage as it starts.
+    """
+    say = progress or (lambda _msg: None)
+    n_ref = settings.reference_segments
+    segments = tuple(sorted(set(settings.segments) | {n_ref}))
+    say("clamped-free frequencies")
+    frequencies, wavelength = _frequency_studies(settings, segments)
+    say("elastica")
+    tip_force, end_moment, moment_sweep = _elastica_studies(segments, n_ref)
+    paper_arm, energy = _paper_arm_studies(settings, say)
+    checks = _checks(settings, segments, frequencies, tip_force, energy)
     return ValidationReport(
         settings, frequencies, wavelength, tip_force, end_moment, moment_sweep, energy, tuple(paper_arm), tuple(checks)
     )

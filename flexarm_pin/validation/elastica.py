@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from flexarm_pin.errors import ConfigError
 from flexarm_pin.model.arm import ArmModel
 from flexarm_pin.model.params import LinkParams
 from flexarm_pin.model.statics import static_equilibrium
@@ -99,7 +100,7 @@ def elastica_comparison(
         Length and EI of the link (the paper's by default).
     """
     if kind not in ELASTICA_KINDS:
-        raise ValueError(f"kind must be one of {ELASTICA_KINDS}, got {kind!r}")
+        raise ConfigError(f"kind must be one of {ELASTICA_KINDS}, got {kind!r}")
     loads, segments = np.broadcast_arrays(np.asarray(loads, dtype=float), np.asarray(segments, dtype=int))
     loads, segments = np.atleast_1d(loads).copy(), np.atleast_1d(segments).copy()
     L, EI = link.length, link.EI
