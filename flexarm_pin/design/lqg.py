@@ -37,6 +37,7 @@ import scipy.linalg
 import scipy.signal
 
 from flexarm_pin.design.linear import LinearModel, output_map
+from flexarm_pin.errors import ConfigError
 from flexarm_pin.model.arm import ArmModel
 
 MEASURED = ("motor_angles", "root_moments")
@@ -93,11 +94,12 @@ class LQGDesign:
         return np.linalg.eigvals(np.vstack([top, bottom]))
 
 
-class LQGDesignError(ValueError):
-    """A design's arguments are invalid, or its model admits no LQG (see ``design_lqg``)."""
+class LQGDesignError(ConfigError):
+    """A design's arguments are invalid, or its model admits no LQG (see ``design_lqg``); a ConfigError."""
 
 
 MARGINAL = 1e-6  # |z| >= 1 - MARGINAL counts as unstable or marginal: it decays by e only after 10^6 samples
+PROCESS_NOISE_FLOOR = 1e-12  # added to the process noise covariance's diagonal: positive definite without torque noise
 RANK_TOL = 1e-9  # singular value (of unit-scaled rows) under which the PBH test calls a direction unseen (unreached)
 
 
@@ -157,6 +159,95 @@ def _solve_riccati(which: str, cause: str, A, B, Q, R) -> np.ndarray:
     return P
 
 
+def _check_n_measured(model: LinearModel, n_measured) -> int:
+    p = len(model.output_names)
+    if isinstance(n_measured, bool) or not isinstance(n_measured, int | np.integer) or not 1 <= n_measured <= p:
+        raise LQGDesignError(f"n_measured must be an integer from 1 to {p} (the model's outputs), got {n_measured!r}")
+    return int(n_measured)
+
+
+def _check_torque_noise(torque_noise) -> float:
+    try:
+        torque_noise = float(torque_noise)
+    except (TypeError, ValueError):
+        raise LQGDesignError(f"torque_noise must be a number, got {torque_noise!r}") from None
+    if not (np.isfinite(torque_noise) and torque_noise >= 0):
+        raise LQGDesignError(f"torque_noise must be finite and >= 0, got {torque_noise!r}")
+    return torque_noise
+
+
+def _check_measurement_noise(measurement_noise, n_measured: int) -> np.ndarray:
+    try:
+        noise = np.asarray(measurement_noise, dtype=float)
+    except (TypeError, ValueError):
+        raise LQGDesignError(f"measurement_noise must be {n_measured} numbers, got {measurement_noise!r}") from None
+    if noise.shape != (n_measured,):
+        raise LQGDesignError(f"measurement_noise must have n_measured = {n_measured} entries, got shape {noise.shape}")
+    if not np.all(np.isfinite(noise) & (noise > 0)):
+        raise LQGDesignError(f"measurement_noise must be positive and finite, got {noise.tolist()}")
+    return noise
+
+
+def _check_performance(model: LinearModel, performance) -> np.ndarray:
+    """The weights W_z of ``performance`` in its order, each named output checked against the model's."""
+    if not isinstance(performance, dict):
+        raise LQGDesignError(f"performance must be a dict of output name -> weight, got {type(performance).__name__}")
+    unknown = sorted(set(performance) - set(model.output_names), key=str)
+    if unknown:
+        raise LQGDesignError(f"performance names unknown output {unknown[0]!r} (the model has {', '.join(model.output_names)})")
+    return np.array([_positive(f"performance[{name!r}]", w) for name, w in performance.items()], dtype=float)
+
+
+def _check_reached_and_seen(Ad: np.ndarray, Bd: np.ndarray, measurement_matrix: np.ndarray, measured: str) -> None:
+    """LQGDesignError unless the motors reach and the measurements see every unstable or marginal mode (PBH)."""
+    unreached = unseen_modes(Ad.T, Bd.T)
+    if unreached.size:
+        raise LQGDesignError(
+            f"the model is not stabilizable: the motor torques do not reach its mode(s) at z = {_eigenvalues(unreached)}"
+        )
+    unseen = unseen_modes(Ad, measurement_matrix)
+    if unseen.size:
+        raise LQGDesignError(
+            f"the model is not detectable: the measured outputs ({measured}) do not see its unstable or marginal "
+            f"mode(s) at z = {_eigenvalues(unseen)}; measure outputs that see every rigid and undamped mode"
+        )
+
+
+def _lqr_gain(Ad: np.ndarray, Bd: np.ndarray, Q: np.ndarray, R: np.ndarray) -> np.ndarray:
+    """K = (R + B^T P B)^-1 B^T P A of the discrete LQR, P from its Riccati equation."""
+    P = _solve_riccati(
+        "LQR (state feedback)",
+        "the motors do not reach every unstable or marginal mode (not stabilizable), or the model is too large and stiff "
+        "to solve: reduce it first (reduce.modal_truncation)",
+        Ad, Bd, Q, R,
+    )  # fmt: skip
+    return np.linalg.solve(R + Bd.T @ P @ Bd, Bd.T @ P @ Ad)
+
+
+def _kalman_gain(Ad: np.ndarray, measurement_matrix: np.ndarray, Wn: np.ndarray, Vn: np.ndarray, measured: str) -> np.ndarray:
+    """L = S C^T (C S C^T + V)^-1 of the current estimator, S the prior covariance from the dual Riccati equation."""
+    S = _solve_riccati(
+        "Kalman filter (estimator)",
+        f"the measured outputs ({measured}) do not see every unstable or marginal mode (not detectable), "
+        "or the model is too large and stiff to solve: reduce it first (reduce.modal_truncation)",
+        Ad.T, measurement_matrix.T, Wn, Vn,  # S: the prior covariance
+    )  # fmt: skip
+    return S @ measurement_matrix.T @ np.linalg.inv(measurement_matrix @ S @ measurement_matrix.T + Vn)
+
+
+def _check_loops(Ad: np.ndarray, Bd: np.ndarray, K: np.ndarray, L: np.ndarray, measurement_matrix: np.ndarray) -> None:
+    """LQGDesignError unless the gains are finite and both loops stable (the Riccati solutions the stabilizing ones)."""
+    if not (np.all(np.isfinite(K)) and np.all(np.isfinite(L))):
+        raise LQGDesignError("the LQG gains are not finite; reduce the model first (reduce.modal_truncation)")
+    for which, loop in (("LQR", Ad - Bd @ K), ("Kalman filter", Ad - Ad @ L @ measurement_matrix)):
+        radius = np.abs(np.linalg.eigvals(loop)).max()
+        if not radius < 1.0:  # the Riccati solution was not the stabilizing one
+            raise LQGDesignError(
+                f"the {which} gain does not stabilize the model (spectral radius {radius:.12g}); reduce the model first "
+                "(reduce.modal_truncation) or check that the motors reach and the measurements see every marginal mode"
+            )
+
+
 def design_lqg(
     model: LinearModel,
     *,
@@ -192,84 +283,34 @@ def design_lqg(
 
     Raises
     ------
-    LQGDesignError (a ValueError)
+    LQGDesignError (a ConfigError, so a ValueError)
         On an invalid argument (named in the message), checked before anything is
         solved; when the model is not stabilizable by the motors or its measurements
         do not see every unstable or marginal mode (the PBH test, ``unseen_modes``);
         and when a Riccati solver fails, gives a non-finite solution or gains that
         leave a loop unstable.
     """
-    p = len(model.output_names)
-    if isinstance(n_measured, bool) or not isinstance(n_measured, int | np.integer) or not 1 <= n_measured <= p:
-        raise LQGDesignError(f"n_measured must be an integer from 1 to {p} (the model's outputs), got {n_measured!r}")
-    n_measured = int(n_measured)
+    n_measured = _check_n_measured(model, n_measured)
     sample_time = _positive("sample_time", sample_time)
     input_weight = _positive("input_weight", input_weight)
     state_weight = _positive("state_weight", state_weight)
-    try:
-        torque_noise = float(torque_noise)
-    except (TypeError, ValueError):
-        raise LQGDesignError(f"torque_noise must be a number, got {torque_noise!r}") from None
-    if not (np.isfinite(torque_noise) and torque_noise >= 0):
-        raise LQGDesignError(f"torque_noise must be finite and >= 0, got {torque_noise!r}")
-    try:
-        noise = np.asarray(measurement_noise, dtype=float)
-    except (TypeError, ValueError):
-        raise LQGDesignError(f"measurement_noise must be {n_measured} numbers, got {measurement_noise!r}") from None
-    if noise.shape != (n_measured,):
-        raise LQGDesignError(f"measurement_noise must have n_measured = {n_measured} entries, got shape {noise.shape}")
-    if not np.all(np.isfinite(noise) & (noise > 0)):
-        raise LQGDesignError(f"measurement_noise must be positive and finite, got {noise.tolist()}")
-    if not isinstance(performance, dict):
-        raise LQGDesignError(f"performance must be a dict of output name -> weight, got {type(performance).__name__}")
-    unknown = sorted(set(performance) - set(model.output_names), key=str)
-    if unknown:
-        raise LQGDesignError(f"performance names unknown output {unknown[0]!r} (the model has {', '.join(model.output_names)})")
-    weights = np.array([_positive(f"performance[{name!r}]", w) for name, w in performance.items()], dtype=float)
+    torque_noise = _check_torque_noise(torque_noise)
+    noise = _check_measurement_noise(measurement_noise, n_measured)
+    weights = _check_performance(model, performance)
 
     n = model.n_states
     Ad, Bd, *_ = scipy.signal.cont2discrete((model.A, model.B, model.C, model.D), sample_time, method="zoh")
     measured = ", ".join(model.output_names[:n_measured])
-    unreached = unseen_modes(Ad.T, Bd.T)
-    if unreached.size:
-        raise LQGDesignError(
-            f"the model is not stabilizable: the motor torques do not reach its mode(s) at z = {_eigenvalues(unreached)}"
-        )
-    unseen = unseen_modes(Ad, model.C[:n_measured])
-    if unseen.size:
-        raise LQGDesignError(
-            f"the model is not detectable: the measured outputs ({measured}) do not see its unstable or marginal "
-            f"mode(s) at z = {_eigenvalues(unseen)}; measure outputs that see every rigid and undamped mode"
-        )
+    measurement_matrix = model.C[:n_measured]
+    _check_reached_and_seen(Ad, Bd, measurement_matrix, measured)
     Cz = model.C[[model.output_names.index(name) for name in performance]]
     Q = Cz.T @ np.diag(weights) @ Cz + state_weight * np.eye(n)
     R = input_weight * np.eye(model.B.shape[1])
-    P = _solve_riccati(
-        "LQR (state feedback)",
-        "the motors do not reach every unstable or marginal mode (not stabilizable), or the model is too large and stiff "
-        "to solve: reduce it first (reduce.modal_truncation)",
-        Ad, Bd, Q, R,
-    )  # fmt: skip
-    K = np.linalg.solve(R + Bd.T @ P @ Bd, Bd.T @ P @ Ad)
-    measurement_matrix = model.C[:n_measured]
+    K = _lqr_gain(Ad, Bd, Q, R)
     Vn = np.diag(noise**2)
-    Wn = torque_noise**2 * Bd @ Bd.T + 1e-12 * np.eye(n)
-    S = _solve_riccati(
-        "Kalman filter (estimator)",
-        f"the measured outputs ({measured}) do not see every unstable or marginal mode (not detectable), "
-        "or the model is too large and stiff to solve: reduce it first (reduce.modal_truncation)",
-        Ad.T, measurement_matrix.T, Wn, Vn,  # S: the prior covariance
-    )  # fmt: skip
-    L = S @ measurement_matrix.T @ np.linalg.inv(measurement_matrix @ S @ measurement_matrix.T + Vn)
-    if not (np.all(np.isfinite(K)) and np.all(np.isfinite(L))):
-        raise LQGDesignError("the LQG gains are not finite; reduce the model first (reduce.modal_truncation)")
-    for which, loop in (("LQR", Ad - Bd @ K), ("Kalman filter", Ad - Ad @ L @ measurement_matrix)):
-        radius = np.abs(np.linalg.eigvals(loop)).max()
-        if not radius < 1.0:  # the Riccati solution was not the stabilizing one
-            raise LQGDesignError(
-                f"the {which} gain does not stabilize the model (spectral radius {radius:.12g}); reduce the model first "
-                "(reduce.modal_truncation) or check that the motors reach and the measurements see every marginal mode"
-            )
+    Wn = torque_noise**2 * Bd @ Bd.T + PROCESS_NOISE_FLOOR * np.eye(n)
+    L = _kalman_gain(Ad, measurement_matrix, Wn, Vn, measured)
+    _check_loops(Ad, Bd, K, L, measurement_matrix)
     return LQGDesign(model, sample_time, Ad, Bd, K, L, n_measured)
 
 
@@ -298,7 +339,7 @@ class LQGController:
         names = design.model.output_names[: design.n_measured]
         expected = tuple(output_map(arm, MEASURED, arm.neutral())[0])
         if names != expected:
-            raise ValueError(f"the LQG measures {expected}, its model's first outputs are {names}")
+            raise ConfigError(f"the LQG measures {expected}, its model's first outputs are {names}")
         self.design = design
         self.arm = arm
         self.reference_state = reference_state
@@ -334,7 +375,7 @@ def reference_states(model: LinearModel, arm: ArmModel, t, theta, dtheta):
     ``linearize`` (q, v); theta, dtheta (K, N) tabulated at t (K,), held outside.
     """
     if model.projection is None:
-        raise ValueError("reference_states needs a model with a projection from the joint states (modal truncation)")
+        raise ConfigError("reference_states needs a model with a projection from the joint states (modal truncation)")
     nv = arm.nv
     full = np.zeros((len(t), model.projection.shape[1]))
     full[:, arm.motor_v] = np.asarray(theta) - model.q0[arm.motor_v]
