@@ -32,6 +32,7 @@ import numpy as np
 from scipy import signal
 
 from flexarm_pin.core.fileio import read_csv_table
+from flexarm_pin.errors import ConfigError
 
 UNITS = {
     "root_moment": "N m",
@@ -59,8 +60,8 @@ _GAP_FACTOR = 2.5  # a time step longer than this many median intervals is a gap
 _UNIFORM = 1e-6  # relative jitter of the time steps below which a grid is uniform
 
 
-class RecordError(ValueError):
-    """A measured record that cannot be read or used; the message names the file and the problem."""
+class RecordError(ConfigError):
+    """A measured record that cannot be read or used; the message names the file and the problem (a ConfigError)."""
 
 
 @dataclass(frozen=True)
@@ -146,7 +147,33 @@ def load_record(
         raise RecordError(f"{where}: holds infinite values")
     notes = list(notes)
 
-    t = data[:, columns.pop("t")]
+    t, data = _timed_rows(data[:, columns.pop("t")], data, where, notes)
+    inputs = _inputs(t, data, columns, n_motors, max_input_gap_s, where, notes)
+    raw = {name: data[:, j] for name, j in columns.items()}
+    grid, how = _grid(t, rate_hz)
+    if how:
+        notes.append(how)
+        inputs = {k: np.column_stack([_resample(t, u, grid, gaps=False) for u in v.T]) for k, v in inputs.items()}
+        raw = {k: _resample(t, v, grid, gaps=True) for k, v in raw.items()}
+    signals = _valid_signals(raw, notes)
+    if bias_window is not None:
+        _remove_bias(grid, signals, bias_window, bias_signals, where, notes)
+
+    for a in (grid, *inputs.values(), *signals.values()):
+        a.setflags(write=False)
+    return Record(
+        name=Path(path).stem,
+        path=str(path),
+        t=grid,
+        motor_angles=inputs.get("theta"),
+        torques=inputs.get("tau"),
+        signals=MappingProxyType(signals),
+        notes=tuple(notes),
+    )
+
+
+def _timed_rows(t: np.ndarray, data: np.ndarray, where: str, notes: list[str]) -> tuple[np.ndarray, np.ndarray]:
+    """(t, data) without the rows that have no time; RecordError unless the times increase strictly."""
     keep = ~np.isnan(t)
     if not keep.all():
         notes.append(f"{np.count_nonzero(~keep)} rows without a time left out")
@@ -160,20 +187,24 @@ def load_record(
     if np.any(steps < 0.0):
         k = int(np.argmax(steps < 0.0))
         raise RecordError(f"{where}: t must increase, it goes from {t[k]:g} s back to {t[k + 1]:g} s")
+    return t, data
 
+
+def _inputs(
+    t: np.ndarray, data: np.ndarray, columns: dict[str, int], n_motors: int, max_gap: float, where: str, notes: list[str]
+) -> dict[str, np.ndarray]:
+    """The input tables ("theta", "tau") the record has, NaN runs filled; their columns popped from ``columns``."""
     inputs = {}
     for kind in ("theta", "tau"):
         idx = [columns.pop(f"{kind}_{i}") for i in range(1, n_motors + 1) if f"{kind}_{i}" in columns]
         if idx:
             names = [f"{kind}_{i}" for i in range(1, n_motors + 1)]
-            inputs[kind] = _fill_inputs(t, data[:, idx], max_input_gap_s, names, where, notes)
-    raw = {name: data[:, j] for name, j in columns.items()}
+            inputs[kind] = _fill_inputs(t, data[:, idx], max_gap, names, where, notes)
+    return inputs
 
-    grid, how = _grid(t, rate_hz)
-    if how:
-        notes.append(how)
-        inputs = {k: np.column_stack([_resample(t, u, grid, gaps=False) for u in v.T]) for k, v in inputs.items()}
-        raw = {k: _resample(t, v, grid, gaps=True) for k, v in raw.items()}
+
+def _valid_signals(raw: dict[str, np.ndarray], notes: list[str]) -> dict[str, np.ndarray]:
+    """The signals with at least one valid sample; the NaN samples and the empty signals said in ``notes``."""
     signals = {}
     for name, y in raw.items():
         bad = int(np.count_nonzero(np.isnan(y)))
@@ -183,35 +214,33 @@ def load_record(
         if bad:
             notes.append(f"{bad} NaN samples of {name} left out")
         signals[name] = y
+    return signals
 
-    if bias_window is not None:
-        names = list(signals) if bias_signals is None else list(bias_signals)
-        unknown = [s for s in names if s not in signals]
-        if unknown:
-            raise RecordError(f"{where}: bias_signals {unknown} are not signals of the record (it has {sorted(signals)})")
-        sl = _window(grid, bias_window, "bias window", where)
-        removed = []
-        for s in names:
-            window = signals[s][sl]
-            if np.all(np.isnan(window)):
-                raise RecordError(f"{where}: {s} has no valid sample in the bias window {bias_window[0]:g}-{bias_window[1]:g} s")
-            b = float(np.nanmean(window))
-            signals[s] = signals[s] - b
-            removed.append(f"{s} {b:.4g} {signal_unit(s)}")
-        if removed:
-            notes.append(f"bias removed over {bias_window[0]:g}-{bias_window[1]:g} s: " + ", ".join(removed))
 
-    for a in (grid, *inputs.values(), *signals.values()):
-        a.setflags(write=False)
-    return Record(
-        name=Path(path).stem,
-        path=str(path),
-        t=grid,
-        motor_angles=inputs.get("theta"),
-        torques=inputs.get("tau"),
-        signals=MappingProxyType(signals),
-        notes=tuple(notes),
-    )
+def _remove_bias(
+    grid: np.ndarray,
+    signals: dict[str, np.ndarray],
+    bias_window: tuple[float, float],
+    bias_signals: Sequence[str] | None,
+    where: str,
+    notes: list[str],
+) -> None:
+    """Subtract from each of ``bias_signals`` (default: every signal) its mean over ``bias_window``, in place."""
+    names = list(signals) if bias_signals is None else list(bias_signals)
+    unknown = [s for s in names if s not in signals]
+    if unknown:
+        raise RecordError(f"{where}: bias_signals {unknown} are not signals of the record (it has {sorted(signals)})")
+    sl = _window(grid, bias_window, "bias window", where)
+    removed = []
+    for s in names:
+        window = signals[s][sl]
+        if np.all(np.isnan(window)):
+            raise RecordError(f"{where}: {s} has no valid sample in the bias window {bias_window[0]:g}-{bias_window[1]:g} s")
+        b = float(np.nanmean(window))
+        signals[s] = signals[s] - b
+        removed.append(f"{s} {b:.4g} {signal_unit(s)}")
+    if removed:
+        notes.append(f"bias removed over {bias_window[0]:g}-{bias_window[1]:g} s: " + ", ".join(removed))
 
 
 def window_slice(record: Record, window: tuple[float, float], *, what: str) -> slice:
