@@ -26,6 +26,7 @@ from flexarm_pin.report.identify import plot_overlays, plot_spectra, report_mark
 from flexarm_pin.simulation.integrate import resolved_stepping
 
 CHECKPOINT = "identify_checkpoint.json"
+SPECTRUM_MAX_HZ = 50.0  # Hz, the spectra are drawn up to this or the Nyquist frequency, whichever is lower
 
 
 def identify_to_dir(spec: IdentifySpec, out_dir: Path, *, progress: Callable[[str], None] | None = None) -> dict:
@@ -50,6 +51,43 @@ def identify_to_dir(spec: IdentifySpec, out_dir: Path, *, progress: Callable[[st
     fitted = problem.predicted(result.values, fitted_runs)
     say("  checking the fit's discretization against tight adaptive steps")
     check = discretization_check(problem, result, fitted_runs)
+    warnings = _warnings(stats, check, result)
+    fitted_arm = problem.arm_params(result.values)
+    parameters = _parameters(spec, result, stats)
+    summary = {
+        "parameters": parameters,
+        "statistics": {k: v for k, v in stats.items() if k != "parameters"},
+        "fit": {
+            "status": result.status,
+            "message": result.message,
+            "evaluations": result.nfev,
+            "simulations": result.nfev * len(spec.records),
+            "iterations": result.n_iterations,
+            "cost_start": result.cost_start,
+            "cost": result.cost,
+            "wall_time_s": result.wall_time_s,
+            "log": [vars(e) for e in result.log],
+        },
+        "prefit": result.prefit,
+        "noise_source": problem.noise_source,
+        "residual_rms": {w: rms_by_signal(problem, fitted, window=w) for w in ("fit", "validation")},
+        "residual_rms_nominal": {w: rms_by_signal(problem, nominal, window=w) for w in ("fit", "validation")},
+        "discretization_check": check,
+        "records": _records(spec),
+        "warnings": warnings,
+        "provenance": provenance(integrator=resolved_stepping(ArmModel.from_params(fitted_arm), spec.stepping)),
+    }
+    figures = _figures(spec, nominal, fitted)
+    write_figures(out_dir, figures)
+    write_text_atomic(out_dir / "identified.toml", arm_to_toml(fitted_arm, header=_toml_header(spec, result, parameters)))
+    write_text_atomic(out_dir / "fit.json", json.dumps(summary, indent=1, default=_json_default))
+    write_text_atomic(out_dir / "report.md", report_markdown(summary, sorted(figures)))
+    (out_dir / CHECKPOINT).unlink(missing_ok=True)
+    return summary
+
+
+def _warnings(stats: dict, check: dict, result) -> list[str]:
+    """What the fit's user should know: unidentifiable parameters, a step-size bias, no convergence."""
     warnings = []
     for p in stats["parameters"]:
         if not p["identifiable"]:
@@ -62,45 +100,46 @@ def identify_to_dir(spec: IdentifySpec, out_dir: Path, *, progress: Callable[[st
             )
     if result.status != "converged":
         warnings.append(f"the fit did not converge ({result.message}): raise fit.max_evaluations")
-    fitted_arm = problem.arm_params(result.values)
-    n_records = len(spec.records)
+    return warnings
+
+
+def _parameters(spec: IdentifySpec, result, stats: dict) -> list[dict]:
+    """fit.json's parameters: the statistics of each, with its nominal and start values and bounds."""
     parameters = []
     for p, par, s, n0 in zip(stats["parameters"], spec.parameters, result.start, result.nominal, strict=True):
         parameters.append({**p, "nominal": float(n0), "start": float(s), "lower": par.lower, "upper": par.upper, "log": par.log})
-    summary = {
-        "parameters": parameters,
-        "statistics": {k: v for k, v in stats.items() if k != "parameters"},
-        "fit": {
-            "status": result.status,
-            "message": result.message,
-            "evaluations": result.nfev,
-            "simulations": result.nfev * n_records,
-            "iterations": result.n_iterations,
-            "cost_start": result.cost_start,
-            "cost": result.cost,
-            "wall_time_s": result.wall_time_s,
-            "log": [vars(e) for e in result.log],
-        },
-        "prefit": result.prefit,
-        "noise_source": problem.noise_source,
-        "residual_rms": {w: rms_by_signal(problem, fitted, window=w) for w in ("fit", "validation")},
-        "residual_rms_nominal": {w: rms_by_signal(problem, nominal, window=w) for w in ("fit", "validation")},
-        "discretization_check": check,
-        "records": [
-            {
-                "name": r.record.name,
-                "path": str(r.record.path),
-                "rate_hz": r.record.rate_hz,
-                "inputs": r.inputs,
-                "fit_window": r.fit_window,
-                "validation_window": r.validation_window,
-                "notes": list(r.record.notes),
-            }
-            for r in spec.records
-        ],
-        "warnings": warnings,
-        "provenance": provenance(integrator=resolved_stepping(ArmModel.from_params(fitted_arm), spec.stepping)),
-    }
+    return parameters
+
+
+def _records(spec: IdentifySpec) -> list[dict]:
+    """fit.json's records: each one's file, rate, inputs, windows and cleaning notes."""
+    return [
+        {
+            "name": r.record.name,
+            "path": str(r.record.path),
+            "rate_hz": r.record.rate_hz,
+            "inputs": r.inputs,
+            "fit_window": r.fit_window,
+            "validation_window": r.validation_window,
+            "notes": list(r.record.notes),
+        }
+        for r in spec.records
+    ]
+
+
+def _toml_header(spec: IdentifySpec, result, parameters: list[dict]) -> str:
+    """identified.toml's header comment: where the arm came from, each parameter with its standard error."""
+    return (
+        f"Arm identified by flexarm identify ({result.status}) from {', '.join(r.record.name for r in spec.records)}.\n"
+        + "\n".join(
+            f"{p['key']} = {p['value']:.6g} +- {p['standard_error']:.2g}{'' if p['identifiable'] else ' (UNIDENTIFIABLE)'}"
+            for p in parameters
+        )
+    )
+
+
+def _figures(spec: IdentifySpec, nominal: list, fitted: list) -> dict:
+    """Per record, the measured, nominal and fitted signals overlaid, and their spectra over the fit window."""
     figures = {}
     for i, (rec, nom, fi) in enumerate(zip(spec.records, nominal, fitted, strict=True), start=1):
         r = rec.record
@@ -115,21 +154,9 @@ def identify_to_dir(spec: IdentifySpec, out_dir: Path, *, progress: Callable[[st
                 label: spectrum(r.t[sl], y[sl])
                 for label, y in (("measured", r.signals[name]), ("nominal model", nom[name]), ("fitted model", fi[name]))
             }
-        f_max = min(0.5 * r.rate_hz, 50.0)
+        f_max = min(0.5 * r.rate_hz, SPECTRUM_MAX_HZ)
         figures[f"record{i}_spectra.png"] = plot_spectra(spectra, title=f"{r.name}: amplitude spectra, fit window", f_max=f_max)
-    header = (
-        f"Arm identified by flexarm identify ({result.status}) from {', '.join(r.record.name for r in spec.records)}.\n"
-        + "\n".join(
-            f"{p['key']} = {p['value']:.6g} +- {p['standard_error']:.2g}{'' if p['identifiable'] else ' (UNIDENTIFIABLE)'}"
-            for p in parameters
-        )
-    )
-    write_figures(out_dir, figures)
-    write_text_atomic(out_dir / "identified.toml", arm_to_toml(fitted_arm, header=header))
-    write_text_atomic(out_dir / "fit.json", json.dumps(summary, indent=1, default=_json_default))
-    write_text_atomic(out_dir / "report.md", report_markdown(summary, sorted(figures)))
-    (out_dir / CHECKPOINT).unlink(missing_ok=True)
-    return summary
+    return figures
 
 
 def _json_default(x):
