@@ -105,35 +105,54 @@ def initial_record(
         q0[arm.motor_v] = theta
     if rates is not None:
         v0[arm.motor_v] = rates
-    driven = np.zeros(0, dtype=int)
-    if prescribed is not None:
-        prescribed.check_arm(n)
-        driven = np.array(prescribed.motors)
-        angle, rate, _ = prescribed(0.0)
-        for name, given, value in (("theta", theta, angle), ("rates", rates, rate)):
-            if given is not None and np.any(np.abs(given[driven] - value) > PRESCRIBED_MATCH):
-                raise ValueError(
-                    f"initial.{name} differs from the prescribed motion at t = 0 for motor(s) "
-                    f"{[int(m) + 1 for m in driven]}: {given[driven].tolist()} vs {value.tolist()}"
-                )
-        q0[arm.motor_v[driven]], v0[arm.motor_v[driven]] = angle, rate
+    driven = np.zeros(0, dtype=int) if prescribed is None else _start_prescribed(arm, prescribed, theta, rates, q0, v0)
     if not equilibrium:
         return q0, v0, None
-    held = [int(m) + 1 for m in driven]
     if controller is not None and theta is None:
         reference = controller_reference(controller, 0.0, n)
         if reference is not None:
             free = np.setdiff1d(np.arange(n), driven)
             q0[arm.motor_v[free]] = reference[free]
     if controller is not None and _feeds_back(arm, controller, q0):
-        try:
-            found = closed_loop_equilibrium(arm, controller, q0=q0, held_motors=driven)
-        except ValueError as e:
+        return _closed_loop_start(arm, controller, q0, v0, driven)
+    return _open_loop_start(arm, controller, q0, v0, driven)
+
+
+def _start_prescribed(arm: ArmModel, prescribed: PrescribedMotion, theta, rates, q0: np.ndarray, v0: np.ndarray) -> np.ndarray:
+    """Put the prescribed motors of q0, v0 (in place) at the motion's start; their indices (from 0)."""
+    prescribed.check_arm(arm.n_motors)
+    driven = np.array(prescribed.motors)
+    angle, rate, _ = prescribed(0.0)
+    for name, given, value in (("theta", theta, angle), ("rates", rates, rate)):
+        if given is not None and np.any(np.abs(given[driven] - value) > PRESCRIBED_MATCH):
             raise ValueError(
-                f"initial.equilibrium: {e}; give [initial] theta = [...] (rad, one per motor) near the equilibrium"
-            ) from e
-        record = configuration_record(arm, found.q, equilibrium=True, held_motors=held, residual=found.residual)
-        return found.q.copy(), v0, {**record, "closed_loop": True}
+                f"initial.{name} differs from the prescribed motion at t = 0 for motor(s) "
+                f"{[int(m) + 1 for m in driven]}: {given[driven].tolist()} vs {value.tolist()}"
+            )
+    q0[arm.motor_v[driven]], v0[arm.motor_v[driven]] = angle, rate
+    return driven
+
+
+def _closed_loop_start(
+    arm: ArmModel, controller: Controller, q0: np.ndarray, v0: np.ndarray, driven: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, dict]:
+    """``initial_record`` at the closed loop's equilibrium, searched from q0."""
+    try:
+        found = closed_loop_equilibrium(arm, controller, q0=q0, held_motors=driven)
+    except ValueError as e:
+        raise ValueError(
+            f"initial.equilibrium: {e}; give [initial] theta = [...] (rad, one per motor) near the equilibrium"
+        ) from e
+    held = [int(m) + 1 for m in driven]
+    record = configuration_record(arm, found.q, equilibrium=True, held_motors=held, residual=found.residual)
+    return found.q.copy(), v0, {**record, "closed_loop": True}
+
+
+def _open_loop_start(
+    arm: ArmModel, controller: Controller | None, q0: np.ndarray, v0: np.ndarray, driven: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, dict]:
+    """``initial_record`` at the links' equilibrium under the controller's torques at t = 0 (torque-driven motors free)."""
+    n = arm.n_motors
     u0 = np.zeros(n) if controller is None else np.array(controller(0.0, q0, v0), dtype=float)
     u0[driven] = 0.0
     motors = tuple("locked" if m in driven else "free" for m in range(n))
@@ -141,6 +160,7 @@ def initial_record(
         eq = static_equilibrium(arm, motors=motors, motor_torque=u0, q0=q0)
     except ValueError as e:
         raise ValueError(f"initial.equilibrium: {e}") from e
+    held = [int(m) + 1 for m in driven]
     record = configuration_record(arm, eq.q, equilibrium=True, held_motors=held, residual=eq.residual)
     return eq.q.copy(), v0, {**record, "closed_loop": False}
 
