@@ -8,14 +8,16 @@ warnings.warn(
     stacklevel=2,
 )
 
+from flexarm_pin.model.static_loads import (  # noqa: E402
+    configuration_record,
+    potential_energy,
+    tip_load_torque,
+    torque_imbalance,
+)
 from flexarm_pin.model.statics import (  # noqa: E402
     Equilibrium,
     closed_loop_equilibrium,
-    configuration_record,
-    potential_energy,
     static_equilibrium,
-    tip_load_torque,
-    torque_imbalance,
 )
 
 __all__ = [

@@ -2,6 +2,9 @@
 
 Strict: an unknown key, a wrong type or an invalid value is a ``ValueError``
 whose message names it.  Paths inside a scenario are relative to its file.
+
+The scenario's reader is here; the arm file's is ``config.arm_file``, whose names this module
+gives as well (``__all__``).
 """
 
 from __future__ import annotations
@@ -9,317 +12,91 @@ from __future__ import annotations
 import math
 import re
 import tomllib
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from flexarm_pin.config.arm_file import (
+    ARM_KEYS,
+    DAMPING_KEYS,
+    END_BODY_KEYS,
+    END_BODY_REQUIRED,
+    GIVEN_AS,
+    LINK_KEYS,
+    PAYLOAD_KEYS,
+    RIG_LINK_KEYS,
+    RIG_PAYLOAD_KEYS,
+    RIGID_EXCLUDED,
+    ArmFile,
+    arm_from_dict,
+    arm_to_dict,
+    arm_to_toml,
+    defaulted_keys,
+    end_body_from_table,
+    is_arm_file,
+    link_from_table,
+    load_arm,
+    read_arm_file,
+    read_toml,
+    with_segments,
+)
 from flexarm_pin.control.trajectories import KINDS
-from flexarm_pin.model.instruments import check_instruments, instrument_to_table, instruments_from_dict
-from flexarm_pin.model.params import ArmParams, EndBodyParams, LinkParams, PayloadParams, check_real
+from flexarm_pin.core.checks import check_keys, read_number
+from flexarm_pin.model.params import ArmParams, check_real
 from flexarm_pin.model.torques import CoggingParams, Disturbances, FrictionParams
 from flexarm_pin.model.urdf import UrdfText
 from flexarm_pin.simulation.stepping import DEFAULT_DT, DEFAULT_TOL, MIN_STEP, ORDERS, Adaptive, Fixed, Stepping, check_times
 
-LINK_KEYS = {
-    "length",
-    "segments",
-    "mass",
-    "EI",
-    "youngs_modulus",
-    "second_moment",
-    "damping",
-    "viscous_modulus",
-    "damping_ratio",
-    "hub_mass",
-    "hub_inertia",
-    "width",
-    "thickness",
-    "discretization",
-    "rigid",
-    "end_body",
-}
-RIGID_EXCLUDED = (
-    "segments",
-    "EI",
-    "youngs_modulus",
-    "second_moment",
-    "damping",
-    "viscous_modulus",
-    "damping_ratio",
-    "discretization",
-)
-DAMPING_KEYS = ("damping", "viscous_modulus", "damping_ratio")  # each gives a link's damping: at most one of them
-PAYLOAD_KEYS = {"mass", "inertia", "offset"}
-END_BODY_KEYS = {"mass", "inertia", "offset"}
-END_BODY_REQUIRED = ("mass", "inertia")  # no paper value to fall back to: an end body states them
-ARM_KEYS = frozenset({"links", "payload", "gravity", "sensors"})  # the top level of an arm file (and of a scenario's [arm])
-
-
-def read_toml(path: str | Path) -> dict:
-    path = Path(path)
-    try:
-        with path.open("rb") as f:
-            return tomllib.load(f)
-    except FileNotFoundError as e:
-        raise ValueError(f"file not found: {path}") from e
-    except tomllib.TOMLDecodeError as e:
-        raise ValueError(f"malformed TOML in {path}: {e}") from e
-    except OSError as e:
-        raise ValueError(f"cannot read {path}: {e.strerror}") from e
-
-
-def _check_keys(table: Any, allowed: set[str], where: str) -> dict:
-    if not isinstance(table, dict):
-        raise ValueError(f"{where} must be a table")
-    unknown = sorted(set(table) - allowed)
-    if unknown:
-        raise ValueError(f"unknown key {where}.{unknown[0]} (allowed: {', '.join(sorted(allowed))})")
-    return table
-
-
-def _number(table: dict, key: str, where: str) -> float:
-    x = table[key]
-    if isinstance(x, bool) or not isinstance(x, (int, float)):
-        raise ValueError(f"{where}.{key} must be a number, got {x!r}")
-    return float(x)
-
-
-def _pair(table: dict, key: str, where: str) -> tuple[float, float]:
-    x = table[key]
-    if not isinstance(x, list) or len(x) != 2 or any(isinstance(a, bool) or not isinstance(a, (int, float)) for a in x):
-        raise ValueError(f"{where}.{key} must be an array of two numbers, got {x!r}")
-    if not all(math.isfinite(a) for a in x):
-        raise ValueError(f"{where}.{key} must be finite, got {x!r}")
-    return (float(x[0]), float(x[1]))
-
-
-def end_body_from_table(table: Any, where: str) -> EndBodyParams:
-    """A link's ``end_body = {mass, inertia, offset}`` -> EndBodyParams; mass and inertia required."""
-    _check_keys(table, END_BODY_KEYS, where)
-    for key in END_BODY_REQUIRED:
-        if key not in table:
-            raise ValueError(f"{where}.{key} is missing (an end body gives its mass and inertia)")
-    kw: dict[str, Any] = {key: _number(table, key, where) for key in END_BODY_REQUIRED}
-    if "offset" in table:
-        kw["offset"] = _pair(table, "offset", where)
-    try:
-        return EndBodyParams(**kw)
-    except ValueError as e:
-        raise ValueError(str(e).replace("end_body.", f"{where}.", 1)) from e
-
-
-def link_from_table(table: dict, where: str) -> LinkParams:
-    """One ``[[links]]`` table -> LinkParams (paper defaults for missing keys)."""
-    _check_keys(table, LINK_KEYS, where)
-    kw: dict[str, Any] = {}
-    if "rigid" in table:
-        if not isinstance(table["rigid"], bool):
-            raise ValueError(f"{where}.rigid must be true or false")
-        kw["rigid"] = table["rigid"]
-        if kw["rigid"]:
-            given = [k for k in RIGID_EXCLUDED if k in table]
-            if given:
-                raise ValueError(f"{where}.{given[0]} does not apply to a rigid link (rigid = true)")
-    for key in ("length", "mass", "EI", "damping", "hub_mass", "hub_inertia", "width", "thickness"):
-        if key in table:
-            kw[key] = _number(table, key, where)
-    if "segments" in table:
-        n = table["segments"]
-        if isinstance(n, bool) or not isinstance(n, int):
-            raise ValueError(f"{where}.segments must be an integer, got {n!r}")
-        kw["segments"] = n
-    if "discretization" in table:
-        if not isinstance(table["discretization"], str):
-            raise ValueError(f"{where}.discretization must be a string")
-        kw["discretization"] = table["discretization"]
-    if "end_body" in table:
-        kw["end_body"] = end_body_from_table(table["end_body"], f"{where}.end_body")
-    material = {"youngs_modulus", "second_moment"} & table.keys()
-    if material:
-        if "EI" in table:
-            raise ValueError(f"{where}: give EI or youngs_modulus and second_moment, not both")
-        if material != {"youngs_modulus", "second_moment"}:
-            raise ValueError(f"{where}: youngs_modulus and second_moment go together")
-        kw["EI"] = _number(table, "youngs_modulus", where) * _number(table, "second_moment", where)
-    damping_given = [k for k in DAMPING_KEYS if k in table]
-    if len(damping_given) > 1:
-        raise ValueError(f"{where}: give {damping_given[0]} or {damping_given[1]}, not both")
-    if "damping_ratio" in table:
-        kw["damping_ratio"] = _number(table, "damping_ratio", where)
-    if "viscous_modulus" in table:
-        # material damping C_v (Pa s): c = C_v J_l / eta (paper, after eq. 10)
-        if "second_moment" not in table:
-            raise ValueError(f"{where}.viscous_modulus needs second_moment")
-        eta = kw.get("length", LinkParams.length) / kw.get("segments", LinkParams.segments)
-        kw["damping"] = _number(table, "viscous_modulus", where) * _number(table, "second_moment", where) / eta
-    try:
-        return LinkParams(**kw)
-    except ValueError as e:
-        raise ValueError(str(e).replace("link.", f"{where}.", 1)) from e
-
-
-def arm_from_dict(d: dict, where: str = "arm") -> ArmParams:
-    """An arm-file dict (``links``, ``payload``, ``gravity``, ``sensors``) -> ArmParams; empty means the paper's arm."""
-    _check_keys(d, set(ARM_KEYS), where)
-    links = d.get("links")
-    if links is None:
-        link_params = ArmParams().links
-    else:
-        if not isinstance(links, list) or not links:
-            raise ValueError(f"{where}.links must be a non-empty array of tables ([[links]])")
-        link_params = tuple(link_from_table(t, f"{where}.links[{i}]") for i, t in enumerate(links, start=1))
-    payload = PayloadParams()
-    if "payload" in d:
-        p = _check_keys(d["payload"], PAYLOAD_KEYS, f"{where}.payload")
-        try:
-            kw: dict[str, Any] = {k: _number(p, k, f"{where}.payload") for k in p if k != "offset"}
-            if "offset" in p:
-                kw["offset"] = _pair(p, "offset", f"{where}.payload")
-            payload = PayloadParams(**kw)
-        except ValueError as e:
-            raise ValueError(str(e).replace("payload.", f"{where}.payload.", 1)) from e
-    gravity = _pair(d, "gravity", where) if "gravity" in d else None
-    sensors = instruments_from_dict(d["sensors"], f"{where}.sensors") if "sensors" in d else ()
-    check_instruments(sensors, link_params, f"{where}.sensors")
-    return ArmParams(links=link_params, payload=payload, gravity=gravity, sensors=sensors)
-
-
-def arm_to_dict(arm: ArmParams) -> dict:
-    """ArmParams -> an arm-file dict (every key written out) that ``arm_from_dict`` reads back to the same arm."""
-    links = []
-    for link in arm.links:
-        d = {f.name: getattr(link, f.name) for f in fields(link)}
-        if link.rigid:
-            d = {k: v for k, v in d.items() if k not in RIGID_EXCLUDED}
-        # the damping is written as it was given: the ratio (damping derived from it) or the coefficient
-        d.pop("damping" if link.damping_ratio is not None else "damping_ratio", None)
-        body = d.pop("end_body")
-        if body is not None:
-            d["end_body"] = {"mass": body.mass, "inertia": body.inertia, "offset": list(body.offset)}
-        links.append(d)
-    payload = {f.name: getattr(arm.payload, f.name) for f in fields(arm.payload)}
-    out: dict[str, Any] = {"links": links, "payload": {**payload, "offset": list(arm.payload.offset)}}
-    if arm.gravity is not None:
-        out["gravity"] = list(arm.gravity)
-    if arm.sensors:
-        out["sensors"] = {sensor.name: instrument_to_table(sensor) for sensor in arm.sensors}
-    return out
-
-
-def arm_to_toml(arm: ArmParams, *, header: str = "") -> str:
-    """The arm file (TOML) of ``arm``, every key written out; ``header`` lines become comments on top."""
-
-    def value(x) -> str:
-        if isinstance(x, bool):
-            return "true" if x else "false"
-        if isinstance(x, str):
-            return '"' + x.replace("\\", "\\\\").replace('"', '\\"') + '"'
-        if isinstance(x, (tuple, list)):
-            return "[" + ", ".join(value(a) for a in x) + "]"
-        if isinstance(x, dict):
-            return "{ " + ", ".join(f"{k} = {value(v)}" for k, v in x.items()) + " }"
-        return repr(float(x)) if isinstance(x, float) else str(int(x))
-
-    d = arm_to_dict(arm)
-    lines = [f"# {line}" if line else "#" for line in header.splitlines()]
-    if "gravity" in d:
-        lines.append(f"gravity = {value(d['gravity'])}")
-    for link in d["links"]:
-        lines += ["", "[[links]]", *(f"{k} = {value(v)}" for k, v in link.items())]
-    lines += ["", "[payload]", *(f"{k} = {value(v)}" for k, v in d["payload"].items())]
-    for name, table in d.get("sensors", {}).items():
-        lines += ["", f"[sensors.{name}]", *(f"{k} = {value(v)}" for k, v in table.items())]
-    return "\n".join(lines).lstrip("\n") + "\n"
-
-
-def is_arm_file(table: dict) -> bool:
-    """Whether a TOML file's table is an arm file (keys of ``ARM_KEYS`` only) rather than a scenario."""
-    return set(table) <= ARM_KEYS
-
-
-# The keys that carry a rig's own values: absent, they take the paper's (LinkParams, PayloadParams).
-# Not among them: width and thickness (visual only), discretization and rigid (choices of the model),
-# payload.offset and gravity (absent: at the end of the last link, a horizontal plane), a link's
-# end_body (absent: none, as in the paper; present, it must give its mass and inertia).
-RIG_LINK_KEYS = ("length", "segments", "mass", "EI", "damping", "hub_mass", "hub_inertia")
-RIG_PAYLOAD_KEYS = ("mass", "inertia")
-GIVEN_AS = {"EI": ("EI", "youngs_modulus"), "damping": DAMPING_KEYS}  # a key, or what gives it
-
-
-def defaulted_keys(d: dict) -> tuple[str, ...]:
-    """The rig keys (``RIG_LINK_KEYS``, ``RIG_PAYLOAD_KEYS``) that an arm-file dict, as ``arm_from_dict``
-    accepts it, leaves to the paper's values: ``links`` or ``payload`` when the whole table is absent,
-    else ``links[i].key`` and ``payload.key``, in file order.  A rigid link has no segments, EI or damping."""
-    out: list[str] = []
-    links = d.get("links")
-    if links is None:
-        out.append("links")
-    else:
-        for i, table in enumerate(links, start=1):
-            for key in RIG_LINK_KEYS:
-                if table.get("rigid", False) and key in RIGID_EXCLUDED:
-                    continue
-                if not any(k in table for k in GIVEN_AS.get(key, (key,))):
-                    out.append(f"links[{i}].{key}")
-    if "payload" not in d:
-        out.append("payload")
-    else:
-        out += [f"payload.{key}" for key in RIG_PAYLOAD_KEYS if key not in d["payload"]]
-    return tuple(out)
-
-
-@dataclass(frozen=True)
-class ArmFile:
-    """An arm file as read: its arm, and which of its rig keys took the paper's values."""
-
-    arm: ArmParams
-    path: Path | None  # None: no file, the paper's arm
-    defaulted: tuple[str, ...]  # defaulted_keys of the file (every rig key for no file)
-    sets_keys: bool  # the file sets any key (False for no file or an empty one: the paper's arm by design)
-
-    def note(self) -> str | None:
-        """One line for stderr naming the rig keys that fell back to the paper's values, or None when the
-        file gives them all or sets nothing (the paper's arm asked for)."""
-        if not self.sets_keys or not self.defaulted:
-            return None
-        keys = ", ".join(self.defaulted)
-        return f"note: {self.path}: {keys} fell back to the paper's values (flexarm show {self.path} lists them)"
-
-
-def read_arm_file(path: str | Path | None) -> ArmFile:
-    """Read an arm TOML as ``load_arm`` does, recording the rig keys it leaves to the paper's values."""
-    if path is None:
-        return ArmFile(ArmParams(), None, defaulted_keys({}), sets_keys=False)
-    d = read_toml(path)
-    arm = arm_from_dict(d, where=Path(path).name)
-    return ArmFile(arm, Path(path), defaulted_keys(d), sets_keys=bool(d))
-
-
-def load_arm(path: str | Path | None) -> ArmParams:
-    """Read an arm TOML; None means the paper's arm."""
-    return read_arm_file(path).arm
-
-
-def with_segments(arm: ArmParams, *, links: int | None = None, segments: list[int] | None = None) -> ArmParams:
-    """Override the link count (repeating the last link) and rods per link (one value or one per link).
-
-    A ValueError names the parameter (``links``, ``segments``, ``link.segments``).
-    """
-    ls = list(arm.links)
-    if links is not None:
-        if isinstance(links, bool) or not isinstance(links, int) or links < 1:
-            raise ValueError(f"links must be an integer of at least 1, got {links!r}")
-        ls = (ls + [ls[-1]] * links)[:links]
-    if segments is not None:
-        if len(segments) == 1:
-            segments = segments * len(ls)
-        if len(segments) != len(ls):
-            raise ValueError(f"segments gives {len(segments)} values for {len(ls)} links")
-        ls = [replace(link, segments=n) for link, n in zip(ls, segments, strict=True)]
-    return ArmParams(links=tuple(ls), payload=arm.payload, gravity=arm.gravity)
-
+__all__ = [  # the arm file's names too, where they have always been imported from
+    "AFTER_END",
+    "ARM_FILE_LINE",
+    "ARM_KEYS",
+    "COGGING_KEYS",
+    "CONTROL_KEYS",
+    "DAMPING_KEYS",
+    "END_BODY_KEYS",
+    "END_BODY_REQUIRED",
+    "FEEDFORWARDS",
+    "FRICTION_KEYS",
+    "GIVEN_AS",
+    "INPUT_KEYS",
+    "LINK_KEYS",
+    "PAYLOAD_KEYS",
+    "RIGID_EXCLUDED",
+    "RIG_LINK_KEYS",
+    "RIG_PAYLOAD_KEYS",
+    "SCENARIO_SECTIONS",
+    "SIMULATION_KEYS",
+    "STEPPING_KEYS",
+    "TABLE_HEADER",
+    "ArmFile",
+    "ArmSource",
+    "InitialSettings",
+    "Scenario",
+    "SimulationSettings",
+    "TrajectorySettings",
+    "arm_from_dict",
+    "arm_to_dict",
+    "arm_to_toml",
+    "control_from_dict",
+    "defaulted_keys",
+    "disturbances_from_dict",
+    "end_body_from_table",
+    "initial_from_dict",
+    "is_arm_file",
+    "link_from_table",
+    "load_arm",
+    "load_scenario",
+    "read_arm_file",
+    "read_scenario",
+    "read_toml",
+    "scenario_from_dict",
+    "stepping_from_options",
+    "with_arm_file",
+    "with_segments",
+]
 
 FRICTION_KEYS = {
     "friction_stiffness": "stiffness",
@@ -331,17 +108,17 @@ COGGING_KEYS = {"cogging_amplitude": "amplitude", "cogging_poles": "poles", "cog
 
 
 def disturbances_from_dict(d: dict, where: str = "disturbances") -> Disturbances:
-    _check_keys(d, {"friction", "cogging"} | set(FRICTION_KEYS) | set(COGGING_KEYS), where)
+    check_keys(d, {"friction", "cogging"} | set(FRICTION_KEYS) | set(COGGING_KEYS), where)
     for flag in ("friction", "cogging"):
         if flag in d and not isinstance(d[flag], bool):
             raise ValueError(f"{where}.{flag} must be true or false")
     fkw = {}
     for key, name in FRICTION_KEYS.items():
         if key in d:
-            fkw[name] = _number(d, key, where)
+            fkw[name] = read_number(d, key, where)
     ckw: dict[str, Any] = {}
     if "cogging_amplitude" in d:
-        ckw["amplitude"] = _number(d, "cogging_amplitude", where)
+        ckw["amplitude"] = read_number(d, "cogging_amplitude", where)
     if "cogging_poles" in d:
         p = d["cogging_poles"]
         if isinstance(p, bool) or not isinstance(p, int):
@@ -401,7 +178,7 @@ def control_from_dict(c: Any, n_motors: int, *, allowed: frozenset[str] = CONTRO
     """
     from flexarm_pin.control.controllers import check_gains
 
-    _check_keys(c, set(allowed), where)
+    check_keys(c, set(allowed), where)
     out: dict[str, Any] = {}
     if "theta_ref" in allowed and "theta_ref" in c:
         ref = c["theta_ref"]
@@ -515,7 +292,7 @@ def _numbers(table: dict, key: str, where: str) -> tuple[float, ...]:
 
 
 def initial_from_dict(d: dict, where: str = "initial") -> InitialSettings:
-    _check_keys(d, {"theta", "rates", "equilibrium"}, where)
+    check_keys(d, {"theta", "rates", "equilibrium"}, where)
     if "equilibrium" in d and not isinstance(d["equilibrium"], bool):
         raise ValueError(f"{where}.equilibrium must be true or false")
     return InitialSettings(
@@ -567,7 +344,7 @@ def with_arm_file(d: dict, base: Path) -> dict:
 
 
 def scenario_from_dict(d: dict, base: Path, *, extra_sections: frozenset[str] = frozenset()) -> Scenario:
-    _check_keys(d, SCENARIO_SECTIONS | set(extra_sections), "scenario")
+    check_keys(d, SCENARIO_SECTIONS | set(extra_sections), "scenario")
     arm_d = d.get("arm", {})
     arm: ArmSource
     arm_note = None
@@ -577,7 +354,7 @@ def scenario_from_dict(d: dict, base: Path, *, extra_sections: frozenset[str] = 
     elif not isinstance(arm_d, dict):
         raise ValueError(f"arm must be an arm file name (a string) or a table, got {arm_d!r}")
     elif "urdf" in arm_d:
-        _check_keys(arm_d, {"urdf"}, "arm")
+        check_keys(arm_d, {"urdf"}, "arm")
         upath = base / str(arm_d["urdf"])
         try:
             arm = UrdfText(upath.read_text(), upath)
@@ -587,13 +364,13 @@ def scenario_from_dict(d: dict, base: Path, *, extra_sections: frozenset[str] = 
             raise ValueError(f"arm.urdf: {upath} is empty") from e
     else:
         arm = arm_from_dict(arm_d, "arm")
-    sim_d = _check_keys(d.get("simulation", {}), {f.name for f in fields(SimulationSettings)}, "simulation")
-    sim_kw: dict[str, Any] = {k: _number(sim_d, k, "simulation") for k in sim_d if k not in ("order", "save")}
+    sim_d = check_keys(d.get("simulation", {}), {f.name for f in fields(SimulationSettings)}, "simulation")
+    sim_kw: dict[str, Any] = {k: read_number(sim_d, k, "simulation") for k in sim_d if k not in ("order", "save")}
     for key in ("order", "save"):
         if key in sim_d:
             sim_kw[key] = sim_d[key]
     sim = SimulationSettings(**sim_kw)
-    inp = _check_keys(d.get("input", {}), INPUT_KEYS, "input")
+    inp = check_keys(d.get("input", {}), INPUT_KEYS, "input")
     for key in ("torque_table", "motor_angles"):
         if key in inp and not isinstance(inp[key], str):
             raise ValueError(f"input.{key} must be a file name (a string)")
@@ -605,11 +382,11 @@ def scenario_from_dict(d: dict, base: Path, *, extra_sections: frozenset[str] = 
     dist = disturbances_from_dict(d.get("disturbances", {}))
     traj = None
     if "trajectory" in d:
-        t = _check_keys(d["trajectory"], {"kind", "t_f", "extension", "elbow"}, "trajectory")
+        t = check_keys(d["trajectory"], {"kind", "t_f", "extension", "elbow"}, "trajectory")
         traj = TrajectorySettings(
             kind=t.get("kind", ""),
-            t_f=_number(t, "t_f", "trajectory") if "t_f" in t else None,
-            extension=_number(t, "extension", "trajectory") if "extension" in t else 0.5,
+            t_f=read_number(t, "t_f", "trajectory") if "t_f" in t else None,
+            extension=read_number(t, "extension", "trajectory") if "extension" in t else 0.5,
             elbow=t.get("elbow", 1),
         )
     extra = {k: d[k] for k in extra_sections if k in d}

@@ -25,15 +25,13 @@ from typing import Any
 from flexarm_pin.config.files import (
     DAMPING_KEYS,
     RIGID_EXCLUDED,
-    _check_keys,
-    _number,
-    _pair,
     arm_from_dict,
     arm_to_dict,
     read_arm_file,
     read_toml,
     with_segments,
 )
+from flexarm_pin.core.checks import check_keys, read_number, read_pair
 from flexarm_pin.identify.records import Record, load_record, window_slice
 from flexarm_pin.identify.sensor_model import SensorModel
 from flexarm_pin.model.params import ArmParams
@@ -128,12 +126,12 @@ def _integer(table: dict, key: str, where: str, low: int, high: int | None = Non
 
 def identify_from_dict(d: dict, base: Path, *, source: str = "") -> IdentifySpec:
     """A config dict -> IdentifySpec, or a one-line ValueError naming the bad key."""
-    _check_keys(d, TOP_KEYS, "config")
+    check_keys(d, TOP_KEYS, "config")
     if not isinstance(d.get("arm"), str):
         raise ValueError("config.arm must name the arm file with the start values (a string)")
     arm_file = read_arm_file(base / d["arm"])
     start = arm_file.arm
-    sim = _check_keys(d.get("simulation", {}), SIMULATION_KEYS, "simulation")
+    sim = check_keys(d.get("simulation", {}), SIMULATION_KEYS, "simulation")
     if "segments" in sim:
         seg = sim["segments"]
         seg = [seg] if isinstance(seg, int) and not isinstance(seg, bool) else seg
@@ -142,14 +140,14 @@ def identify_from_dict(d: dict, base: Path, *, source: str = "") -> IdentifySpec
         start = with_segments(
             start, segments=[1 if link.rigid else n for link, n in zip(start.links, _per_link(seg, start), strict=True)]
         )
-    dt = _number(sim, "dt", "simulation") if "dt" in sim else FIT_DT
+    dt = read_number(sim, "dt", "simulation") if "dt" in sim else FIT_DT
     order = _integer(sim, "order", "simulation", 1, 3) if "order" in sim else 2
     try:
         stepping = Fixed(dt, order)
     except ValueError as e:
         raise ValueError(str(e).replace("Fixed.", "simulation.")) from e
 
-    sensors_d = _check_keys(d.get("sensors", {}), set(d.get("sensors", {})), "sensors")
+    sensors_d = check_keys(d.get("sensors", {}), set(d.get("sensors", {})), "sensors")
     if not sensors_d:
         raise ValueError("config: name the signals to fit, one [sensors.<signal>] table each (an empty one: an ideal sensor)")
     sensors, noise, sensor_parameters = {}, {}, []
@@ -180,11 +178,11 @@ def identify_from_dict(d: dict, base: Path, *, source: str = "") -> IdentifySpec
     if len(set(keys)) != len(keys):
         raise ValueError(f"parameter {next(k for k in keys if keys.count(k) > 1)} is given twice")
 
-    fit = _check_keys(d.get("fit", {}), FIT_KEYS, "fit")
+    fit = check_keys(d.get("fit", {}), FIT_KEYS, "fit")
     prefit = fit.get("prefit", "modal")
     if prefit not in PREFITS:
         raise ValueError(f"fit.prefit must be one of {PREFITS}, got {prefit!r}")
-    tolerance = _number(fit, "tolerance", "fit") if "tolerance" in fit else FIT_TOLERANCE
+    tolerance = read_number(fit, "tolerance", "fit") if "tolerance" in fit else FIT_TOLERANCE
     if not (math.isfinite(tolerance) and tolerance > 0):
         raise ValueError(f"fit.tolerance must be positive, got {tolerance!r}")
     return IdentifySpec(
@@ -213,13 +211,13 @@ def _per_link(seg: list[int], arm: ArmParams) -> list[int]:
 
 def _bounded(table: Any, where: str, default_start: float | None) -> tuple[float, float, float, bool]:
     """A fitted value's table {start, bounds, log} -> (start, lower, upper, log)."""
-    _check_keys(table, {"start", "bounds", "log"}, where)
+    check_keys(table, {"start", "bounds", "log"}, where)
     if "bounds" not in table:
         raise ValueError(f"{where}: a fitted value needs bounds = [lower, upper]")
-    lower, upper = _pair(table, "bounds", where)
+    lower, upper = read_pair(table, "bounds", where)
     if not lower < upper:
         raise ValueError(f"{where}.bounds must have lower < upper, got {table['bounds']!r}")
-    start = _number(table, "start", where) if "start" in table else default_start
+    start = read_number(table, "start", where) if "start" in table else default_start
     if start is None:
         raise ValueError(f"{where}: give its start value (start = ...)")
     if not (math.isfinite(start) and lower <= start <= upper):
@@ -239,14 +237,14 @@ def _sensor(name: str, table: Any) -> tuple[SensorModel, float | None, list[FitP
             f"{where}: unknown signal {name!r} (root_moment_<i>, deflection_<i>, drive_torque_<i>, tip_x, tip_y, "
             "tip_acceleration_x, tip_acceleration_y)"
         )
-    _check_keys(table, SENSOR_KEYS, where)
+    check_keys(table, SENSOR_KEYS, where)
     kw: dict[str, Any] = {}
     params = []
     for key in ("filter_order",):
         if key in table:
             kw[key] = _integer(table, key, where, 0, 2)
     if "damping_ratio" in table:
-        kw["damping_ratio"] = _number(table, "damping_ratio", where)
+        kw["damping_ratio"] = read_number(table, "damping_ratio", where)
     for key, default in SENSOR_FITTABLE.items():
         if key not in table:
             continue
@@ -255,12 +253,12 @@ def _sensor(name: str, table: Any) -> tuple[SensorModel, float | None, list[FitP
             params.append(FitParameter(f"{where}.{key}", start, lower, upper, log))
             kw[key] = start
         else:
-            kw[key] = _number(table, key, where)
+            kw[key] = read_number(table, key, where)
     if kw.get("filter_order", 0) > 0 and kw.get("cutoff_hz") is None:
         raise ValueError(f"{where}: filter_order = {kw['filter_order']} needs cutoff_hz")
     noise = None
     if "noise" in table:
-        noise = _number(table, "noise", where)
+        noise = read_number(table, "noise", where)
         if not (math.isfinite(noise) and noise > 0):
             raise ValueError(f"{where}.noise must be a positive noise level in the signal's units, got {noise!r}")
     try:
@@ -270,14 +268,14 @@ def _sensor(name: str, table: Any) -> tuple[SensorModel, float | None, list[FitP
 
 
 def _record(r: Any, where: str, base: Path, arm: ArmParams, signals: set[str], fit_window, validation_window) -> RecordInput:
-    _check_keys(r, RECORD_KEYS, where)
+    check_keys(r, RECORD_KEYS, where)
     if not isinstance(r.get("file"), str):
         raise ValueError(f"{where}.file must name the record's CSV file (a string)")
     inputs = r.get("inputs", "motor_angles")
     if inputs not in INPUTS:
         raise ValueError(f"{where}.inputs must be one of {INPUTS}, got {inputs!r}")
     bias_window = _window(r["bias_window"], f"{where}.bias_window") if "bias_window" in r else None
-    rate = _number(r, "rate_hz", where) if "rate_hz" in r else None
+    rate = read_number(r, "rate_hz", where) if "rate_hz" in r else None
     if rate is not None and not (math.isfinite(rate) and rate > 0):
         raise ValueError(f"{where}.rate_hz must be positive, got {rate!r}")
     record = load_record(base / r["file"], n_motors=arm.n_links, rate_hz=rate)
@@ -307,7 +305,7 @@ def _arm_parameters(d: dict, start: ArmParams) -> list[FitParameter]:
     if "parameter" in d and "parameters" in d:
         raise ValueError("config: give [[parameter]] or [parameters], not both")
     if "parameters" in d:
-        table = _check_keys(d["parameters"], set(d["parameters"]), "parameters")
+        table = check_keys(d["parameters"], set(d["parameters"]), "parameters")
         items = [(f"parameters.{k}", {"key": k, **(v if isinstance(v, dict) else {"bounds": v})}) for k, v in table.items()]
     else:
         entries = d.get("parameter", [])
@@ -317,7 +315,7 @@ def _arm_parameters(d: dict, start: ArmParams) -> list[FitParameter]:
     base = {"arm": arm_to_dict(start)}
     out = []
     for where, entry in items:
-        _check_keys(entry, PARAMETER_KEYS, where)
+        check_keys(entry, PARAMETER_KEYS, where)
         key = entry.get("key")
         if not isinstance(key, str):
             raise ValueError(f"{where}.key must be a dotted key such as arm.links[2].EI")
@@ -400,12 +398,12 @@ def _start_value(arm: ArmParams, parts, where: str):
 
 def _offset_coordinates(rest: dict, value: tuple[float, float], where: str) -> list[FitParameter]:
     """``arm.payload.offset`` -> two linear coordinates ``arm.payload.offset[1]`` (along), ``[2]`` (across)."""
-    _check_keys(rest, {"bounds", "start"}, where)
+    check_keys(rest, {"bounds", "start"}, where)
     if "bounds" not in rest:
         raise ValueError(f"{where}: needs bounds = [lower, upper] (m, for both components) or [[lo1, hi1], [lo2, hi2]]")
     b = rest["bounds"]
     pairs = b if isinstance(b, list) and len(b) == 2 and all(isinstance(x, list) for x in b) else [b, b]
-    start = _pair(rest, "start", where) if "start" in rest else value
+    start = read_pair(rest, "start", where) if "start" in rest else value
     out = []
     for k, (pair, s) in enumerate(zip(pairs, start, strict=True), start=1):
         lo, hi, s0, _ = _bounded({"bounds": pair, "start": s, "log": False}, f"{where}[{k}]", s)
