@@ -99,7 +99,7 @@ class LQGDesignError(ConfigError):
 
 
 MARGINAL = 1e-6  # |z| >= 1 - MARGINAL counts as unstable or marginal: it decays by e only after 10^6 samples
-PROCESS_NOISE_FLOOR = 1e-12  # added to the process noise covariance's diagonal: positive definite without torque noise
+_PROCESS_NOISE_FLOOR = 1e-12  # added to the process noise covariance's diagonal: positive definite without torque noise
 RANK_TOL = 1e-9  # singular value (of unit-scaled rows) under which the PBH test calls a direction unseen (unreached)
 
 
@@ -308,7 +308,7 @@ def design_lqg(
     R = input_weight * np.eye(model.B.shape[1])
     K = _lqr_gain(Ad, Bd, Q, R)
     Vn = np.diag(noise**2)
-    Wn = torque_noise**2 * Bd @ Bd.T + PROCESS_NOISE_FLOOR * np.eye(n)
+    Wn = torque_noise**2 * Bd @ Bd.T + _PROCESS_NOISE_FLOOR * np.eye(n)
     L = _kalman_gain(Ad, measurement_matrix, Wn, Vn, measured)
     _check_loops(Ad, Bd, K, L, measurement_matrix)
     return LQGDesign(model, sample_time, Ad, Bd, K, L, n_measured)

@@ -26,7 +26,7 @@ from flexarm_pin.report.identify import plot_overlays, plot_spectra, report_mark
 from flexarm_pin.simulation.integrate import resolved_stepping
 
 CHECKPOINT = "identify_checkpoint.json"
-SPECTRUM_MAX_HZ = 50.0  # Hz, the spectra are drawn up to this or the Nyquist frequency, whichever is lower
+_SPECTRUM_MAX_HZ = 50.0  # Hz, the spectra are drawn up to this or the Nyquist frequency, whichever is lower
 
 
 def identify_to_dir(spec: IdentifySpec, out_dir: Path, *, progress: Callable[[str], None] | None = None) -> dict:
@@ -154,7 +154,7 @@ def _figures(spec: IdentifySpec, nominal: list, fitted: list) -> dict:
                 label: spectrum(r.t[sl], y[sl])
                 for label, y in (("measured", r.signals[name]), ("nominal model", nom[name]), ("fitted model", fi[name]))
             }
-        f_max = min(0.5 * r.rate_hz, SPECTRUM_MAX_HZ)
+        f_max = min(0.5 * r.rate_hz, _SPECTRUM_MAX_HZ)
         figures[f"record{i}_spectra.png"] = plot_spectra(spectra, title=f"{r.name}: amplitude spectra, fit window", f_max=f_max)
     return figures
 
