@@ -13,7 +13,7 @@ warnings.warn(
 from flexarm_pin.design.linear import (  # noqa: E402
     CONTROL_EXTRA,
     DEFAULT_OUTPUTS,
-    EQUILIBRIUM_TOL,
+    EQUILIBRIUM_ATOL,
     OUTPUTS,
     LinearModel,
     check_outputs,
@@ -28,7 +28,7 @@ from flexarm_pin.design.linear import (  # noqa: E402
 __all__ = [
     "CONTROL_EXTRA",
     "DEFAULT_OUTPUTS",
-    "EQUILIBRIUM_TOL",
+    "EQUILIBRIUM_ATOL",
     "OUTPUTS",
     "LinearModel",
     "check_outputs",

@@ -7,7 +7,7 @@ warnings.warn(
 )
 
 from flexarm_pin.model.modes import (  # noqa: E402
-    EQUILIBRIUM_TOL,
+    EQUILIBRIUM_RTOL,
     MOTORS,
     NaturalModes,
     check_motors,
@@ -18,7 +18,7 @@ from flexarm_pin.model.modes import (  # noqa: E402
 )
 
 __all__ = [
-    "EQUILIBRIUM_TOL",
+    "EQUILIBRIUM_RTOL",
     "MOTORS",
     "NaturalModes",
     "check_motors",

@@ -46,7 +46,8 @@ from flexarm_pin.model.torques import Disturbances, cogging_torque, spring_torqu
 
 OUTPUTS = ("motor_angles", "motor_rates", "root_moments", "end_positions", "tip_position", "deflections")
 DEFAULT_OUTPUTS = ("motor_angles", "tip_position")
-EQUILIBRIUM_TOL = 1e-8  # N m, largest torque imbalance of a joint without a motor at q0
+# N m, absolute: largest torque imbalance of a joint without a motor at q0 (model.modes.EQUILIBRIUM_RTOL is relative)
+EQUILIBRIUM_ATOL = 1e-8
 CONTROL_EXTRA = "pip install 'flexarm-pin[control]'  (python-control)"
 
 
@@ -334,7 +335,7 @@ def linearize(
     q=None,
     disturbances: Disturbances = Disturbances(),
     outputs=DEFAULT_OUTPUTS,
-    equilibrium_tol: float = EQUILIBRIUM_TOL,
+    equilibrium_tol: float = EQUILIBRIUM_ATOL,
     data: pin.Data | None = None,
 ) -> LinearModel:
     """Linear model of the arm at rest at q (straight by default), inputs the motor torques.
@@ -354,7 +355,7 @@ def linearize(
     outputs : sequence of str
         Groups from ``OUTPUTS``; motor angles and tip position by default.
     equilibrium_tol : float
-        Largest torque imbalance accepted on a joint without a motor, N m.
+        Largest torque imbalance accepted on a joint without a motor, N m (absolute; ``EQUILIBRIUM_ATOL``).
     data : pinocchio.Data, optional
         Scratch space (``ArmModel.create_data``); a new one if omitted.
 

@@ -98,7 +98,8 @@ class NaturalModes:
             array.setflags(write=False)
 
 
-EQUILIBRIUM_TOL = 1e-8  # torque imbalance allowed at the linearization point, relative to the largest load torque
+EQUILIBRIUM_RTOL = 1e-8  # relative: torque imbalance allowed at the linearization point over the largest joint torque there
+# (design.linear.EQUILIBRIUM_ATOL is the absolute one of linearize, in N m)
 
 
 def natural_modes(arm: ArmModel, *, count: int | None = None, motors: str = "locked", q=None) -> NaturalModes:
@@ -137,7 +138,7 @@ def natural_modes(arm: ArmModel, *, count: int | None = None, motors: str = "loc
     gravity = np.array(pin.computeGeneralizedGravity(arm.model, data, q))
     imbalance = float(np.max(np.abs((spring + gravity)[dofs]), initial=0.0))
     scale = max(float(np.max(np.abs(gravity))), float(np.max(np.abs(spring))), arm.gravity_torque_scale)
-    if imbalance > EQUILIBRIUM_TOL * scale:
+    if imbalance > EQUILIBRIUM_RTOL * scale:
         raise ValueError(
             f"the arm is not in static equilibrium{' under gravity' if arm.has_gravity else ''} at this "
             f"configuration (torque imbalance {imbalance:.3g} N m): linearize about its equilibrium, "
