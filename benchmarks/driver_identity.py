@@ -107,13 +107,21 @@ def cases() -> dict[str, Callable[[], dict]]:
             arm=small, controller=_sines((0.8, 0.3), (1.5, 1.0), 1.2), duration=1.5, disturbances=paper, output_dt=0.01
         ),
         "2x10 stick-slip 0.4 sin 2 pi t, 0.15 sin 2 pi t, steps <= 0.1 ms": dict(
-            arm=small, controller=_sines((0.4, 0.15), (1.0, 1.0)), duration=1.0, disturbances=paper,
-            stepping=Adaptive(max_dt=1e-4), output_dt=0.01,
-        ),  # fmt: skip
+            arm=small,
+            controller=_sines((0.4, 0.15), (1.0, 1.0)),
+            duration=1.0,
+            disturbances=paper,
+            stepping=Adaptive(max_dt=1e-4),
+            output_dt=0.01,
+        ),
         "2x10 prescribed motor 1, torque on motor 2, adaptive": dict(
-            arm=small, controller=_sines((0.0, 0.2), (0.0, 2.0)), duration=0.6, disturbances=paper, output_dt=0.005,
+            arm=small,
+            controller=_sines((0.0, 0.2), (0.0, 2.0)),
+            duration=0.6,
+            disturbances=paper,
+            output_dt=0.005,
             prescribed=PrescribedMotion((0,), angle),
-        ),  # fmt: skip
+        ),
         "2x10 prescribed motor 1, fixed BDF2 0.5 ms": dict(
             arm=small, duration=0.6, stepping=Fixed(5e-4), output_dt=0.01, prescribed=PrescribedMotion((0,), angle)
         ),
@@ -123,7 +131,9 @@ def cases() -> dict[str, Callable[[], dict]]:
         "gravity 2x5 fixed BDF2 0.3 ms, duration 0.2555 s": dict(
             arm=grav, duration=0.2555, q0=q_off, stepping=Fixed(3e-4), output_dt=0.01
         ),
-        "2x10 diverged (1e12 N m, fixed steps)": dict(arm=small, controller=huge, duration=0.5, stepping=Fixed(1e-3), output_dt=0.01),
+        "2x10 diverged (1e12 N m, fixed steps)": dict(
+            arm=small, controller=huge, duration=0.5, stepping=Fixed(1e-3), output_dt=0.01
+        ),
         "2x10 stalled (1e12 N m, adaptive)": dict(arm=small, controller=huge, duration=0.5, output_dt=0.01),
         "2x10 interrupted at 0.3 s": dict(arm=small, controller=_interrupting(_sines((1.0, 0.4), (1.0, 1.0))), duration=1.0),
     }
@@ -190,7 +200,8 @@ def main(argv: list[str] | None = None) -> int:
             record = {k: f[k] for k in f.files}
     saved: dict[str, np.ndarray] = {}
     print(f"flexarm_pin from {Path(integrate.__file__).parents[1]}")
-    print(f"{'case':82s} {'steps':>7s} {'record':>7s} {'rej':>5s} {'record':>6s} {'max |diff|':>10s} {'wall s':>7s} {'record':>7s}")
+    head = f"{'steps':>7s} {'record':>7s} {'rej':>5s} {'record':>6s} {'max |diff|':>10s} {'wall s':>7s} {'record':>7s}"
+    print(f"{'case':82s} {head}")
     same = True
     for i, (name, kw) in enumerate(cases().items()):
         if args.only and args.only not in name:

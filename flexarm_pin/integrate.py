@@ -8,18 +8,40 @@ warnings.warn(
     stacklevel=2,
 )
 
+# the stepper and the stall watch moved on from simulation.integrate to simulation.stepper and simulation.watch
 from flexarm_pin.simulation.integrate import (  # noqa: E402
+    MAX_RATE,
+    SAMPLE_REACHED,
+    RunProgress,
+    SimulationDiverged,
+    SimulationInterrupted,
+    SimulationStalled,
+    check_initial_state,
+    default_order,
+    resolved_stepping,
+    sample_bytes,
+    sample_times,
+    simulate,
+    with_drive,
+    zero_input,
+)
+from flexarm_pin.simulation.stepper import (  # noqa: E402
     ERROR_CONSTANTS,
     FRICTION_WEIGHT,
     INITIAL_DT,
-    JUMP_WINDOW,
     MAX_GROWTH,
-    MAX_RATE,
     MIN_SHRINK,
     REJECTED_EXPONENT,
+    SAFETY,
+    Controller,
+    ImexBdf,
+    StepControl,
+    feedback_gains,
+)
+from flexarm_pin.simulation.watch import (  # noqa: E402
+    JUMP_WINDOW,
     RUNAWAY_ACCELERATION,
     RUNAWAY_RATE,
-    SAFETY,
     SLOW_CALL_S,
     STALL_ADVANCE,
     STALL_FIX,
@@ -27,20 +49,11 @@ from flexarm_pin.simulation.integrate import (  # noqa: E402
     STALL_MEAN_STEP,
     STALL_STEPS,
     STALL_WALL_S,
-    Controller,
-    ImexBdf,
-    Progress,
-    SimulationDiverged,
-    SimulationStalled,
-    default_order,
-    feedback_gains,
-    resolved_stepping,
-    sample_bytes,
-    sample_times,
-    simulate,
+    StallWatch,
     stall_cause,
-    zero_input,
 )
+
+Progress = RunProgress  # its former name
 
 __all__ = [
     "ERROR_CONSTANTS",
@@ -54,6 +67,7 @@ __all__ = [
     "RUNAWAY_ACCELERATION",
     "RUNAWAY_RATE",
     "SAFETY",
+    "SAMPLE_REACHED",
     "SLOW_CALL_S",
     "STALL_ADVANCE",
     "STALL_FIX",
@@ -64,8 +78,13 @@ __all__ = [
     "Controller",
     "ImexBdf",
     "Progress",
+    "RunProgress",
     "SimulationDiverged",
+    "SimulationInterrupted",
     "SimulationStalled",
+    "StallWatch",
+    "StepControl",
+    "check_initial_state",
     "default_order",
     "feedback_gains",
     "resolved_stepping",
@@ -73,5 +92,6 @@ __all__ = [
     "sample_times",
     "simulate",
     "stall_cause",
+    "with_drive",
     "zero_input",
 ]

@@ -11,6 +11,7 @@ warnings.warn(
 from flexarm_pin.simulation.stepping import (  # noqa: E402
     DEFAULT_DT,
     DEFAULT_TOL,
+    GRID_ROUNDING,
     MAX_SAMPLE_BYTES,
     MAX_SAMPLES,
     MIN_STEP,
@@ -18,6 +19,8 @@ from flexarm_pin.simulation.stepping import (  # noqa: E402
     Adaptive,
     Fixed,
     Stepping,
+    check_order,
+    check_step,
     check_stepping,
     check_times,
 )
@@ -25,6 +28,7 @@ from flexarm_pin.simulation.stepping import (  # noqa: E402
 __all__ = [
     "DEFAULT_DT",
     "DEFAULT_TOL",
+    "GRID_ROUNDING",
     "MAX_SAMPLES",
     "MAX_SAMPLE_BYTES",
     "MIN_STEP",
@@ -32,6 +36,8 @@ __all__ = [
     "Adaptive",
     "Fixed",
     "Stepping",
+    "check_order",
+    "check_step",
     "check_stepping",
     "check_times",
 ]

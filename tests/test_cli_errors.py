@@ -80,17 +80,17 @@ def test_ctrl_c_in_a_run_exits_130_and_keeps_what_was_computed(tmp_path, capsys,
     """A KeyboardInterrupt from inside the integration, once the run passes 0.1 s: the samples up to there
     are saved, said so in one line, and the command exits 130."""
     from flexarm_pin.cli import main
-    from flexarm_pin.simulation import integrate
     from flexarm_pin.simulation.results import RunResult
+    from flexarm_pin.simulation.stepper import ImexBdf
 
-    step = integrate.ImexBdf.step
+    attempt = ImexBdf.attempt
 
     def interrupted_after_a_while(self, *args, **kw):
         if self.time > 0.1:
             raise KeyboardInterrupt
-        return step(self, *args, **kw)
+        return attempt(self, *args, **kw)
 
-    monkeypatch.setattr(integrate.ImexBdf, "step", interrupted_after_a_while)
+    monkeypatch.setattr(ImexBdf, "attempt", interrupted_after_a_while)
     (tmp_path / "sc.toml").write_text(SCENARIO)
     assert main(["simulate", str(tmp_path / "sc.toml"), "-o", str(tmp_path / "run.npz"), "--quiet"]) == 130
     out, err = capsys.readouterr()

@@ -132,9 +132,9 @@ def test_a_run_that_stops_advancing_stops_with_a_diagnosis(arm, monkeypatch):
     """A controller so slow that the run advances less than one largest step per window of wall time."""
     import time
 
-    from flexarm_pin.simulation import integrate
+    from flexarm_pin.simulation import watch
 
-    monkeypatch.setattr(integrate, "STALL_WALL_S", 0.3)
+    monkeypatch.setattr(watch, "STALL_WALL_S", 0.3)
 
     def slow(t, q, v):
         time.sleep(0.05)
@@ -171,26 +171,26 @@ def test_benchmark_runs_on_a_small_arm():
 def test_a_large_largest_step_makes_no_ordinary_run_a_stall(arm):
     """The stall limits are absolute (at most STALL_MEAN_STEP, MIN_STEP): with max_dt = the duration, a
     tight tolerance's 2784 steps of about 0.5 ms are no stall, as they were when the limit was 1e-3 of max_dt."""
-    from flexarm_pin.simulation import integrate
+    from flexarm_pin.simulation import watch
     from flexarm_pin.simulation.stepping import Adaptive
     from flexarm_pin.validation import paper_linear_torques
 
     table, _ = paper_linear_torques(arm)
     kw = dict(duration=1.5, disturbances=Disturbances.paper(), stepping=Adaptive(tol=1e-7, max_dt=1.5))
     run = simulate(arm, table, **kw)
-    assert run.status == "ok" and run.n_steps > integrate.STALL_STEPS
-    relative = integrate._StallWatch(1.5)
-    relative.mean_limit = integrate.STALL_FRACTION * 1.5  # the limit as a fraction of max_dt alone
+    assert run.status == "ok" and run.n_steps > watch.STALL_STEPS
+    relative = watch.StallWatch(1.5)
+    relative.mean_limit = watch.STALL_FRACTION * 1.5  # the limit as a fraction of max_dt alone
     with pytest.raises(SimulationStalled, match=r"far below the largest step 1\.5 s"):
         for t1, h in zip(run.step_times[1:], np.diff(run.step_times), strict=True):
-            relative.accepted(t1, h, np.zeros(arm.nv))
+            relative.accepted(t1, h)
 
 
 def test_the_smallest_step_is_absolute():
-    from flexarm_pin.simulation.integrate import _StallWatch
+    from flexarm_pin.simulation.watch import StallWatch
 
     for dt in (1.0, 1e-3, 1e-6):
-        watch = _StallWatch(dt)
+        watch = StallWatch(dt)
         watch.rejected(0.1, 2e-10)  # above MIN_STEP whatever dt
         with pytest.raises(SimulationStalled, match=r"^simulation stalled at t = 0\.1 s: the step fell below 1e-10 s "):
             watch.rejected(0.1, 5e-11)
@@ -215,7 +215,7 @@ def test_the_smallest_step_is_absolute():
 )
 def test_a_stall_names_the_likeliest_cause_from_the_state(arm, make, state, cause):
     from flexarm_pin.control.controllers import with_feedback_gains
-    from flexarm_pin.simulation.integrate import stall_cause
+    from flexarm_pin.simulation.watch import stall_cause
 
     y = np.zeros(2 * arm.nv + arm.n_motors)
     if state == "runaway":

@@ -12,7 +12,6 @@ from flexarm_pin.model.modes import natural_modes
 from flexarm_pin.model.params import ArmParams, LinkParams, PayloadParams, paper_arm
 from flexarm_pin.model.torques import CoggingParams, Disturbances, FrictionParams
 from flexarm_pin.simulation.integrate import (
-    ImexBdf,
     SimulationDiverged,
     SimulationInterrupted,
     SimulationStalled,
@@ -20,6 +19,7 @@ from flexarm_pin.simulation.integrate import (
     simulate,
 )
 from flexarm_pin.simulation.reference import simulate_reference
+from flexarm_pin.simulation.stepper import ImexBdf
 from flexarm_pin.simulation.stepping import Adaptive, Fixed
 
 
@@ -53,7 +53,7 @@ def test_one_tiny_step_gives_the_plain_dynamics(small_arm):
     stepper.reset(0.0, q, v, z)
     deviations = []
     for h in (1e-9, 1e-10):  # well below 1/|lambda| of the stiffest mode (~1e-7 s here)
-        y1, _ = stepper.step(h, lambda t, q, v: u)
+        y1, _ = stepper.attempt(h, lambda t, q, v: u)
         deviations.append(np.max(np.abs((y1[small_arm.nv : 2 * small_arm.nv] - v) / h - a)) / np.max(np.abs(a)))
     assert deviations[0] < 2e-3 and deviations[1] < deviations[0] / 5  # O(h): the implicit step's a1 = a(y1)
 
@@ -265,7 +265,7 @@ def test_the_first_step_is_error_controlled(small_arm):
     def first_error(h):
         stepper = ImexBdf(small_arm, dist, 3)
         stepper.reset(0.0, small_arm.neutral(), np.zeros(small_arm.nv), np.zeros(2))
-        stepper.step(h, lambda t, q, v: u)
+        stepper.attempt(h, lambda t, q, v: u)
         return stepper.last_error
 
     e1, e2 = first_error(2e-8), first_error(1e-8)  # below the stiffest time constant (~1e-7 s on 2 x 6)

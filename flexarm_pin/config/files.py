@@ -21,7 +21,16 @@ from flexarm_pin.model.instruments import check_instruments, instrument_to_table
 from flexarm_pin.model.params import ArmParams, EndBodyParams, LinkParams, PayloadParams, check_real
 from flexarm_pin.model.torques import CoggingParams, Disturbances, FrictionParams
 from flexarm_pin.model.urdf import UrdfText
-from flexarm_pin.simulation.stepping import DEFAULT_DT, DEFAULT_TOL, MIN_STEP, ORDERS, Adaptive, Fixed, Stepping, check_times
+from flexarm_pin.simulation.stepping import (
+    DEFAULT_DT,
+    DEFAULT_TOL,
+    Adaptive,
+    Fixed,
+    Stepping,
+    check_order,
+    check_step,
+    check_times,
+)
 
 LINK_KEYS = {
     "length",
@@ -379,10 +388,9 @@ def stepping_from_options(options, where: str = "simulation") -> Stepping:
         if options.get(key) is not None:
             check_real(where, key, options[key], positive=positive)
     tol, dt, order = (options.get(k) for k in ("tol", "dt", "order"))
-    if dt is not None and dt < MIN_STEP:
-        raise ConfigError(f"{where}.dt = {dt:g} s is below the smallest step the integrator takes, {MIN_STEP:g} s")
-    if order is not None and (isinstance(order, bool) or not isinstance(order, int) or order not in ORDERS):
-        raise ConfigError(f"{where}.order must be 1, 2 or 3, got {order!r}")
+    if dt is not None:
+        check_step(f"{where}.dt", dt)
+    check_order(where, order, optional=True)
     dt = DEFAULT_DT if dt is None else dt
     if tol == 0:
         return Fixed(dt) if order is None else Fixed(dt, order)
@@ -455,9 +463,7 @@ class SimulationSettings:
             check_real(where, "dt", self.dt, positive=True)
         if self.tol is not None:
             check_real(where, "tol", self.tol, positive=False)
-        order = self.order
-        if order is not None and (isinstance(order, bool) or not isinstance(order, int) or order not in ORDERS):
-            raise ConfigError(f"{where}.order must be 1, 2 or 3, got {self.order!r}")
+        check_order(where, self.order, optional=True)
         from flexarm_pin.simulation.results import (
             SAVE_MODES,  # the run file's owner; pinocchio, which a scenario's run imports anyway
         )

@@ -21,7 +21,7 @@ from flexarm_pin.model.arm import ArmModel
 from flexarm_pin.model.params import ArmParams
 from flexarm_pin.simulation.integrate import (
     Controller,
-    Progress,
+    RunProgress,
     SimulationDiverged,
     SimulationInterrupted,
     sample_bytes,
@@ -126,7 +126,7 @@ def run_scenario(
     controller: Controller | None = None,
     meta: Mapping | None = None,
     data: pin.Data | None = None,
-    progress: Progress | None = None,
+    progress: RunProgress | None = None,
 ) -> RunResult:
     """Simulate a scenario and return its run.
 

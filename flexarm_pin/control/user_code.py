@@ -2,7 +2,7 @@
 
 The file is imported only when the command line names it (never from a scenario);
 ``make(arm, scenario)`` returns a controller ``u = c(t, q, v)`` (N motor torques, N m),
-optionally with ``feedback_gains()`` (see ``integrate.Controller``).  Whatever the
+optionally with ``feedback_gains()`` (see ``stepper.Controller``).  Whatever the
 user's code raises, at import, in ``make`` or during the run, comes back as a
 ``UserCodeError`` that carries the user's traceback, so that the command can show it.
 """

@@ -4,7 +4,7 @@ of the integrator, beside the controllers).
 parameters -> URDF -> Pinocchio model -> torques, controllers, prescribed motion -> integrator
 
 A prescribed motor is a kinematic constraint, not a servo: its joint angle is put on
-theta(t) at the end of every integration step (``integrate.ImexBdf``), and the torque the
+theta(t) at the end of every integration step (``stepper.ImexBdf``), and the torque the
 drive needs is an output.  The other motors stay torque-driven.  A motion is any callable
 t -> (theta, dtheta, ddtheta) (rad, rad/s, rad/s^2, one entry per driven motor) or an
 ``AngleTable``, a C2 cubic spline through tabulated angles.
@@ -186,7 +186,7 @@ def torque_columns(path: str | Path) -> tuple[np.ndarray, list[int], np.ndarray]
     return data[:, 0], motors, data[:, 1:]
 
 
-# The stepper's arithmetic on the driven joints (``integrate.ImexBdf.step``), compiled: as numpy
+# The stepper's arithmetic on the driven joints (``stepper.ImexBdf.attempt``), compiled: as numpy
 # fancy indexing it costs about a tenth of a step on small arms.
 
 

@@ -22,7 +22,14 @@ from flexarm_pin.model.dynamics import (
     state_jacobian,
 )
 from flexarm_pin.model.torques import Disturbances
-from flexarm_pin.simulation.integrate import Controller, SimulationDiverged, _initial_state, _with_drive, sample_times, zero_input
+from flexarm_pin.simulation.integrate import (
+    Controller,
+    SimulationDiverged,
+    check_initial_state,
+    sample_times,
+    with_drive,
+    zero_input,
+)
 from flexarm_pin.simulation.prescribed import PrescribedMotion
 from flexarm_pin.simulation.results import RunResult
 
@@ -52,7 +59,7 @@ def simulate_reference(
     Radau's accepted steps, ``meta["nfev"]`` its right-hand side evaluations.
     """
     times = sample_times(duration, output_dt)
-    q, v, z = _initial_state(arm, q0, v0, z0, prescribed)
+    q, v, z = check_initial_state(arm, q0, v0, z0, prescribed)
     nv, n = arm.nv, arm.n_motors
     controller = zero_input(n) if controller is None else controller
     disturbances = Disturbances() if disturbances is None else disturbances
@@ -100,7 +107,7 @@ def simulate_reference(
     for k, (t, qk, vk, zk) in enumerate(zip(times, qs, vs, zs, strict=True)):
         u = np.asarray(controller(t, qk, vk), dtype=float)
         accs[k], drive = accelerations(t, qk, vk, zk, u)
-        us[k] = _with_drive(u, driven, drive)
+        us[k] = with_drive(u, driven, drive)
     meta = {"method": "radau", "rtol": rtol, "atol": atol, "nfev": int(sol.nfev)}
     return RunResult.from_samples(
         arm, times, qs, vs, zs, us, a=accs, desired=desired, data=data, n_steps=len(sol.t) - 1, wall_time_s=wall,

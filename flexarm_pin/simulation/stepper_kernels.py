@@ -1,9 +1,9 @@
-"""Compiled per-step vector math of the IMEX-BDF stepper (``integrate.ImexBdf``).
+"""Compiled per-step vector math of the IMEX-BDF stepper (``stepper.ImexBdf``).
 
 The stepper's cost is one Pinocchio ABA plus this arithmetic on vectors of
 size nv; as ~40 separate numpy calls the latter cost about as much as the ABA
 itself, so it is fused here with numba (compiled once, cached on disk).  The
-formulas are those of the ``integrate`` module docstring; ``tests/test_integrate.py``
+formulas are those of the ``stepper`` module docstring; ``tests/test_integrate.py``
 checks the fast path against scipy's Radau on the plain dynamics.
 """
 
@@ -16,8 +16,9 @@ from numba import njit
 
 
 @njit(cache=True)
-def _lagrange_weights(t, T, m, out):
-    """out[:m] = weights of the polynomial through (T[0..m-1], .) evaluated at t."""
+def lagrange_weights(t, T, m, out):
+    """out[:m] = weights of the polynomial through (T[0..m-1], .) evaluated at t: the extrapolation of a
+    step (``predict``), its error estimate (``correct``) and the output samples (``ImexBdf.sample``)."""
     for j in range(m):
         x = 1.0
         for i in range(m):
@@ -46,7 +47,7 @@ def predict(T, Y, k, t1, yb, yh):
                 num *= t1 - T[i]
                 den *= T[j] - T[i]
         wb[j] = -num / den / alpha0
-    _lagrange_weights(t1, T, k, wh)
+    lagrange_weights(t1, T, k, wh)
     for i in range(Y.shape[1]):
         sb = 0.0
         sh = 0.0
@@ -62,7 +63,7 @@ def predict(T, Y, k, t1, yb, yh):
 def stiff_terms(
     yh, yb, g, kappa, damping, motor, u, kp, kd, friction, cogging_amp, cogging_poles, cogging_coef, rhs, diag, z10, sigma
 ):
-    """Right-hand side and armature of (M + D) a1 = rhs - nle (module docstring of ``integrate``).
+    """Right-hand side and armature of (M + D) a1 = rhs - nle (module docstring of ``stepper``).
 
     ``u`` (N,) is the controller's output at yhat and ``kp``, ``kd`` (N,) its declared
     linear feedback (du/dtheta = -kp, du/ddtheta = -kd, zeros if none), linearized
@@ -132,7 +133,7 @@ def correct(yb, a, g, motor, z10, sigma, friction_on, T, Y, m, t1, weights, h, f
     if m == 0:
         return 0.0
     we = np.empty(m)
-    _lagrange_weights(t1, T, m, we)
+    lagrange_weights(t1, T, m, we)
     s = 0.0
     for i in range(nv):
         dq = yb[i]
@@ -181,12 +182,6 @@ def push_history(T, Y, A, D, t1, y1, a1, drive1):
         A[0, i] = a1[i]
     for i in range(D.shape[1]):
         D[0, i] = drive1[i]
-
-
-@njit(cache=True)
-def lagrange_weights(t, T, m, out):
-    """out[:m] = weights of the polynomial through (T[0..m-1], .) evaluated at t (``_lagrange_weights``)."""
-    _lagrange_weights(t, T, m, out)
 
 
 NON_FINITE, RUNAWAY = 1, 2  # what ``record_sample`` finds wrong with a sample

@@ -21,6 +21,10 @@ from flexarm_pin.model.params import check_real
 DEFAULT_TOL = 5.0e-6  # m, local tip error per step; see docs/integrator.md
 DEFAULT_DT = 1.0e-3  # s, largest adaptive step (friction transitions need it; see docs/integrator.md)
 ORDERS = (1, 2, 3)  # BDF orders of the stepper
+# a time within this many sampling intervals of a sample counts as on it: a duration that is a
+# multiple of output_dt within rounding, a fixed step that divides output_dt within rounding, a
+# fixed step ending within rounding of a sample (float64 rounds a time to 2.2e-16 of itself)
+GRID_ROUNDING = 1e-9
 # s, the smallest step: a step the error control must make shorter stalls the run, and a step
 # asked for (dt) may not be shorter.  Absolute, not a fraction of dt (1e-6 of a dt of 1e300 s was
 # 1e294 s).  Five decades below the arm's own time scales (the paper's arm takes accepted steps
@@ -38,14 +42,16 @@ MAX_SAMPLES = 10_000_000
 MAX_SAMPLE_BYTES = 4 * 2**30
 
 
-def _check_order(owner: str, order, *, optional: bool) -> None:
+def check_order(owner: str, order, *, optional: bool) -> None:
+    """A ConfigError naming ``owner.order`` unless ``order`` is a BDF order of ``ORDERS`` (or None, if ``optional``)."""
     if optional and order is None:
         return
     if isinstance(order, bool) or not isinstance(order, numbers.Integral) or order not in ORDERS:
         raise ConfigError(f"{owner}.order must be 1, 2 or 3, got {order!r}")
 
 
-def _check_step(name: str, dt: float) -> None:
+def check_step(name: str, dt: float) -> None:
+    """A ConfigError naming ``name`` if the step ``dt`` (s) is below ``MIN_STEP``."""
     if dt < MIN_STEP:
         raise ConfigError(f"{name} = {dt:g} s is below the smallest step the integrator takes, {MIN_STEP:g} s")
 
@@ -62,8 +68,8 @@ class Fixed:
 
     def __post_init__(self) -> None:
         check_real("Fixed", "dt", self.dt, positive=True)
-        _check_step("Fixed.dt", self.dt)
-        _check_order("Fixed", self.order, optional=False)
+        check_step("Fixed.dt", self.dt)
+        check_order("Fixed", self.order, optional=False)
 
 
 @dataclass(frozen=True)
@@ -80,8 +86,8 @@ class Adaptive:
     def __post_init__(self) -> None:
         check_real("Adaptive", "tol", self.tol, positive=True)
         check_real("Adaptive", "max_dt", self.max_dt, positive=True)
-        _check_step("Adaptive.max_dt", self.max_dt)
-        _check_order("Adaptive", self.order, optional=True)
+        check_step("Adaptive.max_dt", self.max_dt)
+        check_order("Adaptive", self.order, optional=True)
 
 
 Stepping = Fixed | Adaptive
@@ -125,15 +131,14 @@ def check_times(
             raise ConfigError(f"{names[key]} must be a positive finite number of seconds, got {x!r}")
     dt = stepping.dt if isinstance(stepping, Fixed) else stepping.max_dt
     duration_s = f"{names['duration']} = {duration:g} s"
-    if dt < MIN_STEP:
-        raise ConfigError(f"{names['dt']} = {dt:g} s is below the smallest step the integrator takes, {MIN_STEP:g} s")
+    check_step(names["dt"], dt)
     if dt > max(duration, DEFAULT_DT):
         raise ConfigError(f"{names['dt']} = {dt:g} s exceeds {duration_s}")
     if output_dt > duration:
         raise ConfigError(
             f"{names['output_dt']} = {output_dt:g} s exceeds {duration_s}: the run would hold its first sample only"
         )
-    if fixed and output_at_least_dt and output_dt < dt * (1 - 1e-9):
+    if fixed and output_at_least_dt and output_dt < dt * (1 - GRID_ROUNDING):
         raise ConfigError(
             f"{names['output_dt']} = {output_dt:g} s is below {names['dt']} = {dt:g} s: fixed steps "
             f"({names['tol']} = 0) would shrink to the sampling; lower {names['dt']} or raise {names['output_dt']}"
@@ -143,7 +148,7 @@ def check_times(
     fix = f"raise {names['output_dt']} or shorten the run"
     if ratio >= MAX_SAMPLES:
         raise ConfigError(f"{grid}, more than the {MAX_SAMPLES:.0e} a run holds: {fix}")
-    samples = math.floor(ratio + 1e-9) + 1
+    samples = math.floor(ratio + GRID_ROUNDING) + 1
     if sample_bytes is not None and samples * sample_bytes > MAX_SAMPLE_BYTES:
         size = f"{samples * sample_bytes / 2**30:.3g} GiB, more than the {MAX_SAMPLE_BYTES / 2**30:g} GiB"
         raise ConfigError(f"{grid} of {sample_bytes} bytes, {size} a run's samples may take: {fix}")
