@@ -10,15 +10,17 @@ warnings.warn(
 
 from flexarm_pin.simulation.results import (  # noqa: E402
     IN_MEMORY,
-    INTEGRATOR_KEYS,
     JOINT_FIELDS,
     KEPT,
     NPZ_KEYS,
     RECORD_FIELDS,
     SAVE_MODES,
     SIGNALS,
+    STEPPING_META_KEYS,
     RunResult,
 )
+
+INTEGRATOR_KEYS = STEPPING_META_KEYS  # its former name
 
 __all__ = [
     "INTEGRATOR_KEYS",
@@ -29,5 +31,6 @@ __all__ = [
     "RECORD_FIELDS",
     "SAVE_MODES",
     "SIGNALS",
+    "STEPPING_META_KEYS",
     "RunResult",
 ]

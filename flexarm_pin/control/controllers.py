@@ -364,15 +364,3 @@ def with_feedback_gains(controller: Controller, motor_v) -> Controller:
     if hasattr(controller, "feedback_gains"):
         return controller
     return FiniteDifferenceGains(controller, motor_v)
-
-
-INTEGRATOR_OPTIONS = ("tol", "dt", "order")  # keywords of integrate.simulate that choose the stepping
-
-
-def check_integrator_options(options) -> dict:
-    """``options`` (None or a mapping of INTEGRATOR_OPTIONS) as a dict, or a ValueError naming a bad key."""
-    options = {} if options is None else dict(options)
-    unknown = sorted(set(options) - set(INTEGRATOR_OPTIONS))
-    if unknown:
-        raise ConfigError(f"unknown integrator option {unknown[0]!r} (allowed: {', '.join(INTEGRATOR_OPTIONS)})")
-    return options

@@ -43,7 +43,7 @@ from flexarm_pin.preshape.optimize import Evaluator, IterationLog, Tracker, resu
 from flexarm_pin.simulation.integrate import SimulationDiverged, simulate
 from flexarm_pin.simulation.prescribed import AngleTable, PrescribedMotion
 from flexarm_pin.simulation.results import RunResult
-from flexarm_pin.simulation.stepping import Adaptive, Stepping
+from flexarm_pin.simulation.stepping import GRID_ROUNDING, Adaptive, Stepping
 
 FD_STEP = 1e-6  # step of the forward differences in the coordinates z (relative for log-scale parameters)
 CHECK_TOL = 1e-8  # m, local tip error of the discretization check's adaptive runs
@@ -208,7 +208,7 @@ def run_record(arm: ArmModel, rec: RecordInput, *, stepping: Stepping) -> RunRes
     r = rec.record
     dt = 1.0 / r.rate_hz
     t_end = max(w[1] for w in rec.windows)
-    k_end = min(int(np.ceil((t_end - r.t[0]) * r.rate_hz - 1e-9)), len(r.t) - 1)
+    k_end = min(int(np.ceil((t_end - r.t[0]) * r.rate_hz - GRID_ROUNDING)), len(r.t) - 1)
     t = r.t - r.t[0]
     prescribed = controller = None
     if rec.inputs == "motor_angles":

@@ -53,7 +53,9 @@ RECORD_FIELDS = (
     "reach",
     "save_mode",
 )  # scalar fields kept in the npz's meta
-INTEGRATOR_KEYS = ("method", "stepping", "tol", "max_dt", "dt", "order", "rtol", "atol")  # meta keys: how a run was stepped
+# a run's meta keys that say how it was stepped (``integrate.resolved_stepping``, the reference's rtol and atol);
+# not the [simulation] TOML keys that choose the stepping (``config.STEPPING_KEYS``)
+STEPPING_META_KEYS = ("method", "stepping", "tol", "max_dt", "dt", "order", "rtol", "atol")
 
 
 @dataclass(frozen=True, eq=False)
@@ -117,7 +119,7 @@ class RunResult:
         from flexarm_pin.control.trajectories import ends_desired
 
         meta = dict(fields.pop("meta", {}))
-        meta["provenance"] = provenance(integrator={k: meta[k] for k in INTEGRATOR_KEYS if k in meta})
+        meta["provenance"] = provenance(integrator={k: meta[k] for k in STEPPING_META_KEYS if k in meta})
         data = arm.create_data() if data is None else data
         deflection, tip_acceleration = (None, None) if a is None or not signals else kinematic_signals(arm, q, v, a, data)
         sensors = {} if a is None or not signals else instrument_signals(arm, q, v, a, data)
