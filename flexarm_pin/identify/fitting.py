@@ -237,7 +237,7 @@ class IdentifyResult:
     jacobian: np.ndarray  # (m, p), dr/dz at the fit
     cost: float  # |r|^2 at the fit
     cost_start: float
-    status: str  # "converged" | "max_evaluations" | "interrupted"
+    status: str  # "converged" | "max_evaluations"
     message: str
     nfev: int  # simulations of every record (Jacobian columns included) / records
     n_iterations: int
@@ -253,7 +253,11 @@ def fit(
     progress: Callable[[IterationLog], None] | None = None,
     z0: np.ndarray | None = None,
 ) -> IdentifyResult:
-    """Least squares of r(z) from the pre-fit start (or z0), within the bounds; resumes from ``checkpoint``."""
+    """Least squares of r(z) from the pre-fit start (or z0), within the bounds; resumes from ``checkpoint``.
+
+    Ctrl-C (a ``KeyboardInterrupt``, ``SimulationInterrupted`` from a run among them) propagates,
+    the best point so far kept in ``checkpoint``.
+    """
     spec = problem.spec
     prefit = modal_prefit(problem) if spec.prefit == "modal" and z0 is None else {"applied": False, "reason": "off"}
     start = prefit_start(problem, prefit) if z0 is None else np.asarray(z0, dtype=float)
@@ -262,7 +266,6 @@ def fit(
     resume(tracker)
     tracker.start = time.perf_counter()
     evaluator = Evaluator(problem, spec.workers)
-    res = None
     try:
         try:
             evaluator.residuals(np.clip(tracker.x_best, lower, upper))
@@ -272,15 +275,10 @@ def fit(
             problem, evaluator, tracker, np.clip(tracker.x_best, lower, upper), spec.max_evaluations, spec.tolerance,
             bounds=(lower, upper),
         )  # fmt: skip
-    except KeyboardInterrupt:
-        pass
     finally:
         evaluator.close()
-    if res is None:
-        status, message, z, jac = "interrupted", "interrupted by the user", tracker.x_best, np.zeros((0, len(start)))
-    else:
-        status = "converged" if res.success else "max_evaluations"
-        message, z, jac = str(res.message), res.x, res.jac
+    status = "converged" if res.success else "max_evaluations"
+    message, z, jac = str(res.message), res.x, res.jac
     return IdentifyResult(
         keys=tuple(problem.keys),
         start=problem.values(start),
@@ -288,7 +286,7 @@ def fit(
         values=problem.values(z),
         z=np.array(z),
         jacobian=np.asarray(jac),
-        cost=float(tracker.cost_best if res is None else 2.0 * res.cost),
+        cost=float(2.0 * res.cost),
         cost_start=tracker.cost_start,
         status=status,
         message=message,

@@ -40,9 +40,7 @@ def identify_to_dir(spec: IdentifySpec, out_dir: Path, *, progress: Callable[[st
     def report_iteration(entry: IterationLog) -> None:
         say(f"  iteration {entry.iteration:3d}: |r|^2 = {entry.cost:.6g}, {entry.nfev} evaluations, {entry.elapsed_s:.1f} s")
 
-    result = fit(problem, checkpoint=out_dir / CHECKPOINT, progress=report_iteration)
-    if result.status == "interrupted":
-        raise KeyboardInterrupt
+    result = fit(problem, checkpoint=out_dir / CHECKPOINT, progress=report_iteration)  # Ctrl-C propagates
     stats = statistics(problem, result)
     nominal_runs = problem.runs(result.nominal)
     fitted_runs = problem.runs(result.values)
