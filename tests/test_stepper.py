@@ -98,3 +98,19 @@ def test_step_needs_a_step_control(spring_mass):
         stepper.step(pd)
     y1, _ = stepper.attempt(1e-3, pd)  # one unchecked step of a given length needs none
     assert y1.shape == (3,) and stepper.time == 0.0  # not accepted
+
+
+def test_the_driver_identity_benchmark_records_and_compares(tmp_path):
+    """``benchmarks/driver_identity.py`` on its two gravity-arm cases: a record, then a comparison with it."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[1] / "benchmarks" / "driver_identity.py"
+    record = tmp_path / "record.npz"
+    for args in (["--save", str(record)], ["--against", str(record)]):
+        res = subprocess.run([sys.executable, str(script), "-k", "gravity", *args], capture_output=True, text=True, timeout=300)
+        assert res.returncode == 0, res.stderr
+    lines = [line for line in res.stdout.splitlines() if line.startswith("gravity")]
+    assert len(lines) == 2 and all(line.split()[-3] == "0" for line in lines), res.stdout  # max |diff|, each case
+    assert res.stdout.strip().endswith("identical: every step count and every sample")
