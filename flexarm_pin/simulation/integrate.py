@@ -183,14 +183,30 @@ class _Sampler:
 class _Run:
     """A run of ``simulate`` under way: its stepper, step control, samples, stall watch and accepted steps."""
 
-    def __init__(self, arm: ArmModel, controller: Controller | None, stepping: Stepping, *, duration: float, **kw):
-        disturbances = Disturbances() if kw["disturbances"] is None else kw["disturbances"]
-        times = sample_times(duration, kw["output_dt"])
-        prescribed = kw["prescribed"]
-        q, v, z = check_initial_state(arm, kw["q0"], kw["v0"], kw["z0"], prescribed)
+    def __init__(
+        self,
+        arm: ArmModel,
+        controller: Controller | None,
+        stepping: Stepping,
+        *,
+        duration: float,
+        output_dt: float,
+        disturbances: Disturbances | None,
+        initial: tuple,
+        desired,
+        data: pin.Data | None,
+        progress: RunProgress | None,
+        prescribed: PrescribedMotion | None,
+        signals: bool,
+    ):
+        """As ``simulate``'s arguments, ``initial`` its (q0, v0, z0)."""
+        disturbances = Disturbances() if disturbances is None else disturbances
+        times = sample_times(duration, output_dt)
+        q0, v0, z0 = initial
+        q, v, z = check_initial_state(arm, q0, v0, z0, prescribed)
         self.meta = resolved_stepping(arm, stepping)  # the stepping as given, with the order it runs at
-        self.data = arm.create_data() if kw["data"] is None else kw["data"]
-        self.control = StepControl(stepping, t_end=times[-1], output_dt=kw["output_dt"])
+        self.data = arm.create_data() if data is None else data
+        self.control = StepControl(stepping, t_end=times[-1], output_dt=output_dt)
         self.stepper = stepper = ImexBdf(
             arm, disturbances, self.meta["order"], data=self.data, prescribed=prescribed, control=self.control
         )
@@ -204,9 +220,9 @@ class _Run:
         u0 = np.asarray(controller(0.0, q, v), dtype=float)
         a0, drive0 = _initial_outputs(arm, q, v, u0, z, disturbances, prescribed, stepper)
         stepper.reset(0.0, q, v, z, a0, drive0)
-        self.sampler = _Sampler(arm, times, kw["output_dt"], kw["progress"], duration, prescribed, stepper.driven)
+        self.sampler = _Sampler(arm, times, output_dt, progress, duration, prescribed, stepper.driven)
         self.sampler.record(q, v, z, with_drive(u0, stepper.driven, drive0), a0)
-        self.arm, self.desired, self.signals = arm, kw["desired"], kw["signals"]
+        self.arm, self.desired, self.signals = arm, desired, signals
         self.accepted: list[float] = []  # ends of the accepted steps, s
         self.wall0 = time.perf_counter()
         self.watch = StallWatch(self.control.max_dt)  # adaptive steps only: fixed ones cannot shrink
@@ -313,8 +329,8 @@ def simulate(
     stepping = check_stepping(stepping)
     check_times(duration, output_dt, stepping, reach=arm.reach, sample_bytes=sample_bytes(arm))
     run = _Run(
-        arm, controller, stepping, duration=duration, output_dt=output_dt, disturbances=disturbances, q0=q0, v0=v0,
-        z0=z0, desired=desired, data=data, progress=progress, prescribed=prescribed, signals=signals,
+        arm, controller, stepping, duration=duration, output_dt=output_dt, disturbances=disturbances,
+        initial=(q0, v0, z0), desired=desired, data=data, progress=progress, prescribed=prescribed, signals=signals,
     )  # fmt: skip
     stepper, sampler, watch = run.stepper, run.sampler, run.watch
     try:
