@@ -96,6 +96,7 @@ def test_ctrl_c_in_a_run_exits_130_and_keeps_what_was_computed(tmp_path, capsys,
     out, err = capsys.readouterr()
     run = RunResult.load(tmp_path / "run.npz")
     assert run.status == "interrupted" and 0.1 <= run.t[-1] < 0.12
+    assert run.meta["scenario"] == str(tmp_path / "sc.toml") and "simulation" in run.meta  # the scenario's metadata too
     np.testing.assert_allclose(run.t, np.arange(len(run.t)) * 0.01, atol=1e-12)  # every sample up to there
     assert out.startswith(f"wrote {tmp_path / 'run.npz'} (partial: interrupted at t = ")
     assert err == f"flexarm simulate: interrupted at t = {run.t[-1]:.3f} s; saved what was computed\n"
