@@ -33,8 +33,8 @@ from flexarm_pin.model.arm import ArmModel
 from flexarm_pin.model.params import paper_arm
 from flexarm_pin.preshape.optimize import METHODS, ShapingProblem
 from flexarm_pin.preshape.shaping import make_basis
-from flexarm_pin.studies.paper_report import write_case_report
 from flexarm_pin.studies.paper import CASES, DEFAULT_DEGREE, case_path, run_case
+from flexarm_pin.studies.paper_report import write_case_report
 
 
 @threadpool_limits.wrap(limits=1, user_api="blas")  # as in run_case

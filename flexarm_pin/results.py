@@ -10,18 +10,17 @@ warnings.warn(
 
 from flexarm_pin.simulation.results import (  # noqa: E402
     IN_MEMORY,
-    INTEGRATOR_KEYS,
     JOINT_FIELDS,
     KEPT,
     NPZ_KEYS,
     RECORD_FIELDS,
     SAVE_MODES,
     SIGNALS,
+    STEPPING_META_KEYS,
     RunResult,
 )
 
 __all__ = [
-    "INTEGRATOR_KEYS",
     "IN_MEMORY",
     "JOINT_FIELDS",
     "KEPT",
@@ -29,5 +28,6 @@ __all__ = [
     "RECORD_FIELDS",
     "SAVE_MODES",
     "SIGNALS",
+    "STEPPING_META_KEYS",
     "RunResult",
 ]

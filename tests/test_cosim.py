@@ -16,7 +16,8 @@ from flexarm_pin.model.params import ArmParams
 from flexarm_pin.model.torques import Disturbances
 from flexarm_pin.report.fmu import held_torque_table
 from flexarm_pin.simulation.cosim import ArmCosimulation, ExtrapolatedAngles, output_names
-from flexarm_pin.simulation.integrate import INITIAL_DT, MAX_GROWTH, simulate
+from flexarm_pin.simulation.integrate import simulate
+from flexarm_pin.simulation.stepper import INITIAL_DT, MAX_GROWTH
 from flexarm_pin.simulation.stepping import DEFAULT_DT, Adaptive, Fixed
 
 H = 1e-3  # s, communication step

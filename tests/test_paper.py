@@ -21,12 +21,12 @@ from flexarm_pin.control.trajectories import joint_desired
 from flexarm_pin.model.arm import ArmModel
 from flexarm_pin.model.params import ArmParams, paper_arm
 from flexarm_pin.preshape.shaping import welch_window
-from flexarm_pin.studies.paper_report import write_case_report
 from flexarm_pin.simulation.results import RunResult
 from flexarm_pin.simulation.stepping import Fixed
 from flexarm_pin.studies import continuation, paper
 from flexarm_pin.studies.case_result import CaseResult
 from flexarm_pin.studies.paper import CHECKPOINT, RUN_FILES, case_path, run_case
+from flexarm_pin.studies.paper_report import write_case_report
 
 ROOT = Path(__file__).resolve().parents[1]
 ARM = paper_arm(segments=6)

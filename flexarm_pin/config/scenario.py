@@ -20,7 +20,13 @@ from flexarm_pin.errors import ConfigError, SimulationInterrupted
 from flexarm_pin.model.arm import ArmModel
 from flexarm_pin.model.params import ArmParams
 from flexarm_pin.simulation.feedback import ControllerSum
-from flexarm_pin.simulation.integrate import Controller, Progress, SimulationDiverged, sample_bytes, simulate
+from flexarm_pin.simulation.integrate import (
+    Controller,
+    RunProgress,
+    SimulationDiverged,
+    sample_bytes,
+    simulate,
+)
 from flexarm_pin.simulation.results import RunResult
 from flexarm_pin.simulation.stepping import check_times
 
@@ -119,7 +125,7 @@ def run_scenario(
     controller: Controller | None = None,
     meta: Mapping | None = None,
     data: pin.Data | None = None,
-    progress: Progress | None = None,
+    progress: RunProgress | None = None,
 ) -> RunResult:
     """Simulate a scenario and return its run.
 

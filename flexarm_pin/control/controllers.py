@@ -248,15 +248,3 @@ def controller_reference(controller: Controller, t: float, n_motors: int) -> np.
             )
         return theta
     return None
-
-
-INTEGRATOR_OPTIONS = ("tol", "dt", "order")  # keywords of integrate.simulate that choose the stepping
-
-
-def check_integrator_options(options) -> dict:
-    """``options`` (None or a mapping of INTEGRATOR_OPTIONS) as a dict, or a ValueError naming a bad key."""
-    options = {} if options is None else dict(options)
-    unknown = sorted(set(options) - set(INTEGRATOR_OPTIONS))
-    if unknown:
-        raise ConfigError(f"unknown integrator option {unknown[0]!r} (allowed: {', '.join(INTEGRATOR_OPTIONS)})")
-    return options

@@ -26,7 +26,7 @@ from flexarm_pin.preshape.optimize import IterationLog
 from flexarm_pin.simulation.integrate import simulate
 from flexarm_pin.simulation.prescribed import AngleTable, PrescribedMotion
 from flexarm_pin.simulation.results import RunResult
-from flexarm_pin.simulation.stepping import Stepping
+from flexarm_pin.simulation.stepping import GRID_ROUNDING, Stepping
 
 FD_STEP = 1e-6  # step of the forward differences in the coordinates z (relative for log-scale parameters)
 
@@ -191,7 +191,7 @@ def run_record(arm: ArmModel, rec: RecordInput, *, stepping: Stepping) -> RunRes
     r = rec.record
     dt = 1.0 / r.rate_hz
     t_end = max(w[1] for w in rec.windows)
-    k_end = min(int(np.ceil((t_end - r.t[0]) * r.rate_hz - 1e-9)), len(r.t) - 1)
+    k_end = min(int(np.ceil((t_end - r.t[0]) * r.rate_hz - GRID_ROUNDING)), len(r.t) - 1)
     t = r.t - r.t[0]
     prescribed = controller = None
     if rec.inputs == "motor_angles":
@@ -202,8 +202,6 @@ def run_record(arm: ArmModel, rec: RecordInput, *, stepping: Stepping) -> RunRes
         controller = TorqueTable(t, r.torques)
     q0, v0 = initial_state(arm, equilibrium=arm.has_gravity, prescribed=prescribed, controller=controller)
     run = simulate(arm, controller, duration=k_end * dt, output_dt=dt, stepping=stepping, q0=q0, v0=v0, prescribed=prescribed)
-    if run.status == "interrupted":
-        raise KeyboardInterrupt
     if len(run.t) != k_end + 1:
         raise RuntimeError(f"the run of {r.name} has {len(run.t)} samples, expected {k_end + 1}")
     return run
@@ -221,7 +219,7 @@ class IdentifyResult:
     jacobian: np.ndarray  # (m, p), dr/dz at the fit
     cost: float  # |r|^2 at the fit
     cost_start: float
-    status: str  # "converged" | "max_evaluations" | "interrupted"
+    status: str  # "converged" | "max_evaluations"
     message: str
     nfev: int  # simulations of every record (Jacobian columns included) / records
     n_iterations: int

@@ -49,17 +49,9 @@ from flexarm_pin.model.dynamics import forward_dynamics, lock_armature, prescrib
 from flexarm_pin.model.instruments import AXES, MountedAccelerometer
 from flexarm_pin.model.sensors import instrument_signals, root_moment
 from flexarm_pin.model.torques import Disturbances
-from flexarm_pin.simulation.integrate import (
-    INITIAL_DT,
-    MAX_GROWTH,
-    MAX_RATE,
-    MIN_SHRINK,
-    REJECTED_EXPONENT,
-    SAFETY,
-    ImexBdf,
-    resolved_stepping,
-)
+from flexarm_pin.simulation.integrate import MAX_RATE, resolved_stepping
 from flexarm_pin.simulation.prescribed import PrescribedMotion
+from flexarm_pin.simulation.stepper import INITIAL_DT, MAX_GROWTH, MIN_SHRINK, REJECTED_EXPONENT, SAFETY, ImexBdf
 from flexarm_pin.simulation.stepping import MIN_STEP, Adaptive, Stepping, check_stepping
 
 Values: TypeAlias = Sequence[float] | np.ndarray  # one input per motor
@@ -266,7 +258,7 @@ class ArmCosimulation:
         else:
             sub = max(1, int(np.ceil(h / self.max_dt - 1e-9)))
             for k in range(sub):
-                y1, _ = self.stepper.step(h / sub, self.held)
+                y1, _ = self.stepper.attempt(h / sub, self.held)
                 self._accept(t_end if k == sub - 1 else self.time + h / sub, y1)
 
     def _restart(self) -> None:
@@ -285,7 +277,7 @@ class ArmCosimulation:
             # as integrate.simulate before a run's end: never leave a sliver of a step before t_end
             last = remaining <= h
             h_try = remaining if last else (remaining / 2 if remaining < 1.5 * h else h)
-            y1, _ = stepper.step(h_try, self.held)
+            y1, _ = stepper.attempt(h_try, self.held)
             err = stepper.last_error / tol
             if err > 1.0:
                 self.rejected += 1

@@ -22,7 +22,14 @@ from flexarm_pin.model.dynamics import (
     state_jacobian,
 )
 from flexarm_pin.model.torques import Disturbances
-from flexarm_pin.simulation.integrate import Controller, SimulationDiverged, sample_times, start_state, with_drive, zero_input
+from flexarm_pin.simulation.integrate import (
+    Controller,
+    SimulationDiverged,
+    check_initial_state,
+    sample_times,
+    with_drive,
+    zero_input,
+)
 from flexarm_pin.simulation.prescribed import PrescribedMotion
 from flexarm_pin.simulation.results import RunResult
 
@@ -52,7 +59,7 @@ def simulate_reference(
     Radau's accepted steps, ``meta["nfev"]`` its right-hand side evaluations.
     """
     times = sample_times(duration, output_dt)
-    q, v, z = start_state(arm, q0, v0, z0, prescribed)
+    q, v, z = check_initial_state(arm, q0, v0, z0, prescribed)
     nv, n = arm.nv, arm.n_motors
     controller = zero_input(n) if controller is None else controller
     disturbances = Disturbances() if disturbances is None else disturbances
