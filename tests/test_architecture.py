@@ -9,8 +9,6 @@ import ast
 import re
 from pathlib import Path
 
-import pytest
-
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGE = ROOT / "flexarm_pin"
 
@@ -295,7 +293,6 @@ def test_sizes_are_measured(tmp_path):
     assert [name for n, name in funcs if n > MAX_FUNCTION_LINES] == ["flexarm_pin.core.a:1 f"]
 
 
-@pytest.mark.xfail(strict=False, reason="long modules and functions being split on other branches")
 def test_no_module_or_function_is_too_long():
     mods, funcs = sizes()
     print("longest modules:", *(f"{n:5d} {m}" for n, m in mods[:10]), sep="\n  ")

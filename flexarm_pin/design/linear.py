@@ -102,6 +102,7 @@ def output_map(arm: ArmModel, outputs, q: np.ndarray, v: np.ndarray | None = Non
     v = np.zeros(nv) if v is None else np.asarray(v, dtype=float)
     model = arm.model
     needs_kinematics = {"end_positions", "tip_position", "deflections"} & set(outputs)
+    kin, end_J, end_p = None, [], []
     if needs_kinematics:
         if not arm.end_frames:
             raise ConfigError("the arm has no link{i}_end frames: no end positions or deflections")
@@ -119,43 +120,60 @@ def output_map(arm: ArmModel, outputs, q: np.ndarray, v: np.ndarray | None = Non
         rows_q.append(cq)
         rows_v.append(np.zeros(nv) if cv is None else cv)
 
-    eye = np.eye(nv)
     for group in outputs:
-        if group == "motor_angles":
-            for i, k in enumerate(arm.motor_v, start=1):
-                add(f"theta_{i}", q[k], eye[k])
-        elif group == "motor_rates":
-            for i, k in enumerate(arm.motor_v, start=1):
-                add(f"dtheta_{i}", v[k], np.zeros(nv), eye[k])
-        elif group == "root_moments":
-            moments = root_moment(arm, q)[0]
-            for i, springs in enumerate(root_moment_springs(arm), start=1):
-                if not springs:
-                    raise ConfigError(f"link {i} has no spring joint (a rigid link): no root moment to measure")
-                cq = np.zeros(nv)
-                for k, w in springs:
-                    cq[k] += w * arm.stiffness[k] * np.cos(q[k])
-                add(f"root_moment_{i}", moments[i - 1], cq)
-        elif group == "end_positions":
-            for i, (J, p) in enumerate(zip(end_J, end_p, strict=True), start=1):
-                add(f"link{i}_end_x", p[0], J[0])
-                add(f"link{i}_end_y", p[1], J[1])
-        elif group == "tip_position":
-            add("tip_x", end_p[-1][0], end_J[-1][0])
-            add("tip_y", end_p[-1][1], end_J[-1][1])
-        elif group == "deflections":
-            for i, j in enumerate(_hub_joint_ids(arm), start=1):
-                frame = kin.oMi[j]
-                Jm = pin.getJointJacobian(model, kin, j, world).reshape(6, nv)
-                R = frame.rotation[:2, :2]
-                local = R.T @ (end_p[i - 1][:2] - frame.translation[:2])
-                # d(R^T d) = R^T dd - omega x (R^T d), in the plane: the y row loses omega x_local
-                dlocal_y = (R.T @ (end_J[i - 1][:2] - Jm[:2]))[1] - local[0] * Jm[5]
-                add(f"deflection_{i}", local[1], dlocal_y)
-        elif group == "drive_deflections":
-            for i, (k, compliant) in enumerate(zip(arm.hub_v, arm.compliant_drives, strict=True), start=1):
-                add(f"drive_deflection_{i}", q[k] if compliant else 0.0, eye[k] if compliant else np.zeros(nv))
+        if group in ("end_positions", "tip_position", "deflections"):
+            _kinematic_rows(arm, group, kin, end_J, end_p, add)
+        else:
+            _joint_rows(arm, group, q, v, add)
     return names, np.array(rows_y), np.array(rows_q), np.array(rows_v)
+
+
+def _joint_rows(arm: ArmModel, group: str, q: np.ndarray, v: np.ndarray, add) -> None:
+    """``add(name, y, dy/dq[, dy/dv])`` each row of a group read from the joints: motor angles and rates,
+    root moments, drive deflections (``output_map``)."""
+    nv = arm.nv
+    eye = np.eye(nv)
+    if group == "motor_angles":
+        for i, k in enumerate(arm.motor_v, start=1):
+            add(f"theta_{i}", q[k], eye[k])
+    elif group == "motor_rates":
+        for i, k in enumerate(arm.motor_v, start=1):
+            add(f"dtheta_{i}", v[k], np.zeros(nv), eye[k])
+    elif group == "root_moments":
+        moments = root_moment(arm, q)[0]
+        for i, springs in enumerate(root_moment_springs(arm), start=1):
+            if not springs:
+                raise ConfigError(f"link {i} has no spring joint (a rigid link): no root moment to measure")
+            cq = np.zeros(nv)
+            for k, w in springs:
+                cq[k] += w * arm.stiffness[k] * np.cos(q[k])
+            add(f"root_moment_{i}", moments[i - 1], cq)
+    elif group == "drive_deflections":
+        for i, (k, compliant) in enumerate(zip(arm.hub_v, arm.compliant_drives, strict=True), start=1):
+            add(f"drive_deflection_{i}", q[k] if compliant else 0.0, eye[k] if compliant else np.zeros(nv))
+
+
+def _kinematic_rows(arm: ArmModel, group: str, kin: pin.Data, end_J: list, end_p: list, add) -> None:
+    """``add(name, y, dy/dq)`` each row of a group read from the frames (``kin`` after the joint Jacobians):
+    end positions, tip position, deflections (``output_map``)."""
+    nv, model = arm.nv, arm.model
+    world = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+    if group == "end_positions":
+        for i, (J, p) in enumerate(zip(end_J, end_p, strict=True), start=1):
+            add(f"link{i}_end_x", p[0], J[0])
+            add(f"link{i}_end_y", p[1], J[1])
+    elif group == "tip_position":
+        add("tip_x", end_p[-1][0], end_J[-1][0])
+        add("tip_y", end_p[-1][1], end_J[-1][1])
+    elif group == "deflections":
+        for i, j in enumerate(_hub_joint_ids(arm), start=1):
+            frame = kin.oMi[j]
+            Jm = pin.getJointJacobian(model, kin, j, world).reshape(6, nv)
+            R = frame.rotation[:2, :2]
+            local = R.T @ (end_p[i - 1][:2] - frame.translation[:2])
+            # d(R^T d) = R^T dd - omega x (R^T d), in the plane: the y row loses omega x_local
+            dlocal_y = (R.T @ (end_J[i - 1][:2] - Jm[:2]))[1] - local[0] * Jm[5]
+            add(f"deflection_{i}", local[1], dlocal_y)
 
 
 @dataclass(frozen=True, eq=False)

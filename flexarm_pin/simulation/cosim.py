@@ -51,7 +51,7 @@ from flexarm_pin.model.sensors import instrument_signals, root_moment
 from flexarm_pin.model.torques import Disturbances
 from flexarm_pin.simulation.integrate import MAX_RATE, resolved_stepping
 from flexarm_pin.simulation.prescribed import PrescribedMotion
-from flexarm_pin.simulation.stepper import INITIAL_DT, MAX_GROWTH, MIN_SHRINK, REJECTED_EXPONENT, SAFETY, ImexBdf
+from flexarm_pin.simulation.stepper import ImexBdf, StepControl
 from flexarm_pin.simulation.stepping import MIN_STEP, Adaptive, Stepping, check_stepping
 
 Values: TypeAlias = Sequence[float] | np.ndarray  # one input per motor
@@ -190,13 +190,15 @@ class ArmCosimulation:
         self.angles = ExtrapolatedAngles(n) if inputs == "motor_angles" else None
         prescribed = None if self.angles is None else PrescribedMotion(tuple(range(n)), self.angles)
         self.data = arm.create_data()
-        self.stepper = ImexBdf(arm, self.disturbances, self.integrator["order"], data=self.data, prescribed=prescribed)
         stepping = self.stepping
-        self.tol = stepping.tol if isinstance(stepping, Adaptive) else None  # m; None: fixed steps
         self.max_dt = stepping.max_dt if isinstance(stepping, Adaptive) else stepping.dt  # s
-        self.h = self.max_dt if self.tol is None else min(self.max_dt, INITIAL_DT)  # s, the next adaptive step
+        # the stepper's own step control, aimed at each communication point in turn
+        self.control = StepControl(stepping, t_end=0.0, output_dt=self.max_dt)
+        self.stepper = ImexBdf(
+            arm, self.disturbances, self.integrator["order"], data=self.data, prescribed=prescribed, control=self.control
+        )
         self.restart_at_jumps = restart_at_jumps
-        self.n_steps = self.rejected = self.restarts = 0
+        self.n_steps = self.restarts = 0
         self.names = output_names(arm, inputs)
         self._flexible = [bool(s) for s in root_moment_springs(arm)]
         self._started = False
@@ -250,55 +252,38 @@ class ArmCosimulation:
             raise ConfigError(f"step from t = {t:.17g} s, but the arm is at t = {self.time:.17g} s")
         held = self.held.u.copy()
         self._set_inputs(self.time, values)
-        if self.tol is not None and self.restart_at_jumps and self.angles is None and not np.array_equal(held, self.held.u):
+        adaptive = self.control.adaptive
+        if adaptive and self.restart_at_jumps and self.angles is None and not np.array_equal(held, self.held.u):
             self._restart()
         t_end = t + h  # the host's communication point, not a sum of the unit's steps, which drifts by rounding
-        if self.tol is not None:
-            self._adaptive_steps(t_end, self.tol)
-        else:
-            sub = max(1, int(np.ceil(h / self.max_dt - 1e-9)))
-            for k in range(sub):
-                y1, _ = self.stepper.attempt(h / sub, self.held)
-                self._accept(t_end if k == sub - 1 else self.time + h / sub, y1)
+        self.control.aim(t_end, interval=h)
+        while t_end - self.time > TIME_MATCH * (self.max_dt if adaptive else h):
+            self.stepper.step(self.held, next_sample=t_end, on_rejected=self._rejected)
+            self._check(self.time, self.stepper.Y[0])
+
+    @property
+    def rejected(self) -> int:
+        """Adaptive steps rejected so far."""
+        return self.control.rejected
 
     def _restart(self) -> None:
         """Drop the stepper's history at the state reached: the next step is its first (order 1, ``INITIAL_DT``)."""
         stepper, nv = self.stepper, self.arm.nv
         y = stepper.Y[0].copy()
         stepper.reset(stepper.time, y[:nv], y[nv : 2 * nv], y[2 * nv :], stepper.A[0].copy(), stepper.D[0].copy())
-        self.h = min(self.max_dt, INITIAL_DT)
+        self.control.restart()
         self.restarts += 1
 
-    def _adaptive_steps(self, t_end: float, tol: float) -> None:
-        stepper = self.stepper
-        while t_end - self.time > TIME_MATCH * self.max_dt:
-            remaining = t_end - self.time
-            h = self.h
-            # as integrate.simulate before a run's end: never leave a sliver of a step before t_end
-            last = remaining <= h
-            h_try = remaining if last else (remaining / 2 if remaining < 1.5 * h else h)
-            y1, _ = stepper.attempt(h_try, self.held)
-            err = stepper.last_error / tol
-            if err > 1.0:
-                self.rejected += 1
-                self.h = h_try * max(MIN_SHRINK, SAFETY * err**-REJECTED_EXPONENT)
-                if self.h < MIN_STEP:
-                    what = f"the step fell below {MIN_STEP:g} s (the largest step is {self.max_dt:g} s)"
-                    raise SimulationStalled(self.time, what)
-                continue
-            expo = 1.0 / (stepper.current_order + 1)
-            proposed = min(self.max_dt, h_try * min(MAX_GROWTH, max(MIN_SHRINK, SAFETY / max(err, 1e-10) ** expo)))
-            # a step shortened to land on t_end says nothing about the step the arm needs
-            self.h = proposed if h_try >= h else max(proposed, h)
-            self._accept(t_end if last else self.time + h_try, y1)
+    def _rejected(self, t: float, h: float) -> None:
+        if h < MIN_STEP:
+            raise SimulationStalled(t, f"the step fell below {MIN_STEP:g} s (the largest step is {self.max_dt:g} s)")
 
-    def _accept(self, t1: float, y1: np.ndarray) -> None:
+    def _check(self, t1: float, y1: np.ndarray) -> None:
         nv = self.arm.nv
         if not np.all(np.isfinite(y1)):
             raise SimulationDiverged(t1, "non-finite state")
         if np.max(np.abs(y1[nv : 2 * nv])) > MAX_RATE:
             raise SimulationDiverged(t1, f"a joint rate exceeds {MAX_RATE:g} rad/s")
-        self.stepper.accept(t1, y1)
         self.n_steps += 1
 
     def outputs(self) -> dict[str, float]:

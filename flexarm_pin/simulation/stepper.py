@@ -97,15 +97,30 @@ class StepControl:
             self.h = min(self.max_dt, INITIAL_DT)
         else:
             self.h = output_dt / max(1, int(np.ceil(output_dt / self.max_dt - GRID_ROUNDING)))
+        self.planned = self.h  # the step trial() was asked for, before it shortened one to land on t_end
         self.rejected = 0
 
     def trial(self, t: float) -> float:
         """The step to try from ``t`` (s), s."""
+        self.planned = self.h
         if not self.adaptive:
             return self.h
         remaining, h = self.t_end - t, self.h
         # never leave a sliver of a step before the end
         return remaining if remaining <= h else (remaining / 2 if remaining < 1.5 * h else h)
+
+    def aim(self, t_end: float, interval: float | None = None) -> None:
+        """Steps from now on end at ``t_end`` (s) instead, e.g. a co-simulation's next communication point;
+        fixed steps split ``interval`` (s, default the output interval) into equal steps of at most dt."""
+        self.t_end = t_end
+        if not self.adaptive and interval is not None:
+            self.output_dt = interval
+            self.h = interval / max(1, int(np.ceil(interval / self.max_dt - GRID_ROUNDING)))
+
+    def restart(self) -> None:
+        """The next adaptive step is a first one again (``INITIAL_DT``), as after a run's start."""
+        if self.adaptive:
+            self.h = min(self.max_dt, INITIAL_DT)
 
     def judge(self, h: float, error: float, order: int) -> bool:
         """Whether a step of ``h`` (s) whose local error estimate is ``error`` (m), at BDF order ``order``,
@@ -118,14 +133,18 @@ class StepControl:
             self.h = h * max(MIN_SHRINK, SAFETY * err**-REJECTED_EXPONENT)
             return False
         factor = min(MAX_GROWTH, max(MIN_SHRINK, SAFETY * (1.0 / max(err, MIN_ERROR_RATIO)) ** (1.0 / (order + 1))))
-        self.h = min(self.max_dt, h * factor)
+        proposed = min(self.max_dt, h * factor)
+        # a step shortened to land on t_end says nothing about the step the arm needs after it
+        self.h = proposed if h >= self.planned else max(proposed, self.planned)
         return True
 
     def landing(self, t1: float, next_sample: float | None) -> float:
         """Where an accepted step that ends at ``t1`` ends: on ``next_sample`` (s) if fixed steps end within
-        rounding of it, else at ``t1``."""
+        rounding of it, on ``t_end`` if an adaptive one does, else at ``t1``."""
         if not self.adaptive and next_sample is not None and abs(t1 - next_sample) < GRID_ROUNDING * self.output_dt:
             return next_sample
+        if self.adaptive and abs(t1 - self.t_end) < GRID_ROUNDING * self.max_dt:
+            return self.t_end  # the step trial() sized to land there: on it, not a rounding away
         return t1
 
 
