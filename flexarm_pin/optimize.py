@@ -8,7 +8,7 @@ warnings.warn(
     stacklevel=2,
 )
 
-from flexarm_pin.preshape.common import MAX_WORKERS, Evaluator, IterationLog, Progress, ResidualProblem, Tracker, resume  # noqa: E402
+from flexarm_pin.preshape.common import MAX_WORKERS, Evaluator, IterationLog, ResidualProblem, Tracker, resume  # noqa: E402
 from flexarm_pin.preshape.optimize import (  # noqa: E402
     BOUNDED_METHODS,
     DEFAULT_TOLERANCE,
@@ -34,7 +34,6 @@ __all__ = [
     "TORQUE_SLACK",
     "Evaluator",
     "IterationLog",
-    "Progress",
     "ResidualProblem",
     "ShapingProblem",
     "ShapingResult",

@@ -37,7 +37,6 @@ from flexarm_pin.studies.paper import (  # noqa: E402
     RUN_FILES,
     TOLERANCE,
     CaseReport,
-    Progress,
     case_path,
     run_case,
 )
@@ -69,7 +68,6 @@ __all__ = [
     "TASK_TIP_ERROR",
     "TOLERANCE",
     "CaseReport",
-    "Progress",
     "case_path",
     "max_rel_tip_error",
     "run_case",

@@ -28,7 +28,7 @@ from flexarm_pin.simulation.integrate import (
     simulate,
 )
 from flexarm_pin.simulation.results import RunResult
-from flexarm_pin.simulation.stepping import check_times
+from flexarm_pin.simulation.stepping import GRID_ROUNDING, check_times
 
 
 def desired_path(traj: TrajectorySettings, arm: ArmModel) -> TipPath:
@@ -87,7 +87,7 @@ def scenario_controller(
     if torque_table is not None:
         if torque_table.n_motors != arm.n_motors:
             raise ConfigError(f"torque table has {torque_table.n_motors} motor columns, the arm has {arm.n_motors} motors")
-        if torque_table.after_end is None and torque_table.t[-1] < duration - 1e-9 * output_dt:
+        if torque_table.after_end is None and torque_table.t[-1] < duration - GRID_ROUNDING * output_dt:
             raise ConfigError(
                 f"the torque table ends at t = {torque_table.t[-1]:g} s, before the run's end at {duration:g} s: "
                 'extend it, or say what follows with [input] after_end = "hold" or "zero"'

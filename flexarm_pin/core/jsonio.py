@@ -31,6 +31,9 @@ def json_default(x: Any) -> Any:
     raise TypeError(f"cannot write {type(x).__name__} as JSON")
 
 
-def sha256(data: str | bytes) -> str:
-    """SHA-256 (hex) of bytes, or of a string's UTF-8 encoding."""
-    return hashlib.sha256(data.encode() if isinstance(data, str) else data).hexdigest()
+def sha256(*parts: str | bytes) -> str:
+    """SHA-256 (hex) of the parts in turn: bytes, or strings as UTF-8; the one digest of the package."""
+    h = hashlib.sha256()
+    for part in parts:
+        h.update(part.encode() if isinstance(part, str) else part)
+    return h.hexdigest()

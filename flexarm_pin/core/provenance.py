@@ -7,13 +7,14 @@ the code and the settings that produced it and be reproduced.
 
 from __future__ import annotations
 
-import hashlib
 import platform
 import shlex
 import sys
 from datetime import UTC, datetime
 from functools import cache
 from pathlib import Path
+
+from flexarm_pin.core.jsonio import sha256
 
 _COMMAND: list[str] | None = None  # set by the command line (cli.main); sys.argv otherwise
 
@@ -45,11 +46,7 @@ def code_fingerprint() -> str:
     files += [
         (f"urdf_templates/{t.name}", t.read_bytes()) for t in templates.iterdir() if t.is_file() and t.name.endswith(".xml")
     ]
-    h = hashlib.sha256()
-    for rel, data in sorted(files):
-        h.update(f"{rel}\0{len(data)}\0".encode())
-        h.update(data)
-    return h.hexdigest()
+    return sha256(*(part for rel, data in sorted(files) for part in (f"{rel}\0{len(data)}\0", data)))
 
 
 @cache

@@ -39,6 +39,7 @@ import scipy.signal
 from flexarm_pin.design.linear import LinearModel, output_map
 from flexarm_pin.errors import ConfigError
 from flexarm_pin.model.arm import ArmModel
+from flexarm_pin.simulation.stepping import GRID_ROUNDING
 
 MEASURED = ("motor_angles", "root_moments")
 
@@ -361,7 +362,7 @@ class LQGController:
         self._du.append(du)
 
     def __call__(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        k = int(np.floor(t / self.design.sample_time + 1e-9))
+        k = int(np.floor(t / self.design.sample_time + GRID_ROUNDING))
         while len(self._du) <= k:
             self._update(len(self._du), q)
         du = self._du[k]

@@ -10,10 +10,9 @@ import json
 from collections.abc import Callable
 from pathlib import Path
 
-import numpy as np
-
 from flexarm_pin.config.files import arm_to_toml
 from flexarm_pin.core.fileio import write_text_atomic
+from flexarm_pin.core.jsonio import json_default
 from flexarm_pin.core.provenance import provenance
 from flexarm_pin.identify.config import IdentifySpec
 from flexarm_pin.identify.fitting import SHIFT_LIMIT, discretization_check, fit
@@ -79,7 +78,7 @@ def identify_to_dir(spec: IdentifySpec, out_dir: Path, *, progress: Callable[[st
     figures = _figures(spec, nominal, fitted)
     write_figures(out_dir, figures)
     write_text_atomic(out_dir / "identified.toml", arm_to_toml(fitted_arm, header=_toml_header(spec, result, parameters)))
-    write_text_atomic(out_dir / "fit.json", json.dumps(summary, indent=1, default=_json_default))
+    write_text_atomic(out_dir / "fit.json", json.dumps(summary, indent=1, default=json_default))
     write_text_atomic(out_dir / "report.md", report_markdown(summary, sorted(figures)))
     (out_dir / CHECKPOINT).unlink(missing_ok=True)
     return summary
@@ -156,13 +155,3 @@ def _figures(spec: IdentifySpec, nominal: list, fitted: list) -> dict:
         f_max = min(0.5 * r.rate_hz, _SPECTRUM_MAX_HZ)
         figures[f"record{i}_spectra.png"] = plot_spectra(spectra, title=f"{r.name}: amplitude spectra, fit window", f_max=f_max)
     return figures
-
-
-def _json_default(x):
-    if isinstance(x, np.ndarray):
-        return x.tolist()
-    if isinstance(x, (np.floating, np.integer)):
-        return x.item()
-    if isinstance(x, tuple):
-        return list(x)
-    raise TypeError(f"cannot write {type(x).__name__} to fit.json")

@@ -7,7 +7,6 @@ all read them.
 
 from __future__ import annotations
 
-import hashlib
 import json
 from dataclasses import dataclass, replace
 from typing import Any
@@ -16,6 +15,7 @@ import numpy as np
 
 from flexarm_pin.config.run_inputs import initial_state
 from flexarm_pin.control.controllers import TorqueTable
+from flexarm_pin.core.jsonio import sha256
 from flexarm_pin.errors import ConfigError
 from flexarm_pin.identify.config import IdentifySpec, RecordInput, arm_with
 from flexarm_pin.identify.records import noise_level, window_slice
@@ -169,13 +169,12 @@ class IdentifyProblem:
         return np.full(len(self.spec.parameters), FD_STEP)
 
     def fingerprint(self) -> str:
-        h = hashlib.sha256(self.spec.source.encode())
-        h.update(json.dumps([self.keys, repr(self.spec.start), repr(self.spec.stepping)]).encode())
+        parts: list[str | bytes] = [self.spec.source, json.dumps([self.keys, repr(self.spec.start), repr(self.spec.stepping)])]
         for rec in self.spec.records:
-            h.update(rec.record.t.tobytes())
+            parts.append(rec.record.t.tobytes())
             for name in sorted(rec.record.signals):
-                h.update(name.encode() + np.ascontiguousarray(rec.record.signals[name]).tobytes())
-        return h.hexdigest()
+                parts.append(name.encode() + np.ascontiguousarray(rec.record.signals[name]).tobytes())
+        return sha256(*parts)
 
 
 def run_record(arm: ArmModel, rec: RecordInput, *, stepping: Stepping) -> RunResult:

@@ -56,7 +56,7 @@ class IterationLog:
     elapsed_s: float  # wall time since the start of this run, s
 
 
-Progress = Callable[[IterationLog], None]
+IterationProgress = Callable[[IterationLog], None]
 
 
 @dataclass
@@ -66,7 +66,7 @@ class Tracker:
     problem: ResidualProblem
     method: str
     checkpoint: Path | None
-    progress: Progress | None
+    progress: IterationProgress | None
     x_best: np.ndarray
     fingerprint: str = field(init=False, default="")  # of the problem, recorded in the checkpoint
     cost_best: float = np.inf

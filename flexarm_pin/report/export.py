@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from flexarm_pin.core.fileio import write_bytes_atomic, write_text_atomic
+from flexarm_pin.errors import ConfigError
 from flexarm_pin.model.arm import ArmModel
 from flexarm_pin.simulation.results import RunResult
 
@@ -115,7 +116,7 @@ def export_run(run_path: str | Path, out: str | Path) -> Path:
     """Export the run file ``run_path`` to ``out`` (.mat or .csv, by its extension)."""
     out = Path(out)
     if out.suffix.lower() not in FORMATS:
-        raise ValueError(f"output {out} must end in {' or '.join(FORMATS)}")
+        raise ConfigError(f"output {out} must end in {' or '.join(FORMATS)}")
     arrays = read_arrays(run_path)
     (export_mat if out.suffix.lower() == ".mat" else export_csv)(arrays, out)
     return out

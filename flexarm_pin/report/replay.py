@@ -30,6 +30,7 @@ import pinocchio as pin
 from flexarm_pin.errors import ConfigError
 from flexarm_pin.model.arm import ArmModel
 from flexarm_pin.simulation.results import RunResult
+from flexarm_pin.simulation.stepping import GRID_ROUNDING
 
 FRAME_RATE = 60.0  # keyframes per simulated second, at most; the browser interpolates between them
 CAMERA_FOV = 30.0  # deg, vertical; narrow, so that the top view is nearly a plan view
@@ -72,26 +73,26 @@ def _meshcat():
 def _checked_arm(run: RunResult, *, strobe: int, speed: float, arm: ArmModel | None = None) -> ArmModel:
     """The run's arm (``arm`` if given: it must be that arm), once the options and the run's shapes are checked."""
     if isinstance(strobe, bool) or not isinstance(strobe, (int, np.integer)) or strobe < 0:
-        raise ValueError(f"strobe must be a non-negative integer, got {strobe!r}")
+        raise ConfigError(f"strobe must be a non-negative integer, got {strobe!r}")
     if isinstance(speed, bool) or not isinstance(speed, (int, float)) or not (np.isfinite(speed) and speed > 0):
-        raise ValueError(f"speed must be a positive number, got {speed!r}")
+        raise ConfigError(f"speed must be a positive number, got {speed!r}")
     run.joint_states("the replay")  # it poses every rod: a file without every joint cannot be replayed
     arm = ArmModel.from_urdf(run.urdf) if arm is None else arm
     if arm.urdf != run.urdf:
         raise ConfigError("arm is not the run's arm (their URDFs differ)")
     if not arm.end_frames:
-        raise ValueError("the run's URDF has no link{i}_end frames: nothing marks where the links end")
+        raise ConfigError("the run's URDF has no link{i}_end frames: nothing marks where the links end")
     t = np.asarray(run.t)
     if t.ndim != 1 or t.size < 1:
-        raise ValueError(f"run's t must be (K,) with K >= 1, got {t.shape}")
+        raise ConfigError(f"run's t must be (K,) with K >= 1, got {t.shape}")
     if np.any(np.diff(t) <= 0):
-        raise ValueError("run's times must be strictly increasing")
+        raise ConfigError("run's times must be strictly increasing")
     k, n = t.size, len(arm.end_frames)
     shapes = {"q": (k, arm.model.nq), "ends": (k, n, 2), "ends_desired": (k, n, 2)}
     for name, shape in shapes.items():
         a = getattr(run, name)
         if a is not None and np.shape(a) != shape:
-            raise ValueError(f"run's {name} must be {shape} to match its t and URDF, got {np.shape(a)}")
+            raise ConfigError(f"run's {name} must be {shape} to match its t and URDF, got {np.shape(a)}")
     return arm
 
 
@@ -99,7 +100,7 @@ def _keyframes(t: np.ndarray) -> np.ndarray:
     """Indices of the samples played: at most FRAME_RATE per simulated second, first and last included."""
     if len(t) < 2:
         return np.arange(len(t))
-    stride = max(1, int(np.ceil((len(t) - 1) / ((t[-1] - t[0]) * FRAME_RATE) - 1e-9)))
+    stride = max(1, int(np.ceil((len(t) - 1) / ((t[-1] - t[0]) * FRAME_RATE) - GRID_ROUNDING)))
     idx = np.arange(0, len(t), stride)
     return idx if idx[-1] == len(t) - 1 else np.append(idx, len(t) - 1)
 
@@ -233,7 +234,7 @@ def build_scene(run: RunResult, vis, *, strobe: int = 0, speed: float = 1.0, arm
     try:
         visual_model = pin.buildGeomFromUrdfString(arm.model, run.urdf, pin.GeometryType.VISUAL)
     except (RuntimeError, ValueError) as e:
-        raise ValueError(f"cannot read the run's visual geometry: {e}") from e
+        raise ConfigError(f"cannot read the run's visual geometry: {e}") from e
     _thicken_strips(visual_model)
     t = np.asarray(run.t, dtype=float)
     q = np.asarray(run.joint_states("the replay")[0], dtype=float)

@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
+from flexarm_pin.errors import ConfigError
 from flexarm_pin.model.arm import ArmModel
 from flexarm_pin.report.runs import LINK_COLORS, MOTOR_COLORS, plot_stroboscopic, save_figure
 from flexarm_pin.simulation.results import IN_MEMORY, JOINT_FIELDS, NPZ_KEYS, RunResult
@@ -84,7 +85,9 @@ def plot_motor_angles(run: RunResult, arm: ArmModel) -> Figure:
     """Motor angles theta_i over time, against the rigid reference of the desired path if any."""
     states = run.motor_states(arm)
     if states is None:
-        raise ValueError(f'the motor angles figure needs the motor angles, which a run saved with save = "{run.save_mode}" lacks')
+        raise ConfigError(
+            f'the motor angles figure needs the motor angles, which a run saved with save = "{run.save_mode}" lacks'
+        )
     fig, ax = _time_axes("motor angles", "angle [rad]")
     theta = states[0]
     reference = None if run.ends_desired is None else rigid_motor_angles(run.ends_desired)

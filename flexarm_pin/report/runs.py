@@ -45,7 +45,7 @@ def plot_reference_torques(open_loop: RunResult) -> Figure:
     run's torque minus it.
     """
     if "tau_rigid" not in open_loop.meta:
-        raise ValueError("the open-loop run lacks meta['tau_rigid'] (write it with flexarm paper)")
+        raise ConfigError("the open-loop run lacks meta['tau_rigid'] (write it with flexarm paper)")
     tau0 = np.asarray(open_loop.meta["tau_rigid"], dtype=float)
     fig = Figure(figsize=(9, 3.6), layout="constrained")
     ax_a, ax_b = fig.subplots(1, 2)
@@ -71,7 +71,7 @@ def plot_stroboscopic(run: RunResult, *, shapes: int = 9, arm: ArmModel | None =
     chords from each link's start to its end, which the title says.
     """
     if isinstance(shapes, bool) or not isinstance(shapes, int) or shapes < 2:
-        raise ValueError(f"shapes must be an integer >= 2, got {shapes!r}")
+        raise ConfigError(f"shapes must be an integer >= 2, got {shapes!r}")
     arm = ArmModel.from_urdf(run.urdf) if arm is None else arm
     if arm.urdf != run.urdf:
         raise ConfigError("arm is not the run's arm (their URDFs differ)")

@@ -33,6 +33,7 @@ import numpy as np
 import pinocchio as pin
 
 from flexarm_pin.core.fileio import write_bytes_atomic
+from flexarm_pin.core.jsonio import json_default
 from flexarm_pin.core.provenance import provenance
 from flexarm_pin.errors import ConfigError
 from flexarm_pin.model.arm import ArmModel
@@ -244,7 +245,7 @@ class RunResult:
             arrays[f"sensor_{name}"] = x
         arrays["urdf"] = np.array(self.urdf)
         record = {name: getattr(self, name) for name in RECORD_FIELDS}
-        arrays["meta"] = np.array(json.dumps({**self.meta, **record}, sort_keys=True, default=_json_default))
+        arrays["meta"] = np.array(json.dumps({**self.meta, **record}, sort_keys=True, default=json_default))
         buf = io.BytesIO()
         np.savez_compressed(buf, **arrays)
         write_bytes_atomic(Path(path), buf.getvalue())
@@ -278,11 +279,3 @@ class RunResult:
             arrays["z"] = np.zeros((len(d["t"]), d["tau"].shape[1]))
         sensors = {k.removeprefix("sensor_"): d[k] for k in d if k.startswith("sensor_")}
         return cls(**arrays, urdf=urdf, **record, meta=meta, sensors=sensors)
-
-
-def _json_default(x):
-    if isinstance(x, np.ndarray):
-        return x.tolist()
-    if isinstance(x, (np.floating, np.integer)):
-        return x.item()
-    raise TypeError(f"cannot record {type(x).__name__} in run metadata")

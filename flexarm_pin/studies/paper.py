@@ -93,7 +93,7 @@ PAPER_DISTURBANCES = Disturbances.paper()  # of the closed loops (frozen: a safe
 RUN_FILES = ("open_loop.npz", "preshaped_pd.npz", "pd.npz", "zvd_pd.npz", "rigid_open_loop.npz")
 TOLERANCE = DEFAULT_TOLERANCE  # of the final optimization (optimize_shaping's default)
 
-Progress = Callable[[str], None]
+MessageProgress = Callable[[str], None]
 # Writes a case's figures, report.md and replay.html: (out_dir, result, runs, *, arm, progress, data) -> None.
 CaseReport = Callable[..., None]
 
@@ -125,7 +125,7 @@ __all__ = [
     "TOLERANCE",
     "CaseReport",
     "CaseResult",
-    "Progress",
+    "MessageProgress",
     "case_path",
     "max_rel_tip_error",
     "run_case",
@@ -164,7 +164,7 @@ def run_case(
     workers: int = MAX_WORKERS,
     stepping: Stepping | None = None,
     out_dir: str | Path | None = None,
-    progress: Progress | None = None,
+    progress: MessageProgress | None = None,
     report: CaseReport | None = None,
 ) -> CaseResult:
     """Run one paper case end to end and return its result (with single-threaded BLAS, see ``cli.main``).
@@ -284,7 +284,7 @@ def _simulate_runs(
 
 
 def _write_outputs(
-    out_dir: Path, result: CaseResult, runs: dict[str, RunResult], model: ArmModel, say: Progress, *, data,
+    out_dir: Path, result: CaseResult, runs: dict[str, RunResult], model: ArmModel, say: MessageProgress, *, data,
     report: CaseReport | None, start: float,
 ) -> CaseResult:  # fmt: skip
     """The runs (none for an infeasible task), the report if given, then summary.json; the checkpoints removed.

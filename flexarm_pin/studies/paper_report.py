@@ -12,13 +12,13 @@ from flexarm_pin.model.arm import ArmModel
 from flexarm_pin.report.runs import write_case_figures
 from flexarm_pin.simulation.results import RunResult
 from flexarm_pin.studies.case_result import CaseResult
-from flexarm_pin.studies.paper import RUN_FILES, Progress
+from flexarm_pin.studies.paper import RUN_FILES, MessageProgress
 
 STROBE = 8  # ghost shapes in the replay
 
 
 def write_case_report(
-    out_dir: Path, result: CaseResult, runs: dict[str, RunResult], *, arm: ArmModel, progress: Progress, data=None
+    out_dir: Path, result: CaseResult, runs: dict[str, RunResult], *, arm: ArmModel, progress: MessageProgress, data=None
 ) -> None:
     """The figures, ``replay.html`` and ``report.md`` of a case whose runs are ``runs`` (open_loop, preshaped_pd, pd).
 
@@ -58,7 +58,7 @@ def _stop(server: Future | None) -> None:
         process.wait()
 
 
-def _write_replay(run: RunResult, path: Path, say: Progress, *, arm: ArmModel, data, server: Future | None) -> bool:
+def _write_replay(run: RunResult, path: Path, say: MessageProgress, *, arm: ArmModel, data, server: Future | None) -> bool:
     say("writing the replay")
     try:
         from flexarm_pin.report.replay import write_html

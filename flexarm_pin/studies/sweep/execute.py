@@ -5,13 +5,13 @@ from __future__ import annotations
 import json
 import os
 import time
-from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
 from flexarm_pin.core.fileio import write_text_atomic
 from flexarm_pin.core.jsonio import json_default
 from flexarm_pin.errors import ConfigError
+from flexarm_pin.studies.paper import MessageProgress
 from flexarm_pin.studies.sweep.common import fmt_value, one_line
 from flexarm_pin.studies.sweep.storage import POINTS_DIR, read_points, study_json, write_point
 from flexarm_pin.studies.sweep.study import Point, Study
@@ -19,7 +19,6 @@ from flexarm_pin.studies.sweep.table import write_results
 from flexarm_pin.studies.sweep.worker import run_point, warm_worker
 
 WORKER_BASE_BYTES = 400e6  # interpreter, Pinocchio, numba, matplotlib of one worker
-Progress = Callable[[str], None]
 
 
 @dataclass(frozen=True)
@@ -66,7 +65,7 @@ def run_study(
     scheduler: str | None = None,
     workers: int | None = None,
     retry_failed: bool = False,
-    progress: Progress | None = None,
+    progress: MessageProgress | None = None,
 ) -> StudyReport:
     """Run every unfinished point of ``study`` on Dask and write the table and plots.
 
