@@ -132,7 +132,8 @@ def table(d: dict[str, Any]) -> str:
     lines.append(_row("rod length", rods, "m", False))
     lines.append(_row("total mass", derived["total_mass_kg"], "kg", False))
     lines.append(_row("reach", derived["reach_m"], "m", False))
-    about = "straight arm" if derived["about"] == "straight" else "static equilibrium"
+    # under gravity: the equilibrium reached from motor angles 0, the locked motors held there, the free ones settled
+    about = "straight arm" if derived["about"] == "straight" else "equilibrium reached from motor angles 0"
     for motors in MOTORS:
         hz = ", ".join(f"{f:.4g}" for f in derived["frequencies_hz"][motors])
         lines.append(_row(f"{motors} modes", hz, f"Hz (motors {motors}, about the {about})", False))
