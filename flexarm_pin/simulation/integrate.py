@@ -32,7 +32,7 @@ from flexarm_pin.simulation.results import RunResult
 from flexarm_pin.simulation.stepper import ImexBdf, StepControl
 from flexarm_pin.simulation.stepper import feedback_gains as feedback_gains
 from flexarm_pin.simulation.stepping import GRID_ROUNDING, MAX_SAMPLES, Adaptive, Stepping, check_stepping, check_times
-from flexarm_pin.simulation.watch import StallWatch, stall_cause
+from flexarm_pin.simulation.watch import StallWatch, StickSlipCount, stall_cause
 
 RunProgress = Callable[[float, float], None]
 """progress(t, duration), s and s: how far a run is, called about twice a second of wall time."""
@@ -226,11 +226,22 @@ class _Run:
         self.wall0 = time.perf_counter()
         self.watch = StallWatch(self.control.max_dt)  # adaptive steps only: fixed ones cannot shrink
         self.on_rejected = self.watch.rejected if self.control.adaptive else None
+        self.free = [j for j in range(arm.n_motors) if j not in set(stepper.driven.tolist())]  # motors not prescribed
+        self.stick = StickSlipCount(arm.nv + arm.motor_v[self.free])
+
+    def step_accepted(self, h: float) -> None:
+        """After the stepper's accepted step of ``h`` (s): its end kept, the stick-slip count and the stall watch told."""
+        t1 = self.stepper.time
+        self.accepted.append(t1)
+        self.stick.accepted(t1, self.stepper.Y[0])
+        if self.control.adaptive:
+            self.watch.accepted(t1, h)
 
     def result(self, status: str, **extra) -> RunResult:
         """The samples so far as a run of ``status``, ``extra`` in its metadata."""
         fields = {"status": status, "n_steps": len(self.accepted), "wall_time_s": time.perf_counter() - self.wall0}
-        meta = {**self.meta, "rejected": self.control.rejected, **extra}
+        stick = self.stick.meta([j + 1 for j in self.free])
+        meta = {**self.meta, "rejected": self.control.rejected, **stick, **extra}
         step_times = np.array(self.accepted)
         return self.sampler.result(
             self.arm, self.data, desired=self.desired, step_times=step_times, meta=meta, signals=self.signals, **fields
@@ -331,13 +342,11 @@ def simulate(
         arm, controller, stepping, duration=duration, output_dt=output_dt, disturbances=disturbances,
         initial=(q0, v0, z0), desired=desired, data=data, progress=progress, prescribed=prescribed, signals=signals,
     )  # fmt: skip
-    stepper, sampler, watch = run.stepper, run.sampler, run.watch
+    stepper, sampler = run.stepper, run.sampler
     try:
         while not sampler.done:
             h = stepper.step(run.controller, next_sample=sampler.next_time, on_rejected=run.on_rejected)
-            run.accepted.append(stepper.time)
-            if run.control.adaptive:
-                watch.accepted(stepper.time, h)
+            run.step_accepted(h)
             sampler.passed(stepper, run.controller)
     except KeyboardInterrupt:
         raise SimulationInterrupted(stepper.time, run.result("interrupted")) from None

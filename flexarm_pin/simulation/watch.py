@@ -31,6 +31,12 @@ RUNAWAY_ACCELERATION = 1.0e7  # rad/s^2 of a motor (a hub): RUNAWAY_RATE within 
 JUMP_WINDOW = 1.0e-6  # s: an input that changes within it by a tenth of its change over DEFAULT_DT jumps
 SLOW_CALL_S = 1.0e-2  # s of wall per controller call beyond which a run that stops advancing is the controller's
 STALL_FIX = "smooth the input, or lower its gains or its size"  # when the state shows no likelier cause
+# Stick-slip (``StickSlipCount``): a motor's rate sign change is "repeated" when it is at least the
+# STICK_CHANGES-th within STICK_WINDOW.  On the paper's 2 x 99 arm the large-deflection case's densest
+# burst is 6 sign changes in 50 ms, the stick-slip motions' 9 to 17 (docs/integrator.md, "The elbow's
+# stick-slip cycle on 2 x 99"): 7 tells them apart.
+STICK_CHANGES = 7
+STICK_WINDOW = 0.05  # s
 
 
 class StallWatch:
@@ -173,3 +179,51 @@ def stall_cause(arm: ArmModel, controller: Controller, t: float, y: np.ndarray, 
             "microsecond transients at the light rods: ramp it up over a few ms, or loosen tol"
         )
     return f"the state shows no explicit feedback, jump or runaway: {STALL_FIX}"
+
+
+class StickSlipCount:
+    """Counts each motor's repeated rate sign changes (stick-slip breakaways) at the accepted steps' ends.
+
+    A sign change is counted when it and at least ``STICK_CHANGES - 1`` earlier ones of the same
+    motor fall within ``STICK_WINDOW`` (the earlier ones of the burst counted with it, once); a
+    rate of exactly zero keeps the last sign.  ``motors`` are the rates' indices in the state y
+    (nv + motor_v, prescribed motors left out: their rate is the motion's).
+    """
+
+    def __init__(self, motors: np.ndarray):
+        self.motors = [int(i) for i in motors]
+        self.sign = [0.0] * len(self.motors)  # last non-zero sign of each rate
+        self.changes: list[list[float]] = [[] for _ in self.motors]  # times of each motor's sign changes, s
+        self.counted = [0] * len(self.motors)  # how many of them are counted as repeated
+        self.count = [0] * len(self.motors)
+        self.span: list[list[float] | None] = [None] * len(self.motors)  # first and last repeated change, s
+
+    def accepted(self, t1: float, y: np.ndarray) -> None:
+        """After an accepted step to ``t1`` (s), state ``y``."""
+        for j, i in enumerate(self.motors):
+            w = y[i]
+            if w == 0.0:
+                continue
+            s = 1.0 if w > 0.0 else -1.0
+            if s != self.sign[j] and self.sign[j] != 0.0:
+                self._changed(j, t1)
+            self.sign[j] = s
+
+    def _changed(self, j: int, t: float) -> None:
+        times = self.changes[j]
+        times.append(t)
+        start = len(times) - STICK_CHANGES
+        if start >= 0 and times[start] >= t - STICK_WINDOW:
+            first = max(start, self.counted[j])
+            self.count[j] += len(times) - first
+            self.counted[j] = len(times)
+            span = self.span[j]
+            self.span[j] = [times[first], t] if span is None else [span[0], t]
+
+    def meta(self, names: list[int]) -> dict:
+        """``{"stick_slip": ...}`` for the run's meta if any motor counted repeated sign changes, else {}:
+        per motor (``names``, 1-based) its ``count`` and ``span_s`` (first and last, s; None if none)."""
+        if not any(self.count):
+            return {}
+        motors = [{"motor": name, "count": c, "span_s": span} for name, c, span in zip(names, self.count, self.span, strict=True)]
+        return {"stick_slip": {"changes": STICK_CHANGES, "window_s": STICK_WINDOW, "motors": motors}}

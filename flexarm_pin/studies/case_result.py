@@ -141,7 +141,7 @@ def case_result(
         cost=problem.cost_of(runs["open_loop"].ends),
         cost_rigid=problem.cost_of(runs["rigid_open_loop"].ends),
         zvd={**zvd.meta["design_mode"], "delay_s": float(zvd.meta["shaper"]["times_s"][-1]), "duration_s": float(zvd.t[-1])},
-        **_verdict(problem, result, errors),
+        **_with_stick_slip(_verdict(problem, result, errors), runs),
         peak_torque_preshaped=np.max(np.abs(problem.torques(result.x)), axis=0).tolist(),
         wall_time_s=wall,
         **_settings(path, problem, result, params),
@@ -177,6 +177,14 @@ def infeasible_result(
         **_settings(path, problem, result, params),
         continuation=rungs,
     )
+
+
+def _with_stick_slip(verdict: dict, runs: dict[str, RunResult]) -> dict:
+    """``verdict`` with a warning for each run whose motors broke away repeatedly (``accuracy.stick_slip_warning``)."""
+    from flexarm_pin.simulation.accuracy import stick_slip_warning  # only where the runs are made: no reader needs it
+
+    found = [(name, stick_slip_warning(runs[name])) for name in RUNS]
+    return {**verdict, "warnings": verdict["warnings"] + [f"the {name} run: {w}" for name, w in found if w is not None]}
 
 
 def _verdict(problem: ShapingProblem, result: ShapingResult, errors: dict) -> dict:

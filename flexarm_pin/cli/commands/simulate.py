@@ -55,6 +55,7 @@ def run(args) -> int:
     from flexarm_pin.config.scenario import run_scenario, scenario_arm
     from flexarm_pin.control.user_code import file_sha256, parse_spec, user_controller
     from flexarm_pin.errors import ConfigError, SimulationDiverged, SimulationInterrupted
+    from flexarm_pin.simulation.accuracy import stick_slip_warning
 
     if not str(args.output).endswith(".npz"):
         raise ConfigError(f"output {args.output} must end in .npz (flexarm export converts a run to .mat or .csv)")
@@ -86,4 +87,7 @@ def run(args) -> int:
         progress.end()
     result.save(args.output, mode=mode)
     print(closing_line(args.output, result))
+    warning = stick_slip_warning(result)
+    if warning is not None:
+        print(f"warning: {warning}", file=sys.stderr)
     return 0

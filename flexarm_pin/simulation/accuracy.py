@@ -1,0 +1,62 @@
+"""How accurate a run is where its motors stick and slip: the warning a run's stick-slip count gives.
+
+``integrate.simulate`` counts each motor's repeated rate sign changes (``watch.StickSlipCount``)
+into the run's meta (``stick_slip``).  ``stick_slip_warning`` turns that count into one line for the
+user when the run was stepped as loosely as the default, with the error such runs had and the setting
+that removes it, from the stick-slip family measured in docs/integrator.md ("The elbow's stick-slip
+cycle on 2 x 99").
+"""
+
+from __future__ import annotations
+
+from flexarm_pin.simulation.results import RunResult
+from flexarm_pin.simulation.stepping import DEFAULT_TOL
+
+STICK_DT = 1e-4  # s: the largest step for stick-slip studies, ``[simulation] dt = 1e-4``
+# The stick-slip family on the paper's 2 x 99 arm (docs/integrator.md, "The elbow's stick-slip cycle on
+# 2 x 99"; 1.5 s each, friction and cogging on): at the default settings the six motions whose motor 2
+# breaks away repeatedly (30 to 193 counted) were 5.3e-5 to 1.5e-3 m off (five of them over 3.4e-4 m;
+# the seventh, a PD that counts none, 3.5e-6 m); with steps of at most 0.1 ms all seven were within 4.3e-5 m.
+FAMILY_DEFAULT_ERROR = (5.3e-5, 1.5e-3)  # m
+FAMILY_STICK_DT_ERROR = 4.3e-5  # m
+
+
+def loose(meta: dict) -> bool:
+    """The run was stepped adaptively at the default tolerance or looser, with steps over ``STICK_DT``."""
+    if meta.get("stepping") != "Adaptive":
+        return False
+    return float(meta["tol"]) >= DEFAULT_TOL and float(meta["max_dt"]) > STICK_DT
+
+
+def stick_dt_cost(result: RunResult) -> float:
+    """About how many times this run's steps (accepted and rejected) ``[simulation] dt = 1e-4`` takes.
+
+    Steps of at most 0.1 ms take duration / 0.1 ms steps, and few rejections (under 20 on each
+    motion of the family, docs/integrator.md).
+    """
+    calls = result.n_steps + int(result.meta.get("rejected", 0))
+    span = float(result.t[-1] - result.t[0])
+    return max(1.0, span / STICK_DT / max(calls, 1))
+
+
+def stick_slip_warning(result: RunResult) -> str | None:
+    """One line on a run's stick-slip, None if it counted none or was stepped finer than the default.
+
+    Says which motors broke away how often over what time, the error such runs had at these
+    settings, and the setting that brings it within 1e-4 m at about how many times the cost.
+    """
+    stick = result.meta.get("stick_slip")
+    if not stick or not loose(result.meta):
+        return None
+    parts = [
+        f"motor {m['motor']} {m['count']} times between {m['span_s'][0]:.3g} and {m['span_s'][1]:.3g} s"
+        for m in stick["motors"]
+        if m["count"]
+    ]
+    low, high = FAMILY_DEFAULT_ERROR
+    return (
+        f"stick-slip: {'; '.join(parts)} (rate sign changes, {stick['changes']} or more within "
+        f"{1e3 * stick['window_s']:g} ms); at these settings such runs on the paper's 2 x 99 arm were "
+        f"{low:.1e} to {high:.1e} m off (docs/integrator.md, stick-slip); set [simulation] dt = 1e-4 for "
+        f"{FAMILY_STICK_DT_ERROR:.1e} m or better, at about {stick_dt_cost(result):.1f} times the cost"
+    )

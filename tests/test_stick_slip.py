@@ -1,0 +1,78 @@
+"""Stick-slip is never silent: the count of each motor's repeated rate sign changes, and the warning it gives."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from flexarm_pin.control.controllers import TorqueTable
+from flexarm_pin.simulation.watch import STICK_CHANGES, STICK_WINDOW, StickSlipCount
+
+
+def _count(times: list[float]) -> StickSlipCount:
+    """A one-motor count fed a rate that changes sign at each of ``times``, with steps between them."""
+    count = StickSlipCount(np.array([0]))
+    sign = 1.0
+    count.accepted(0.0, np.array([sign]))
+    for t in times:
+        count.accepted(t - 1e-5, np.array([0.0]))  # a zero rate keeps the sign
+        sign = -sign
+        count.accepted(t, np.array([sign]))
+    return count
+
+
+def test_a_burst_counts_from_its_seventh_change_in_fifty_ms():
+    """Six changes within the window count none; a seventh counts all seven; one more in the window counts
+    one more; changes spaced wider than the window never count."""
+    spacing = STICK_WINDOW / STICK_CHANGES  # 7 changes span 6 spacings < the window
+    six = [0.1 + k * spacing for k in range(STICK_CHANGES - 1)]
+    assert _count(six).count == [0] and _count(six).meta(["1"]) == {}
+    seven = [*six, six[-1] + spacing]
+    counted = _count(seven)
+    assert counted.count == [STICK_CHANGES] and counted.span == [[seven[0], seven[-1]]]
+    assert _count([*seven, seven[-1] + spacing]).count == [STICK_CHANGES + 1]
+    sparse = [0.1 + k * STICK_WINDOW / (STICK_CHANGES - 2) for k in range(40)]  # 7 changes span more than the window
+    assert _count(sparse).count == [0]
+
+
+def flexarm(*args, cwd):
+    return subprocess.run([sys.executable, "-m", "flexarm_pin.cli", *args], cwd=cwd, capture_output=True, text=True)
+
+
+@pytest.fixture
+def stick_scenario(tmp_path):
+    """The family's first motion (0.8 sin 3 pi t, 0.3 sin(2 pi t + 0.5) N m, friction and cogging) for 0.1 s
+    on the paper's 2 x 99 arm, whose motor 2 breaks away every few ms from the start (on 2 x 10 rods none of
+    the family's motions breaks away 7 times within 50 ms: docs/integrator.md)."""
+    t = np.linspace(0.0, 0.1, 1001)
+    u = np.column_stack([0.8 * np.sin(3 * np.pi * t), 0.3 * np.sin(2 * np.pi * t + 0.5)])
+    TorqueTable(t, u).to_csv(tmp_path / "tau.csv")
+    text = '[input]\ntorque_table = "tau.csv"\n[disturbances]\nfriction = true\ncogging = true\n'
+    (tmp_path / "sc.toml").write_text("[simulation]\nduration = 0.1\noutput_dt = 0.01\n" + text)
+    (tmp_path / "fine.toml").write_text("[simulation]\nduration = 0.1\noutput_dt = 0.01\ndt = 1e-4\n" + text)
+    return tmp_path
+
+
+def test_simulate_warns_of_stick_slip_at_the_default_and_not_at_the_stick_slip_setting(stick_scenario):
+    """At the default settings one warning line names the motor, its breakaways and their time span (as the
+    run's meta records them), the error to expect and the setting that removes it; at dt = 1e-4 none."""
+    res = flexarm("simulate", "sc.toml", "-o", "run.npz", "--quiet", cwd=stick_scenario)
+    assert res.returncode == 0, res.stderr
+    warnings = [line for line in res.stderr.splitlines() if line.startswith("warning: ")]
+    assert len(warnings) == 1, res.stderr
+    with np.load(stick_scenario / "run.npz") as run:
+        meta = json.loads(str(run["meta"]))
+    motors = {m["motor"]: m for m in meta["stick_slip"]["motors"]}
+    assert motors[1]["count"] == 0 and motors[2]["count"] >= STICK_CHANGES
+    t0, t1 = motors[2]["span_s"]
+    assert 0.0 < t0 < t1 <= 0.1
+    assert f"motor 2 {motors[2]['count']} times between {t0:.3g} and {t1:.3g} s" in warnings[0]
+    assert "[simulation] dt = 1e-4" in warnings[0] and "1.5e-03 m off" in warnings[0]
+    fine = flexarm("simulate", "fine.toml", "-o", "fine.npz", "--quiet", cwd=stick_scenario)
+    assert fine.returncode == 0 and "warning:" not in fine.stderr, fine.stderr
+    with np.load(stick_scenario / "fine.npz") as run:
+        assert json.loads(str(run["meta"]))["stick_slip"]["motors"][1]["count"] >= STICK_CHANGES  # counted, not warned
