@@ -53,6 +53,7 @@ def stick_scenario(tmp_path):
     TorqueTable(t, u).to_csv(tmp_path / "tau.csv")
     text = '[input]\ntorque_table = "tau.csv"\n[disturbances]\nfriction = true\ncogging = true\n'
     (tmp_path / "sc.toml").write_text("[simulation]\nduration = 0.1\noutput_dt = 0.01\n" + text)
+    (tmp_path / "short.toml").write_text("[simulation]\nduration = 0.03\noutput_dt = 0.01\n" + text)
     (tmp_path / "fine.toml").write_text("[simulation]\nduration = 0.1\noutput_dt = 0.01\ndt = 1e-4\n" + text)
     return tmp_path
 
@@ -76,3 +77,47 @@ def test_simulate_warns_of_stick_slip_at_the_default_and_not_at_the_stick_slip_s
     assert fine.returncode == 0 and "warning:" not in fine.stderr, fine.stderr
     with np.load(stick_scenario / "fine.npz") as run:
         assert json.loads(str(run["meta"]))["stick_slip"]["motors"][1]["count"] >= STICK_CHANGES  # counted, not warned
+
+
+def _ends_distance(a, b) -> float:
+    return float(np.max(np.linalg.norm(a.ends - b.ends, axis=-1)))
+
+
+def test_the_check_estimates_a_stick_slip_runs_error_within_a_factor_of_three():
+    """``simulate(check=True)`` on the family's first motion on 2 x 10 rods (0.6 s, friction and cogging, the
+    default settings) records an estimate within a factor of 3 of its true error, against the fast path at
+    tol 1e-10 m with steps of at most 0.01 ms (Radau on this motion takes minutes); that reference is checked
+    to have converged: at tol 1e-9 m with steps of at most 0.1 ms it moves by under 5 % of the error measured."""
+    from flexarm_pin.model.arm import ArmModel
+    from flexarm_pin.model.params import paper_arm
+    from flexarm_pin.model.torques import Disturbances
+    from flexarm_pin.simulation.integrate import simulate
+    from flexarm_pin.simulation.stepping import Adaptive
+
+    arm = ArmModel.from_params(paper_arm(segments=10))
+    a, w, phase = np.array([0.8, 0.3]), 2 * np.pi * np.array([1.5, 1.0]), np.array([0.0, 0.5])
+
+    def u(t, q, v):
+        return a * np.sin(w * t + phase)
+
+    kw = dict(duration=0.6, disturbances=Disturbances.paper(), output_dt=0.01, signals=False)
+    run = simulate(arm, u, check=True, **kw)
+    reference = simulate(arm, u, stepping=Adaptive(tol=1e-10, max_dt=1e-5), **kw)
+    looser = simulate(arm, u, stepping=Adaptive(tol=1e-9, max_dt=1e-4), **kw)
+    error = _ends_distance(run, reference)
+    assert error > 2e-6  # an error well above the reference's level, for the factor to mean something
+    assert _ends_distance(looser, reference) < 0.05 * error
+    estimate = run.meta["accuracy_estimate_m"]
+    assert error / 3 <= estimate <= 3 * error, (estimate, error)
+    assert run.meta["accuracy_check"]["tol"] == pytest.approx(run.meta["tol"] / 100)
+    assert run.meta["accuracy_check"]["max_dt"] == 1e-4  # the motors' rates changed sign: steps of at most 0.1 ms
+
+
+def test_simulate_check_records_the_estimate(stick_scenario):
+    """``flexarm simulate --check`` records ``accuracy_estimate_m`` in the run's meta and says it on its closing line."""
+    res = flexarm("simulate", "short.toml", "-o", "run.npz", "--quiet", "--check", cwd=stick_scenario)
+    assert res.returncode == 0, res.stderr
+    with np.load(stick_scenario / "run.npz") as run:
+        estimate = json.loads(str(run["meta"]))["accuracy_estimate_m"]
+    assert 0.0 < estimate < 1e-3
+    assert f"accuracy estimate {estimate:.2g} m" in res.stdout

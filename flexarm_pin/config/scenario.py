@@ -126,6 +126,7 @@ def run_scenario(
     meta: Mapping | None = None,
     data: pin.Data | None = None,
     progress: RunProgress | None = None,
+    check: bool = False,
 ) -> RunResult:
     """Simulate a scenario and return its run.
 
@@ -150,6 +151,8 @@ def run_scenario(
     data : pinocchio.Data, optional
         Scratch space of ``arm`` (``ArmModel.create_data``); a new one if omitted.
     progress : callable (t, duration), optional
+    check : bool
+        Repeat the run 100 times tighter for ``meta["accuracy_estimate_m"]`` (``integrate.simulate``).
 
     Returns
     -------
@@ -162,10 +165,8 @@ def run_scenario(
         A torque table that does not fit the arm or ends before the run (unless its
         ``after_end`` says what follows), a trajectory on a non-2R arm or with
         nothing that drives the arm, a bad [control] table.
-    SimulationDiverged
-        Its ``result`` the run until the last finite sample, with the scenario's metadata.
-    SimulationStalled
-        Its ``result`` the run until the stall, with the scenario's metadata.
+    SimulationDiverged, SimulationStalled
+        Its ``result`` the run until the last finite sample or the stall, with the scenario's metadata.
     SimulationInterrupted
         On Ctrl-C; its ``result`` the samples computed so far, with the scenario's metadata.
     """
@@ -188,7 +189,7 @@ def run_scenario(
     try:
         run = simulate(
             arm, controller, duration=sim.duration, prescribed=prescribed, q0=q0, v0=v0, disturbances=scenario.disturbances,
-            stepping=sim.stepping, output_dt=sim.output_dt, desired=path, data=data, progress=progress,
+            stepping=sim.stepping, output_dt=sim.output_dt, desired=path, data=data, progress=progress, check=check,
         )  # fmt: skip
     except (SimulationDiverged, SimulationInterrupted) as e:  # stalled too
         if e.result is not None:

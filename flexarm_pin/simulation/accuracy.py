@@ -9,16 +9,43 @@ cycle on 2 x 99").
 
 from __future__ import annotations
 
+import dataclasses
+from dataclasses import asdict
+
+import numpy as np
+
 from flexarm_pin.simulation.results import RunResult
-from flexarm_pin.simulation.stepping import DEFAULT_TOL
+from flexarm_pin.simulation.stepping import DEFAULT_TOL, Adaptive, Fixed, Stepping
 
 STICK_DT = 1e-4  # s: the largest step for stick-slip studies, ``[simulation] dt = 1e-4``
+CHECK_TIGHTER = 100.0  # the a posteriori check repeats a run at a tolerance this many times smaller
+CHECK_FIXED_DT = 10.0  # ... or, on fixed steps, at steps this many times shorter (BDF2: an error 100 times smaller)
 # The stick-slip family on the paper's 2 x 99 arm (docs/integrator.md, "The elbow's stick-slip cycle on
 # 2 x 99"; 1.5 s each, friction and cogging on): at the default settings the six motions whose motor 2
 # breaks away repeatedly (30 to 193 counted) were 5.3e-5 to 1.5e-3 m off (five of them over 3.4e-4 m;
 # the seventh, a PD that counts none, 3.5e-6 m); with steps of at most 0.1 ms all seven were within 4.3e-5 m.
 FAMILY_DEFAULT_ERROR = (5.3e-5, 1.5e-3)  # m
 FAMILY_STICK_DT_ERROR = 4.3e-5  # m
+
+
+def check_stepping_of(stepping: Stepping, *, changed_sign: bool) -> Stepping:
+    """The stepping of a run's a posteriori check (``simulate(check=True)``): the tolerance / 100 (fixed steps:
+    the step / 10), and, where a motor's rate ``changed_sign`` in the run, steps of at most ``STICK_DT``
+    throughout (globally: simpler than a cap where the signs changed, and what the family measured)."""
+    if isinstance(stepping, Fixed):
+        return dataclasses.replace(stepping, dt=stepping.dt / CHECK_FIXED_DT)
+    assert isinstance(stepping, Adaptive)
+    max_dt = min(stepping.max_dt, STICK_DT) if changed_sign else stepping.max_dt
+    return dataclasses.replace(stepping, tol=stepping.tol / CHECK_TIGHTER, max_dt=max_dt)
+
+
+def with_estimate(result: RunResult, check: RunResult, stepping: Stepping) -> RunResult:
+    """``result`` with ``meta["accuracy_estimate_m"]``, the largest link-end distance to its ``check`` (the same run
+    at ``stepping``), m, and ``meta["accuracy_check"]``, that stepping with the check's steps and rejections."""
+    estimate = float(np.max(np.linalg.norm(result.ends - check.ends, axis=-1)))
+    how = {"stepping": type(stepping).__name__, **asdict(stepping), "n_steps": check.n_steps}
+    how["rejected"] = int(check.meta.get("rejected", 0))
+    return result.replace(meta={**result.meta, "accuracy_estimate_m": estimate, "accuracy_check": how})
 
 
 def loose(meta: dict) -> bool:

@@ -26,6 +26,7 @@ from flexarm_pin.model.arm import ArmModel
 from flexarm_pin.model.dynamics import forward_dynamics, prescribed_forward_dynamics
 from flexarm_pin.model.torques import Disturbances
 from flexarm_pin.simulation import stepper_kernels as kernels
+from flexarm_pin.simulation.accuracy import check_stepping_of, with_estimate
 from flexarm_pin.simulation.feedback import Controller, with_feedback_gains
 from flexarm_pin.simulation.prescribed import PrescribedMotion
 from flexarm_pin.simulation.results import RunResult
@@ -229,6 +230,23 @@ class _Run:
         self.free = [j for j in range(arm.n_motors) if j not in set(stepper.driven.tolist())]  # motors not prescribed
         self.stick = StickSlipCount(arm.nv + arm.motor_v[self.free])
 
+    def integrate(self) -> RunResult:
+        """Step until every sample is recorded: the run, or the error that stopped it with the run so far."""
+        stepper, sampler = self.stepper, self.sampler
+        try:
+            while not sampler.done:
+                h = stepper.step(self.controller, next_sample=sampler.next_time, on_rejected=self.on_rejected)
+                self.step_accepted(h)
+                sampler.passed(stepper, self.controller)
+        except KeyboardInterrupt:
+            raise SimulationInterrupted(stepper.time, self.result("interrupted")) from None
+        except SimulationStalled as e:
+            raise self.stalled(e) from None
+        except SimulationDiverged as e:
+            e.result = self.result("diverged", diagnosis=str(e))  # the samples recorded are finite (_Sampler.record)
+            raise
+        return self.result("ok")
+
     def step_accepted(self, h: float) -> None:
         """After the stepper's accepted step of ``h`` (s): its end kept, the stick-slip count and the stall watch told."""
         t1 = self.stepper.time
@@ -294,6 +312,7 @@ def simulate(
     progress: RunProgress | None = None,
     prescribed: PrescribedMotion | None = None,
     signals: bool = True,
+    check: bool = False,
 ) -> RunResult:
     """Integrate the plant with the IMEX-BDF stepper (``stepper.ImexBdf``): step, sample, watch, assemble.
 
@@ -324,6 +343,9 @@ def simulate(
         torques are the drive's (``u``), their angles, rates and accelerations the motion's.
     signals : bool
         False: no ``deflection``, ``tip_acceleration`` (``RunResult.with_signals`` adds them).
+    check : bool
+        Repeat the run at settings 100 times tighter (``accuracy.check_stepping_of``) and record the
+        largest link-end distance between the two, m, as ``meta["accuracy_estimate_m"]``.
 
     Returns
     -------
@@ -342,17 +364,12 @@ def simulate(
         arm, controller, stepping, duration=duration, output_dt=output_dt, disturbances=disturbances,
         initial=(q0, v0, z0), desired=desired, data=data, progress=progress, prescribed=prescribed, signals=signals,
     )  # fmt: skip
-    stepper, sampler = run.stepper, run.sampler
-    try:
-        while not sampler.done:
-            h = stepper.step(run.controller, next_sample=sampler.next_time, on_rejected=run.on_rejected)
-            run.step_accepted(h)
-            sampler.passed(stepper, run.controller)
-    except KeyboardInterrupt:
-        raise SimulationInterrupted(stepper.time, run.result("interrupted")) from None
-    except SimulationStalled as e:
-        raise run.stalled(e) from None
-    except SimulationDiverged as e:
-        e.result = run.result("diverged", diagnosis=str(e))  # the samples recorded are finite (_Sampler.record)
-        raise
-    return run.result("ok")
+    result = run.integrate()
+    if not check:
+        return result
+    tight = check_stepping_of(stepping, changed_sign=run.stick.changed)
+    again = simulate(
+        arm, controller, duration=duration, disturbances=disturbances, stepping=tight, output_dt=output_dt,
+        q0=q0, v0=v0, z0=z0, desired=desired, data=data, progress=progress, prescribed=prescribed, signals=False,
+    )  # fmt: skip
+    return with_estimate(result, again, tight)

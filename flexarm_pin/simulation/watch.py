@@ -209,6 +209,11 @@ class StickSlipCount:
                 self._changed(j, t1)
             self.sign[j] = s
 
+    @property
+    def changed(self) -> bool:
+        """Some motor's rate changed sign (repeatedly or not)."""
+        return any(self.changes)
+
     def _changed(self, j: int, t: float) -> None:
         times = self.changes[j]
         times.append(t)

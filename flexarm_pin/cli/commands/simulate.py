@@ -21,6 +21,12 @@ def configure(p) -> None:
         metavar="FILE.py:FUNCTION",
         help="your controller: FUNCTION(arm, scenario) returns u = c(t, q, v), added to the scenario's inputs",
     )
+    p.add_argument(
+        "--check",
+        action="store_true",
+        help="repeat the run at settings 100 times tighter and record the largest link-end distance between the two "
+        "(accuracy_estimate_m in the run's meta; about 3 to 10 times the cost)",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress line")
 
 
@@ -47,6 +53,8 @@ def closing_line(path, result: RunResult) -> str:
     line = f"wrote {path}{status}: {result.t[-1]:.4g} s simulated in {result.n_steps} steps, {result.wall_time_s:.3g} s wall"
     if result.ends_desired is not None:
         line += f", max tip error {float(np.max(result.tip_error)):.3g} m"
+    if "accuracy_estimate_m" in result.meta:
+        line += f", accuracy estimate {result.meta['accuracy_estimate_m']:.2g} m (against a run 100 times tighter)"
     return line
 
 
@@ -70,7 +78,7 @@ def run(args) -> int:
     progress = None if args.quiet else StderrProgress()
     mode = sc.simulation.save
     try:
-        result = run_scenario(sc, arm=arm, controller=controller, meta=meta, progress=progress)
+        result = run_scenario(sc, arm=arm, controller=controller, meta=meta, progress=progress, check=args.check)
     except (SimulationDiverged, SimulationInterrupted) as e:  # stalled too: the one partial output, saved and said so
         if progress is not None:
             progress.end()
