@@ -34,6 +34,7 @@ from flexarm_pin.config.files import (
     read_toml,
     with_segments,
 )
+from flexarm_pin.errors import ConfigError
 from flexarm_pin.identify.records import Record, load_record, window_slice
 from flexarm_pin.identify.sensor_model import SensorModel
 from flexarm_pin.model.params import ArmParams
@@ -41,13 +42,14 @@ from flexarm_pin.simulation.stepping import Fixed
 from flexarm_pin.studies.sweep.study import apply_values, check_key, parse_key
 
 TOP_KEYS = {"arm", "record", "sensors", "parameter", "parameters", "fit_window", "validation_window", "simulation", "fit"}
-RECORD_KEYS = {"file", "inputs", "bias_window", "rate_hz", "fit_window", "validation_window"}
+RECORD_KEYS = {"file", "inputs", "bias_window", "rate_hz", "fit_window", "validation_window", "role"}
 SENSOR_KEYS = {"gain", "bias", "filter_order", "cutoff_hz", "damping_ratio", "noise"}
 SENSOR_FITTABLE = {"gain": 1.0, "bias": 0.0, "cutoff_hz": None}  # key -> start when not given
 PARAMETER_KEYS = {"key", "bounds", "start", "log"}
 SIMULATION_KEYS = {"dt", "order", "segments"}
 FIT_KEYS = {"max_evaluations", "tolerance", "prefit", "workers"}
 INPUTS = ("motor_angles", "torques")
+ROLES = ("fit", "validation")  # a record fitted (over its fit window), or held out whole (simulated once, after the fit)
 PREFITS = ("modal", "none")
 FITTABLE_LINK_KEYS = ("length", "mass", "EI", "damping", "damping_ratio", "hub_mass", "hub_inertia")
 FITTABLE_PAYLOAD_KEYS = ("mass", "inertia", "offset")
@@ -71,18 +73,34 @@ class FitParameter:
 
 @dataclass(frozen=True, eq=False)
 class RecordInput:
-    """A measured record as the fit uses it: the record, its input kind, its windows (s, record time)."""
+    """A measured record as the fit uses it: the record, its input kind, its windows (s, record time).
+
+    A ``role = "fit"`` record has a fit window (and the bias window ends inside it: the fit uses
+    nothing recorded after the fit window's end); a ``"validation"`` record has none: it is held
+    out whole and simulated once, after the fit.
+    """
 
     record: Record
     inputs: str  # "motor_angles" | "torques"
-    fit_window: tuple[float, float]
+    fit_window: tuple[float, float] | None  # None: a held-out record (role "validation")
     validation_window: tuple[float, float] | None
     bias_window: tuple[float, float] | None = None  # the fitted signals' mean over it removed, from the model's too
+    role: str = "fit"  # "fit" | "validation"
 
     @property
     def windows(self) -> list[tuple[float, float]]:
-        """The record's windows the fit simulates (fit, validation, bias)."""
+        """The record's windows (fit, validation, bias)."""
         return [w for w in (self.fit_window, self.validation_window, self.bias_window) if w is not None]
+
+    @property
+    def fit_end(self) -> float | None:
+        """s, record time: the end of what the fit's runs simulate (the fit window's end), None for a held-out record."""
+        return None if self.fit_window is None else self.fit_window[1]
+
+    @property
+    def end(self) -> float:
+        """s, record time: the end of the last window, where the runs after the fit stop."""
+        return max(w[1] for w in self.windows)
 
 
 @dataclass(frozen=True, eq=False)
@@ -168,9 +186,11 @@ def identify_from_dict(d: dict, base: Path, *, source: str = "") -> IdentifySpec
         _record(r, f"record[{i}]", base, start, set(sensors), fit_window, validation_window)
         for i, r in enumerate(records_d, start=1)
     )
+    if not any(r.role == "fit" for r in records):
+        raise ConfigError('config: every record has role = "validation": give at least one record to fit')
     for name in sensors:
-        if not any(name in r.record.signals for r in records):
-            raise ValueError(f"sensors.{name}: no record holds the signal {name}")
+        if not any(name in r.record.signals for r in records if r.role == "fit"):
+            raise ConfigError(f'sensors.{name}: no fitted record (role = "fit") holds the signal {name}')
 
     arm_parameters = _arm_parameters(d, start)
     parameters = tuple(arm_parameters + sensor_parameters)
@@ -273,6 +293,9 @@ def _record(r: Any, where: str, base: Path, arm: ArmParams, signals: set[str], f
     _check_keys(r, RECORD_KEYS, where)
     if not isinstance(r.get("file"), str):
         raise ValueError(f"{where}.file must name the record's CSV file (a string)")
+    role = r.get("role", "fit")
+    if role not in ROLES:
+        raise ConfigError(f"{where}.role must be one of {ROLES}, got {role!r}")
     inputs = r.get("inputs", "motor_angles")
     if inputs not in INPUTS:
         raise ValueError(f"{where}.inputs must be one of {INPUTS}, got {inputs!r}")
@@ -292,14 +315,26 @@ def _record(r: Any, where: str, base: Path, arm: ArmParams, signals: set[str], f
         raise ValueError(f"{where}: {record.path} gives {inputs} of {given.shape[1]} motors, the arm has {arm.n_links}")
     fit_w = _window(r["fit_window"], f"{where}.fit_window") if "fit_window" in r else fit_window
     val_w = _window(r["validation_window"], f"{where}.validation_window") if "validation_window" in r else validation_window
-    if fit_w is None:
+    if role == "validation":  # held out whole: its own validation window, or all of it
+        if "fit_window" in r:
+            raise ConfigError(f'{where}.fit_window: a record with role = "validation" is not fitted')
+        fit_w = None
+        val_w = _window(r["validation_window"], f"{where}.validation_window") if "validation_window" in r else None
+        val_w = val_w or (float(record.t[0]), float(record.t[-1]))
+    elif fit_w is None:
         raise ValueError(f"{where}: no fit window (give fit_window = [t0, t1] at the top or in the record)")
-    window_slice(record, fit_w, what=f"{where} fit_window")
+    else:
+        window_slice(record, fit_w, what=f"{where} fit_window")
+        if bias_window is not None and bias_window[1] > fit_w[1]:
+            raise ConfigError(
+                f"{where}.bias_window {bias_window[0]:g}-{bias_window[1]:g} s ends after the fit window "
+                f"({fit_w[0]:g}-{fit_w[1]:g} s): the fit uses nothing recorded after the fit window's end"
+            )
     if val_w is not None:
         window_slice(record, val_w, what=f"{where} validation_window")
     if not any(name in record.signals for name in signals):
         raise ValueError(f"{where}: {record.path} holds none of the fitted signals ({', '.join(sorted(signals))})")
-    return RecordInput(record, inputs, fit_w, val_w, bias_window)
+    return RecordInput(record, inputs, fit_w, val_w, bias_window, role)
 
 
 def _arm_parameters(d: dict, start: ArmParams) -> list[FitParameter]:

@@ -76,13 +76,15 @@ class IdentifyProblem:
         sigma, source = [], {}
         for rec in spec.records:
             levels = {}
+            window = rec.fit_window or rec.validation_window  # a held-out record: its own samples (not fitted)
+            assert window is not None  # config: a held-out record has a validation window
             for name in spec.sensors:
                 if name not in rec.record.signals:
                     continue
                 if name in spec.noise:
                     levels[name], source[name] = spec.noise[name], "given"
                     continue
-                y = rec.record.signals[name][window_slice(rec.record, rec.fit_window, what="fit window")]
+                y = rec.record.signals[name][window_slice(rec.record, window, what="fit window")]
                 level = noise_level(y)
                 if not (np.isfinite(level) and level > 0):
                     raise ValueError(
@@ -130,16 +132,28 @@ class IdentifyProblem:
         return out
 
     # ---------------------------------------------------------------- runs and residuals
-    def runs(self, values, *, stepping: Stepping | None = None) -> list[RunResult]:
-        """One run per record at physical ``values``, sampled at the record's rate up to its last window's end."""
-        arm = ArmModel.from_params(self.arm_params(values))
-        return [run_record(arm, rec, stepping=stepping or self.spec.stepping) for rec in self.spec.records]
+    def runs(self, values, *, stepping: Stepping | None = None, through: str = "fit") -> list[RunResult | None]:
+        """One run per record at physical ``values``, sampled at the record's rate.
 
-    def predicted(self, values, runs: list[RunResult]) -> list[dict[str, np.ndarray]]:
-        """Per record: fitted signal -> what its sensor reads of the run, (K_run,)."""
+        ``through = "fit"``: what the fit simulates, each fitted record to its fit window's end, a
+        held-out one not at all (None); ``"end"``: every record to its last window's end (once, after the fit).
+        """
+        arm = ArmModel.from_params(self.arm_params(values))
+        stepping = stepping or self.spec.stepping
+        out: list[RunResult | None] = []
+        for rec in self.spec.records:
+            t_end = rec.fit_end if through == "fit" else rec.end
+            out.append(None if t_end is None else run_record(arm, rec, stepping=stepping, t_end=t_end))
+        return out
+
+    def predicted(self, values, runs: list[RunResult | None]) -> list[dict[str, np.ndarray]]:
+        """Per record: fitted signal -> what its sensor reads of the run, (K_run,); {} for a record not run."""
         sensors = self.sensors(values)
-        out = []
+        out: list[dict[str, np.ndarray]] = []
         for rec, run in zip(self.spec.records, runs, strict=True):
+            if run is None:
+                out.append({})
+                continue
             readings = {n: sensors[n].apply(run.t, signal_of(run, n)) for n in sensors if n in rec.record.signals}
             if rec.bias_window is not None:  # the record's bias removal, done to the model's readings as well
                 sl = window_slice(rec.record, rec.bias_window, what="bias window")
@@ -170,6 +184,8 @@ class IdentifyProblem:
     def n_residuals(self) -> int:
         n = 0
         for rec in self.spec.records:
+            if rec.fit_window is None:
+                continue
             sl = window_slice(rec.record, rec.fit_window, what="fit window")
             n += sum(int(np.isfinite(rec.record.signals[s][sl]).sum()) for s in self.spec.sensors if s in rec.record.signals)
         return n
@@ -194,8 +210,11 @@ class IdentifyProblem:
         return h.hexdigest()
 
 
-def run_record(arm: ArmModel, rec: RecordInput, *, stepping: Stepping) -> RunResult:
-    """The run of ``arm`` under a record's inputs, from its first sample (t = 0 of the run) to its last window's end.
+def run_record(arm: ArmModel, rec: RecordInput, *, stepping: Stepping, t_end: float | None = None) -> RunResult:
+    """The run of ``arm`` under a record's inputs, from its first sample (t = 0 of the run) to ``t_end``.
+
+    ``t_end`` (s, record time; default: the record's last window's end) is rounded up to the
+    record's next sample.
 
     With a ``bias_window`` the record's fitted signals had their mean over it removed: ``predicted``
     removes the model readings' mean over the same window, so that any signal (a tip position, a
@@ -206,7 +225,7 @@ def run_record(arm: ArmModel, rec: RecordInput, *, stepping: Stepping) -> RunRes
     """
     r = rec.record
     dt = 1.0 / r.rate_hz
-    t_end = max(w[1] for w in rec.windows)
+    t_end = rec.end if t_end is None else t_end
     k_end = min(int(np.ceil((t_end - r.t[0]) * r.rate_hz - 1e-9)), len(r.t) - 1)
     t = r.t - r.t[0]
     prescribed = controller = None
@@ -301,7 +320,7 @@ def fit(
     )
 
 
-def discretization_check(problem: IdentifyProblem, result: IdentifyResult, runs: list[RunResult]) -> dict:
+def discretization_check(problem: IdentifyProblem, result: IdentifyResult, runs: list[RunResult | None]) -> dict:
     """The fit's fixed-step runs against adaptive ones (tip tolerance CHECK_TOL) at the fitted values.
 
     ``signals``: per record and signal, the RMS difference of the sensors' readings over the fit
@@ -317,6 +336,8 @@ def discretization_check(problem: IdentifyProblem, result: IdentifyResult, runs:
     fixed = problem.predicted(values, runs)
     signals = []
     for rec, sigma, a, b in zip(problem.spec.records, problem.sigma, fixed, reference, strict=True):
+        if rec.fit_window is None:
+            continue
         sl = window_slice(rec.record, rec.fit_window, what="fit window")
         for name in a:
             e = float(np.sqrt(np.mean((a[name][sl] - b[name][sl]) ** 2)) / sigma[name])

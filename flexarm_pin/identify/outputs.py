@@ -43,9 +43,12 @@ def identify_to_dir(spec: IdentifySpec, out_dir: Path, *, progress: Callable[[st
     result = fit(problem, checkpoint=out_dir / CHECKPOINT, progress=report_iteration)
     if result.status == "interrupted":
         raise KeyboardInterrupt
+    if not result.prefit["applied"]:
+        say(f"  modal pre-fit skipped: {result.prefit['reason']}")
     stats = statistics(problem, result)
-    nominal_runs = problem.runs(result.nominal)
-    fitted_runs = problem.runs(result.values)
+    # the runs through the validation windows and the held-out records: once, after the fit
+    nominal_runs = problem.runs(result.nominal, through="end")
+    fitted_runs = problem.runs(result.values, through="end")
     nominal = problem.predicted(result.nominal, nominal_runs)
     fitted = problem.predicted(result.values, fitted_runs)
     say("  checking the fit's discretization against tight adaptive steps")
@@ -63,7 +66,7 @@ def identify_to_dir(spec: IdentifySpec, out_dir: Path, *, progress: Callable[[st
     if result.status != "converged":
         warnings.append(f"the fit did not converge ({result.message}): raise fit.max_evaluations")
     fitted_arm = problem.arm_params(result.values)
-    n_records = len(spec.records)
+    n_records = sum(r.role == "fit" for r in spec.records)
     parameters = []
     for p, par, s, n0 in zip(stats["parameters"], spec.parameters, result.start, result.nominal, strict=True):
         parameters.append({**p, "nominal": float(n0), "start": float(s), "lower": par.lower, "upper": par.upper, "log": par.log})
@@ -92,6 +95,7 @@ def identify_to_dir(spec: IdentifySpec, out_dir: Path, *, progress: Callable[[st
                 "path": str(r.record.path),
                 "rate_hz": r.record.rate_hz,
                 "inputs": r.inputs,
+                "role": r.role,
                 "fit_window": r.fit_window,
                 "validation_window": r.validation_window,
                 "notes": list(r.record.notes),
@@ -108,7 +112,9 @@ def identify_to_dir(spec: IdentifySpec, out_dir: Path, *, progress: Callable[[st
         figures[f"record{i}_signals.png"] = plot_overlays(
             r.t, r.signals, nom, fi, fit_window=rec.fit_window, validation_window=rec.validation_window, title=title
         )
-        sl = window_slice(r, rec.fit_window, what="fit window")
+        window = rec.fit_window or rec.validation_window
+        assert window is not None  # config: a held-out record has a validation window
+        sl = window_slice(r, window, what="fit window")
         spectra = {}
         for name in fi:
             spectra[name] = {
@@ -116,7 +122,9 @@ def identify_to_dir(spec: IdentifySpec, out_dir: Path, *, progress: Callable[[st
                 for label, y in (("measured", r.signals[name]), ("nominal model", nom[name]), ("fitted model", fi[name]))
             }
         f_max = min(0.5 * r.rate_hz, 50.0)
-        figures[f"record{i}_spectra.png"] = plot_spectra(spectra, title=f"{r.name}: amplitude spectra, fit window", f_max=f_max)
+        figures[f"record{i}_spectra.png"] = plot_spectra(
+            spectra, title=f"{r.name}: amplitude spectra, {rec.role} window", f_max=f_max
+        )
     header = (
         f"Arm identified by flexarm identify ({result.status}) from {', '.join(r.record.name for r in spec.records)}.\n"
         + "\n".join(

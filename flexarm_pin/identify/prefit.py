@@ -11,6 +11,7 @@ import numpy as np
 from scipy.ndimage import maximum_filter1d, minimum_filter1d
 
 from flexarm_pin.identify.config import RecordInput
+from flexarm_pin.identify.records import window_slice
 from flexarm_pin.identify.statistics import noise_level
 from flexarm_pin.model.arm import ArmModel
 from flexarm_pin.model.modes import natural_modes
@@ -25,16 +26,18 @@ REST_NOISE = 8.0  # a motor at rest keeps its angle within this many noise level
 
 
 def rest_segment(rec: RecordInput, *, min_s: float) -> slice | None:
-    """The longest stretch of the record (at least ``min_s`` long) where the motors are at rest, or None.
+    """The longest stretch of the record's fit window (at least ``min_s`` long) where the motors are at rest, or None.
 
     At rest: within REST_WINDOW_S around the sample, every motor angle stays within
-    max(1e-3 of its range over the record, REST_NOISE times its noise level) (noisy encoders rest too).
+    max(1e-3 of its range over the fit window, REST_NOISE times its noise level) (noisy encoders
+    rest too).  Only the fit window's samples are looked at: the pre-fit uses nothing the fit does not.
     """
     r = rec.record
-    if rec.inputs != "motor_angles" or r.motor_angles is None:
+    if rec.inputs != "motor_angles" or r.motor_angles is None or rec.fit_window is None:
         return None
+    window = window_slice(r, rec.fit_window, what="fit window")
     width = max(3, int(round(REST_WINDOW_S * r.rate_hz)) | 1)
-    theta = r.motor_angles
+    theta = r.motor_angles[window]
     spread = maximum_filter1d(theta, width, axis=0, mode="nearest") - minimum_filter1d(theta, width, axis=0, mode="nearest")
     noise = np.array([noise_level(theta[:, i]) for i in range(theta.shape[1])])
     tolerance = np.maximum(1e-3 * np.ptp(theta, axis=0), REST_NOISE * np.nan_to_num(noise))
@@ -47,6 +50,7 @@ def rest_segment(rec: RecordInput, *, min_s: float) -> slice | None:
             best = max(best, (k - start, start))
             start = None
     length, first = best
+    first += window.start
     return slice(first, first + length) if length * (r.t[1] - r.t[0]) >= min_s else None
 
 
@@ -65,7 +69,7 @@ def modal_prefit(problem: IdentifyProblem) -> dict:
     """A start for the EI parameters: the measured lowest vibration frequency against the model's.
 
     With the motors held (prescribed) the arm vibrates in its locked-motor modes; the peak of a
-    signal's spectrum where the motors rest (for at least PREFIT_PERIODS periods of the start
+    signal's spectrum where the motors rest inside a record's fit window (for at least PREFIT_PERIODS periods of the start
     model's lowest frequency f_model), between f_model / 4 and 4 f_model and PREFIT_PROMINENCE
     times above the band's median, is f_measured, and every fitted EI is
     scaled by (f_measured / f_model)^2 (the frequencies scale with sqrt(EI)), within its bounds.
@@ -87,7 +91,10 @@ def modal_prefit(problem: IdentifyProblem) -> dict:
     for rec in spec.records:
         seg = rest_segment(rec, min_s=PREFIT_PERIODS / f_model)
         if seg is None:
-            reason = f"no record has the motors at rest for {PREFIT_PERIODS} periods of the start model's {f_model:.3g} Hz"
+            reason = (
+                f"no record has the motors at rest for {PREFIT_PERIODS:g} periods of the start model's {f_model:.3g} Hz "
+                "inside its fit window"
+            )
             continue
         for name in candidates:
             if name not in rec.record.signals:

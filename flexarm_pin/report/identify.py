@@ -36,7 +36,8 @@ def plot_overlays(
         ax.plot(t[:k], measured[name][:k], color="0.7", lw=2.4, label="measured")  # a band under the models
         ax.plot(t[:k], nominal[name], "--", color="tab:orange", lw=1.0, label="nominal model")
         ax.plot(t[:k], fitted[name], color="tab:blue", lw=1.0, label="fitted model")
-        ax.axvspan(*fit_window, color="tab:green", alpha=0.08, label="fit window")
+        if fit_window is not None:
+            ax.axvspan(*fit_window, color="tab:green", alpha=0.08, label="fit window")
         if validation_window is not None:
             ax.axvspan(*validation_window, color="tab:purple", alpha=0.08, label="validation window")
         ax.set_ylabel(name)

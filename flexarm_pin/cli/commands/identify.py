@@ -30,6 +30,9 @@ def run(args: argparse.Namespace) -> int:
     add_note(spec.arm_note)
     with resume_hint("identify", args.output / CHECKPOINT):
         summary = identify_to_dir(spec, args.output, progress=progress_lines(args.quiet))
+    prefit = summary["prefit"]
+    if not prefit["applied"] and prefit["reason"] != "off":
+        print(f"note: the modal pre-fit was skipped: {prefit['reason']}", file=sys.stderr)
     for line in summary["warnings"]:
         print(f"warning: {line}", file=sys.stderr)
     values = ", ".join(
