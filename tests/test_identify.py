@@ -198,9 +198,9 @@ def test_bad_configs_fail_with_one_line_and_write_nothing(rig, tmp_path, capsys,
 
 
 @pytest.mark.slow
-def test_the_modal_prefit_saves_most_of_the_evaluations_from_a_far_start(tmp_path):
+def test_the_modal_prefit_saves_most_of_the_simulations_from_a_far_start(tmp_path):
     """EI four times, damping twice too high, mass 30 % low: with the pre-fit the fit takes under half the
-    evaluations it takes from the raw start (measured 28 against 81), and both reach the same optimum."""
+    simulations it takes from the raw start (measured 28 against 81), and both reach the same optimum."""
     true = rigid_flexible()
     config, _ = write_rig(tmp_path, true, off(true, ei=4.0, damping=2.0, mass=0.7), sensors=SENSORS, parameters=PARAMETERS)
     problem = IdentifyProblem.from_spec(load_identify(config))
@@ -262,12 +262,12 @@ def test_nan_samples_are_left_out_and_the_fit_still_recovers_ei(rig, tmp_path):
 
 def test_a_checkpoint_resumes_where_the_last_fit_stopped(rig, tmp_path):
     folder, _ = rig
-    problem = IdentifyProblem.from_spec(replace(load_identify(folder / "identify.toml"), max_evaluations=2))
+    problem = IdentifyProblem.from_spec(replace(load_identify(folder / "identify.toml"), max_iterations=2))
     checkpoint = tmp_path / "checkpoint.json"
     first = fit(problem, checkpoint=checkpoint)
-    assert first.status == "max_evaluations" and checkpoint.exists()
+    assert first.status == "max_iterations" and first.n_iterations == 2 and checkpoint.exists()
     saved = json.loads(checkpoint.read_text())
-    again = fit(IdentifyProblem.from_spec(replace(problem.spec, max_evaluations=40)), checkpoint=checkpoint)
+    again = fit(IdentifyProblem.from_spec(replace(problem.spec, max_iterations=40)), checkpoint=checkpoint)
     assert again.cost_start == pytest.approx(saved["cost"], rel=1e-12)  # started from the best point so far
     assert again.nfev > saved["nfev"] and again.status == "converged"
     assert again.values[0] == pytest.approx(5.0, rel=0.01)
@@ -360,7 +360,7 @@ def test_an_interrupted_fit_keeps_its_checkpoint_writes_nothing_else_and_resumes
     saved = json.loads((out / CHECKPOINT).read_text())
     monkeypatch.setattr(identify, "run_record", real)
     summary = identify_to_dir(spec, out)
-    assert summary["fit"]["evaluations"] > saved["nfev"] and summary["fit"]["cost_start"] == pytest.approx(saved["cost"])
+    assert summary["fit"]["simulations"] > saved["nfev"] and summary["fit"]["cost_start"] == pytest.approx(saved["cost"])
     assert (out / "fit.json").exists() and not (out / CHECKPOINT).exists()
 
 

@@ -129,3 +129,31 @@ def test_noise_levels_come_from_the_fit_window(tmp_path):
     (tmp_path / "record.csv").write_text("\n".join(lines) + "\n")
     after = IdentifyProblem.from_spec(load_identify(config)).sigma
     assert after[0]["root_moment_2"] == before[0]["root_moment_2"]
+
+
+def test_one_word_for_simulations_and_one_for_iterations(tmp_path):
+    """fit.max_evaluations (the former name) is read as max_iterations with a note line; the fit stops
+    after that many optimizer iterations; fit.json, the log, the progress and the summary line count
+    simulations and iterations, and simulations = iterations' Jacobians (p + 1 each) and line searches."""
+    true = rigid_flexible(segments=3)
+    config, _ = write_rig(
+        tmp_path, true, replace(true, links=(true.links[0], replace(true.links[1], EI=8.0))), sensors=SENSORS,
+        parameters=EI_ONLY, duration=1.0, fit_window=(0.0, 1.0), validation_window=(0.5, 1.0),
+        extra='[fit]\nmax_evaluations = 2\nprefit = "none"',
+    )  # fmt: skip
+    out = tmp_path / "out"
+    done = cli("identify", config, "-o", out)
+    assert done.returncode == 0, done.stderr
+    assert "note: fit.max_evaluations is read as fit.max_iterations" in done.stderr
+    fit = json.loads((out / "fit.json").read_text())["fit"]
+    assert fit["status"] == "max_iterations" and fit["iterations"] == 2 and "evaluations" not in fit
+    assert [e["iteration"] for e in fit["log"]] == [1, 2] and fit["log"][-1]["simulations"] <= fit["simulations"]
+    assert fit["simulations"] >= 2 * 2  # two Jacobians of one column, each with its point
+    assert "iteration   2:" in done.stderr and f"{fit['log'][1]['simulations']} simulations" in done.stderr
+    assert f"{fit['simulations']} simulations, 2 iterations" in done.stdout
+    progress = "\n".join(line for line in done.stderr.splitlines() if not line.startswith("note:"))
+    assert "evaluation" not in progress + done.stdout + (out / "report.md").read_text()
+    both = config.read_text().replace("max_evaluations = 2", "max_evaluations = 2\nmax_iterations = 3")
+    config.write_text(both)
+    refused = cli("identify", config, "-o", tmp_path / "out2")
+    assert refused.returncode == 2 and "give max_iterations only" in refused.stderr

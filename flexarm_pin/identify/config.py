@@ -47,7 +47,7 @@ SENSOR_KEYS = {"gain", "bias", "filter_order", "cutoff_hz", "damping_ratio", "no
 SENSOR_FITTABLE = {"gain": 1.0, "bias": 0.0, "cutoff_hz": None}  # key -> start when not given
 PARAMETER_KEYS = {"key", "bounds", "start", "log"}
 SIMULATION_KEYS = {"dt", "order", "segments"}
-FIT_KEYS = {"max_evaluations", "tolerance", "prefit", "workers"}
+FIT_KEYS = {"max_iterations", "max_evaluations", "tolerance", "prefit", "workers"}  # max_evaluations: the former name
 INPUTS = ("motor_angles", "torques")
 ROLES = ("fit", "validation")  # a record fitted (over its fit window), or held out whole (simulated once, after the fit)
 PREFITS = ("modal", "none")
@@ -55,7 +55,8 @@ FITTABLE_LINK_KEYS = ("length", "mass", "EI", "damping", "damping_ratio", "hub_m
 FITTABLE_PAYLOAD_KEYS = ("mass", "inertia", "offset")
 FITTABLE_END_BODY_KEYS = ("mass", "inertia")  # arm.links[i].end_body.<key>
 FIT_DT = 5e-4  # s, default fixed step of the fit's simulations (BDF2); 1 ms moved EI by 1-2 standard errors on the test rigs
-FIT_EVALUATIONS = 60  # default budget of residual evaluations (Jacobian columns not counted)
+FIT_ITERATIONS = 60  # default budget of optimizer iterations (one Jacobian each: parameters + 1 simulations per record)
+FIT_EVALUATIONS = FIT_ITERATIONS  # its former name, re-exported by the former module path
 FIT_TOLERANCE = 1e-8  # default relative decrease of the cost at which the fit stops (scipy ftol)
 _SIGNAL = re.compile(r"^(root_moment_[1-9]\d*|deflection_[1-9]\d*|drive_torque_[1-9]\d*|tip_[xy]|tip_acceleration_[xy])$")
 
@@ -113,12 +114,13 @@ class IdentifySpec:
     noise: Mapping[str, float]  # fitted signal -> given noise level (signal units); absent: estimated
     parameters: tuple[FitParameter, ...]
     stepping: Fixed  # of the fit's simulations
-    max_evaluations: int = FIT_EVALUATIONS
+    max_iterations: int = FIT_ITERATIONS
     tolerance: float = FIT_TOLERANCE
     prefit: str = "modal"
     workers: int = 2
     source: str = ""  # the config file's text
     arm_note: str | None = None  # config.ArmFile.note of the start arm's file
+    notes: tuple[str, ...] = ()  # ``note:`` lines for stderr (a former key name read)
 
 
 def load_identify(path: str | Path) -> IdentifySpec:
@@ -204,6 +206,15 @@ def identify_from_dict(d: dict, base: Path, *, source: str = "") -> IdentifySpec
     prefit = fit.get("prefit", "modal")
     if prefit not in PREFITS:
         raise ValueError(f"fit.prefit must be one of {PREFITS}, got {prefit!r}")
+    notes = []
+    if "max_evaluations" in fit:
+        if "max_iterations" in fit:
+            raise ConfigError("fit: give max_iterations only (max_evaluations is its former name)")
+        fit = {("max_iterations" if k == "max_evaluations" else k): v for k, v in fit.items()}
+        notes.append(
+            "note: fit.max_evaluations is read as fit.max_iterations (optimizer iterations); "
+            "the old name goes in the next release"
+        )
     tolerance = _number(fit, "tolerance", "fit") if "tolerance" in fit else FIT_TOLERANCE
     if not (math.isfinite(tolerance) and tolerance > 0):
         raise ValueError(f"fit.tolerance must be positive, got {tolerance!r}")
@@ -214,12 +225,13 @@ def identify_from_dict(d: dict, base: Path, *, source: str = "") -> IdentifySpec
         noise=noise,
         parameters=parameters,
         stepping=stepping,
-        max_evaluations=_integer(fit, "max_evaluations", "fit", 1) if "max_evaluations" in fit else FIT_EVALUATIONS,
+        max_iterations=_integer(fit, "max_iterations", "fit", 1) if "max_iterations" in fit else FIT_ITERATIONS,
         tolerance=tolerance,
         prefit=prefit,
         workers=_integer(fit, "workers", "fit", 0, 2) if "workers" in fit else 2,
         source=source,
         arm_note=arm_file.note(),
+        notes=tuple(notes),
     )
 
 

@@ -46,6 +46,7 @@ from flexarm_pin.simulation.stepping import Adaptive, Stepping
 
 FD_STEP = 1e-6  # step of the forward differences in the coordinates z (relative for log-scale parameters)
 CHECK_TOL = 1e-8  # m, local tip error of the discretization check's adaptive runs
+TRIAL_POINTS = 10  # scipy's budget of trial points per allowed iteration (rejected steps included): iterations stop first
 SHIFT_LIMIT = 0.5  # a parameter moved by more than this many standard errors by the fit's fixed steps: a warning
 
 
@@ -257,9 +258,9 @@ class IdentifyResult:
     jacobian: np.ndarray  # (m, p), dr/dz at the fit
     cost: float  # |r|^2 at the fit
     cost_start: float
-    status: str  # "converged" | "max_evaluations" | "interrupted"
+    status: str  # "converged" | "max_iterations" | "interrupted"
     message: str
-    nfev: int  # simulations of every record (Jacobian columns included) / records
+    nfev: int  # simulations of each fitted record (Jacobian columns included)
     n_iterations: int
     wall_time_s: float
     prefit: dict
@@ -289,8 +290,8 @@ def fit(
         except SimulationDiverged as e:
             raise ValueError(diverged_message(e)) from e
         res = trust_region(
-            problem, evaluator, tracker, np.clip(tracker.x_best, lower, upper), spec.max_evaluations, spec.tolerance,
-            bounds=(lower, upper),
+            problem, evaluator, tracker, np.clip(tracker.x_best, lower, upper), TRIAL_POINTS * spec.max_iterations,
+            spec.tolerance, bounds=(lower, upper), max_iterations=spec.max_iterations,
         )  # fmt: skip
     except KeyboardInterrupt:
         pass
@@ -299,7 +300,7 @@ def fit(
     if res is None:
         status, message, z, jac = "interrupted", "interrupted by the user", tracker.x_best, np.zeros((0, len(start)))
     else:
-        status = "converged" if res.success else "max_evaluations"
+        status = "converged" if res.success else "max_iterations"
         message, z, jac = str(res.message), res.x, res.jac
     return IdentifyResult(
         keys=tuple(problem.keys),

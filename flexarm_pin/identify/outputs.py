@@ -37,8 +37,11 @@ def identify_to_dir(spec: IdentifySpec, out_dir: Path, *, progress: Callable[[st
     say = progress or (lambda line: None)
     problem = IdentifyProblem.from_spec(spec)
 
+    n_records = sum(r.role == "fit" for r in spec.records)
+
     def report_iteration(entry: IterationLog) -> None:
-        say(f"  iteration {entry.iteration:3d}: |r|^2 = {entry.cost:.6g}, {entry.nfev} evaluations, {entry.elapsed_s:.1f} s")
+        simulations = entry.nfev * n_records
+        say(f"  iteration {entry.iteration:3d}: |r|^2 = {entry.cost:.6g}, {simulations} simulations, {entry.elapsed_s:.1f} s")
 
     result = fit(problem, checkpoint=out_dir / CHECKPOINT, progress=report_iteration)
     if result.status == "interrupted":
@@ -64,9 +67,8 @@ def identify_to_dir(spec: IdentifySpec, out_dir: Path, *, progress: Callable[[st
                 f"(beyond {SHIFT_LIMIT}): lower simulation.dt"
             )
     if result.status != "converged":
-        warnings.append(f"the fit did not converge ({result.message}): raise fit.max_evaluations")
+        warnings.append(f"the fit did not converge ({result.message}): raise fit.max_iterations")
     fitted_arm = problem.arm_params(result.values)
-    n_records = sum(r.role == "fit" for r in spec.records)
     parameters = []
     for p, par, s, n0 in zip(stats["parameters"], spec.parameters, result.start, result.nominal, strict=True):
         parameters.append({**p, "nominal": float(n0), "start": float(s), "lower": par.lower, "upper": par.upper, "log": par.log})
@@ -76,13 +78,15 @@ def identify_to_dir(spec: IdentifySpec, out_dir: Path, *, progress: Callable[[st
         "fit": {
             "status": result.status,
             "message": result.message,
-            "evaluations": result.nfev,
             "simulations": result.nfev * n_records,
             "iterations": result.n_iterations,
             "cost_start": result.cost_start,
             "cost": result.cost,
             "wall_time_s": result.wall_time_s,
-            "log": [vars(e) for e in result.log],
+            "log": [
+                {"iteration": e.iteration, "cost": e.cost, "simulations": e.nfev * n_records, "elapsed_s": e.elapsed_s}
+                for e in result.log
+            ],
         },
         "prefit": result.prefit,
         "noise_source": problem.noise_source,

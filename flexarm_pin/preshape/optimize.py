@@ -637,9 +637,26 @@ def optimize_shaping(
 
 
 def trust_region(
-    problem: ResidualProblem, evaluator: Evaluator, tracker: Tracker, x0, max_nfev: int, tolerance: float, *, bounds=None
+    problem: ResidualProblem,
+    evaluator: Evaluator,
+    tracker: Tracker,
+    x0,
+    max_nfev: int,
+    tolerance: float,
+    *,
+    bounds=None,
+    max_iterations: int | None = None,
 ):
-    """scipy's trust-region reflective least squares on the evaluator's residuals, every evaluation tracked."""
+    """scipy's trust-region reflective least squares on the evaluator's residuals, every evaluation tracked.
+
+    ``max_iterations``: stop once the tracker's log (resumed iterations included) holds that many
+    (scipy's status -2, "terminated by callback").
+    """
+
+    def callback(intermediate_result):
+        tracker.iteration()
+        if max_iterations is not None and len(tracker.log) >= max_iterations:
+            raise StopIteration
 
     def fun(x):
         try:
@@ -665,7 +682,7 @@ def trust_region(
         gtol=1e-12,
         max_nfev=max_nfev,
         bounds=(-np.inf, np.inf) if bounds is None else bounds,
-        callback=lambda intermediate_result: tracker.iteration(),
+        callback=callback,
     )
 
 

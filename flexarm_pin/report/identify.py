@@ -75,8 +75,8 @@ def report_markdown(summary: dict, figures: list[str]) -> str:
     lines = ["# Identification", ""]
     fit = summary["fit"]
     lines += [
-        f"Status: **{fit['status']}** ({fit['message']}); {fit['evaluations']} evaluations "
-        f"({fit['simulations']} simulations), {fit['iterations']} iterations, {fit['wall_time_s']:.1f} s.",
+        f"Status: **{fit['status']}** ({fit['message']}); {fit['simulations']} simulations, "
+        f"{fit['iterations']} iterations, {fit['wall_time_s']:.1f} s.",
         f"Cost |r|^2: start {fit['cost_start']:.6g}, fitted {fit['cost']:.6g}; residual variance "
         f"{summary['statistics']['residual_variance']:.4g} (1 when the residuals are at the noise level).",
         "",

@@ -28,6 +28,8 @@ def run(args: argparse.Namespace) -> int:
     check_output_dir(args.output)
     spec = load_identify(args.config)
     add_note(spec.arm_note)
+    for note in spec.notes:
+        add_note(note)
     with resume_hint("identify", args.output / CHECKPOINT):
         summary = identify_to_dir(spec, args.output, progress=progress_lines(args.quiet))
     prefit = summary["prefit"]
@@ -39,5 +41,6 @@ def run(args: argparse.Namespace) -> int:
         f"{p['key']} = {p['value']:.5g} ({100 * p['relative_standard_error']:.2g} %)" for p in summary["parameters"]
     )
     fit = summary["fit"]
-    print(f"{fit['status']}: {values}; {fit['evaluations']} evaluations, {fit['wall_time_s']:.0f} s; wrote {args.output}")
+    counts = f"{fit['simulations']} simulations, {fit['iterations']} iterations, {fit['wall_time_s']:.0f} s"
+    print(f"{fit['status']}: {values}; {counts}; wrote {args.output}")
     return 0
