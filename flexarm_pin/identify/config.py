@@ -18,8 +18,9 @@ from __future__ import annotations
 import math
 import re
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
+from types import MappingProxyType
 from typing import Any
 
 from flexarm_pin.config.files import (
@@ -42,8 +43,8 @@ from flexarm_pin.simulation.stepping import Fixed
 from flexarm_pin.studies.sweep.study import apply_values, check_key, parse_key
 
 TOP_KEYS = {"arm", "record", "sensors", "parameter", "parameters", "fit_window", "validation_window", "simulation", "fit"}
-RECORD_KEYS = {"file", "inputs", "bias_window", "rate_hz", "fit_window", "validation_window", "role"}
-SENSOR_KEYS = {"gain", "bias", "filter_order", "cutoff_hz", "damping_ratio", "noise"}
+RECORD_KEYS = {"file", "inputs", "bias_window", "rate_hz", "fit_window", "validation_window", "role", "filtered"}
+SENSOR_KEYS = {"gain", "bias", "filter_order", "cutoff_hz", "damping_ratio", "noise", "filtered", "unit"}
 SENSOR_FITTABLE = {"gain": 1.0, "bias": 0.0, "cutoff_hz": None}  # key -> start when not given
 PARAMETER_KEYS = {"key", "bounds", "start", "log"}
 SIMULATION_KEYS = {"dt", "order", "segments"}
@@ -87,6 +88,7 @@ class RecordInput:
     validation_window: tuple[float, float] | None
     bias_window: tuple[float, float] | None = None  # the fitted signals' mean over it removed, from the model's too
     role: str = "fit"  # "fit" | "validation"
+    filtered: bool = False  # its signals passed an (analogue) filter: no fourth-difference noise estimate
 
     @property
     def windows(self) -> list[tuple[float, float]]:
@@ -121,6 +123,8 @@ class IdentifySpec:
     source: str = ""  # the config file's text
     arm_note: str | None = None  # config.ArmFile.note of the start arm's file
     notes: tuple[str, ...] = ()  # ``note:`` lines for stderr (a former key name read)
+    filtered: frozenset[str] = frozenset()  # signals whose noise passed a filter (sensors.<signal>.filtered)
+    units: Mapping[str, str] = field(default_factory=dict)  # signal -> the unit its sensor reads in (sensors.<signal>.unit)
 
 
 def load_identify(path: str | Path) -> IdentifySpec:
@@ -172,8 +176,14 @@ def identify_from_dict(d: dict, base: Path, *, source: str = "") -> IdentifySpec
     sensors_d = _check_keys(d.get("sensors", {}), set(d.get("sensors", {})), "sensors")
     if not sensors_d:
         raise ValueError("config: name the signals to fit, one [sensors.<signal>] table each (an empty one: an ideal sensor)")
-    sensors, noise, sensor_parameters = {}, {}, []
+    sensors, noise, sensor_parameters, filtered, units = {}, {}, [], set(), {}
     for name, table in sensors_d.items():
+        if isinstance(table, dict) and _flag(table, "filtered", f"sensors.{name}"):
+            filtered.add(name)
+        if isinstance(table, dict) and "unit" in table:
+            if not isinstance(table["unit"], str) or not table["unit"].strip():
+                raise ConfigError(f"sensors.{name}.unit must name the unit the sensor reads in (a string), got {table['unit']!r}")
+            units[name] = table["unit"]
         sensors[name], given_noise, params = _sensor(name, table)
         if given_noise is not None:
             noise[name] = given_noise
@@ -232,7 +242,16 @@ def identify_from_dict(d: dict, base: Path, *, source: str = "") -> IdentifySpec
         source=source,
         arm_note=arm_file.note(),
         notes=tuple(notes),
+        filtered=frozenset(filtered),
+        units=MappingProxyType(units),
     )
+
+
+def _flag(table: dict, key: str, where: str) -> bool:
+    x = table.get(key, False)
+    if not isinstance(x, bool):
+        raise ConfigError(f"{where}.{key} must be true or false, got {x!r}")
+    return x
 
 
 def _per_link(seg: list[int], arm: ArmParams) -> list[int]:
@@ -346,7 +365,7 @@ def _record(r: Any, where: str, base: Path, arm: ArmParams, signals: set[str], f
         window_slice(record, val_w, what=f"{where} validation_window")
     if not any(name in record.signals for name in signals):
         raise ValueError(f"{where}: {record.path} holds none of the fitted signals ({', '.join(sorted(signals))})")
-    return RecordInput(record, inputs, fit_w, val_w, bias_window, role)
+    return RecordInput(record, inputs, fit_w, val_w, bias_window, role, _flag(r, "filtered", where))
 
 
 def _arm_parameters(d: dict, start: ArmParams) -> list[FitParameter]:

@@ -31,6 +31,7 @@ import numpy as np
 
 from flexarm_pin.config.run_inputs import initial_state
 from flexarm_pin.control.controllers import TorqueTable
+from flexarm_pin.errors import ConfigError
 from flexarm_pin.identify.config import IdentifySpec, RecordInput, arm_with
 from flexarm_pin.identify.prefit import modal_prefit, prefit_start
 from flexarm_pin.identify.records import window_slice
@@ -70,31 +71,25 @@ class IdentifyProblem:
 
     spec: IdentifySpec
     sigma: tuple[dict[str, float], ...]  # per record: signal -> noise level (signal units)
-    noise_source: dict[str, str]  # signal -> "given" | "estimated"
+    noise_source: dict[str, str]  # signal -> its records' sources (``record_noise``), joined by ", " where they differ
+    noise_sources: tuple[dict[str, str], ...] = ()  # per record: signal -> "given" | "bias window" | "fourth differences"
 
     @classmethod
     def from_spec(cls, spec: IdentifySpec) -> IdentifyProblem:
-        sigma, source = [], {}
+        sigma, sources = [], []
         for rec in spec.records:
-            levels = {}
-            window = rec.fit_window or rec.validation_window  # a held-out record: its own samples (not fitted)
-            assert window is not None  # config: a held-out record has a validation window
+            levels, source = {}, {}
             for name in spec.sensors:
-                if name not in rec.record.signals:
-                    continue
-                if name in spec.noise:
-                    levels[name], source[name] = spec.noise[name], "given"
-                    continue
-                y = rec.record.signals[name][window_slice(rec.record, window, what="fit window")]
-                level = noise_level(y)
-                if not (np.isfinite(level) and level > 0):
-                    raise ValueError(
-                        f"{rec.record.name}: cannot estimate the noise of {name} (noise-free or too few samples): "
-                        f"give it as sensors.{name}.noise"
-                    )
-                levels[name], source[name] = level, "estimated"
+                if name in rec.record.signals:
+                    levels[name], source[name] = record_noise(spec, rec, name)
             sigma.append(levels)
-        return cls(spec, tuple(sigma), source)
+            sources.append(source)
+        labels: dict[str, list[str]] = {}
+        for source in sources:
+            for name, label in source.items():
+                if label not in labels.setdefault(name, []):
+                    labels[name].append(label)
+        return cls(spec, tuple(sigma), {k: ", ".join(v) for k, v in labels.items()}, tuple(sources))
 
     # ---------------------------------------------------------------- coordinates
     @property
@@ -209,6 +204,44 @@ class IdentifyProblem:
             for name in sorted(rec.record.signals):
                 h.update(name.encode() + np.ascontiguousarray(rec.record.signals[name]).tobytes())
         return h.hexdigest()
+
+
+MIN_NOISE_SAMPLES = 10  # a bias window with fewer valid samples of a signal gives no noise level
+
+
+def record_noise(spec: IdentifySpec, rec: RecordInput, name: str) -> tuple[float, str]:
+    """The noise level (signal units) of signal ``name`` in a record, and where it comes from.
+
+    In this order: ``sensors.<name>.noise`` ("given"); the standard deviation of the measured signal
+    over the record's bias window, at rest ("bias window"), when it lies inside the fit window and
+    holds MIN_NOISE_SAMPLES; the fourth differences over the fit window ("fourth differences",
+    ``noise_level``), only for a signal neither its sensor nor its record says is ``filtered``: a
+    filter the noise passed through makes it smooth, and the estimate meaningless.  A held-out
+    record's noise (reported, never fitted) is estimated alike over its validation window.
+    """
+    if name in spec.noise:
+        return spec.noise[name], "given"
+    y = rec.record.signals[name]
+    window = rec.fit_window or rec.validation_window
+    assert window is not None  # config: a held-out record has a validation window
+    if rec.bias_window is not None and rec.bias_window[0] >= window[0] - 1e-12 and rec.bias_window[1] <= window[1] + 1e-12:
+        at_rest = y[window_slice(rec.record, rec.bias_window, what="bias window")]
+        at_rest = at_rest[np.isfinite(at_rest)]
+        if at_rest.size >= MIN_NOISE_SAMPLES and np.std(at_rest) > 0:
+            return float(np.std(at_rest, ddof=1)), "bias window"
+    if name in spec.filtered or rec.filtered:
+        said = f"sensors.{name}.filtered" if name in spec.filtered else f"record {rec.record.name}: filtered"
+        raise ConfigError(
+            f"{rec.record.name}: cannot estimate the noise of {name}, a filtered signal ({said}): fourth differences "
+            f"hold for white noise only; give sensors.{name}.noise or a bias_window at rest inside the fit window"
+        )
+    level = noise_level(y[window_slice(rec.record, window, what="fit window")])
+    if not (np.isfinite(level) and level > 0):
+        raise ValueError(
+            f"{rec.record.name}: cannot estimate the noise of {name} (noise-free or too few samples): "
+            f"give it as sensors.{name}.noise"
+        )
+    return level, "fourth differences"
 
 
 def run_record(arm: ArmModel, rec: RecordInput, *, stepping: Stepping, t_end: float | None = None) -> RunResult:

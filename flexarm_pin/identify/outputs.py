@@ -48,18 +48,26 @@ def identify_to_dir(spec: IdentifySpec, out_dir: Path, *, progress: Callable[[st
         raise KeyboardInterrupt
     if not result.prefit["applied"]:
         say(f"  modal pre-fit skipped: {result.prefit['reason']}")
-    stats = statistics(problem, result)
     # the runs through the validation windows and the held-out records: once, after the fit
     nominal_runs = problem.runs(result.nominal, through="end")
     fitted_runs = problem.runs(result.values, through="end")
     nominal = problem.predicted(result.nominal, nominal_runs)
     fitted = problem.predicted(result.values, fitted_runs)
+    stats = statistics(problem, result, problem.residual_parts(fitted))
     say("  checking the fit's discretization against tight adaptive steps")
     check = discretization_check(problem, result, fitted_runs)
     warnings = []
     for p in stats["parameters"]:
         if not p["identifiable"]:
             warnings.append(f"{p['key']} is unidentifiable from these records: {'; '.join(p['reasons'])}")
+    if not stats["white"]:
+        worst = max(stats["whiteness"], key=lambda w: abs(w["lag1_autocorrelation"]))
+        warnings.append(
+            f"the residuals are not white ({worst['record']} {worst['signal']}: lag-1 autocorrelation "
+            f"{worst['lag1_autocorrelation']:.3f}, variance {worst['variance_over_noise']:.3g} in noise units): "
+            "model error or coloured noise; the white-noise standard errors understate the uncertainty, "
+            "read the HAC ones"
+        )
     for d in check["parameters"]:
         if abs(d["shift_over_se"]) > SHIFT_LIMIT:
             warnings.append(
@@ -90,6 +98,11 @@ def identify_to_dir(spec: IdentifySpec, out_dir: Path, *, progress: Callable[[st
         },
         "prefit": result.prefit,
         "noise_source": problem.noise_source,
+        "noise": [
+            {"record": rec.record.name, "signal": name, "noise": level, "source": source[name]}
+            for rec, sigma, source in zip(spec.records, problem.sigma, problem.noise_sources, strict=True)
+            for name, level in sigma.items()
+        ],
         "residual_rms": {w: rms_by_signal(problem, fitted, window=w) for w in ("fit", "validation")},
         "residual_rms_nominal": {w: rms_by_signal(problem, nominal, window=w) for w in ("fit", "validation")},
         "discretization_check": check,

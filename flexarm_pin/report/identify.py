@@ -78,7 +78,9 @@ def report_markdown(summary: dict, figures: list[str]) -> str:
         f"Status: **{fit['status']}** ({fit['message']}); {fit['simulations']} simulations, "
         f"{fit['iterations']} iterations, {fit['wall_time_s']:.1f} s.",
         f"Cost |r|^2: start {fit['cost_start']:.6g}, fitted {fit['cost']:.6g}; residual variance "
-        f"{summary['statistics']['residual_variance']:.4g} (1 when the residuals are at the noise level).",
+        f"{summary['statistics']['residual_variance']:.4g} in noise units (1 when the residuals are at the noise level); "
+        f"lag-1 autocorrelation {summary['statistics']['lag1_autocorrelation']:.3f} "
+        f"({'white' if summary['statistics']['white'] else 'NOT white'}).",
         "",
     ]
     for w in summary["warnings"]:
@@ -92,14 +94,18 @@ def report_markdown(summary: dict, figures: list[str]) -> str:
         f"Unidentifiable: relative standard error above {th['max_relative_standard_error']} or |correlation| "
         f"with another parameter above {th['max_abs_correlation']}.",
         "",
-        "| parameter | nominal | start | fitted | standard error | relative | identifiable |",
-        "|---|---|---|---|---|---|---|",
+        f"Standard errors: white (s^2 (J^T J)^-1, independent residuals) and HAC (Newey-West sandwich, Bartlett "
+        f"kernel, {summary['statistics']['hac']['lags']} lags: correlated residuals).",
+        "",
+        "| parameter | nominal | start | fitted | standard error | relative | HAC standard error | relative | identifiable |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for p in summary["parameters"]:
         verdict = "yes" if p["identifiable"] else "**NO**: " + "; ".join(p["reasons"])
         lines.append(
             f"| `{p['key']}` | {p['nominal']:.6g} | {p['start']:.6g} | {p['value']:.6g} | {p['standard_error']:.3g} "
-            f"| {p['relative_standard_error']:.3g} | {verdict} |"
+            f"| {p['relative_standard_error']:.3g} | {p['standard_error_hac']:.3g} | {p['relative_standard_error_hac']:.3g} "
+            f"| {verdict} |"
         )
     keys = [p["key"] for p in summary["parameters"]]
     lines += ["", "Correlations:", "", "| | " + " | ".join(f"`{k}`" for k in keys) + " |", "|---" * (len(keys) + 1) + "|"]
@@ -122,11 +128,19 @@ def report_markdown(summary: dict, figures: list[str]) -> str:
         "| record | signal | window | RMS | RMS / noise | noise | noise from |",
         "|---|---|---|---|---|---|---|",
     ]
+    sources = {(n["record"], n["signal"]): n["source"] for n in summary["noise"]}
     for window in ("fit", "validation"):
         for r in summary["residual_rms"][window]:
-            src = summary["noise_source"][r["signal"]]
+            src = sources[(r["record"], r["signal"])]
             cells = [r["record"], r["signal"], window, f"{r['rms']:.4g}", f"{r['rms_over_noise']:.3f}", f"{r['noise']:.3g}", src]
             lines.append("| " + " | ".join(cells) + " |")
+    lines += ["", "Whiteness of the fit window's residuals:", ""]
+    lines += ["| record | signal | lag-1 autocorrelation | variance (noise units) | white |", "|---|---|---|---|---|"]
+    for w in summary["statistics"]["whiteness"]:
+        lines.append(
+            f"| {w['record']} | {w['signal']} | {w['lag1_autocorrelation']:.3f} | {w['variance_over_noise']:.3g} "
+            f"| {'yes' if w['white'] else '**no**'} |"
+        )
     lines += ["", "## Discretization of the fit's runs", ""]
     lines += [
         "The fitted arm rerun with tight adaptive steps: the readings' RMS difference in noise levels, and how far",
