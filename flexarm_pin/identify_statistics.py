@@ -9,27 +9,41 @@ warnings.warn(
 )
 
 from flexarm_pin.identify.statistics import (  # noqa: E402
+    ANDREWS_BARTLETT,
     MAD_TO_STD,
     MAX_CORRELATION,
     MAX_RELATIVE_SE,
     NEAR_ZERO,
     NOISE_DIFFERENCE,
+    PREWHITEN_CAP,
     STRONG_CORRELATION,
+    WHITE_LAG1,
     covariance,
+    hac_covariance,
+    hac_lags,
+    lag1_autocorrelation,
     noise_level,
     rms_by_signal,
     statistics,
+    whiteness,
 )
 
 __all__ = [
+    "ANDREWS_BARTLETT",
     "MAD_TO_STD",
     "MAX_CORRELATION",
     "MAX_RELATIVE_SE",
     "NEAR_ZERO",
     "NOISE_DIFFERENCE",
+    "PREWHITEN_CAP",
     "STRONG_CORRELATION",
+    "WHITE_LAG1",
     "covariance",
+    "hac_covariance",
+    "hac_lags",
+    "lag1_autocorrelation",
     "noise_level",
     "rms_by_signal",
     "statistics",
+    "whiteness",
 ]

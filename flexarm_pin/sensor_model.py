@@ -9,9 +9,17 @@ warnings.warn(
 )
 
 from flexarm_pin.identify.sensor_model import (  # noqa: E402
+    SENSOR_MODEL_KEYS,
     SensorModel,
+    sensor_model_of,
+    sensor_models_from_dict,
+    sensor_models_toml,
 )
 
 __all__ = [
+    "SENSOR_MODEL_KEYS",
     "SensorModel",
+    "sensor_model_of",
+    "sensor_models_from_dict",
+    "sensor_models_toml",
 ]

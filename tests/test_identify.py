@@ -81,9 +81,9 @@ def test_round_trip_rigid_then_flexible_link_through_the_command(tmp_path):
     assert arm.links[0].rigid and arm.links[1].segments == true.links[1].segments
     scenario = tmp_path / "sc.toml"
     scenario.write_text(
-        f"[arm]\n{(out / 'identified.toml').read_text()}".replace("[[links]]", "[[arm.links]]").replace(
-            "[payload]", "[arm.payload]"
-        )
+        f"[arm]\n{(out / 'identified.toml').read_text()}".replace("[[links]]", "[[arm.links]]")
+        .replace("[payload]", "[arm.payload]")
+        .replace("[sensors.", "[arm.sensors.")  # the fitted sensor models, which the arm loader skips
         + "\n[simulation]\nduration = 0.05\n"
     )
     ran = cli("simulate", scenario, "-o", tmp_path / "run.npz", "--quiet")

@@ -21,6 +21,7 @@ import sys
 
 COMMANDS = (
     "generate", "show", "simulate", "paper", "view", "modes", "linearize", "validate", "sweep", "export", "plot", "identify",
+    "predict",
 )  # fmt: skip
 
 

@@ -160,6 +160,16 @@ def link_from_table(table: dict, where: str) -> LinkParams:
         raise ValueError(str(e).replace("link.", f"{where}.", 1)) from e
 
 
+SENSOR_MODEL_KIND = "sensor_model"  # a [sensors.<signal>] table of an identified arm: what a rig logs of a model signal
+
+
+def instrument_tables(sensors: Any) -> Any:
+    """An arm file's ``[sensors]`` without its sensor models (``kind = "sensor_model"``, read by identify and predict)."""
+    if not isinstance(sensors, dict):
+        return sensors  # instruments_from_dict names the problem
+    return {k: t for k, t in sensors.items() if not (isinstance(t, dict) and t.get("kind") == SENSOR_MODEL_KIND)}
+
+
 def arm_from_dict(d: dict, where: str = "arm") -> ArmParams:
     """An arm-file dict (``links``, ``payload``, ``gravity``, ``sensors``) -> ArmParams; empty means the paper's arm."""
     _check_keys(d, set(ARM_KEYS), where)
@@ -181,7 +191,7 @@ def arm_from_dict(d: dict, where: str = "arm") -> ArmParams:
         except ValueError as e:
             raise ValueError(str(e).replace("payload.", f"{where}.payload.", 1)) from e
     gravity = _pair(d, "gravity", where) if "gravity" in d else None
-    sensors = instruments_from_dict(d["sensors"], f"{where}.sensors") if "sensors" in d else ()
+    sensors = instruments_from_dict(instrument_tables(d["sensors"]), f"{where}.sensors") if "sensors" in d else ()
     check_instruments(sensors, link_params, f"{where}.sensors")
     return ArmParams(links=link_params, payload=payload, gravity=gravity, sensors=sensors)
 

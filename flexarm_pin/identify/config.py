@@ -26,6 +26,7 @@ from typing import Any
 from flexarm_pin.config.files import (
     DAMPING_KEYS,
     RIGID_EXCLUDED,
+    SENSOR_MODEL_KIND,
     _check_keys,
     _number,
     _pair,
@@ -37,7 +38,7 @@ from flexarm_pin.config.files import (
 )
 from flexarm_pin.errors import ConfigError
 from flexarm_pin.identify.records import Record, load_record, window_slice
-from flexarm_pin.identify.sensor_model import SensorModel
+from flexarm_pin.identify.sensor_model import SensorModel, sensor_models_from_dict
 from flexarm_pin.model.params import ArmParams
 from flexarm_pin.simulation.stepping import Fixed
 from flexarm_pin.studies.sweep.study import apply_values, check_key, parse_key
@@ -48,7 +49,15 @@ SENSOR_KEYS = {"gain", "bias", "filter_order", "cutoff_hz", "damping_ratio", "no
 SENSOR_FITTABLE = {"gain": 1.0, "bias": 0.0, "cutoff_hz": None}  # key -> start when not given
 PARAMETER_KEYS = {"key", "bounds", "start", "log"}
 SIMULATION_KEYS = {"dt", "order", "segments"}
-FIT_KEYS = {"max_iterations", "max_evaluations", "tolerance", "prefit", "workers"}  # max_evaluations: the former name
+FIT_KEYS = {
+    "max_iterations",
+    "max_evaluations",
+    "tolerance",
+    "prefit",
+    "workers",
+    "starts",
+    "seed",
+}  # max_evaluations: the former name
 INPUTS = ("motor_angles", "torques")
 ROLES = ("fit", "validation")  # a record fitted (over its fit window), or held out whole (simulated once, after the fit)
 PREFITS = ("modal", "none")
@@ -59,7 +68,10 @@ FIT_DT = 5e-4  # s, default fixed step of the fit's simulations (BDF2); 1 ms mov
 FIT_ITERATIONS = 60  # default budget of optimizer iterations (one Jacobian each: parameters + 1 simulations per record)
 FIT_EVALUATIONS = FIT_ITERATIONS  # its former name, re-exported by the former module path
 FIT_TOLERANCE = 1e-8  # default relative decrease of the cost at which the fit stops (scipy ftol)
-_SIGNAL = re.compile(r"^(root_moment_[1-9]\d*|deflection_[1-9]\d*|drive_torque_[1-9]\d*|tip_[xy]|tip_acceleration_[xy])$")
+_SIGNAL = re.compile(
+    r"^(root_moment_[1-9]\d*|deflection_[1-9]\d*|drive_torque_[1-9]\d*|tip_angle_[1-9]\d*|tip_[xy]|tip_acceleration_[xy]"
+    r"|sensor_[A-Za-z0-9_]+)$"
+)
 
 
 @dataclass(frozen=True)
@@ -120,6 +132,8 @@ class IdentifySpec:
     tolerance: float = FIT_TOLERANCE
     prefit: str = "modal"
     workers: int = 2
+    starts: int = 1  # local fits: the (pre-fit) start and starts - 1 Latin-hypercube points within the bounds
+    seed: int = 0  # of the Latin hypercube
     source: str = ""  # the config file's text
     arm_note: str | None = None  # config.ArmFile.note of the start arm's file
     notes: tuple[str, ...] = ()  # ``note:`` lines for stderr (a former key name read)
@@ -177,7 +191,14 @@ def identify_from_dict(d: dict, base: Path, *, source: str = "") -> IdentifySpec
     if not sensors_d:
         raise ValueError("config: name the signals to fit, one [sensors.<signal>] table each (an empty one: an ideal sensor)")
     sensors, noise, sensor_parameters, filtered, units = {}, {}, [], set(), {}
+    # an identified arm file's sensor models give the start of the config's tables of the same signals
+    arm_toml = read_toml(base / d["arm"]) if str(d["arm"]).endswith(".toml") else {}
+    fitted_before = sensor_models_from_dict(arm_toml.get("sensors"), "arm.sensors")
     for name, table in sensors_d.items():
+        if isinstance(table, dict):
+            if table.get("kind", SENSOR_MODEL_KIND) != SENSOR_MODEL_KIND:
+                raise ConfigError(f'sensors.{name}.kind must be "{SENSOR_MODEL_KIND}" (or left out), got {table["kind"]!r}')
+            table = {**fitted_before.get(name, {}), **{k: v for k, v in table.items() if k != "kind"}}
         if isinstance(table, dict) and _flag(table, "filtered", f"sensors.{name}"):
             filtered.add(name)
         if isinstance(table, dict) and "unit" in table:
@@ -195,7 +216,7 @@ def identify_from_dict(d: dict, base: Path, *, source: str = "") -> IdentifySpec
     if not isinstance(records_d, list) or not records_d:
         raise ValueError("config: give at least one measured record ([[record]] with file = ...)")
     records = tuple(
-        _record(r, f"record[{i}]", base, start, set(sensors), fit_window, validation_window)
+        _record(r, f"record[{i}]", base, start, set(sensors), fit_window, validation_window, units)
         for i, r in enumerate(records_d, start=1)
     )
     if not any(r.role == "fit" for r in records):
@@ -239,6 +260,8 @@ def identify_from_dict(d: dict, base: Path, *, source: str = "") -> IdentifySpec
         tolerance=tolerance,
         prefit=prefit,
         workers=_integer(fit, "workers", "fit", 0, 2) if "workers" in fit else 2,
+        starts=_integer(fit, "starts", "fit", 1, 100) if "starts" in fit else 1,
+        seed=_integer(fit, "seed", "fit", 0) if "seed" in fit else 0,
         source=source,
         arm_note=arm_file.note(),
         notes=tuple(notes),
@@ -287,8 +310,8 @@ def _sensor(name: str, table: Any) -> tuple[SensorModel, float | None, list[FitP
     where = f"sensors.{name}"
     if _SIGNAL.match(name) is None:
         raise ValueError(
-            f"{where}: unknown signal {name!r} (root_moment_<i>, deflection_<i>, drive_torque_<i>, tip_x, tip_y, "
-            "tip_acceleration_x, tip_acceleration_y)"
+            f"{where}: unknown signal {name!r} (root_moment_<i>, deflection_<i>, drive_torque_<i>, tip_angle_<i>, "
+            "tip_x, tip_y, tip_acceleration_x, tip_acceleration_y, sensor_<name>)"
         )
     _check_keys(table, SENSOR_KEYS, where)
     kw: dict[str, Any] = {}
@@ -320,7 +343,9 @@ def _sensor(name: str, table: Any) -> tuple[SensorModel, float | None, list[FitP
         raise ValueError(f"{where}: {e}") from e
 
 
-def _record(r: Any, where: str, base: Path, arm: ArmParams, signals: set[str], fit_window, validation_window) -> RecordInput:
+def _record(
+    r: Any, where: str, base: Path, arm: ArmParams, signals: set[str], fit_window, validation_window, units=None
+) -> RecordInput:
     _check_keys(r, RECORD_KEYS, where)
     if not isinstance(r.get("file"), str):
         raise ValueError(f"{where}.file must name the record's CSV file (a string)")
@@ -337,7 +362,9 @@ def _record(r: Any, where: str, base: Path, arm: ArmParams, signals: set[str], f
     record = load_record(base / r["file"], n_motors=arm.n_links, rate_hz=rate)
     if bias_window is not None:  # read again, the bias of the fitted signals it holds removed (and said so in its notes)
         present = sorted(s for s in signals if s in record.signals)
-        record = load_record(base / r["file"], n_motors=arm.n_links, rate_hz=rate, bias_window=bias_window, bias_signals=present)
+        record = load_record(
+            base / r["file"], n_motors=arm.n_links, rate_hz=rate, bias_window=bias_window, bias_signals=present, units=units
+        )
     given = record.motor_angles if inputs == "motor_angles" else record.torques
     if given is None:
         column = "theta_<i>" if inputs == "motor_angles" else "tau_<i>"

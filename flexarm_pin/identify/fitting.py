@@ -25,6 +25,7 @@ import json
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, replace
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -51,18 +52,46 @@ TRIAL_POINTS = 10  # scipy's budget of trial points per allowed iteration (rejec
 SHIFT_LIMIT = 0.5  # a parameter moved by more than this many standard errors by the fit's fixed steps: a warning
 
 
-def signal_of(run: RunResult, name: str) -> np.ndarray:
-    """The simulated signal ``name`` (records' names: root_moment_<i>, tip_x, ...) of a run, (K,)."""
+def signal_of(run: RunResult, name: str, *, motor_v: np.ndarray | None = None) -> np.ndarray:
+    """The simulated signal ``name`` (records' names: root_moment_<i>, tip_x, sensor_<name>, ...) of a run, (K,).
+
+    ``tip_angle_<i>``, link i's end slope relative to its hub (rad: the sum of its pseudo-joint
+    angles), needs the arm's ``motor_v``; ``sensor_<name>`` is a named instrument's reading
+    (``sensor_<name>_<axis>`` one axis of an accelerometer).
+    """
     if name in ("tip_x", "tip_y"):
         return run.ends[:, -1, "xy".index(name[-1])]
     if name.startswith("tip_acceleration_"):
         assert run.tip_acceleration is not None
         return run.tip_acceleration[:, "xy".index(name[-1])]
+    if name.startswith("sensor_"):
+        return _instrument_reading(run, name)
     field, i = name.rsplit("_", 1)
+    if field == "tip_angle":
+        if motor_v is None or run.q is None:
+            raise ValueError(f"signal {name}: needs the run's joint angles and the arm's motor indices")
+        if int(i) > len(motor_v):
+            raise ConfigError(f"signal {name}: the arm has {len(motor_v)} links")
+        starts = [int(v) for v in motor_v] + [run.q.shape[1]]
+        return run.q[:, starts[int(i) - 1] + 1 : starts[int(i)]].sum(axis=1)
     values = getattr(run, field)
     if int(i) > values.shape[1]:
         raise ValueError(f"signal {name}: the arm has {values.shape[1]} motors")
     return values[:, int(i) - 1]
+
+
+def _instrument_reading(run: RunResult, name: str) -> np.ndarray:
+    key = name[len("sensor_") :]
+    if key in run.sensors and run.sensors[key].ndim == 1:
+        return run.sensors[key]
+    base, _, axis = key.rpartition("_")
+    axes = run.meta.get("sensor_axes", {}).get(f"sensor_{base}", ["x", "y"])
+    if base in run.sensors and run.sensors[base].ndim == 2 and axis in axes:
+        return run.sensors[base][:, axes.index(axis)]
+    raise ConfigError(
+        f"signal {name}: the arm has no such instrument reading (its [sensors]: {', '.join(sorted(run.sensors)) or 'none'}; "
+        "an accelerometer's axis is sensor_<name>_x or _y)"
+    )
 
 
 @dataclass(frozen=True, eq=False)
@@ -90,6 +119,11 @@ class IdentifyProblem:
                 if label not in labels.setdefault(name, []):
                     labels[name].append(label)
         return cls(spec, tuple(sigma), {k: ", ".join(v) for k, v in labels.items()}, tuple(sources))
+
+    @cached_property
+    def motor_v(self) -> np.ndarray:
+        """The arm's motor indices in v (the fitted values never change the joints: segments are not fitted)."""
+        return ArmModel.from_params(self.spec.start).motor_v
 
     # ---------------------------------------------------------------- coordinates
     @property
@@ -150,7 +184,9 @@ class IdentifyProblem:
             if run is None:
                 out.append({})
                 continue
-            readings = {n: sensors[n].apply(run.t, signal_of(run, n)) for n in sensors if n in rec.record.signals}
+            readings = {
+                n: sensors[n].apply(run.t, signal_of(run, n, motor_v=self.motor_v)) for n in sensors if n in rec.record.signals
+            }
             if rec.bias_window is not None:  # the record's bias removal, done to the model's readings as well
                 sl = window_slice(rec.record, rec.bias_window, what="bias window")
                 readings = {n: y - np.mean(y[sl]) for n, y in readings.items()}
@@ -352,6 +388,81 @@ def fit(
         prefit=prefit,
         log=tuple(tracker.log),
     )
+
+
+def latin_hypercube(problem: IdentifyProblem, n: int, seed: int) -> np.ndarray:
+    """n points (n, p) in the coordinates z, one in each of n equal strata of every coordinate's bounds, seeded."""
+    lower, upper = problem.bounds
+    rng = np.random.default_rng(seed)
+    p = len(lower)
+    strata = np.column_stack([rng.permutation(n) for _ in range(p)]) if n else np.zeros((0, p), int)
+    return lower + (strata + rng.uniform(size=(n, p))) / max(n, 1) * (upper - lower)
+
+
+def distinct_minima(z: np.ndarray, costs: np.ndarray, se_z: np.ndarray) -> list[list[int]]:
+    """Fits (rows of z, their costs) grouped by minimum, best first: a fit joins the best group whose first
+    (lowest-cost) fit lies within one standard error ``se_z`` in every coordinate (1e-3 where se_z is not finite)."""
+    scale = np.where(np.isfinite(se_z) & (se_z > 0), se_z, 1e-3)
+    groups: list[list[int]] = []
+    for k in np.argsort(costs, kind="stable"):
+        for g in groups:
+            if np.all(np.abs(z[k] - z[g[0]]) <= scale):
+                g.append(int(k))
+                break
+        else:
+            groups.append([int(k)])
+    return groups
+
+
+def fit_starts(
+    problem: IdentifyProblem, *, checkpoint=None, progress: Callable[[IterationLog], None] | None = None
+) -> tuple[IdentifyResult, dict | None]:
+    """``fit`` from the pre-fit start and, with ``[fit] starts = N``, from N - 1 Latin-hypercube points.
+
+    Returns the best fit (with its own counts) and, for N > 1, ``multistart``: each start's values,
+    fitted values, cost, status and simulations (of each record; ``simulations``: of every start and
+    record); the distinct minima (``distinct_minima`` in the best fit's white standard errors), best
+    first, with their costs and parameters; and whether the best two are statistically
+    indistinguishable: their cost difference, in residual variances, below the 95 % quantile of
+    chi^2 with p degrees of freedom (a likelihood-ratio test).  The checkpoint serves the first start only.
+    """
+    from scipy.stats import chi2
+
+    from flexarm_pin.identify.statistics import covariance
+
+    spec = problem.spec
+    first = fit(problem, checkpoint=checkpoint, progress=progress)
+    if spec.starts == 1 or first.status == "interrupted":
+        return first, None
+    results = [first]
+    for z0 in latin_hypercube(problem, spec.starts - 1, spec.seed):
+        try:
+            results.append(fit(problem, progress=progress, z0=z0))
+        except ValueError:  # a start whose run diverges: no fit from it
+            continue
+        if results[-1].status == "interrupted":
+            break
+    best = min(results, key=lambda r: r.cost)
+    cov_z, s2 = covariance(best.jacobian, best.cost)
+    groups = distinct_minima(np.array([r.z for r in results]), np.array([r.cost for r in results]), np.sqrt(np.diag(cov_z)))
+    minima = [{"cost": results[g[0]].cost, "values": results[g[0]].values.tolist(), "starts": [k + 1 for k in g]} for g in groups]
+    p = len(problem.keys)
+    threshold = float(chi2.ppf(0.95, p))
+    gap = (minima[1]["cost"] - minima[0]["cost"]) / s2 if len(minima) > 1 and s2 > 0 else None
+    runs = [
+        {
+            "start": k + 1, "start_values": r.start.tolist(), "values": r.values.tolist(), "cost": r.cost,
+            "status": r.status, "simulations": r.nfev,
+        }
+        for k, r in enumerate(results)
+    ]  # fmt: skip
+    summary = {
+        "starts": spec.starts, "seed": spec.seed, "keys": list(problem.keys), "runs": runs, "minima": minima,
+        "simulations": sum(r.nfev for r in results) * sum(rec.role == "fit" for rec in spec.records),
+        "cost_gap_over_variance": gap, "chi2_95": threshold,
+        "best_two_indistinguishable": gap is not None and gap < threshold,
+    }  # fmt: skip
+    return replace(best, prefit=first.prefit), summary  # the pre-fit served the first start
 
 
 def discretization_check(problem: IdentifyProblem, result: IdentifyResult, runs: list[RunResult | None]) -> dict:

@@ -16,9 +16,10 @@ from flexarm_pin.config.files import arm_to_toml
 from flexarm_pin.core.fileio import write_text_atomic
 from flexarm_pin.core.provenance import provenance
 from flexarm_pin.identify.config import IdentifySpec
-from flexarm_pin.identify.fitting import SHIFT_LIMIT, IdentifyProblem, discretization_check, fit
+from flexarm_pin.identify.fitting import SHIFT_LIMIT, IdentifyProblem, discretization_check, fit_starts
 from flexarm_pin.identify.prefit import spectrum
-from flexarm_pin.identify.records import window_slice
+from flexarm_pin.identify.records import signal_unit, window_slice
+from flexarm_pin.identify.sensor_model import sensor_models_toml
 from flexarm_pin.identify.statistics import rms_by_signal, statistics
 from flexarm_pin.model.arm import ArmModel
 from flexarm_pin.preshape.optimize import IterationLog
@@ -43,7 +44,7 @@ def identify_to_dir(spec: IdentifySpec, out_dir: Path, *, progress: Callable[[st
         simulations = entry.nfev * n_records
         say(f"  iteration {entry.iteration:3d}: |r|^2 = {entry.cost:.6g}, {simulations} simulations, {entry.elapsed_s:.1f} s")
 
-    result = fit(problem, checkpoint=out_dir / CHECKPOINT, progress=report_iteration)
+    result, starts = fit_starts(problem, checkpoint=out_dir / CHECKPOINT, progress=report_iteration)
     if result.status == "interrupted":
         raise KeyboardInterrupt
     if not result.prefit["applied"]:
@@ -74,6 +75,16 @@ def identify_to_dir(spec: IdentifySpec, out_dir: Path, *, progress: Callable[[st
                 f"the fit's fixed steps move {d['key']} by {d['shift_over_se']:+.2g} standard errors "
                 f"(beyond {SHIFT_LIMIT}): lower simulation.dt"
             )
+    if starts is not None and len(starts["minima"]) > 1:
+        warnings.append(
+            f"{len(starts['minima'])} distinct minima from {len(starts['runs'])} starts (costs "
+            + ", ".join(f"{m['cost']:.6g}" for m in starts["minima"])
+            + (
+                "): the best two are statistically indistinguishable"
+                if starts["best_two_indistinguishable"]
+                else "): the best is clearly lower"
+            )
+        )
     if result.status != "converged":
         warnings.append(f"the fit did not converge ({result.message}): raise fit.max_iterations")
     fitted_arm = problem.arm_params(result.values)
@@ -97,6 +108,9 @@ def identify_to_dir(spec: IdentifySpec, out_dir: Path, *, progress: Callable[[st
             ],
         },
         "prefit": result.prefit,
+        "multistart": starts,
+        "simulation": {"dt": spec.stepping.dt, "order": spec.stepping.order},
+        "units": {name: spec.units.get(name) or signal_unit(name) for name in spec.sensors},
         "noise_source": problem.noise_source,
         "noise": [
             {"record": rec.record.name, "signal": name, "noise": level, "source": source[name]}
@@ -150,7 +164,12 @@ def identify_to_dir(spec: IdentifySpec, out_dir: Path, *, progress: Callable[[st
         )
     )
     write_figures(out_dir, figures)
-    write_text_atomic(out_dir / "identified.toml", arm_to_toml(fitted_arm, header=header))
+    units = {name: spec.units.get(name) or signal_unit(name) for name in spec.sensors}
+    models = (
+        "\n# The sensor models, fitted with the arm: what the rig logs of each model signal (flexarm identify and\n"
+        "# flexarm predict read them; the other commands skip them)" + sensor_models_toml(problem.sensors(result.values), units)
+    )
+    write_text_atomic(out_dir / "identified.toml", arm_to_toml(fitted_arm, header=header) + models)
     write_text_atomic(out_dir / "fit.json", json.dumps(summary, indent=1, default=_json_default))
     write_text_atomic(out_dir / "report.md", report_markdown(summary, sorted(figures)))
     (out_dir / CHECKPOINT).unlink(missing_ok=True)

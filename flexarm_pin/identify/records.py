@@ -6,7 +6,9 @@ A record holds ``t`` (s), the inputs of the run (motor angles ``theta_<i>``, rad
 ``tau_<i>``, N m, as motor angle and torque tables name them) and measured signals, named like
 the run's signals (``sensors``): ``root_moment_<i>`` (N m), ``deflection_<i>`` (m), ``tip_x``,
 ``tip_y`` (m), ``tip_acceleration_x``, ``tip_acceleration_y`` (m/s^2), ``drive_torque_<i>`` (N m),
-motors and links 1-based.  The unit-suffixed names of ``flexarm export`` (``t_s``,
+``tip_angle_<i>`` (rad, link i's end slope relative to its hub), motors and links 1-based, and
+``sensor_<name>`` (an accelerometer's axis ``sensor_<name>_x``), a named instrument of the arm file
+(``flexarm export`` writes them with a unit suffix, dropped here).  The unit-suffixed names of ``flexarm export`` (``t_s``,
 ``root_moment_1_Nm``, ...) are read as the bare ones, ``end_<N>_x_m`` / ``end_<N>_y_m`` of the
 last link as ``tip_x`` / ``tip_y``; the export's other columns (rates, friction torques, inner
 link ends, desired ends) are left out, and said so.  Any other column is an error.
@@ -39,10 +41,13 @@ UNITS = {
     "tip": "m",
     "tip_acceleration": "m/s^2",
     "drive_torque": "N m",
+    "tip_angle": "rad",
 }
 """The unit of each signal stem (``tip`` covers ``tip_x``, ``tip_y``)."""
 
-_SIGNAL = re.compile(r"(root_moment|deflection|drive_torque)_(\d+)$|(tip|tip_acceleration)_[xy]$")
+_SIGNAL = re.compile(r"(root_moment|deflection|drive_torque|tip_angle)_(\d+)$|(tip|tip_acceleration)_[xy]$")
+_SENSOR = re.compile(r"sensor_[A-Za-z0-9_]+$")  # a named instrument of the arm file (an accelerometer's axis: _x, _y)
+_SENSOR_SUFFIXES = ("_unit_not_recorded", "_m_s2", "_m_m", "_rad")  # ``export.UNIT_TOKENS``
 _INPUT = re.compile(r"(theta|tau)_(\d+)$")
 # unit suffixes of ``export.csv_columns``, by the stem they follow (longest first: ``_m_s2`` before ``_m``)
 _SUFFIXES = (
@@ -111,6 +116,7 @@ def load_record(
     bias_window: tuple[float, float] | None = None,
     bias_signals: Sequence[str] | None = None,
     max_input_gap_s: float = 0.02,
+    units: Mapping[str, str] | None = None,
 ) -> Record:
     """Read, check and clean a measured record (CSV) of an arm with ``n_motors`` motors (module docstring).
 
@@ -122,6 +128,8 @@ def load_record(
     bias_window : (t0, t1), optional
         s, a quiet window: the mean of each of ``bias_signals`` (default: every signal) over it
         is subtracted.
+    units : mapping, optional
+        signal -> the unit its sensor reads in, for the notes (default: the model signal's, ``signal_unit``).
     max_input_gap_s : float
         s, the longest NaN run of an input that is interpolated (at an end of the record, the
         nearest value is held); a longer one is an error.
@@ -197,7 +205,7 @@ def load_record(
                 raise RecordError(f"{where}: {s} has no valid sample in the bias window {bias_window[0]:g}-{bias_window[1]:g} s")
             b = float(np.nanmean(window))
             signals[s] = signals[s] - b
-            removed.append(f"{s} {b:.4g} {signal_unit(s)}")
+            removed.append(f"{s} {b:.4g} {(units or {}).get(s) or signal_unit(s)}".rstrip())
         if removed:
             notes.append(f"bias removed over {bias_window[0]:g}-{bias_window[1]:g} s: " + ", ".join(removed))
 
@@ -243,6 +251,15 @@ def _columns(header: list[str], n_motors: int, where: str) -> tuple[dict[str, in
     left_out, unknown, suffixed = [], [], False
     for j, raw in enumerate(header):
         name = raw
+        if _SENSOR.match(raw):  # an exported instrument: its unit suffix dropped
+            for suffix in _SENSOR_SUFFIXES:
+                if raw.endswith(suffix) and len(raw) > len("sensor_") + len(suffix):
+                    name, suffixed = raw[: -len(suffix)], True
+                    break
+            if name in columns:
+                raise RecordError(f"{where}: column {name!r} appears twice")
+            columns[name] = j
+            continue
         for suffix, stems in _SUFFIXES:
             stem = _STEM.match(raw[: -len(suffix)]) if raw.endswith(suffix) else None
             if stem and stem.group(1) in stems:
@@ -268,7 +285,8 @@ def _columns(header: list[str], n_motors: int, where: str) -> tuple[dict[str, in
     if unknown:
         raise RecordError(
             f"{where}: unknown columns {unknown} (a record has t, theta_<i>, tau_<i>, root_moment_<i>, "
-            "deflection_<i>, tip_x, tip_y, tip_acceleration_x, tip_acceleration_y, drive_torque_<i>)"
+            "deflection_<i>, tip_angle_<i>, tip_x, tip_y, tip_acceleration_x, tip_acceleration_y, drive_torque_<i>, "
+            "sensor_<name>)"
         )
     if "t" not in columns:
         raise RecordError(f"{where}: has no time column t")

@@ -13,12 +13,18 @@ a matrix recursion at every call.
 
 from __future__ import annotations
 
+import json
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 from functools import lru_cache
+from typing import Any
 
 import numpy as np
 from scipy import signal
+
+from flexarm_pin.config.files import SENSOR_MODEL_KIND
+from flexarm_pin.errors import ConfigError
 
 
 @dataclass(frozen=True)
@@ -99,3 +105,46 @@ def _discrete_filter(order: int, cutoff_hz: float, zeta: float, dt: float) -> tu
     b, a = np.ravel(b), np.ravel(a)
     # sum(a) = (1 - p)^2 for poles p near 1 cancels: scale b so that sum(b) / sum(a) is 1 as computed
     return b * (np.sum(a) / np.sum(b)), a
+
+
+SENSOR_MODEL_KEYS = ("gain", "bias", "filter_order", "cutoff_hz", "damping_ratio")
+
+
+def sensor_models_toml(sensors: Mapping[str, SensorModel], units: Mapping[str, str]) -> str:
+    """``[sensors.<signal>]`` tables (``kind = "sensor_model"``) of an identified arm file: every value written out.
+
+    ``units``: signal -> the unit the sensor reads in.  The arm loader skips these tables
+    (``config.files.instrument_tables``); ``sensor_models_from_dict`` reads them back.
+    """
+    lines = []
+    for name, m in sensors.items():
+        lines += ["", f"[sensors.{name}]", f'kind = "{SENSOR_MODEL_KIND}"']
+        for key in SENSOR_MODEL_KEYS:
+            value = getattr(m, key)
+            if value is not None:
+                lines.append(f"{key} = {value!r}")
+        if units.get(name):
+            lines.append(f"unit = {json.dumps(units[name])}")
+    return "\n".join(lines) + "\n"
+
+
+def sensor_models_from_dict(sensors: Any, where: str) -> dict[str, dict[str, Any]]:
+    """The ``kind = "sensor_model"`` tables of an arm file's ``[sensors]``: signal -> its keys (without kind)."""
+    if not isinstance(sensors, dict):
+        return {}
+    return {
+        name: {k: v for k, v in t.items() if k != "kind"}
+        for name, t in sensors.items()
+        if isinstance(t, dict) and t.get("kind") == SENSOR_MODEL_KIND
+    }
+
+
+def sensor_model_of(table: Mapping[str, Any], where: str) -> SensorModel:
+    """A SensorModel from a ``sensor_model`` table (fixed values only); ConfigError naming a bad key."""
+    unknown = sorted(set(table) - set(SENSOR_MODEL_KEYS) - {"unit"})
+    if unknown:
+        raise ConfigError(f"unknown key {where}.{unknown[0]} (a sensor model has {', '.join(SENSOR_MODEL_KEYS)}, unit)")
+    try:
+        return SensorModel(**{k: v for k, v in table.items() if k in SENSOR_MODEL_KEYS})
+    except (TypeError, ValueError) as e:
+        raise ConfigError(f"{where}: {e}") from e

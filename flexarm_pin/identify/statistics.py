@@ -26,6 +26,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from flexarm_pin.identify.records import signal_unit
+
 if TYPE_CHECKING:
     from flexarm_pin.identify.fitting import IdentifyProblem, IdentifyResult
 
@@ -242,6 +244,7 @@ def rms_by_signal(problem: IdentifyProblem, predicted, *, window: str) -> list[d
                         "record": rec.record.name,
                         "signal": name,
                         "rms": rms * sigma[name],
+                        "unit": problem.spec.units.get(name) or signal_unit(name),
                         "rms_over_noise": rms,
                         "noise": sigma[name],
                         "samples": int(r.size),

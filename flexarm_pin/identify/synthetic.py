@@ -70,7 +70,7 @@ def synthetic_record(
         columns += list(run.drive_torque.T)
         names += [f"tau_{i}" for i in range(1, model.n_motors + 1)]
     for name, sensor in sensors.items():
-        y = sensor.apply(run.t, signal_of(run, name))
+        y = sensor.apply(run.t, signal_of(run, name, motor_v=model.motor_v))
         levels[name] = noise * float(np.sqrt(np.mean(y**2)))
         columns.append(y + rng.normal(0.0, levels[name], size=y.shape))
     header = ["t", *names, *sensors]

@@ -47,6 +47,22 @@ def plot_overlays(
     return fig
 
 
+def plot_prediction(t, measured: Mapping, predicted: Mapping, *, units: Mapping[str, str], title: str) -> Figure:
+    """One axis per signal: the measured record and the identified model's prediction against time."""
+    names = list(predicted)
+    fig = Figure(figsize=(9, 2.3 * len(names) + 0.6), layout="constrained")
+    axes = fig.subplots(len(names), 1, sharex=True, squeeze=False)[:, 0]
+    for ax, name in zip(axes, names, strict=True):
+        k = len(predicted[name])
+        ax.plot(t[:k], measured[name][:k], color="0.7", lw=2.4, label="measured")
+        ax.plot(t[:k], predicted[name], color="tab:blue", lw=1.0, label="predicted")
+        ax.set_ylabel(f"{name} ({units[name]})" if units.get(name) else name)
+    axes[0].legend(loc="upper right", fontsize=7, ncol=2)
+    axes[0].set_title(title)
+    axes[-1].set_xlabel("t (s)")
+    return fig
+
+
 def plot_spectra(spectra: dict[str, dict[str, tuple[np.ndarray, np.ndarray]]], *, title: str, f_max: float) -> Figure:
     """One axis per signal: amplitude spectra (fit window) of the measured, nominal and fitted readings."""
     names = list(spectra)
@@ -121,6 +137,25 @@ def report_markdown(summary: dict, figures: list[str]) -> str:
         )
     else:
         lines.append(f"Not applied: {pre.get('reason', '')}.")
+    starts = summary.get("multistart")
+    if starts:
+        lines += ["", "## Multi-start", ""]
+        lines.append(
+            f"{starts['starts']} starts (the pre-fit start and a Latin hypercube within the bounds, seed {starts['seed']}): "
+            f"{len(starts['minima'])} distinct minima."
+        )
+        lines += ["", "| minimum | cost | starts | " + " | ".join(f"`{k}`" for k in starts["keys"]) + " |"]
+        lines.append("|---" * (3 + len(starts["keys"])) + "|")
+        for i, m in enumerate(starts["minima"], start=1):
+            cells = [str(i), f"{m['cost']:.6g}", ", ".join(map(str, m["starts"])), *(f"{v:.6g}" for v in m["values"])]
+            lines.append("| " + " | ".join(cells) + " |")
+        if starts["cost_gap_over_variance"] is not None:
+            verdict = "statistically indistinguishable" if starts["best_two_indistinguishable"] else "distinguishable"
+            lines += [
+                "",
+                f"The best two differ in cost by {starts['cost_gap_over_variance']:.3g} residual variances "
+                f"(95 % chi-square quantile {starts['chi2_95']:.3g}): {verdict}.",
+            ]
     lines += [
         "",
         "## Residual RMS",
@@ -132,7 +167,16 @@ def report_markdown(summary: dict, figures: list[str]) -> str:
     for window in ("fit", "validation"):
         for r in summary["residual_rms"][window]:
             src = sources[(r["record"], r["signal"])]
-            cells = [r["record"], r["signal"], window, f"{r['rms']:.4g}", f"{r['rms_over_noise']:.3f}", f"{r['noise']:.3g}", src]
+            unit = f" {r['unit']}" if r.get("unit") else ""
+            cells = [
+                r["record"],
+                r["signal"],
+                window,
+                f"{r['rms']:.4g}{unit}",
+                f"{r['rms_over_noise']:.3f}",
+                f"{r['noise']:.3g}{unit}",
+                src,
+            ]
             lines.append("| " + " | ".join(cells) + " |")
     lines += ["", "Whiteness of the fit window's residuals:", ""]
     lines += ["| record | signal | lag-1 autocorrelation | variance (noise units) | white |", "|---|---|---|---|---|"]
