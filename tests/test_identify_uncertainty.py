@@ -176,6 +176,22 @@ def test_the_noise_level_comes_from_the_right_source(tmp_path):
     problem = IdentifyProblem.from_spec(load_identify(config))
     assert problem.noise_sources[0] == {"root_moment_2": "bias window", "tip_acceleration_y": "given"}
     assert problem.sigma[0]["tip_acceleration_y"] == 0.5
+    notes = " ".join(problem.spec.records[0].record.notes)
+    assert "bias removed over 0-0.15 s: root_moment_2" in notes and "N m" in notes  # the model signal's unit
     measured = problem.spec.records[0].record.signals["root_moment_2"][:151]  # 0 .. 0.15 s at 1 kHz
     assert problem.sigma[0]["root_moment_2"] == pytest.approx(np.std(measured, ddof=1), rel=1e-12)
     assert problem.sigma[0]["root_moment_2"] == pytest.approx(levels["root_moment_2"], rel=0.2)
+
+
+def test_a_sensor_read_in_its_own_unit_says_so_in_the_notes(tmp_path):
+    """A gauge read through a gain is in the sensor's unit (unit = "rad"): the record's notes use it."""
+    true = rigid_flexible(segments=3)
+    config, _ = write_rig(
+        tmp_path, true, true, sensors=SENSORS, parameters={"arm.links[2].EI": (0.5, 50.0)}, duration=1.0,
+        fit_window=(0.0, 1.0), validation_window=(0.5, 1.0), record_extra="bias_window = [0.0, 0.15]",
+    )  # fmt: skip
+    config.write_text(config.read_text().replace("[sensors.root_moment_2]", '[sensors.root_moment_2]\nunit = "rad"'))
+    spec = load_identify(config)
+    notes = [n for n in spec.records[0].record.notes if n.startswith("bias removed")]
+    assert len(notes) == 1 and " rad" in notes[0] and "N m" not in notes[0], notes
+    assert spec.units == {"root_moment_2": "rad"}

@@ -5,17 +5,20 @@ record (its measured motor angles prescribed, or its torques applied) -> sensor 
 -> scipy ``least_squares`` (``optimize``'s evaluator: parallel Jacobian, checkpoint) -> ``IdentifyResult``
 
 Residuals: r = (measured - sensor(simulated)) / sigma per sample, over every record's fit window,
-samples where the measurement is NaN left out.  sigma, per record and signal, is the noise level:
-the one the config gives, or estimated from the record's high-frequency content, the fourth
-differences of the measured samples (``identify_statistics.noise_level``).  Coordinates: ln(value) for positive
+samples where the measurement is NaN left out.  sigma, per record and signal, is the noise level
+(``record_noise``): the one the config gives, the spread over a bias window at rest, or, for an
+unfiltered signal, the fourth differences of the fit window's samples (``statistics.noise_level``).
+The fit's runs stop at each record's fit window's end; held-out records (role "validation") and
+the validation windows are simulated after the fit (``runs(..., through="end")``).  Coordinates: ln(value) for positive
 parameters, value / (upper - lower) for the others, bounds mapped alike.  The fit's runs take
 fixed steps (a smooth cost for the finite-difference Jacobian); ``discretization_check`` reruns the
 fitted arm with tight adaptive steps and compares.
 
 The start: the modal pre-fit (``identify_prefit``).  Statistics (``identify_statistics``):
 Cov(z) = s^2 (J^T J)^-1 with J the Jacobian of r at the optimum and s^2 = |r|^2 / (m - p) the
-residual variance; log coordinates give relative standard errors directly; an identifiability
-verdict per parameter.
+residual variance, and the HAC sandwich for correlated residuals; log coordinates give relative
+standard errors directly; an identifiability verdict per parameter.  ``fit_starts``: the
+multi-start ([fit] starts) over a Latin hypercube within the bounds.
 """
 
 from __future__ import annotations
@@ -273,7 +276,7 @@ def record_noise(spec: IdentifySpec, rec: RecordInput, name: str) -> tuple[float
         )
     level = noise_level(y[window_slice(rec.record, window, what="fit window")])
     if not (np.isfinite(level) and level > 0):
-        raise ValueError(
+        raise ConfigError(
             f"{rec.record.name}: cannot estimate the noise of {name} (noise-free or too few samples): "
             f"give it as sensors.{name}.noise"
         )
