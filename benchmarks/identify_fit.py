@@ -5,7 +5,7 @@ twice; root moments through a 2 Hz second-order filter, tip acceleration unfilte
 of 1 % of each signal's RMS.  The fit (``identify.fit``: modal pre-fit, trust-region least
 squares, finite-difference Jacobian in two worker processes) starts from EI 30 % high, damping
 twice and the payload 20 % low.  Prints, from one run: the fit's wall time, its simulations and
-iterations, the wall of one simulation of the record (the fit's fixed steps), their ratio, the
+iterations, the wall of one simulation of the fit window (the fit's fixed steps), their ratio, the
 recovered parameters' errors against their standard errors, and the discretization check.
 
     python benchmarks/identify_fit.py [--segments 30] [--duration 10] [--workers 2] [--dt 0.0005]
@@ -95,7 +95,7 @@ def main() -> None:
         check = discretization_check(problem, result, problem.runs(result.values))
     print(f"arm 2 x {n} rods, nv = {2 * n}; fit: {result.status}, {result.n_iterations} iterations")
     print(f"fit wall {wall:.1f} s (target < 120 s); {result.nfev} simulations of the record")
-    print(f"one simulation of the record (fixed {1e3 * args.dt:g} ms BDF2, best of 3): {sim_wall:.2f} s wall")
+    print(f"one simulation of the fit window (fixed {1e3 * args.dt:g} ms BDF2, best of 3): {sim_wall:.2f} s wall")
     print(f"fit wall / simulation wall = {wall / sim_wall:.1f}")
     print(f"modal pre-fit: {result.prefit}")
     for p in stats["parameters"]:
