@@ -26,7 +26,7 @@ import sys
 
 COMMANDS = (
     "generate", "show", "simulate", "paper", "view", "modes", "linearize", "validate", "sweep", "export", "plot", "identify",
-    "fmu",
+    "fmu", "predict",
 )  # fmt: skip
 
 

@@ -5,23 +5,27 @@ record (its measured motor angles prescribed, or its torques applied) -> sensor 
 -> scipy ``least_squares`` (``optimize``'s evaluator: parallel Jacobian, checkpoint) -> ``IdentifyResult``
 
 Residuals: r = (measured - sensor(simulated)) / sigma per sample, over every record's fit window,
-samples where the measurement is NaN left out.  sigma, per record and signal, is the noise level:
-the one the config gives, or estimated from the record's high-frequency content, the fourth
-differences of the measured samples (``records.noise_level``).  Coordinates: ln(value) for positive
+samples where the measurement is NaN left out.  sigma, per record and signal, is the noise level
+(``problem.record_noise``): the one the config gives, the spread over a bias window at rest, or, for an
+unfiltered signal, the fourth differences of the fit window's samples (``records.noise_level``).
+The fit's runs stop at each record's fit window's end; held-out records (role "validation") and
+the validation windows are simulated after the fit (``runs(..., through="end")``).  Coordinates: ln(value) for positive
 parameters, value / (upper - lower) for the others, bounds mapped alike.  The fit's runs take
 fixed steps (a smooth cost for the finite-difference Jacobian); ``discretization_check`` reruns the
 fitted arm with tight adaptive steps and compares.
 
 The start: the modal pre-fit (``prefit``).  Statistics (``statistics``):
 Cov(z) = s^2 (J^T J)^-1 with J the Jacobian of r at the optimum and s^2 = |r|^2 / (m - p) the
-residual variance; log coordinates give relative standard errors directly; an identifiability
-verdict per parameter.
+residual variance, and the HAC sandwich for correlated residuals; log coordinates give relative
+standard errors directly; an identifiability verdict per parameter.  ``fit_starts``: the
+multi-start ([fit] starts) over a Latin hypercube within the bounds.
 """
 
 from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from dataclasses import replace
 
 import numpy as np
 
@@ -35,6 +39,7 @@ from flexarm_pin.simulation.results import RunResult
 from flexarm_pin.simulation.stepping import Adaptive
 
 CHECK_TOL = 1e-8  # m, local tip error of the discretization check's adaptive runs
+TRIAL_POINTS = 10  # scipy's budget of trial points per allowed iteration (rejected steps included): iterations stop first
 SHIFT_LIMIT = 0.5  # a parameter moved by more than this many standard errors by the fit's fixed steps: a warning
 
 
@@ -64,12 +69,12 @@ def fit(
         except SimulationDiverged as e:
             raise ConfigError(diverged_message(e)) from e
         res = trust_region(
-            problem, evaluator, tracker, np.clip(tracker.x_best, lower, upper), spec.max_evaluations, spec.tolerance,
-            bounds=(lower, upper),
+            problem, evaluator, tracker, np.clip(tracker.x_best, lower, upper), TRIAL_POINTS * spec.max_iterations,
+            spec.tolerance, bounds=(lower, upper), max_iterations=spec.max_iterations,
         )  # fmt: skip
     finally:
         evaluator.close()
-    status = "converged" if res.success else "max_evaluations"
+    status = "converged" if res.success else "max_iterations"
     message, z, jac = str(res.message), res.x, res.jac
     return IdentifyResult(
         keys=tuple(problem.keys),
@@ -90,7 +95,81 @@ def fit(
     )
 
 
-def discretization_check(problem: IdentifyProblem, result: IdentifyResult, runs: list[RunResult]) -> dict:
+def latin_hypercube(problem: IdentifyProblem, n: int, seed: int) -> np.ndarray:
+    """n points (n, p) in the coordinates z, one in each of n equal strata of every coordinate's bounds, seeded."""
+    lower, upper = problem.bounds
+    rng = np.random.default_rng(seed)
+    p = len(lower)
+    strata = np.column_stack([rng.permutation(n) for _ in range(p)]) if n else np.zeros((0, p), int)
+    return lower + (strata + rng.uniform(size=(n, p))) / max(n, 1) * (upper - lower)
+
+
+def distinct_minima(z: np.ndarray, costs: np.ndarray, se_z: np.ndarray) -> list[list[int]]:
+    """Fits (rows of z, their costs) grouped by minimum, best first: a fit joins the best group whose first
+    (lowest-cost) fit lies within one standard error ``se_z`` in every coordinate (1e-3 where se_z is not finite)."""
+    scale = np.where(np.isfinite(se_z) & (se_z > 0), se_z, 1e-3)
+    groups: list[list[int]] = []
+    for k in np.argsort(costs, kind="stable"):
+        for g in groups:
+            if np.all(np.abs(z[k] - z[g[0]]) <= scale):
+                g.append(int(k))
+                break
+        else:
+            groups.append([int(k)])
+    return groups
+
+
+def fit_starts(
+    problem: IdentifyProblem, *, checkpoint=None, progress: Callable[[IterationLog], None] | None = None
+) -> tuple[IdentifyResult, dict | None]:
+    """``fit`` from the pre-fit start and, with ``[fit] starts = N``, from N - 1 Latin-hypercube points.
+
+    Returns the best fit (with its own counts) and, for N > 1, ``multistart``: each start's values,
+    fitted values, cost, status and simulations (of each record; ``simulations``: of every start and
+    record); the distinct minima (``distinct_minima`` in the best fit's white standard errors), best
+    first, with their costs and parameters; and whether the best two are statistically
+    indistinguishable: their cost difference, in residual variances, below the 95 % quantile of
+    chi^2 with p degrees of freedom (a likelihood-ratio test).  The checkpoint serves the first start only;
+    Ctrl-C propagates from any start, as from ``fit``.
+    """
+    from scipy.stats import chi2
+
+    from flexarm_pin.identify.statistics import covariance
+
+    spec = problem.spec
+    first = fit(problem, checkpoint=checkpoint, progress=progress)
+    if spec.starts == 1:
+        return first, None
+    results = [first]
+    for z0 in latin_hypercube(problem, spec.starts - 1, spec.seed):
+        try:
+            results.append(fit(problem, progress=progress, z0=z0))
+        except ValueError:  # a start whose run diverges: no fit from it
+            continue
+    best = min(results, key=lambda r: r.cost)
+    cov_z, s2 = covariance(best.jacobian, best.cost)
+    groups = distinct_minima(np.array([r.z for r in results]), np.array([r.cost for r in results]), np.sqrt(np.diag(cov_z)))
+    minima = [{"cost": results[g[0]].cost, "values": results[g[0]].values.tolist(), "starts": [k + 1 for k in g]} for g in groups]
+    p = len(problem.keys)
+    threshold = float(chi2.ppf(0.95, p))
+    gap = (minima[1]["cost"] - minima[0]["cost"]) / s2 if len(minima) > 1 and s2 > 0 else None
+    runs = [
+        {
+            "start": k + 1, "start_values": r.start.tolist(), "values": r.values.tolist(), "cost": r.cost,
+            "status": r.status, "simulations": r.nfev,
+        }
+        for k, r in enumerate(results)
+    ]  # fmt: skip
+    summary = {
+        "starts": spec.starts, "seed": spec.seed, "keys": list(problem.keys), "runs": runs, "minima": minima,
+        "simulations": sum(r.nfev for r in results) * sum(rec.role == "fit" for rec in spec.records),
+        "cost_gap_over_variance": gap, "chi2_95": threshold,
+        "best_two_indistinguishable": gap is not None and gap < threshold,
+    }  # fmt: skip
+    return replace(best, prefit=first.prefit), summary  # the pre-fit served the first start
+
+
+def discretization_check(problem: IdentifyProblem, result: IdentifyResult, runs: list[RunResult | None]) -> dict:
     """The fit's fixed-step runs against adaptive ones (tip tolerance CHECK_TOL) at the fitted values.
 
     ``signals``: per record and signal, the RMS difference of the sensors' readings over the fit
@@ -106,6 +185,8 @@ def discretization_check(problem: IdentifyProblem, result: IdentifyResult, runs:
     fixed = problem.predicted(values, runs)
     signals = []
     for rec, sigma, a, b in zip(problem.spec.records, problem.sigma, fixed, reference, strict=True):
+        if rec.fit_window is None:
+            continue
         sl = window_slice(rec.record, rec.fit_window, what="fit window")
         for name in a:
             e = float(np.sqrt(np.mean((a[name][sl] - b[name][sl]) ** 2)) / sigma[name])
