@@ -8,7 +8,10 @@ in sweeps (``sweep.study.parse_key`` / ``check_key``): ``arm.links[i].X`` (1-bas
 ``arm.links.X`` (one value shared by every link it applies to: EI and damping by the
 flexible links only), ``arm.links[i].end_body.mass`` / ``inertia`` (of an end body the start
 arm gives link i), ``arm.payload.mass`` / ``inertia`` / ``offset`` (a pair: two fitted
-coordinates, along and across) and ``sensors.<signal>.gain`` / ``bias`` / ``cutoff_hz``
+coordinates, along and across), ``arm.gravity.magnitude`` or ``arm.gravity.tilt`` with
+``arm.gravity.angle`` (the in-plane gravity of a tilted base, ``gravity_from``),
+``arm.links[i].viscous_modulus`` (the material damping C_v, c = C_v J / eta, with the second
+moment J the arm file gives) and ``sensors.<signal>.gain`` / ``bias`` / ``cutoff_hz`` / ``delay``
 (written in the ``[sensors.<signal>]`` table as ``{start = .., bounds = [lo, hi]}``).
 Positive ones (lower bound above zero) are fitted in log scale.
 """
@@ -43,8 +46,8 @@ from flexarm_pin.studies.sweep.study import apply_values, check_key, parse_key
 
 TOP_KEYS = {"arm", "record", "sensors", "parameter", "parameters", "fit_window", "validation_window", "simulation", "fit"}
 RECORD_KEYS = {"file", "inputs", "bias_window", "rate_hz", "fit_window", "validation_window"}
-SENSOR_KEYS = {"gain", "bias", "filter_order", "cutoff_hz", "damping_ratio", "noise"}
-SENSOR_FITTABLE = {"gain": 1.0, "bias": 0.0, "cutoff_hz": None}  # key -> start when not given
+SENSOR_KEYS = {"gain", "bias", "filter_order", "cutoff_hz", "damping_ratio", "noise", "delay"}
+SENSOR_FITTABLE = {"gain": 1.0, "bias": 0.0, "cutoff_hz": None, "delay": 0.0}  # key -> start when not given
 PARAMETER_KEYS = {"key", "bounds", "start", "log"}
 SIMULATION_KEYS = {"dt", "order", "segments"}
 FIT_KEYS = {"max_evaluations", "tolerance", "prefit", "workers"}
@@ -60,9 +63,12 @@ FITTABLE_LINK_KEYS = (
     "hub_inertia",
     "drive_stiffness",
     "drive_damping",
+    "viscous_modulus",
 )
 FITTABLE_PAYLOAD_KEYS = ("mass", "inertia", "offset")
 FITTABLE_END_BODY_KEYS = ("mass", "inertia")  # arm.links[i].end_body.<key>
+FITTABLE_GRAVITY_KEYS = ("magnitude", "tilt", "angle")  # arm.gravity.<key>: m/s^2, rad, rad
+STANDARD_GRAVITY = 9.80665  # m/s^2: a tilt t of the base leaves STANDARD_GRAVITY sin(t) in the plane
 FIT_DT = 5e-4  # s, default fixed step of the fit's simulations (BDF2); 1 ms moved EI by 1-2 standard errors on the test rigs
 FIT_EVALUATIONS = 60  # default budget of residual evaluations (Jacobian columns not counted)
 FIT_TOLERANCE = 1e-8  # default relative decrease of the cost at which the fit stops (scipy ftol)
@@ -114,6 +120,7 @@ class IdentifySpec:
     workers: int = 2
     source: str = ""  # the config file's text
     arm_note: str | None = None  # config.ArmFile.note of the start arm's file
+    second_moments: tuple[float | None, ...] = ()  # m^4, per link: the arm file's second_moment (viscous_modulus)
 
 
 def load_identify(path: str | Path) -> IdentifySpec:
@@ -185,7 +192,9 @@ def identify_from_dict(d: dict, base: Path, *, source: str = "") -> IdentifySpec
         if not any(name in r.record.signals for r in records):
             raise ValueError(f"sensors.{name}: no record holds the signal {name}")
 
-    arm_parameters = _arm_parameters(d, start)
+    arm_tables = read_toml(base / d["arm"]).get("links") or [{}] * start.n_links  # checked by read_arm_file
+    second_moments = tuple(float(t["second_moment"]) if "second_moment" in t else None for t in arm_tables)
+    arm_parameters = _arm_parameters(d, start, arm_tables)
     parameters = tuple(arm_parameters + sensor_parameters)
     if not parameters:
         raise ValueError("config: give at least one parameter to fit ([[parameter]] or [parameters])")
@@ -213,6 +222,7 @@ def identify_from_dict(d: dict, base: Path, *, source: str = "") -> IdentifySpec
         workers=_integer(fit, "workers", "fit", 0, 2) if "workers" in fit else 2,
         source=source,
         arm_note=arm_file.note(),
+        second_moments=second_moments,
     )
 
 
@@ -315,8 +325,9 @@ def _record(r: Any, where: str, base: Path, arm: ArmParams, signals: set[str], f
     return RecordInput(record, inputs, fit_w, val_w, bias_window)
 
 
-def _arm_parameters(d: dict, start: ArmParams) -> list[FitParameter]:
-    """The [[parameter]] array or the [parameters] table -> fitted arm coordinates."""
+def _arm_parameters(d: dict, start: ArmParams, arm_tables: list[dict] | None = None) -> list[FitParameter]:
+    """The [[parameter]] array or the [parameters] table -> fitted arm coordinates (``arm_tables``: the
+    arm file's [[links]] tables, for the keys ArmParams does not keep: second_moment, viscous_modulus)."""
     if "parameter" in d and "parameters" in d:
         raise ValueError("config: give [[parameter]] or [parameters], not both")
     if "parameters" in d:
@@ -343,6 +354,10 @@ def _arm_parameters(d: dict, start: ArmParams) -> list[FitParameter]:
             s, lower, upper, log = _bounded(rest, where, end_body)
             out.append(FitParameter(key, s, lower, upper, log))
             continue
+        if key == "arm.gravity" or key.startswith("arm.gravity."):
+            s, lower, upper, log = _bounded(rest, where, _gravity_start(key, start, where))
+            out.append(FitParameter(key, s, lower, upper, log))
+            continue
         try:
             check_key(key, "simulate", base)
             parts = parse_key(key)
@@ -354,13 +369,68 @@ def _arm_parameters(d: dict, start: ArmParams) -> list[FitParameter]:
         allowed = FITTABLE_LINK_KEYS if parts[1][0] == "links" else FITTABLE_PAYLOAD_KEYS
         if leaf not in allowed:
             raise ValueError(f"{where}: {leaf} cannot be fitted (fittable: {', '.join(allowed)})")
-        value = _start_value(start, parts, where)
+        value = _start_value(start, parts, where, arm_tables or [])
         if leaf == "offset":
             out += _offset_coordinates(rest, value, where)
             continue
         s, lower, upper, log = _bounded(rest, where, value)
         out.append(FitParameter(key, s, lower, upper, log))
+    _check_gravity(out, start)
     return out
+
+
+def _gravity_start(key: str, start: ArmParams, where: str) -> float | None:
+    """The start value of an ``arm.gravity.<magnitude|tilt|angle>`` key from the start arm's gravity (None: none)."""
+    leaf = key.removeprefix("arm.gravity").removeprefix(".")
+    if leaf not in FITTABLE_GRAVITY_KEYS:
+        raise ValueError(
+            f"{where}: the gravity is fitted as arm.gravity.magnitude (m/s^2) or arm.gravity.tilt (rad), "
+            "and arm.gravity.angle (rad, its direction in the plane from +x)"
+        )
+    g = (0.0, 0.0) if start.gravity is None else start.gravity
+    magnitude = math.hypot(*g)
+    if leaf == "magnitude":
+        return magnitude
+    if leaf == "tilt":
+        if magnitude > STANDARD_GRAVITY:
+            raise ValueError(f"{where}: the start arm's gravity {magnitude:g} m/s^2 exceeds {STANDARD_GRAVITY} m/s^2 (no tilt)")
+        return math.asin(magnitude / STANDARD_GRAVITY)
+    return math.atan2(g[1], g[0]) if magnitude > 0 else None  # no direction to start from: give start = ...
+
+
+def _check_gravity(parameters: list[FitParameter], start: ArmParams) -> None:
+    """One of magnitude and tilt; a direction from the start arm or fitted; a tilt within [-pi/2, pi/2]."""
+    keys = {p.key for p in parameters}
+    if {"arm.gravity.magnitude", "arm.gravity.tilt"} <= keys:
+        raise ValueError("parameter arm.gravity.tilt: give arm.gravity.magnitude or arm.gravity.tilt, not both")
+    for p in parameters:
+        if p.key == "arm.gravity.tilt" and not (-math.pi / 2 <= p.lower and p.upper <= math.pi / 2):
+            raise ValueError(f"parameter arm.gravity.tilt: bounds must lie within [-pi/2, pi/2] rad, got [{p.lower}, {p.upper}]")
+    fitted = keys & {"arm.gravity.magnitude", "arm.gravity.tilt"}
+    if fitted and "arm.gravity.angle" not in keys and (start.gravity is None or math.hypot(*start.gravity) == 0):
+        raise ValueError(
+            f"parameter {fitted.pop()}: the start arm has no gravity to give its direction "
+            "(give the arm file gravity = [g_x, g_y], or fit arm.gravity.angle as well)"
+        )
+
+
+def gravity_from(start: tuple[float, float] | None, values: Mapping[str, float]) -> tuple[float, float] | None:
+    """The in-plane gravity (g_x, g_y), m/s^2, of fitted ``arm.gravity.*`` values over the start arm's.
+
+    ``magnitude`` g (m/s^2) or ``tilt`` t (rad, g = STANDARD_GRAVITY sin t) and ``angle`` a (rad, from +x):
+    (g cos a, g sin a); what is not fitted keeps the start arm's.  None when nothing is fitted.
+    """
+    given = {k.removeprefix("arm.gravity."): float(v) for k, v in values.items() if k.startswith("arm.gravity.")}
+    if not given:
+        return start
+    g0 = (0.0, 0.0) if start is None else start
+    magnitude = math.hypot(*g0)
+    if "magnitude" in given:
+        magnitude = given["magnitude"]
+    elif "tilt" in given:
+        magnitude = STANDARD_GRAVITY * math.sin(given["tilt"])
+    angle = given.get("angle", math.atan2(g0[1], g0[0]))
+    return (magnitude * math.cos(angle), magnitude * math.sin(angle))
 
 
 def _end_body_key(key: str, start: ArmParams, where: str) -> float | None:
@@ -399,7 +469,7 @@ def tied_links(arm: ArmParams, key: str) -> list[int]:
     ]
 
 
-def _start_value(arm: ArmParams, parts, where: str):
+def _start_value(arm: ArmParams, parts, where: str, arm_tables: list[dict]):
     leaf = parts[2][0]
     if parts[1][0] == "payload":
         return getattr(arm.payload, leaf)
@@ -414,11 +484,33 @@ def _start_value(arm: ArmParams, parts, where: str):
     if leaf == "damping_ratio":
         # a start arm given by damping starts from the ratio that damping gives
         values = {arm.links[j - 1].clamped_free_damping_ratio for j in links}
+    elif leaf == "viscous_modulus":
+        # the arm file's C_v, else C_v = c eta / J: the material damping that gives its coefficient at its rod count
+        values = {_viscous_start(arm, arm_tables, j, where) for j in links}
     else:
         values = {getattr(arm.links[j - 1], leaf) for j in links}
     if len(values) > 1:
         raise ValueError(f"{where}: the links differ in {leaf} ({sorted(values)}): fit them one by one (arm.links[i].{leaf})")
     return values.pop()
+
+
+def _viscous_start(arm: ArmParams, arm_tables: list[dict], link: int, where: str) -> float:
+    table = arm_tables[link - 1] if link <= len(arm_tables) else {}
+    j = _second_moment(tuple(float(t["second_moment"]) if "second_moment" in t else None for t in arm_tables), link, where)
+    if "viscous_modulus" in table:
+        return float(table["viscous_modulus"])
+    # the start arm's own segments (the file's, or [simulation] segments): its coefficient c at them
+    return arm.links[link - 1].damping * arm.links[link - 1].rod_length / j
+
+
+def _second_moment(second_moments: tuple[float | None, ...], link: int, where: str) -> float:
+    """Link ``link``'s (1-based) second moment J, m^4, or a ValueError: viscous_modulus needs it."""
+    j = second_moments[link - 1] if link <= len(second_moments) else None
+    if j is None:
+        raise ValueError(
+            f"{where}: viscous_modulus needs the link's second_moment in the arm file (c = C_v J / eta); link {link} gives none"
+        )
+    return j
 
 
 def _offset_coordinates(rest: dict, value: tuple[float, float], where: str) -> list[FitParameter]:
@@ -436,18 +528,26 @@ def _offset_coordinates(rest: dict, value: tuple[float, float], where: str) -> l
     return out
 
 
-def arm_with(start: ArmParams, values: Mapping[str, float]) -> ArmParams:
+def arm_with(start: ArmParams, values: Mapping[str, float], *, second_moments: tuple[float | None, ...] = ()) -> ArmParams:
     """The start arm with fitted arm coordinates set (keys of ``FitParameter``); a ValueError names a bad value.
 
     ``arm.links.X`` sets the links ``tied_links`` names, ``arm.payload.offset[k]`` one component of the offset,
-    ``arm.links[i].end_body.X`` one value of link i's end body.
+    ``arm.links[i].end_body.X`` one value of link i's end body, ``arm.gravity.X`` the gravity (``gravity_from``),
+    ``arm.links[i].viscous_modulus`` the damping C_v J / eta with J from ``second_moments`` (m^4, per link).
     """
     offset = list(start.payload.offset)
     scenario_values: dict[str, Any] = {}
     end_bodies: dict[tuple[int, str], float] = {}
     for key, value in values.items():
+        if key.startswith("arm.gravity."):
+            continue  # gravity_from below
         parts = parse_key(key)
-        if len(parts) == 4 and parts[2][0] == "end_body":
+        if parts[1][0] == "links" and parts[2][0] == "viscous_modulus":
+            for link in tied_links(start, key):
+                eta = start.links[link - 1].rod_length
+                c = float(value) * _second_moment(second_moments, link, f"parameter {key}") / eta
+                scenario_values[f"arm.links[{link}].damping"] = c
+        elif len(parts) == 4 and parts[2][0] == "end_body":
             end_bodies[(int(parts[1][1] or 0), parts[3][0])] = float(value)
         elif parts[1][0] == "payload" and parts[2][0] == "offset":
             offset[int(parts[2][1] or 1) - 1] = float(value)
@@ -468,4 +568,7 @@ def arm_with(start: ArmParams, values: Mapping[str, float]) -> ArmParams:
     d = apply_values({"arm": base}, scenario_values)["arm"]
     for (i, leaf), value in end_bodies.items():
         d["links"][i - 1]["end_body"][leaf] = value
+    gravity = gravity_from(start.gravity, values)
+    if gravity is not None:
+        d["gravity"] = list(gravity)
     return arm_from_dict(d)

@@ -120,7 +120,7 @@ class IdentifyProblem:
 
     def arm_params(self, values) -> ArmParams:
         arm_values = {k: v for k, v in zip(self.keys, values, strict=True) if k.startswith("arm.")}
-        return arm_with(self.spec.start, arm_values)
+        return arm_with(self.spec.start, arm_values, second_moments=self.spec.second_moments)
 
     def sensors(self, values) -> dict[str, SensorModel]:
         out = dict(self.spec.sensors)

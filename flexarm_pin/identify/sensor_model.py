@@ -1,6 +1,6 @@
 """The measurement map of one signal: what a rig's sensor makes of the model's signal.
 
-results -> ``sensors`` (model signals) -> (this module) y_measured = gain * F(y) + bias -> residuals
+results -> ``sensors`` (model signals) -> (this module) y_measured(t) = gain * F(y)(t - delay) + bias -> residuals
 
 F is a continuous low-pass filter, as rigs log filtered strain: none (order 0), first order
 wc / (s + wc) or second order wc^2 / (s^2 + 2 zeta wc s + wc^2), wc = 2 pi cutoff_hz.  It is
@@ -9,6 +9,11 @@ discretized exactly for piecewise-linear input (a first-order hold: scipy
 equation (``lfilter``, one C loop: about 0.1 ms for 1e4 samples) on the deviation from the
 first sample, so that it starts at rest there.  ``lsim`` would redo the discretization and
 a matrix recursion at every call.
+
+``delay`` (s) shifts the reading in time: the electronics' latency, or a logger's clock offset
+between the inputs and a gauge.  The filtered signal is read at t - delay through a cubic
+spline of its samples (a cost smooth in the delay, for the fit's finite differences), held at
+its first value before the first sample (the arm rests there) and at its last after the last.
 """
 
 from __future__ import annotations
@@ -19,11 +24,12 @@ from functools import lru_cache
 
 import numpy as np
 from scipy import signal
+from scipy.interpolate import CubicSpline
 
 
 @dataclass(frozen=True)
 class SensorModel:
-    """y_measured = gain * F(y) + bias (module docstring); ``dataclasses.replace`` changes a value.
+    """y_measured(t) = gain * F(y)(t - delay) + bias (module docstring); ``dataclasses.replace`` changes a value.
 
     Attributes
     ----------
@@ -37,6 +43,8 @@ class SensorModel:
         Hz, the filter's corner (order 1) or natural frequency (order 2); required with a filter.
     damping_ratio : float
         zeta of the second-order filter, positive (1/sqrt(2): Butterworth).
+    delay : float
+        s, how much later the reading shows the signal (negative: earlier), finite.
     """
 
     gain: float = 1.0
@@ -44,9 +52,10 @@ class SensorModel:
     filter_order: int = 0
     cutoff_hz: float | None = None
     damping_ratio: float = 1.0 / math.sqrt(2.0)
+    delay: float = 0.0  # s
 
     def __post_init__(self) -> None:
-        for name in ("gain", "bias", "damping_ratio"):
+        for name in ("gain", "bias", "damping_ratio", "delay"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
                 raise ValueError(f"sensor model {name} must be a finite number, got {value!r}")
@@ -70,7 +79,7 @@ class SensorModel:
         starts at rest at y[0] (its output equals y[0] at t[0]).
         """
         y = np.asarray(y, dtype=float)
-        if self.filter_order == 0:
+        if self.filter_order == 0 and self.delay == 0.0:
             return self.gain * y + self.bias
         t = np.asarray(t, dtype=float)
         if t.ndim != 1 or t.shape != y.shape or t.size < 2:
@@ -78,10 +87,14 @@ class SensorModel:
         dt = (t[-1] - t[0]) / (t.size - 1)
         if not dt > 0.0 or np.max(np.abs(np.diff(t) - dt)) > 1e-6 * dt:
             raise ValueError("sensor model needs a uniform, increasing time grid")
-        assert self.cutoff_hz is not None  # __post_init__
-        b, a = _discrete_filter(self.filter_order, float(self.cutoff_hz), float(self.damping_ratio), float(dt))
-        # the deviation from y[0] through the filter at rest: a steady start, exactly
-        return self.gain * (signal.lfilter(b, a, y - y[0]) + y[0]) + self.bias
+        if self.filter_order > 0:
+            assert self.cutoff_hz is not None  # __post_init__
+            b, a = _discrete_filter(self.filter_order, float(self.cutoff_hz), float(self.damping_ratio), float(dt))
+            # the deviation from y[0] through the filter at rest: a steady start, exactly
+            y = signal.lfilter(b, a, y - y[0]) + y[0]
+        if self.delay != 0.0:
+            y = CubicSpline(t, y)(np.clip(t - self.delay, t[0], t[-1]))
+        return self.gain * y + self.bias
 
 
 @lru_cache(maxsize=256)

@@ -1,0 +1,135 @@
+"""What an identification costs against one simulation: a 50 s record at 100 Hz, 2 x 20 rods, 7 parameters.
+
+The record is the model's own (tight adaptive steps, sampled at 100 Hz): both motors make four
+rest-to-rest moves; the root moments behind a 2 Hz second-order filter, the tip acceleration
+unfiltered, white noise of 1 % of each signal's RMS.  Fit window 0-40 s, validation 40-50 s.  The
+fit (``identify.fit``, quiet: no progress callback) starts from EI 30 % high, damping twice, the
+payload 20 % light and the gauge gain 10 % high.  Prints, from one run: the fit's wall time, its
+simulations (``IdentifyResult.nfev``, Jacobian columns included), its iterations, the wall of one
+simulation of the fit window alone (the fit's fixed steps, best of three), their ratio (the aim:
+at most 40), and the parameters' errors against their standard errors.
+
+    python benchmarks/identify_speed.py [--segments 20] [--duration 50] [--workers 2]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import tempfile
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from flexarm_pin.config.files import arm_to_toml
+from flexarm_pin.identify.config import load_identify
+from flexarm_pin.identify.fitting import IdentifyProblem, fit
+from flexarm_pin.identify.sensor_model import SensorModel
+from flexarm_pin.identify.statistics import statistics
+from flexarm_pin.identify.synthetic import rest_to_rest, synthetic_record, write_record
+from flexarm_pin.model.params import ArmParams, LinkParams, PayloadParams
+
+RATE_HZ = 100.0
+TRUE = {
+    "arm.links[1].EI": 6.66,
+    "arm.links[2].EI": 4.0,
+    "arm.links[1].damping": 0.15,
+    "arm.links[2].damping": 0.1,
+    "arm.payload.mass": 0.1,
+    "arm.payload.inertia": 0.005,
+    "sensors.root_moment_2.gain": 1.0,
+}
+START_FACTOR = {"EI": 1.3, "damping": 2.0, "mass": 0.8, "inertia": 1.2, "gain": 1.1}
+
+
+def motion(duration: float):
+    """Four moves of each motor, out and back twice, the second motor 0.1 s later, resting between."""
+    starts = np.linspace(0.5, duration - 4.0, 4)
+    signs = (1.0, -1.0, 1.0, -1.0)
+
+    def at(t):
+        a = sum(s * rest_to_rest(t, t0=t0, t1=t0 + 1.2, angle=0.5) for s, t0 in zip(signs, starts, strict=True))
+        b = sum(s * rest_to_rest(t, t0=t0 + 0.1, t1=t0 + 1.3, angle=-0.4) for s, t0 in zip(signs, starts, strict=True))
+        return np.array([a[0], b[0]]), np.array([a[1], b[1]]), np.array([a[2], b[2]])
+
+    return at
+
+
+def start_value(key: str) -> float:
+    return TRUE[key] * START_FACTOR[key.rsplit(".", 1)[1]]
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--segments", type=int, default=20)
+    ap.add_argument("--duration", type=float, default=50.0)
+    ap.add_argument("--workers", type=int, default=2)
+    args = ap.parse_args()
+    n, T = args.segments, args.duration
+    fit_end = 0.8 * T
+    true = ArmParams(
+        links=(
+            LinkParams(segments=n, EI=TRUE["arm.links[1].EI"], damping=TRUE["arm.links[1].damping"]),
+            LinkParams(segments=n, EI=TRUE["arm.links[2].EI"], damping=TRUE["arm.links[2].damping"]),
+        ),
+        payload=PayloadParams(mass=TRUE["arm.payload.mass"], inertia=TRUE["arm.payload.inertia"]),
+    )
+    start = replace(
+        true,
+        links=tuple(
+            replace(link, EI=start_value(f"arm.links[{i}].EI"), damping=start_value(f"arm.links[{i}].damping"))
+            for i, link in enumerate(true.links, start=1)
+        ),
+        payload=PayloadParams(mass=start_value("arm.payload.mass"), inertia=start_value("arm.payload.inertia")),
+    )
+    strain = SensorModel(filter_order=2, cutoff_hz=2.0)
+    sensors = {"root_moment_1": strain, "root_moment_2": strain, "tip_acceleration_y": SensorModel()}
+    print(f"load average before: {os.getloadavg()[0]:.1f} (2 cores)")
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp)
+        t0 = time.perf_counter()
+        header, rows, _ = synthetic_record(true, motion(T), duration=T, sensors=sensors, noise=0.01, seed=3, rate_hz=RATE_HZ)
+        print(f"record: {T:g} s at {RATE_HZ:g} Hz, {len(sensors)} signals, made in {time.perf_counter() - t0:.1f} s")
+        write_record(folder / "record.csv", header, rows)
+        (folder / "arm.toml").write_text(arm_to_toml(start))
+        lines = ['arm = "arm.toml"', f"fit_window = [0.0, {fit_end}]", f"validation_window = [{fit_end}, {T}]"]
+        lines += [f"[fit]\nworkers = {args.workers}", '[[record]]\nfile = "record.csv"']
+        for s in sensors:
+            lines.append(f"[sensors.{s}]" + ("\nfilter_order = 2\ncutoff_hz = 2.0" if s.startswith("root") else ""))
+            if s == "root_moment_2":
+                lines.append(f"gain = {{ start = {start_value('sensors.root_moment_2.gain')}, bounds = [0.5, 2.0] }}")
+        for k, v in TRUE.items():
+            if k.startswith("arm."):
+                lines.append(f'[[parameter]]\nkey = "{k}"\nbounds = [{v / 10}, {v * 10}]')
+        (folder / "identify.toml").write_text("\n".join(lines) + "\n")
+        problem = IdentifyProblem.from_spec(load_identify(folder / "identify.toml"))
+        # one simulation of the fit window alone: the records without their validation windows
+        alone = replace(problem.spec, records=tuple(replace(r, validation_window=None) for r in problem.spec.records))
+        fit_window_only = replace(problem, spec=alone)
+        walls = []
+        for _ in range(3):  # the first loads the compiled kernels: best of three
+            t0 = time.perf_counter()
+            fit_window_only.runs(problem.values(problem.z_start))
+            walls.append(time.perf_counter() - t0)
+        sim_wall = min(walls)
+        t0 = time.perf_counter()
+        result = fit(problem)
+        wall = time.perf_counter() - t0
+        stats = statistics(problem, result)
+    print(f"arm 2 x {n} rods, nv = {2 * n}, {len(TRUE)} parameters; fit: {result.status}, {result.n_iterations} iterations")
+    print(f"fit wall {wall:.1f} s (target 120 s); {result.nfev} simulations of the record (Jacobian columns included)")
+    print(f"one simulation of the fit window 0-{fit_end:g} s (the fit's fixed steps, best of 3): {sim_wall:.2f} s wall")
+    print(f"fit wall / one simulation of the fit window = {wall / sim_wall:.1f} (aim: at most 40)")
+    print(f"load average after: {os.getloadavg()[0]:.1f}")
+    for p in stats["parameters"]:
+        err = p["value"] - TRUE[p["key"]]
+        print(
+            f"  {p['key']:28s} true {TRUE[p['key']]:.4g}  fitted {p['value']:.5g}  "
+            f"error {err / p['standard_error']:+.2f} standard errors"
+        )
+
+
+if __name__ == "__main__":
+    main()
