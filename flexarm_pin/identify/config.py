@@ -418,7 +418,8 @@ def gravity_from(start: tuple[float, float] | None, values: Mapping[str, float])
     """The in-plane gravity (g_x, g_y), m/s^2, of fitted ``arm.gravity.*`` values over the start arm's.
 
     ``magnitude`` g (m/s^2) or ``tilt`` t (rad, g = STANDARD_GRAVITY sin t) and ``angle`` a (rad, from +x):
-    (g cos a, g sin a); what is not fitted keeps the start arm's.  None when nothing is fitted.
+    (g cos a, g sin a); what is not fitted keeps the start arm's, which is returned as it is
+    (None: a horizontal plane) when nothing is fitted.
     """
     given = {k.removeprefix("arm.gravity."): float(v) for k, v in values.items() if k.startswith("arm.gravity.")}
     if not given:

@@ -346,7 +346,6 @@ def generate(rig: Rig, *, duration: float, seed: int) -> tuple[list[str], np.nda
         "noise": levels,
         "noise_model": {"kind": "AR(1)", "phi": PHI, "fraction_of_rms": rig.noise_fraction},
         "filter": {"order": 2, "cutoff_hz": rig.filter_hz, "damping_ratio": 1 / math.sqrt(2)},
-        "clean": {f"root_moment_{i + 1}": filtered[keep, i].tolist() for i in range(2)},
         "duration": duration,
         "seed": seed,
         "rate_hz": rig.rate_hz,

@@ -1,0 +1,54 @@
+"""The package fitted to the hard rig (tests/rigs/hard_rig.py, a generator that shares no code with it).
+
+The record: 60 s of closed-loop motion of a 2 x 8-rod arm with a 2 kg body on link 1's end, compliant
+drives at both motors and a 0.4 degree tilt; root moments behind a 2 Hz second-order low-pass, AR(1)
+noise (phi 0.9).  It is cached in tests/data/hard_rig (the generator takes minutes at its tolerances);
+the first test checks that the cache is what the generator makes.  The fit (tests/rigs/hard_rig_fit.py)
+takes the first half; benchmarks/identify_hard_rig.py prints every figure of it.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from rigs.hard_rig import Rig, generate
+from rigs.hard_rig_fit import VALIDATION_WINDOW, figures, report, write_config
+
+pytestmark = pytest.mark.slow
+
+DATA = Path(__file__).parent / "data" / "hard_rig"
+CHECKED_S = 3.0  # s of the cached record regenerated
+
+
+@pytest.fixture(scope="module")
+def truth():
+    return json.loads((DATA / "truth.json").read_text())
+
+
+@pytest.fixture(scope="module")
+def fitted(truth, tmp_path_factory):
+    config = write_config(tmp_path_factory.mktemp("hard_rig"), truth, DATA / "record.csv")
+    fig = figures(config, truth)
+    print(report(fig))
+    return fig
+
+
+def test_the_cached_record_is_the_generators():
+    """Motor angles and torques of the first 3 s regenerated (the gauges' noise level depends on the
+    whole record's RMS): equal to the integrators' tolerance."""
+    cached = np.loadtxt(DATA / "record.csv", delimiter=",", skiprows=1)
+    header, rows, truth = generate(Rig(), duration=CHECKED_S, seed=json.loads((DATA / "truth.json").read_text())["seed"])
+    assert header == (DATA / "record.csv").read_text().splitlines()[0].split(",")
+    k = rows.shape[0]
+    assert np.max(np.abs(rows[:, :5] - cached[:k, :5])) < 1e-7
+    assert truth["values"] == json.loads((DATA / "truth.json").read_text())["values"]
+
+
+def test_the_fit_converges_and_the_validation_half_is_at_the_noise_level(fitted):
+    assert fitted["status"] == "converged"
+    assert fitted["cost"] < fitted["cost_start"]
+    for name, ratio in fitted["validation_rms_over_noise"].items():
+        assert abs(ratio - 1.0) < 0.2, (name, ratio, VALIDATION_WINDOW)
