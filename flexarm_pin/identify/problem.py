@@ -18,7 +18,8 @@ import numpy as np
 from flexarm_pin.config.run_inputs import initial_state
 from flexarm_pin.control.controllers import TorqueTable
 from flexarm_pin.errors import ConfigError
-from flexarm_pin.identify.config import IdentifySpec, RecordInput, arm_with
+from flexarm_pin.identify.config import IdentifySpec, RecordInput
+from flexarm_pin.identify.parameters import arm_with
 from flexarm_pin.identify.records import noise_level, window_slice
 from flexarm_pin.identify.sensor_model import SensorModel
 from flexarm_pin.model.arm import ArmModel
@@ -132,7 +133,7 @@ class IdentifyProblem:
 
     def arm_params(self, values) -> ArmParams:
         arm_values = {k: v for k, v in zip(self.keys, values, strict=True) if k.startswith("arm.")}
-        return arm_with(self.spec.start, arm_values)
+        return arm_with(self.spec.start, arm_values, second_moments=self.spec.second_moments)
 
     def sensors(self, values) -> dict[str, SensorModel]:
         out = dict(self.spec.sensors)
