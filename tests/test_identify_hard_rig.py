@@ -48,7 +48,40 @@ def test_the_cached_record_is_the_generators():
 
 
 def test_the_fit_converges_and_the_validation_half_is_at_the_noise_level(fitted):
+    """Measured: the validation half's RMS error 1.078 and 1.026 of the noise level (root moments 1, 2)."""
     assert fitted["status"] == "converged"
     assert fitted["cost"] < fitted["cost_start"]
     for name, ratio in fitted["validation_rms_over_noise"].items():
         assert abs(ratio - 1.0) < 0.2, (name, ratio, VALIDATION_WINDOW)
+
+
+def test_the_white_standard_errors_are_too_small_on_coloured_residuals(fitted):
+    """The residuals carry the AR(1) noise: lag-1 autocorrelation near 0.9 (measured 0.906, 0.898), where
+    the white formula understates the standard errors by about sqrt((1 + phi) / (1 - phi)) = 4.4.  The
+    HAC estimate is 3.2 to 4.6 times the white one for every parameter (measured), and the truth lies
+    up to 10.2 white standard errors away (arm.links[2].drive_stiffness)."""
+    assert all(r > 0.5 for r in fitted["lag1_autocorrelation"])
+    assert all(r["hac_se"] > 2.0 * r["white_se"] for r in fitted["parameters"])
+    assert max(abs(r["error_over_white_se"]) for r in fitted["parameters"]) > 3.0
+
+
+# The drive stiffnesses: the gauges' 2 Hz filter attenuates the drive modes (about 20 Hz) some hundred
+# times, and the motor angles are prescribed, so the record barely sees the drives.  Measured: link 1
+# 6091 N m/rad (truth 1500, 0.73 HAC standard errors), link 2 178 N m/rad (truth 800, -3.12 HAC standard
+# errors: outside three, so not asserted); the package flags both unidentifiable (relative white
+# standard errors above 0.25).
+DRIVES = ("arm.links[1].drive_stiffness", "arm.links[2].drive_stiffness")
+
+
+def test_the_other_parameters_lie_within_three_hac_standard_errors(fitted):
+    """EI of both links, the damping, the elbow body's mass and inertia, the tilt and its direction:
+    within 3 HAC standard errors (measured: at most 1.86, the elbow body's inertia)."""
+    for r in fitted["parameters"]:
+        if r["key"] not in DRIVES:
+            assert abs(r["error_over_hac_se"]) < 3.0, r
+
+
+def test_the_drive_stiffnesses_are_reported_unidentifiable(fitted):
+    rows = {r["key"]: r for r in fitted["parameters"]}
+    for key in DRIVES:
+        assert not rows[key]["identifiable"], rows[key]
