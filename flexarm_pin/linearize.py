@@ -13,22 +13,24 @@ warnings.warn(
 from flexarm_pin.design.linear import (  # noqa: E402
     CONTROL_EXTRA,
     DEFAULT_OUTPUTS,
-    EQUILIBRIUM_TOL,
+    EQUILIBRIUM_ATOL,
     OUTPUTS,
     LinearModel,
     check_outputs,
-    holding_torques,
     linearize,
     motor_configuration,
     output_map,
     state_names,
     with_motor_pd,
 )
+from flexarm_pin.model.dynamics import (  # noqa: E402
+    holding_torques,
+)
 
 __all__ = [
     "CONTROL_EXTRA",
     "DEFAULT_OUTPUTS",
-    "EQUILIBRIUM_TOL",
+    "EQUILIBRIUM_ATOL",
     "OUTPUTS",
     "LinearModel",
     "check_outputs",

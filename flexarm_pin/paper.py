@@ -8,10 +8,8 @@ warnings.warn(
     stacklevel=2,
 )
 
-from flexarm_pin.studies.paper import (  # noqa: E402
-    CASES,
-    CHECKPOINT,
-    CLEARLY_BELOW,
+from flexarm_pin.studies.case_result import CLEARLY_BELOW, TASK_TIP_ERROR, max_rel_tip_error  # noqa: E402
+from flexarm_pin.studies.continuation import (  # noqa: E402
     CONTINUATION_ERROR,
     CONTINUATION_FACTOR,
     CONTINUATION_GROWTH,
@@ -21,6 +19,12 @@ from flexarm_pin.studies.paper import (  # noqa: E402
     CONTINUATION_RETRIES,
     CONTINUATION_RETRY,
     CONTINUATION_RUNGS,
+    RUNG_TOLERANCE,
+    rung_checkpoint,
+)
+from flexarm_pin.studies.paper import (  # noqa: E402
+    CASES,
+    CHECKPOINT,
     DEFAULT_DEGREE,
     KD,
     KD_PD,
@@ -31,14 +35,10 @@ from flexarm_pin.studies.paper import (  # noqa: E402
     PAPER_MAX_REL_TIP_ERROR_PD,
     PAPER_MAX_REL_TIP_ERROR_PRESHAPED_PD,
     RUN_FILES,
-    RUNG_TOLERANCE,
-    TASK_TIP_ERROR,
     TOLERANCE,
-    Progress,
+    CaseReport,
     case_path,
-    max_rel_tip_error,
     run_case,
-    rung_checkpoint,
 )
 
 __all__ = [
@@ -67,7 +67,7 @@ __all__ = [
     "RUN_FILES",
     "TASK_TIP_ERROR",
     "TOLERANCE",
-    "Progress",
+    "CaseReport",
     "case_path",
     "max_rel_tip_error",
     "run_case",

@@ -13,7 +13,8 @@ import pytest
 from identify_rigs import STRAIN_FILTER, rigid_flexible, write_rig
 
 from flexarm_pin.config.files import arm_to_toml
-from flexarm_pin.identify.config import STANDARD_GRAVITY, arm_with, gravity_from, load_identify
+from flexarm_pin.identify.arm_keys import STANDARD_GRAVITY, gravity_from
+from flexarm_pin.identify.config import arm_with, load_identify
 from flexarm_pin.identify.fitting import IdentifyProblem, fit
 from flexarm_pin.identify.sensor_model import SensorModel
 from flexarm_pin.identify.statistics import statistics

@@ -20,37 +20,23 @@ of ~K_D / 1e-7 kg m^2 ~ 1e-7 s; implicit, it is unconditionally stable.
 from __future__ import annotations
 
 from bisect import bisect_right
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
 
 import numpy as np
 
-from flexarm_pin.config.files import AFTER_END
 from flexarm_pin.control.trajectories import TipPath, joint_desired
 from flexarm_pin.core.fileio import read_csv_table
-from flexarm_pin.simulation.integrate import Controller, sample_times
+from flexarm_pin.errors import ConfigError
+from flexarm_pin.simulation.feedback import (  # the integrator's view of a controller, re-exported here
+    Controller,
+    Summable,
+    parts_of,
+)
+from flexarm_pin.simulation.integrate import sample_times
 
-
-class Summable:
-    """Controllers that add with ``+``: ``a + b`` is ``ControllerSum((a, b))``, sums flattened."""
-
-    def __call__(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        raise NotImplementedError  # every controller defines it
-
-    def __add__(self, other: Controller) -> ControllerSum:
-        if not callable(other):
-            return NotImplemented
-        return ControllerSum(_parts(self) + _parts(other))
-
-    def __radd__(self, other: Controller) -> ControllerSum:
-        if not callable(other):
-            return NotImplemented
-        return ControllerSum(_parts(other) + _parts(self))
-
-
-def _parts(controller: Controller) -> tuple[Controller, ...]:
-    return controller.parts if isinstance(controller, ControllerSum) else (controller,)
+AFTER_END = ("hold", "zero")  # what a table gives after its last time (TorqueTable, prescribed.AngleTable, [input] after_end)
 
 
 class _Linear:
@@ -80,18 +66,18 @@ def _check_table(t, columns: dict[str, object], owner: str) -> tuple[np.ndarray,
     """Sample times (K,) and value columns (K, N) of a table, or a ValueError naming the bad one."""
     t = np.asarray(t, dtype=float)
     if t.ndim != 1 or t.size < 2:
-        raise ValueError(f"{owner} needs t of shape (K,) with K >= 2, got {t.shape}")
+        raise ConfigError(f"{owner} needs t of shape (K,) with K >= 2, got {t.shape}")
     if not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0):
-        raise ValueError(f"{owner} times must be finite and strictly increasing")
+        raise ConfigError(f"{owner} times must be finite and strictly increasing")
     out: list[np.ndarray] = []
     for name, x in columns.items():
         x = np.asarray(x, dtype=float)
         if x.ndim == 1:
             x = x[:, None]
         if x.ndim != 2 or x.shape[0] != t.shape[0] or (out and x.shape != out[0].shape):
-            raise ValueError(f"{owner} needs {name} of shape (K, N) with K = {t.size}, got {x.shape}")
+            raise ConfigError(f"{owner} needs {name} of shape (K, N) with K = {t.size}, got {x.shape}")
         if not np.all(np.isfinite(x)):
-            raise ValueError(f"{owner} holds non-finite {name}")
+            raise ConfigError(f"{owner} holds non-finite {name}")
         out.append(x)
     return t, out
 
@@ -107,7 +93,7 @@ class TorqueTable(Summable):
 
     def __post_init__(self) -> None:
         if self.after_end is not None and self.after_end not in AFTER_END:
-            raise ValueError(f"torque table after_end must be one of {', '.join(AFTER_END)}, got {self.after_end!r}")
+            raise ConfigError(f"torque table after_end must be one of {', '.join(AFTER_END)}, got {self.after_end!r}")
         t, (tau,) = _check_table(self.t, {"tau": self.tau}, "torque table")
         object.__setattr__(self, "t", t)
         object.__setattr__(self, "tau", tau)
@@ -138,11 +124,11 @@ class TorqueTable(Summable):
         header, data = read_csv_table(path, "torque table")
         n = len(header) - 1
         if n < 1 or header != ["t"] + [f"tau_{i}" for i in range(1, n + 1)]:
-            raise ValueError(f"torque table {path}: header must be t,tau_1,...,tau_N, got {','.join(header)!r}")
+            raise ConfigError(f"torque table {path}: header must be t,tau_1,...,tau_N, got {','.join(header)!r}")
         try:
             return cls(data[:, 0], data[:, 1:], after_end)
         except ValueError as e:
-            raise ValueError(f"torque table {path}: {e}") from e
+            raise ConfigError(f"torque table {path}: {e}") from e
 
     def to_csv(self, path: str | Path) -> None:
         header = ",".join(["t"] + [f"tau_{i}" for i in range(1, self.n_motors + 1)])
@@ -183,11 +169,11 @@ def check_gains(name: str, gains, n_motors: int) -> np.ndarray:
     try:
         gain = np.asarray(gains, dtype=float)
     except (TypeError, ValueError) as e:
-        raise ValueError(f"PD gain {name} must be numbers, got {gains!r}") from e
+        raise ConfigError(f"PD gain {name} must be numbers, got {gains!r}") from e
     if gain.shape != (n_motors,):
-        raise ValueError(f"PD gain {name} must hold {n_motors} values (one per motor), got shape {gain.shape}")
+        raise ConfigError(f"PD gain {name} must hold {n_motors} values (one per motor), got shape {gain.shape}")
     if not np.all(np.isfinite(gain)) or np.any(gain < 0):
-        raise ValueError(f"PD gain {name} must be finite and non-negative, got {gain.tolist()}")
+        raise ConfigError(f"PD gain {name} must be finite and non-negative, got {gain.tolist()}")
     return gain
 
 
@@ -207,7 +193,7 @@ class JointPD(Summable):
         n = self.reference.n_motors
         motor_v = np.asarray(self.motor_v, dtype=int)
         if motor_v.shape != (n,):
-            raise ValueError(f"PD motor_v must have shape ({n},) like its reference, got {motor_v.shape}")
+            raise ConfigError(f"PD motor_v must have shape ({n},) like its reference, got {motor_v.shape}")
         object.__setattr__(self, "motor_v", motor_v)
         for name in ("kp", "kd"):
             object.__setattr__(self, name, check_gains(name, getattr(self, name), n))
@@ -246,7 +232,7 @@ def controller_reference(controller: Controller, t: float, n_motors: int) -> np.
     a ``ControllerSum`` the first part that names them counts, and a wrapper (``FiniteDifferenceGains``,
     a guarded user controller) passes on its ``controller``'s.
     """
-    for part in _parts(controller):
+    for part in parts_of(controller):
         reference = getattr(part, "reference", None)
         if not callable(reference):
             inner = getattr(part, "controller", None)
@@ -257,121 +243,8 @@ def controller_reference(controller: Controller, t: float, n_motors: int) -> np.
         value = reference(t)
         theta = np.asarray(value[0] if isinstance(value, tuple) else value, dtype=float)
         if theta.shape != (n_motors,) or not np.all(np.isfinite(theta)):
-            raise ValueError(
+            raise ConfigError(
                 f"the controller's reference({t:g}) must give {n_motors} finite motor angles (rad), got {theta.tolist()}"
             )
         return theta
     return None
-
-
-@dataclass(frozen=True, eq=False)
-class ControllerSum(Summable):
-    """u = sum of the parts' outputs, e.g. feedforward plus feedback (eq. 19)."""
-
-    parts: tuple[Controller, ...]
-    _versioned: tuple = field(init=False, repr=False)  # the parts whose gains can change (read at every step)
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "parts", tuple(self.parts))
-        if not self.parts:
-            raise ValueError("a controller sum needs at least one part")
-        object.__setattr__(self, "_versioned", tuple(p for p in self.parts if hasattr(p, "gains_version")))
-
-    def __call__(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        return np.asarray(sum(part(t, q, v) for part in self.parts))  # parts is not empty: an array
-
-    def feedback_gains(self) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
-        """The parts' declared motor feedback, summed; None if no part declares any."""
-        gains = [g for g in (getattr(p, "feedback_gains", lambda: None)() for p in self.parts) if g is not None]
-        if not gains:
-            return None
-        motor_v = gains[0][0]
-        if any(not np.array_equal(g[0], motor_v) for g in gains):
-            raise ValueError("the parts of a controller sum feed back on different motor joints")
-        return motor_v, sum(g[1] for g in gains), sum(g[2] for g in gains)
-
-    @property
-    def gains_version(self) -> int:
-        """Changes whenever a part's feedback gains change (``FiniteDifferenceGains``)."""
-        return sum(p.gains_version for p in self._versioned)
-
-
-REFRESH_CALLS = 8  # controller calls between two finite-difference estimates of its motor feedback
-FD_STEP = 1.5e-8  # relative perturbation of the motor angles and rates, about sqrt(machine epsilon)
-
-
-class FiniteDifferenceGains(Summable):
-    """A controller without declared feedback, its motor feedback estimated by finite differences.
-
-    ``u = controller(t, q, v)`` unchanged; every ``refresh`` calls, the diagonal
-    slopes kp_i = -du_i/dtheta_i and kd_i = -du_i/ddtheta_i on the motors are
-    re-estimated by forward differences (2 N more calls) and offered to the
-    implicit step through ``feedback_gains()``, like ``JointPD``'s.  Negative
-    slopes (positive feedback) are clipped to zero, coupling between motors is
-    left out: the step is linearly implicit (a W-method), so its order does not
-    depend on the slopes, only its stability does.  The extra calls share ``t``
-    with the real one just before them: a controller whose state changes with
-    every call should declare ``feedback_gains()`` (None: explicit) instead.
-    """
-
-    def __init__(self, controller: Controller, motor_v, *, refresh: int = REFRESH_CALLS):
-        if refresh < 1:
-            raise ValueError(f"refresh must be at least 1, got {refresh!r}")
-        self.controller = controller
-        self.motor_v = np.asarray(motor_v, dtype=int)
-        self.refresh = refresh
-        n = self.motor_v.size
-        self.kp, self.kd = np.zeros(n), np.zeros(n)
-        self.gains_version = 0  # bumped when the estimate changes: the stepper then re-reads it
-        self._calls = 0
-
-    def __call__(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        u = np.asarray(self.controller(t, q, v), dtype=float)
-        if self._calls % self.refresh == 0:
-            self._estimate(t, q, v, u)
-        self._calls += 1
-        return u
-
-    def _estimate(self, t: float, q: np.ndarray, v: np.ndarray, u: np.ndarray) -> None:
-        qp, vp = np.array(q, dtype=float), np.array(v, dtype=float)
-        kp, kd = np.empty_like(self.kp), np.empty_like(self.kd)
-        for i, j in enumerate(self.motor_v):
-            for slope, x in ((kp, qp), (kd, vp)):
-                x0 = x[j]
-                h = FD_STEP * (1.0 + abs(x0))
-                x[j] = x0 + h
-                slope[i] = (u[i] - np.asarray(self.controller(t, qp, vp), dtype=float)[i]) / h
-                x[j] = x0
-        kp, kd = np.maximum(kp, 0.0), np.maximum(kd, 0.0)
-        if not (np.allclose(kp, self.kp, rtol=1e-6, atol=0.0) and np.allclose(kd, self.kd, rtol=1e-6, atol=0.0)):
-            self.kp, self.kd = kp, kd
-            self.gains_version += 1
-
-    def feedback_gains(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(motor_v, kp, kd) of the latest estimate, for the implicit step (``integrate``)."""
-        return self.motor_v, self.kp, self.kd
-
-
-def with_feedback_gains(controller: Controller, motor_v) -> Controller:
-    """``controller`` with every part that declares no ``feedback_gains`` wrapped in ``FiniteDifferenceGains``.
-
-    A ``ControllerSum`` is rebuilt from its parts, each treated alone; a part with
-    a ``feedback_gains`` method (``JointPD``, ``TorqueTable``) is kept as it is.
-    """
-    if isinstance(controller, ControllerSum):
-        return ControllerSum(tuple(with_feedback_gains(p, motor_v) for p in controller.parts))
-    if hasattr(controller, "feedback_gains"):
-        return controller
-    return FiniteDifferenceGains(controller, motor_v)
-
-
-INTEGRATOR_OPTIONS = ("tol", "dt", "order")  # keywords of integrate.simulate that choose the stepping
-
-
-def check_integrator_options(options) -> dict:
-    """``options`` (None or a mapping of INTEGRATOR_OPTIONS) as a dict, or a ValueError naming a bad key."""
-    options = {} if options is None else dict(options)
-    unknown = sorted(set(options) - set(INTEGRATOR_OPTIONS))
-    if unknown:
-        raise ValueError(f"unknown integrator option {unknown[0]!r} (allowed: {', '.join(INTEGRATOR_OPTIONS)})")
-    return options

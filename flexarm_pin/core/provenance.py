@@ -7,13 +7,14 @@ the code and the settings that produced it and be reproduced.
 
 from __future__ import annotations
 
-import hashlib
 import platform
 import shlex
 import sys
 from datetime import UTC, datetime
 from functools import cache
 from pathlib import Path
+
+from flexarm_pin.core.jsonio import sha256
 
 _COMMAND: list[str] | None = None  # set by the command line (cli.main); sys.argv otherwise
 
@@ -37,7 +38,7 @@ def code_fingerprint() -> str:
     ``urdf_templates/...``), each as its path and contents; computed once per
     process (an edit during a run does not change it).
     """
-    from flexarm_pin.model.urdf import template_dir
+    from flexarm_pin.core.templates import template_dir
 
     package = Path(__file__).resolve().parents[1]  # flexarm_pin/, this module being in core/
     files = [(p.relative_to(package.parent).as_posix(), p.read_bytes()) for p in package.rglob("*.py")]
@@ -45,11 +46,7 @@ def code_fingerprint() -> str:
     files += [
         (f"urdf_templates/{t.name}", t.read_bytes()) for t in templates.iterdir() if t.is_file() and t.name.endswith(".xml")
     ]
-    h = hashlib.sha256()
-    for rel, data in sorted(files):
-        h.update(f"{rel}\0{len(data)}\0".encode())
-        h.update(data)
-    return h.hexdigest()
+    return sha256(*(part for rel, data in sorted(files) for part in (f"{rel}\0{len(data)}\0", data)))
 
 
 @cache
@@ -59,7 +56,7 @@ def versions() -> dict[str, str]:
     import pinocchio
     import scipy
 
-    from flexarm_pin import __version__
+    from flexarm_pin.core.version import __version__
 
     return {
         "flexarm_pin": __version__,

@@ -41,14 +41,18 @@ import numpy as np
 import pinocchio as pin
 
 from flexarm_pin.core.fileio import write_bytes_atomic
-from flexarm_pin.model.arm import ArmModel
-from flexarm_pin.model.dynamics import state_jacobian
-from flexarm_pin.model.sensors import root_moment, root_moment_springs
-from flexarm_pin.model.torques import Disturbances, cogging_torque, spring_torque
+from flexarm_pin.core.jsonio import sha256
+from flexarm_pin.core.version import __version__
+from flexarm_pin.errors import ConfigError
+from flexarm_pin.model.arm import ArmModel, root_moment_springs
+from flexarm_pin.model.dynamics import holding_torques, state_jacobian
+from flexarm_pin.model.sensors import root_moment
+from flexarm_pin.model.torques import Disturbances
 
 OUTPUTS = ("motor_angles", "motor_rates", "root_moments", "end_positions", "tip_position", "deflections", "drive_deflections")
 DEFAULT_OUTPUTS = ("motor_angles", "tip_position")
-EQUILIBRIUM_TOL = 1e-8  # N m, largest torque imbalance of a joint without a motor at q0
+# N m, absolute: largest torque imbalance of a joint without a motor at q0 (model.modes.EQUILIBRIUM_RTOL is relative)
+EQUILIBRIUM_ATOL = 1e-8
 CONTROL_EXTRA = "pip install 'flexarm-pin[control]'  (python-control)"
 
 
@@ -56,12 +60,12 @@ def check_outputs(outputs) -> tuple[str, ...]:
     """Output groups as a tuple, or a ValueError naming an unknown or repeated one."""
     outputs = tuple(outputs)
     if not outputs:
-        raise ValueError(f"outputs must name at least one of {', '.join(OUTPUTS)}")
+        raise ConfigError(f"outputs must name at least one of {', '.join(OUTPUTS)}")
     for name in outputs:
         if name not in OUTPUTS:
-            raise ValueError(f"unknown output {name!r} (allowed: {', '.join(OUTPUTS)})")
+            raise ConfigError(f"unknown output {name!r} (allowed: {', '.join(OUTPUTS)})")
     if len(set(outputs)) != len(outputs):
-        raise ValueError(f"outputs repeat a group: {', '.join(outputs)}")
+        raise ConfigError(f"outputs repeat a group: {', '.join(outputs)}")
     return outputs
 
 
@@ -98,9 +102,10 @@ def output_map(arm: ArmModel, outputs, q: np.ndarray, v: np.ndarray | None = Non
     v = np.zeros(nv) if v is None else np.asarray(v, dtype=float)
     model = arm.model
     needs_kinematics = {"end_positions", "tip_position", "deflections"} & set(outputs)
+    kin, end_J, end_p = None, [], []
     if needs_kinematics:
         if not arm.end_frames:
-            raise ValueError("the arm has no link{i}_end frames: no end positions or deflections")
+            raise ConfigError("the arm has no link{i}_end frames: no end positions or deflections")
         kin = arm.create_data() if data is None else data
         pin.computeJointJacobians(model, kin, q)
         pin.updateFramePlacements(model, kin)
@@ -115,65 +120,60 @@ def output_map(arm: ArmModel, outputs, q: np.ndarray, v: np.ndarray | None = Non
         rows_q.append(cq)
         rows_v.append(np.zeros(nv) if cv is None else cv)
 
-    eye = np.eye(nv)
     for group in outputs:
-        if group == "motor_angles":
-            for i, k in enumerate(arm.motor_v, start=1):
-                add(f"theta_{i}", q[k], eye[k])
-        elif group == "motor_rates":
-            for i, k in enumerate(arm.motor_v, start=1):
-                add(f"dtheta_{i}", v[k], np.zeros(nv), eye[k])
-        elif group == "root_moments":
-            moments = root_moment(arm, q)[0]
-            for i, springs in enumerate(root_moment_springs(arm), start=1):
-                if not springs:
-                    raise ValueError(f"link {i} has no spring joint (a rigid link): no root moment to measure")
-                cq = np.zeros(nv)
-                for k, w in springs:
-                    cq[k] += w * arm.stiffness[k] * np.cos(q[k])
-                add(f"root_moment_{i}", moments[i - 1], cq)
-        elif group == "end_positions":
-            for i, (J, p) in enumerate(zip(end_J, end_p, strict=True), start=1):
-                add(f"link{i}_end_x", p[0], J[0])
-                add(f"link{i}_end_y", p[1], J[1])
-        elif group == "tip_position":
-            add("tip_x", end_p[-1][0], end_J[-1][0])
-            add("tip_y", end_p[-1][1], end_J[-1][1])
-        elif group == "deflections":
-            for i, j in enumerate(_hub_joint_ids(arm), start=1):
-                frame = kin.oMi[j]
-                Jm = pin.getJointJacobian(model, kin, j, world).reshape(6, nv)
-                R = frame.rotation[:2, :2]
-                local = R.T @ (end_p[i - 1][:2] - frame.translation[:2])
-                # d(R^T d) = R^T dd - omega x (R^T d), in the plane: the y row loses omega x_local
-                dlocal_y = (R.T @ (end_J[i - 1][:2] - Jm[:2]))[1] - local[0] * Jm[5]
-                add(f"deflection_{i}", local[1], dlocal_y)
-        elif group == "drive_deflections":
-            for i, (k, compliant) in enumerate(zip(arm.hub_v, arm.compliant_drives, strict=True), start=1):
-                add(f"drive_deflection_{i}", q[k] if compliant else 0.0, eye[k] if compliant else np.zeros(nv))
+        if group in ("end_positions", "tip_position", "deflections"):
+            _kinematic_rows(arm, group, kin, end_J, end_p, add)
+        else:
+            _joint_rows(arm, group, q, v, add)
     return names, np.array(rows_y), np.array(rows_q), np.array(rows_v)
 
 
-def holding_torques(
-    arm: ArmModel, q: np.ndarray, *, disturbances: Disturbances = Disturbances(), data: pin.Data | None = None
-) -> tuple[np.ndarray, np.ndarray]:
-    """Motor torques u0 that hold the arm at rest at q, and the torque imbalance left elsewhere.
+def _joint_rows(arm: ArmModel, group: str, q: np.ndarray, v: np.ndarray, add) -> None:
+    """``add(name, y, dy/dq[, dy/dv])`` each row of a group read from the joints: motor angles and rates,
+    root moments, drive deflections (``output_map``)."""
+    nv = arm.nv
+    eye = np.eye(nv)
+    if group == "motor_angles":
+        for i, k in enumerate(arm.motor_v, start=1):
+            add(f"theta_{i}", q[k], eye[k])
+    elif group == "motor_rates":
+        for i, k in enumerate(arm.motor_v, start=1):
+            add(f"dtheta_{i}", v[k], np.zeros(nv), eye[k])
+    elif group == "root_moments":
+        moments = root_moment(arm, q)[0]
+        for i, springs in enumerate(root_moment_springs(arm), start=1):
+            if not springs:
+                raise ConfigError(f"link {i} has no spring joint (a rigid link): no root moment to measure")
+            cq = np.zeros(nv)
+            for k, w in springs:
+                cq[k] += w * arm.stiffness[k] * np.cos(q[k])
+            add(f"root_moment_{i}", moments[i - 1], cq)
+    elif group == "drive_deflections":
+        for i, (k, compliant) in enumerate(zip(arm.hub_v, arm.compliant_drives, strict=True), start=1):
+            add(f"drive_deflection_{i}", q[k] if compliant else 0.0, eye[k] if compliant else np.zeros(nv))
 
-    Returns
-    -------
-    u0 : ndarray, (N,), N m
-        B^T (g(q) - spring(q)) - cogging(theta): what the motors must supply (g from
-        Pinocchio's RNEA at rest: gravity, if the model has it).
-    residual : ndarray, (nv,), N m
-        g(q) - spring(q) - B (u0 + cogging) on every joint: zero on the motors, and zero
-        elsewhere exactly when q is a static equilibrium.
-    """
-    zero = np.zeros(arm.nv)
-    g = pin.rnea(arm.model, arm.create_data() if data is None else data, q, zero, zero).copy()
-    need = g - spring_torque(arm.stiffness, q)
-    cog = np.zeros(arm.n_motors) if disturbances.cogging is None else cogging_torque(disturbances.cogging, q[arm.motor_v])
-    u0 = arm.B.T @ need - cog
-    return u0, need - arm.B @ (u0 + cog)
+
+def _kinematic_rows(arm: ArmModel, group: str, kin: pin.Data, end_J: list, end_p: list, add) -> None:
+    """``add(name, y, dy/dq)`` each row of a group read from the frames (``kin`` after the joint Jacobians):
+    end positions, tip position, deflections (``output_map``)."""
+    nv, model = arm.nv, arm.model
+    world = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+    if group == "end_positions":
+        for i, (J, p) in enumerate(zip(end_J, end_p, strict=True), start=1):
+            add(f"link{i}_end_x", p[0], J[0])
+            add(f"link{i}_end_y", p[1], J[1])
+    elif group == "tip_position":
+        add("tip_x", end_p[-1][0], end_J[-1][0])
+        add("tip_y", end_p[-1][1], end_J[-1][1])
+    elif group == "deflections":
+        for i, j in enumerate(_hub_joint_ids(arm), start=1):
+            frame = kin.oMi[j]
+            Jm = pin.getJointJacobian(model, kin, j, world).reshape(6, nv)
+            R = frame.rotation[:2, :2]
+            local = R.T @ (end_p[i - 1][:2] - frame.translation[:2])
+            # d(R^T d) = R^T dd - omega x (R^T d), in the plane: the y row loses omega x_local
+            dlocal_y = (R.T @ (end_J[i - 1][:2] - Jm[:2]))[1] - local[0] * Jm[5]
+            add(f"deflection_{i}", local[1], dlocal_y)
 
 
 @dataclass(frozen=True, eq=False)
@@ -225,7 +225,7 @@ class LinearModel:
         for name, shape in (("A", (n, n)), ("B", (n, m)), ("C", (p, n)), ("D", (p, m))):
             x = np.asarray(getattr(self, name), dtype=float)
             if x.shape != shape:
-                raise ValueError(f"linear model {name} must have shape {shape}, got {x.shape}")
+                raise ConfigError(f"linear model {name} must have shape {shape}, got {x.shape}")
             x.setflags(write=False)
             object.__setattr__(self, name, x)
         for name in ("state_names", "input_names", "output_names"):
@@ -298,7 +298,7 @@ class LinearModel:
                 arrays[key] = np.array(arrays[key], dtype=object)  # a cell array of strings in MATLAB
             scipy.io.savemat(buf, arrays, oned_as="column")
         else:
-            raise ValueError(f"linear model file must end in .npz or .mat, got {path.name!r}")
+            raise ConfigError(f"linear model file must end in .npz or .mat, got {path.name!r}")
         write_bytes_atomic(path, buf.getvalue())
 
     @classmethod
@@ -308,7 +308,7 @@ class LinearModel:
             with np.load(path) as f:
                 d = {k: f[k] for k in f.files}
         except (OSError, ValueError) as e:
-            raise ValueError(f"cannot read linear model {path}: {e}") from e
+            raise ConfigError(f"cannot read linear model {path}: {e}") from e
         return cls(
             d["A"], d["B"], d["C"], d["D"],
             tuple(map(str, d["state_names"])), tuple(map(str, d["input_names"])), tuple(map(str, d["output_names"])),
@@ -328,7 +328,7 @@ def motor_configuration(arm: ArmModel, motor_angles) -> np.ndarray:
     """q with the motors at ``motor_angles`` (rad, (N,)) and every pseudo-joint straight."""
     theta = np.asarray(motor_angles, dtype=float)
     if theta.shape != (arm.n_motors,) or not np.all(np.isfinite(theta)):
-        raise ValueError(f"motor angles must be {arm.n_motors} finite numbers (rad), got {np.asarray(motor_angles).tolist()}")
+        raise ConfigError(f"motor angles must be {arm.n_motors} finite numbers (rad), got {np.asarray(motor_angles).tolist()}")
     q = arm.neutral()
     q[arm.motor_v] = theta
     return q
@@ -340,7 +340,7 @@ def linearize(
     q=None,
     disturbances: Disturbances = Disturbances(),
     outputs=DEFAULT_OUTPUTS,
-    equilibrium_tol: float = EQUILIBRIUM_TOL,
+    equilibrium_tol: float = EQUILIBRIUM_ATOL,
     data: pin.Data | None = None,
 ) -> LinearModel:
     """Linear model of the arm at rest at q (straight by default), inputs the motor torques.
@@ -360,7 +360,7 @@ def linearize(
     outputs : sequence of str
         Groups from ``OUTPUTS``; motor angles and tip position by default.
     equilibrium_tol : float
-        Largest torque imbalance accepted on a joint without a motor, N m.
+        Largest torque imbalance accepted on a joint without a motor, N m (absolute; ``EQUILIBRIUM_ATOL``).
     data : pinocchio.Data, optional
         Scratch space (``ArmModel.create_data``); a new one if omitted.
 
@@ -372,14 +372,14 @@ def linearize(
     """
     q0 = arm.neutral() if q is None else np.array(q, dtype=float)
     if q0.shape != (arm.nv,) or not np.all(np.isfinite(q0)):
-        raise ValueError(f"q must be {arm.nv} finite joint angles (rad), got shape {q0.shape}")
+        raise ConfigError(f"q must be {arm.nv} finite joint angles (rad), got shape {q0.shape}")
     outputs = check_outputs(outputs)
     data = arm.create_data() if data is None else data
     u0, residual = holding_torques(arm, q0, disturbances=disturbances, data=data)
     worst = int(np.argmax(np.abs(residual)))
     if abs(residual[worst]) > equilibrium_tol:
         joint = arm.model.names[1 + worst]
-        raise ValueError(
+        raise ConfigError(
             f"q is not a static equilibrium: {residual[worst]:.3g} N m unbalanced at joint {joint}; "
             "find one with flexarm_pin.model.statics.static_equilibrium (motors locked at the angles wanted), "
             "or flexarm linearize --equilibrium"
@@ -389,11 +389,9 @@ def linearize(
     A, B = state_jacobian(arm, q0, v0, u0, z0, disturbances, data)
     names, _, Cq, Cv = output_map(arm, outputs, q0, v0, data)
     C = np.hstack([Cq, Cv, np.zeros((len(names), arm.n_motors if friction else 0))])
-    from flexarm_pin import __version__
-
     provenance = {
         "made_by": f"flexarm_pin {__version__} linearize",
-        "urdf_sha256": _sha256(arm.urdf),
+        "urdf_sha256": sha256(arm.urdf),
         "disturbances": {"friction": friction, "cogging": disturbances.cogging is not None},
         "outputs": list(outputs),
         "linearization": "Pinocchio ABA derivatives + exact spring, damper, cogging and friction derivatives",
@@ -410,12 +408,6 @@ def linearize(
     )  # fmt: skip
 
 
-def _sha256(text: str) -> str:
-    import hashlib
-
-    return hashlib.sha256(text.encode()).hexdigest()
-
-
 def with_motor_pd(model: LinearModel, arm: ArmModel, *, kp, kd) -> LinearModel:
     """The linear model closed by the collocated PD du = -K_P dtheta - K_D dtheta' (eq. 19).
 
@@ -424,7 +416,7 @@ def with_motor_pd(model: LinearModel, arm: ArmModel, *, kp, kd) -> LinearModel:
     """
     nv = arm.nv
     if model.state_names[: 2 * nv] != tuple(state_names(arm, friction=False)):
-        raise ValueError("with_motor_pd needs a model with the full joint states of linearize")
+        raise ConfigError("with_motor_pd needs a model with the full joint states of linearize")
     gain = np.zeros((arm.n_motors, model.n_states))
     gain[np.arange(arm.n_motors), arm.motor_v] = np.asarray(kp, dtype=float)
     gain[np.arange(arm.n_motors), nv + arm.motor_v] = np.asarray(kd, dtype=float)

@@ -8,10 +8,8 @@ in sweeps (``sweep.study.parse_key`` / ``check_key``): ``arm.links[i].X`` (1-bas
 ``arm.links.X`` (one value shared by every link it applies to: EI and damping by the
 flexible links only), ``arm.links[i].end_body.mass`` / ``inertia`` (of an end body the start
 arm gives link i), ``arm.payload.mass`` / ``inertia`` / ``offset`` (a pair: two fitted
-coordinates, along and across), ``arm.gravity.magnitude`` or ``arm.gravity.tilt`` with
-``arm.gravity.angle`` (the in-plane gravity of a tilted base, ``gravity_from``),
-``arm.links[i].viscous_modulus`` (the material damping C_v, c = C_v J / eta, with the second
-moment J the arm file gives) and ``sensors.<signal>.gain`` / ``bias`` / ``cutoff_hz`` / ``delay``
+coordinates, along and across), ``arm.gravity.*`` and ``arm.links[i].viscous_modulus``
+(``identify.arm_keys``) and ``sensors.<signal>.gain`` / ``bias`` / ``cutoff_hz`` / ``delay``
 (written in the ``[sensors.<signal>]`` table as ``{start = .., bounds = [lo, hi]}``).
 Positive ones (lower bound above zero) are fitted in log scale.
 """
@@ -29,15 +27,15 @@ from flexarm_pin.config.files import (
     DAMPING_KEYS,
     DRIVE_KEYS,
     RIGID_EXCLUDED,
-    _check_keys,
-    _number,
-    _pair,
     arm_from_dict,
     arm_to_dict,
     read_arm_file,
     read_toml,
     with_segments,
 )
+from flexarm_pin.core.checks import check_keys, read_number, read_pair
+from flexarm_pin.errors import ConfigError
+from flexarm_pin.identify.arm_keys import check_gravity, gravity_from, gravity_start, second_moment, viscous_start
 from flexarm_pin.identify.records import Record, load_record, window_slice
 from flexarm_pin.identify.sensor_model import SensorModel
 from flexarm_pin.model.params import ArmParams
@@ -67,8 +65,6 @@ FITTABLE_LINK_KEYS = (
 )
 FITTABLE_PAYLOAD_KEYS = ("mass", "inertia", "offset")
 FITTABLE_END_BODY_KEYS = ("mass", "inertia")  # arm.links[i].end_body.<key>
-FITTABLE_GRAVITY_KEYS = ("magnitude", "tilt", "angle")  # arm.gravity.<key>: m/s^2, rad, rad
-STANDARD_GRAVITY = 9.80665  # m/s^2: a tilt t of the base leaves STANDARD_GRAVITY sin(t) in the plane
 FIT_DT = 5e-4  # s, default fixed step of the fit's simulations (BDF2); 1 ms moved EI by 1-2 standard errors on the test rigs
 FIT_EVALUATIONS = 60  # default budget of residual evaluations (Jacobian columns not counted)
 FIT_TOLERANCE = 1e-8  # default relative decrease of the cost at which the fit stops (scipy ftol)
@@ -131,10 +127,10 @@ def load_identify(path: str | Path) -> IdentifySpec:
 
 def _window(x: Any, where: str) -> tuple[float, float]:
     if not isinstance(x, list) or len(x) != 2 or any(isinstance(a, bool) or not isinstance(a, (int, float)) for a in x):
-        raise ValueError(f"{where} must be an array of two times [t0, t1] (s), got {x!r}")
+        raise ConfigError(f"{where} must be an array of two times [t0, t1] (s), got {x!r}")
     t0, t1 = float(x[0]), float(x[1])
     if not (math.isfinite(t0) and math.isfinite(t1) and t0 < t1):
-        raise ValueError(f"{where} must hold finite times with t0 < t1, got {x!r}")
+        raise ConfigError(f"{where} must hold finite times with t0 < t1, got {x!r}")
     return t0, t1
 
 
@@ -142,36 +138,36 @@ def _integer(table: dict, key: str, where: str, low: int, high: int | None = Non
     x = table[key]
     if isinstance(x, bool) or not isinstance(x, int) or x < low or (high is not None and x > high):
         span = f"from {low} to {high}" if high is not None else f"of at least {low}"
-        raise ValueError(f"{where}.{key} must be an integer {span}, got {x!r}")
+        raise ConfigError(f"{where}.{key} must be an integer {span}, got {x!r}")
     return x
 
 
 def identify_from_dict(d: dict, base: Path, *, source: str = "") -> IdentifySpec:
     """A config dict -> IdentifySpec, or a one-line ValueError naming the bad key."""
-    _check_keys(d, TOP_KEYS, "config")
+    check_keys(d, TOP_KEYS, "config")
     if not isinstance(d.get("arm"), str):
-        raise ValueError("config.arm must name the arm file with the start values (a string)")
+        raise ConfigError("config.arm must name the arm file with the start values (a string)")
     arm_file = read_arm_file(base / d["arm"])
     start = arm_file.arm
-    sim = _check_keys(d.get("simulation", {}), SIMULATION_KEYS, "simulation")
+    sim = check_keys(d.get("simulation", {}), SIMULATION_KEYS, "simulation")
     if "segments" in sim:
         seg = sim["segments"]
         seg = [seg] if isinstance(seg, int) and not isinstance(seg, bool) else seg
         if not isinstance(seg, list) or any(isinstance(n, bool) or not isinstance(n, int) for n in seg):
-            raise ValueError(f"simulation.segments must be an integer or an array of integers, got {sim['segments']!r}")
+            raise ConfigError(f"simulation.segments must be an integer or an array of integers, got {sim['segments']!r}")
         start = with_segments(
             start, segments=[1 if link.rigid else n for link, n in zip(start.links, _per_link(seg, start), strict=True)]
         )
-    dt = _number(sim, "dt", "simulation") if "dt" in sim else FIT_DT
+    dt = read_number(sim, "dt", "simulation") if "dt" in sim else FIT_DT
     order = _integer(sim, "order", "simulation", 1, 3) if "order" in sim else 2
     try:
         stepping = Fixed(dt, order)
     except ValueError as e:
-        raise ValueError(str(e).replace("Fixed.", "simulation.")) from e
+        raise ConfigError(str(e).replace("Fixed.", "simulation.")) from e
 
-    sensors_d = _check_keys(d.get("sensors", {}), set(d.get("sensors", {})), "sensors")
+    sensors_d = check_keys(d.get("sensors", {}), set(d.get("sensors", {})), "sensors")
     if not sensors_d:
-        raise ValueError("config: name the signals to fit, one [sensors.<signal>] table each (an empty one: an ideal sensor)")
+        raise ConfigError("config: name the signals to fit, one [sensors.<signal>] table each (an empty one: an ideal sensor)")
     sensors, noise, sensor_parameters = {}, {}, []
     for name, table in sensors_d.items():
         sensors[name], given_noise, params = _sensor(name, table)
@@ -183,32 +179,32 @@ def identify_from_dict(d: dict, base: Path, *, source: str = "") -> IdentifySpec
     validation_window = _window(d["validation_window"], "validation_window") if "validation_window" in d else None
     records_d = d.get("record")
     if not isinstance(records_d, list) or not records_d:
-        raise ValueError("config: give at least one measured record ([[record]] with file = ...)")
+        raise ConfigError("config: give at least one measured record ([[record]] with file = ...)")
     records = tuple(
         _record(r, f"record[{i}]", base, start, set(sensors), fit_window, validation_window)
         for i, r in enumerate(records_d, start=1)
     )
     for name in sensors:
         if not any(name in r.record.signals for r in records):
-            raise ValueError(f"sensors.{name}: no record holds the signal {name}")
+            raise ConfigError(f"sensors.{name}: no record holds the signal {name}")
 
     arm_tables = read_toml(base / d["arm"]).get("links") or [{}] * start.n_links  # checked by read_arm_file
     second_moments = tuple(float(t["second_moment"]) if "second_moment" in t else None for t in arm_tables)
     arm_parameters = _arm_parameters(d, start, arm_tables)
     parameters = tuple(arm_parameters + sensor_parameters)
     if not parameters:
-        raise ValueError("config: give at least one parameter to fit ([[parameter]] or [parameters])")
+        raise ConfigError("config: give at least one parameter to fit ([[parameter]] or [parameters])")
     keys = [p.key for p in parameters]
     if len(set(keys)) != len(keys):
-        raise ValueError(f"parameter {next(k for k in keys if keys.count(k) > 1)} is given twice")
+        raise ConfigError(f"parameter {next(k for k in keys if keys.count(k) > 1)} is given twice")
 
-    fit = _check_keys(d.get("fit", {}), FIT_KEYS, "fit")
+    fit = check_keys(d.get("fit", {}), FIT_KEYS, "fit")
     prefit = fit.get("prefit", "modal")
     if prefit not in PREFITS:
-        raise ValueError(f"fit.prefit must be one of {PREFITS}, got {prefit!r}")
-    tolerance = _number(fit, "tolerance", "fit") if "tolerance" in fit else FIT_TOLERANCE
+        raise ConfigError(f"fit.prefit must be one of {PREFITS}, got {prefit!r}")
+    tolerance = read_number(fit, "tolerance", "fit") if "tolerance" in fit else FIT_TOLERANCE
     if not (math.isfinite(tolerance) and tolerance > 0):
-        raise ValueError(f"fit.tolerance must be positive, got {tolerance!r}")
+        raise ConfigError(f"fit.tolerance must be positive, got {tolerance!r}")
     return IdentifySpec(
         start=start,
         records=records,
@@ -230,46 +226,46 @@ def _per_link(seg: list[int], arm: ArmParams) -> list[int]:
     if len(seg) == 1:
         return seg * arm.n_links
     if len(seg) != arm.n_links:
-        raise ValueError(f"simulation.segments gives {len(seg)} values for {arm.n_links} links")
+        raise ConfigError(f"simulation.segments gives {len(seg)} values for {arm.n_links} links")
     return seg
 
 
 def _bounded(table: Any, where: str, default_start: float | None) -> tuple[float, float, float, bool]:
     """A fitted value's table {start, bounds, log} -> (start, lower, upper, log)."""
-    _check_keys(table, {"start", "bounds", "log"}, where)
+    check_keys(table, {"start", "bounds", "log"}, where)
     if "bounds" not in table:
-        raise ValueError(f"{where}: a fitted value needs bounds = [lower, upper]")
-    lower, upper = _pair(table, "bounds", where)
+        raise ConfigError(f"{where}: a fitted value needs bounds = [lower, upper]")
+    lower, upper = read_pair(table, "bounds", where)
     if not lower < upper:
-        raise ValueError(f"{where}.bounds must have lower < upper, got {table['bounds']!r}")
-    start = _number(table, "start", where) if "start" in table else default_start
+        raise ConfigError(f"{where}.bounds must have lower < upper, got {table['bounds']!r}")
+    start = read_number(table, "start", where) if "start" in table else default_start
     if start is None:
-        raise ValueError(f"{where}: give its start value (start = ...)")
+        raise ConfigError(f"{where}: give its start value (start = ...)")
     if not (math.isfinite(start) and lower <= start <= upper):
-        raise ValueError(f"{where}: the start value {start!r} lies outside its bounds [{lower:g}, {upper:g}]")
+        raise ConfigError(f"{where}: the start value {start!r} lies outside its bounds [{lower:g}, {upper:g}]")
     log = table.get("log", lower > 0)
     if not isinstance(log, bool):
-        raise ValueError(f"{where}.log must be true or false")
+        raise ConfigError(f"{where}.log must be true or false")
     if log and lower <= 0:
-        raise ValueError(f"{where}: log = true needs a positive lower bound")
+        raise ConfigError(f"{where}: log = true needs a positive lower bound")
     return start, lower, upper, log
 
 
 def _sensor(name: str, table: Any) -> tuple[SensorModel, float | None, list[FitParameter]]:
     where = f"sensors.{name}"
     if _SIGNAL.match(name) is None:
-        raise ValueError(
+        raise ConfigError(
             f"{where}: unknown signal {name!r} (root_moment_<i>, deflection_<i>, drive_torque_<i>, tip_x, tip_y, "
             "tip_acceleration_x, tip_acceleration_y, drive_deflection_<i>)"
         )
-    _check_keys(table, SENSOR_KEYS, where)
+    check_keys(table, SENSOR_KEYS, where)
     kw: dict[str, Any] = {}
     params = []
     for key in ("filter_order",):
         if key in table:
             kw[key] = _integer(table, key, where, 0, 2)
     if "damping_ratio" in table:
-        kw["damping_ratio"] = _number(table, "damping_ratio", where)
+        kw["damping_ratio"] = read_number(table, "damping_ratio", where)
     for key, default in SENSOR_FITTABLE.items():
         if key not in table:
             continue
@@ -278,31 +274,31 @@ def _sensor(name: str, table: Any) -> tuple[SensorModel, float | None, list[FitP
             params.append(FitParameter(f"{where}.{key}", start, lower, upper, log))
             kw[key] = start
         else:
-            kw[key] = _number(table, key, where)
+            kw[key] = read_number(table, key, where)
     if kw.get("filter_order", 0) > 0 and kw.get("cutoff_hz") is None:
-        raise ValueError(f"{where}: filter_order = {kw['filter_order']} needs cutoff_hz")
+        raise ConfigError(f"{where}: filter_order = {kw['filter_order']} needs cutoff_hz")
     noise = None
     if "noise" in table:
-        noise = _number(table, "noise", where)
+        noise = read_number(table, "noise", where)
         if not (math.isfinite(noise) and noise > 0):
-            raise ValueError(f"{where}.noise must be a positive noise level in the signal's units, got {noise!r}")
+            raise ConfigError(f"{where}.noise must be a positive noise level in the signal's units, got {noise!r}")
     try:
         return SensorModel(**kw), noise, params
     except (TypeError, ValueError) as e:
-        raise ValueError(f"{where}: {e}") from e
+        raise ConfigError(f"{where}: {e}") from e
 
 
 def _record(r: Any, where: str, base: Path, arm: ArmParams, signals: set[str], fit_window, validation_window) -> RecordInput:
-    _check_keys(r, RECORD_KEYS, where)
+    check_keys(r, RECORD_KEYS, where)
     if not isinstance(r.get("file"), str):
-        raise ValueError(f"{where}.file must name the record's CSV file (a string)")
+        raise ConfigError(f"{where}.file must name the record's CSV file (a string)")
     inputs = r.get("inputs", "motor_angles")
     if inputs not in INPUTS:
-        raise ValueError(f"{where}.inputs must be one of {INPUTS}, got {inputs!r}")
+        raise ConfigError(f"{where}.inputs must be one of {INPUTS}, got {inputs!r}")
     bias_window = _window(r["bias_window"], f"{where}.bias_window") if "bias_window" in r else None
-    rate = _number(r, "rate_hz", where) if "rate_hz" in r else None
+    rate = read_number(r, "rate_hz", where) if "rate_hz" in r else None
     if rate is not None and not (math.isfinite(rate) and rate > 0):
-        raise ValueError(f"{where}.rate_hz must be positive, got {rate!r}")
+        raise ConfigError(f"{where}.rate_hz must be positive, got {rate!r}")
     record = load_record(base / r["file"], n_motors=arm.n_links, rate_hz=rate)
     if bias_window is not None:  # read again, the bias of the fitted signals it holds removed (and said so in its notes)
         present = sorted(s for s in signals if s in record.signals)
@@ -310,18 +306,18 @@ def _record(r: Any, where: str, base: Path, arm: ArmParams, signals: set[str], f
     given = record.motor_angles if inputs == "motor_angles" else record.torques
     if given is None:
         column = "theta_<i>" if inputs == "motor_angles" else "tau_<i>"
-        raise ValueError(f"{where}: inputs = {inputs!r}, but {record.path} has no {column} columns")
+        raise ConfigError(f"{where}: inputs = {inputs!r}, but {record.path} has no {column} columns")
     if given.shape[1] != arm.n_links:
-        raise ValueError(f"{where}: {record.path} gives {inputs} of {given.shape[1]} motors, the arm has {arm.n_links}")
+        raise ConfigError(f"{where}: {record.path} gives {inputs} of {given.shape[1]} motors, the arm has {arm.n_links}")
     fit_w = _window(r["fit_window"], f"{where}.fit_window") if "fit_window" in r else fit_window
     val_w = _window(r["validation_window"], f"{where}.validation_window") if "validation_window" in r else validation_window
     if fit_w is None:
-        raise ValueError(f"{where}: no fit window (give fit_window = [t0, t1] at the top or in the record)")
+        raise ConfigError(f"{where}: no fit window (give fit_window = [t0, t1] at the top or in the record)")
     window_slice(record, fit_w, what=f"{where} fit_window")
     if val_w is not None:
         window_slice(record, val_w, what=f"{where} validation_window")
     if not any(name in record.signals for name in signals):
-        raise ValueError(f"{where}: {record.path} holds none of the fitted signals ({', '.join(sorted(signals))})")
+        raise ConfigError(f"{where}: {record.path} holds none of the fitted signals ({', '.join(sorted(signals))})")
     return RecordInput(record, inputs, fit_w, val_w, bias_window)
 
 
@@ -329,24 +325,24 @@ def _arm_parameters(d: dict, start: ArmParams, arm_tables: list[dict] | None = N
     """The [[parameter]] array or the [parameters] table -> fitted arm coordinates (``arm_tables``: the
     arm file's [[links]] tables, for the keys ArmParams does not keep: second_moment, viscous_modulus)."""
     if "parameter" in d and "parameters" in d:
-        raise ValueError("config: give [[parameter]] or [parameters], not both")
+        raise ConfigError("config: give [[parameter]] or [parameters], not both")
     if "parameters" in d:
-        table = _check_keys(d["parameters"], set(d["parameters"]), "parameters")
+        table = check_keys(d["parameters"], set(d["parameters"]), "parameters")
         items = [(f"parameters.{k}", {"key": k, **(v if isinstance(v, dict) else {"bounds": v})}) for k, v in table.items()]
     else:
         entries = d.get("parameter", [])
         if not isinstance(entries, list):
-            raise ValueError("parameter must be an array of tables ([[parameter]])")
+            raise ConfigError("parameter must be an array of tables ([[parameter]])")
         items = [(f"parameter[{i}]", e) for i, e in enumerate(entries, start=1)]
     base = {"arm": arm_to_dict(start)}
     out = []
     for where, entry in items:
-        _check_keys(entry, PARAMETER_KEYS, where)
+        check_keys(entry, PARAMETER_KEYS, where)
         key = entry.get("key")
         if not isinstance(key, str):
-            raise ValueError(f"{where}.key must be a dotted key such as arm.links[2].EI")
+            raise ConfigError(f"{where}.key must be a dotted key such as arm.links[2].EI")
         if key.startswith("sensors."):
-            raise ValueError(f"{where}: fit a sensor's gain, bias or cutoff_hz in its [sensors.<signal>] table")
+            raise ConfigError(f"{where}: fit a sensor's gain, bias or cutoff_hz in its [sensors.<signal>] table")
         where = f"{where} ({key})"
         rest = {k: v for k, v in entry.items() if k != "key"}
         end_body = _end_body_key(key, start, where)
@@ -355,83 +351,28 @@ def _arm_parameters(d: dict, start: ArmParams, arm_tables: list[dict] | None = N
             out.append(FitParameter(key, s, lower, upper, log))
             continue
         if key == "arm.gravity" or key.startswith("arm.gravity."):
-            s, lower, upper, log = _bounded(rest, where, _gravity_start(key, start, where))
+            s, lower, upper, log = _bounded(rest, where, gravity_start(key, start, where))
             out.append(FitParameter(key, s, lower, upper, log))
             continue
         try:
             check_key(key, "simulate", base)
             parts = parse_key(key)
         except ValueError as e:
-            raise ValueError(str(e).replace(f"parameters.{key}", where)) from e
+            raise ConfigError(str(e).replace(f"parameters.{key}", where)) from e
         if parts[0][0] != "arm" or parts[1][0] not in ("links", "payload"):
-            raise ValueError(f"{where}: only arm.links[i].<key>, arm.links.<key> and arm.payload.<key> can be fitted")
+            raise ConfigError(f"{where}: only arm.links[i].<key>, arm.links.<key> and arm.payload.<key> can be fitted")
         leaf = parts[2][0]
         allowed = FITTABLE_LINK_KEYS if parts[1][0] == "links" else FITTABLE_PAYLOAD_KEYS
         if leaf not in allowed:
-            raise ValueError(f"{where}: {leaf} cannot be fitted (fittable: {', '.join(allowed)})")
+            raise ConfigError(f"{where}: {leaf} cannot be fitted (fittable: {', '.join(allowed)})")
         value = _start_value(start, parts, where, arm_tables or [])
         if leaf == "offset":
             out += _offset_coordinates(rest, value, where)
             continue
         s, lower, upper, log = _bounded(rest, where, value)
         out.append(FitParameter(key, s, lower, upper, log))
-    _check_gravity(out, start)
+    check_gravity([(p.key, p.lower, p.upper) for p in out], start)
     return out
-
-
-def _gravity_start(key: str, start: ArmParams, where: str) -> float | None:
-    """The start value of an ``arm.gravity.<magnitude|tilt|angle>`` key from the start arm's gravity (None: none)."""
-    leaf = key.removeprefix("arm.gravity").removeprefix(".")
-    if leaf not in FITTABLE_GRAVITY_KEYS:
-        raise ValueError(
-            f"{where}: the gravity is fitted as arm.gravity.magnitude (m/s^2) or arm.gravity.tilt (rad), "
-            "and arm.gravity.angle (rad, its direction in the plane from +x)"
-        )
-    g = (0.0, 0.0) if start.gravity is None else start.gravity
-    magnitude = math.hypot(*g)
-    if leaf == "magnitude":
-        return magnitude
-    if leaf == "tilt":
-        if magnitude > STANDARD_GRAVITY:
-            raise ValueError(f"{where}: the start arm's gravity {magnitude:g} m/s^2 exceeds {STANDARD_GRAVITY} m/s^2 (no tilt)")
-        return math.asin(magnitude / STANDARD_GRAVITY)
-    return math.atan2(g[1], g[0]) if magnitude > 0 else None  # no direction to start from: give start = ...
-
-
-def _check_gravity(parameters: list[FitParameter], start: ArmParams) -> None:
-    """One of magnitude and tilt; a direction from the start arm or fitted; a tilt within [-pi/2, pi/2]."""
-    keys = {p.key for p in parameters}
-    if {"arm.gravity.magnitude", "arm.gravity.tilt"} <= keys:
-        raise ValueError("parameter arm.gravity.tilt: give arm.gravity.magnitude or arm.gravity.tilt, not both")
-    for p in parameters:
-        if p.key == "arm.gravity.tilt" and not (-math.pi / 2 <= p.lower and p.upper <= math.pi / 2):
-            raise ValueError(f"parameter arm.gravity.tilt: bounds must lie within [-pi/2, pi/2] rad, got [{p.lower}, {p.upper}]")
-    fitted = keys & {"arm.gravity.magnitude", "arm.gravity.tilt"}
-    if fitted and "arm.gravity.angle" not in keys and (start.gravity is None or math.hypot(*start.gravity) == 0):
-        raise ValueError(
-            f"parameter {fitted.pop()}: the start arm has no gravity to give its direction "
-            "(give the arm file gravity = [g_x, g_y], or fit arm.gravity.angle as well)"
-        )
-
-
-def gravity_from(start: tuple[float, float] | None, values: Mapping[str, float]) -> tuple[float, float] | None:
-    """The in-plane gravity (g_x, g_y), m/s^2, of fitted ``arm.gravity.*`` values over the start arm's.
-
-    ``magnitude`` g (m/s^2) or ``tilt`` t (rad, g = STANDARD_GRAVITY sin t) and ``angle`` a (rad, from +x):
-    (g cos a, g sin a); what is not fitted keeps the start arm's, which is returned as it is
-    (None: a horizontal plane) when nothing is fitted.
-    """
-    given = {k.removeprefix("arm.gravity."): float(v) for k, v in values.items() if k.startswith("arm.gravity.")}
-    if not given:
-        return start
-    g0 = (0.0, 0.0) if start is None else start
-    magnitude = math.hypot(*g0)
-    if "magnitude" in given:
-        magnitude = given["magnitude"]
-    elif "tilt" in given:
-        magnitude = STANDARD_GRAVITY * math.sin(given["tilt"])
-    angle = given.get("angle", math.atan2(g0[1], g0[0]))
-    return (magnitude * math.cos(angle), magnitude * math.sin(angle))
 
 
 def _end_body_key(key: str, start: ArmParams, where: str) -> float | None:
@@ -444,15 +385,15 @@ def _end_body_key(key: str, start: ArmParams, where: str) -> float | None:
         return None
     i = parts[1][1]
     if i is None or len(parts) != 4 or parts[2][1] is not None or parts[3][1] is not None:
-        raise ValueError(f"{where}: an end body's value is fitted per link, as arm.links[i].end_body.mass or .inertia")
+        raise ConfigError(f"{where}: an end body's value is fitted per link, as arm.links[i].end_body.mass or .inertia")
     if not 1 <= i <= start.n_links:
-        raise ValueError(f"{where}: the start arm has links [1] to [{start.n_links}]")
+        raise ConfigError(f"{where}: the start arm has links [1] to [{start.n_links}]")
     leaf = parts[3][0]
     if leaf not in FITTABLE_END_BODY_KEYS:
-        raise ValueError(f"{where}: end_body.{leaf} cannot be fitted (fittable: {', '.join(FITTABLE_END_BODY_KEYS)})")
+        raise ConfigError(f"{where}: end_body.{leaf} cannot be fitted (fittable: {', '.join(FITTABLE_END_BODY_KEYS)})")
     body = start.links[i - 1].end_body
     if body is None:
-        raise ValueError(f"{where}: link {i} of the start arm has no end_body (give it one in the arm file, with start values)")
+        raise ConfigError(f"{where}: link {i} of the start arm has no end_body (give it one in the arm file, with start values)")
     return float(getattr(body, leaf))
 
 
@@ -477,51 +418,32 @@ def _start_value(arm: ArmParams, parts, where: str, arm_tables: list[dict]):
     key = ".".join(f"{n}[{i}]" if i is not None else n for n, i in parts)
     links = tied_links(arm, key)
     if not links and leaf in DRIVE_KEYS:
-        raise ValueError(
+        raise ConfigError(
             f"{where}: {leaf} needs a compliant drive in the start arm (give the link drive_stiffness, the start value)"
         )
     if not links:
-        raise ValueError(f"{where}: {leaf} does not apply to a rigid link")
+        raise ConfigError(f"{where}: {leaf} does not apply to a rigid link")
     if leaf == "damping_ratio":
         # a start arm given by damping starts from the ratio that damping gives
         values = {arm.links[j - 1].clamped_free_damping_ratio for j in links}
     elif leaf == "viscous_modulus":
         # the arm file's C_v, else C_v = c eta / J: the material damping that gives its coefficient at its rod count
-        values = {_viscous_start(arm, arm_tables, j, where) for j in links}
+        values = {viscous_start(arm, arm_tables, j, where) for j in links}
     else:
         values = {getattr(arm.links[j - 1], leaf) for j in links}
     if len(values) > 1:
-        raise ValueError(f"{where}: the links differ in {leaf} ({sorted(values)}): fit them one by one (arm.links[i].{leaf})")
+        raise ConfigError(f"{where}: the links differ in {leaf} ({sorted(values)}): fit them one by one (arm.links[i].{leaf})")
     return values.pop()
-
-
-def _viscous_start(arm: ArmParams, arm_tables: list[dict], link: int, where: str) -> float:
-    table = arm_tables[link - 1] if link <= len(arm_tables) else {}
-    j = _second_moment(tuple(float(t["second_moment"]) if "second_moment" in t else None for t in arm_tables), link, where)
-    if "viscous_modulus" in table:
-        return float(table["viscous_modulus"])
-    # the start arm's own segments (the file's, or [simulation] segments): its coefficient c at them
-    return arm.links[link - 1].damping * arm.links[link - 1].rod_length / j
-
-
-def _second_moment(second_moments: tuple[float | None, ...], link: int, where: str) -> float:
-    """Link ``link``'s (1-based) second moment J, m^4, or a ValueError: viscous_modulus needs it."""
-    j = second_moments[link - 1] if link <= len(second_moments) else None
-    if j is None:
-        raise ValueError(
-            f"{where}: viscous_modulus needs the link's second_moment in the arm file (c = C_v J / eta); link {link} gives none"
-        )
-    return j
 
 
 def _offset_coordinates(rest: dict, value: tuple[float, float], where: str) -> list[FitParameter]:
     """``arm.payload.offset`` -> two linear coordinates ``arm.payload.offset[1]`` (along), ``[2]`` (across)."""
-    _check_keys(rest, {"bounds", "start"}, where)
+    check_keys(rest, {"bounds", "start"}, where)
     if "bounds" not in rest:
-        raise ValueError(f"{where}: needs bounds = [lower, upper] (m, for both components) or [[lo1, hi1], [lo2, hi2]]")
+        raise ConfigError(f"{where}: needs bounds = [lower, upper] (m, for both components) or [[lo1, hi1], [lo2, hi2]]")
     b = rest["bounds"]
     pairs = b if isinstance(b, list) and len(b) == 2 and all(isinstance(x, list) for x in b) else [b, b]
-    start = _pair(rest, "start", where) if "start" in rest else value
+    start = read_pair(rest, "start", where) if "start" in rest else value
     out = []
     for k, (pair, s) in enumerate(zip(pairs, start, strict=True), start=1):
         lo, hi, s0, _ = _bounded({"bounds": pair, "start": s, "log": False}, f"{where}[{k}]", s)
@@ -546,7 +468,7 @@ def arm_with(start: ArmParams, values: Mapping[str, float], *, second_moments: t
         if parts[1][0] == "links" and parts[2][0] == "viscous_modulus":
             for link in tied_links(start, key):
                 eta = start.links[link - 1].rod_length
-                c = float(value) * _second_moment(second_moments, link, f"parameter {key}") / eta
+                c = float(value) * second_moment(second_moments, link, f"parameter {key}") / eta
                 scenario_values[f"arm.links[{link}].damping"] = c
         elif len(parts) == 4 and parts[2][0] == "end_body":
             end_bodies[(int(parts[1][1] or 0), parts[3][0])] = float(value)

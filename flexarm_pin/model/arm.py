@@ -19,7 +19,18 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from flexarm_pin.model.instruments import Mounted, mount
+from flexarm_pin.errors import ConfigError
+from flexarm_pin.model.instruments import (
+    AXES,
+    Encoder,
+    Instrument,
+    Mounted,
+    MountedAccelerometer,
+    MountedEncoder,
+    MountedStrainGauge,
+    StrainGauge,
+    check_instruments,
+)
 from flexarm_pin.model.params import ArmParams
 from flexarm_pin.model.urdf import FLEXARM_NAMESPACE, UrdfText, arm_to_urdf
 
@@ -31,7 +42,7 @@ def _parse(urdf: str) -> ET.Element:
     try:
         return ET.fromstring(urdf.encode() if isinstance(urdf, str) else urdf)
     except ET.ParseError as e:
-        raise ValueError(f"malformed URDF: {e}") from e
+        raise ConfigError(f"malformed URDF: {e}") from e
 
 
 def _read_gravity(root: ET.Element) -> np.ndarray | None:
@@ -42,9 +53,9 @@ def _read_gravity(root: ET.Element) -> np.ndarray | None:
     try:
         g = np.array([float(element.attrib["x"]), float(element.attrib["y"])])
     except (KeyError, ValueError) as e:
-        raise ValueError("flexarm:gravity needs numeric x and y attributes (m/s^2)") from e
+        raise ConfigError("flexarm:gravity needs numeric x and y attributes (m/s^2)") from e
     if not np.all(np.isfinite(g)):
-        raise ValueError(f"flexarm:gravity must be finite, got {g.tolist()}")
+        raise ConfigError(f"flexarm:gravity must be finite, got {g.tolist()}")
     return g
 
 
@@ -57,9 +68,9 @@ def _read_springs(root: ET.Element) -> dict[str, float]:
             try:
                 k = float(spring.attrib["stiffness"])
             except (KeyError, ValueError) as e:
-                raise ValueError(f"joint {joint.get('name')!r}: bad flexarm:spring stiffness") from e
+                raise ConfigError(f"joint {joint.get('name')!r}: bad flexarm:spring stiffness") from e
             if not np.isfinite(k) or k < 0:
-                raise ValueError(f"joint {joint.get('name')!r}: spring stiffness must be finite and >= 0, got {k}")
+                raise ConfigError(f"joint {joint.get('name')!r}: spring stiffness must be finite and >= 0, got {k}")
             springs[str(joint.get("name"))] = k
     return springs
 
@@ -109,21 +120,21 @@ class ArmModel:
         try:
             model = pin.buildModelFromXML(urdf)
         except (RuntimeError, ValueError) as e:
-            raise ValueError(f"URDF rejected by Pinocchio: {e}") from e
+            raise ConfigError(f"URDF rejected by Pinocchio: {e}") from e
         gravity = _read_gravity(root)
         if gravity is not None:
             # a vertical plane of motion: gravity lies in x-y (without the element it stays
             # Pinocchio's -9.81 m/s^2 along z, normal to the plane, which does no work)
             model.gravity = pin.Motion(np.array([gravity[0], gravity[1], 0.0]), np.zeros(3))
         if model.nq != model.nv:
-            raise ValueError("only revolute/prismatic one-dof joints are supported (nq must equal nv)")
+            raise ConfigError("only revolute/prismatic one-dof joints are supported (nq must equal nv)")
         names = list(model.names)[1:]
         motors = sorted(
             ((int(m.group(1)), j) for j, n in enumerate(names, start=1) if (m := _MOTOR.match(n))),
         )
         if motors:
             if [i for i, _ in motors] != list(range(1, len(motors) + 1)):
-                raise ValueError("motor joints must be named link1_motor .. linkN_motor")
+                raise ConfigError("motor joints must be named link1_motor .. linkN_motor")
             motor_joints = [j for _, j in motors]
         else:
             motor_joints = list(range(1, model.njoints))
@@ -133,7 +144,7 @@ class ArmModel:
         stiffness = np.zeros(model.nv)
         for name, k in springs.items():
             if not model.existJointName(name):
-                raise ValueError(f"flexarm:spring on unknown joint {name!r}")
+                raise ConfigError(f"flexarm:spring on unknown joint {name!r}")
             stiffness[model.joints[model.getJointId(name)].idx_v] = k
         end_frames = []
         i = 1
@@ -161,7 +172,7 @@ class ArmModel:
             return cls.from_params(source)
         if isinstance(source, UrdfText):
             return cls.from_urdf(source.text)
-        raise ValueError(f"an arm is ArmParams or UrdfText, got {type(source).__name__}")
+        raise ConfigError(f"an arm is ArmParams or UrdfText, got {type(source).__name__}")
 
     @classmethod
     def from_file(cls, path: str | Path) -> ArmModel:
@@ -169,7 +180,7 @@ class ArmModel:
         try:
             text = path.read_text()
         except OSError as e:
-            raise ValueError(f"cannot read URDF {path}: {e.strerror}") from e
+            raise ConfigError(f"cannot read URDF {path}: {e.strerror}") from e
         return cls.from_urdf(text)
 
     @property
@@ -264,7 +275,7 @@ class ArmModel:
     def link_slices(self) -> tuple[slice, ...]:
         """Per link, the slice of ``nodes`` from its motor to its end (the next link's motor), N of them."""
         if len(self.end_frames) != self.n_motors:
-            raise ValueError("the arm has no link{i}_end frame per link (a URDF not written by flexarm_pin)")
+            raise ConfigError("the arm has no link{i}_end frame per link (a URDF not written by flexarm_pin)")
         starts = [int(v) for v in self.motor_v] + [self.nv]
         return tuple(slice(a, b + 1) for a, b in pairwise(starts))
 
@@ -323,3 +334,89 @@ class ArmModel:
         """Link ends along a trajectory: q (K, nv) -> (K, N, 2), m; ``data`` as in ``nodes``."""
         data = self.create_data() if data is None else data
         return np.stack([self.ends(qk, data) for qk in np.atleast_2d(q)])
+
+
+# --------------------------------------------------------------------------------------
+# The arm file's instruments on the model's bodies (ArmModel.from_params)
+# --------------------------------------------------------------------------------------
+
+
+def root_moment_springs(arm: ArmModel) -> list[list[tuple[int, float]]]:
+    """Per link, the (velocity index, weight) of the springs whose weighted kappa sin(phi) is its root moment
+    (module docstring); empty for a rigid link.  ``linearize`` differentiates the same sum."""
+    model = arm.model
+    out = []
+    for i in range(1, arm.n_motors + 1):
+
+        def v_of(name):
+            return model.joints[model.getJointId(name)].idx_v if model.existJointName(name) else None
+
+        clamp, first, second = v_of(f"link{i}_clamp"), v_of(f"link{i}_joint1"), v_of(f"link{i}_joint2")
+        if clamp is not None:
+            out.append([(clamp, 1.0)])
+        elif first is not None and second is not None:
+            out.append([(first, 2.0), (second, -1.0)])
+        elif first is not None:
+            out.append([(first, 1.0)])
+        else:
+            out.append([])
+    return out
+
+
+def _moment_nodes(arm: ArmModel, i: int, link) -> list[tuple[float, dict[int, float]]]:
+    """(s, {velocity index: weight}) of the nodes of link i (1-based) where M is known (module docstring)."""
+    model = arm.model
+
+    def v_of(name: str) -> int | None:
+        return model.joints[model.getJointId(name)].idx_v if model.existJointName(name) else None
+
+    eta = link.rod_length
+    nodes = [(0.0, dict(root_moment_springs(arm)[i - 1]))]
+    for k in range(1, link.segments):
+        j = v_of(f"link{i}_joint{k}")
+        if j is not None:
+            nodes.append((k * eta, {j: 1.0}))
+    end = v_of(f"link{i}_end_clamp")
+    if end is not None:
+        nodes.append((link.length, {end: 1.0}))
+    return nodes
+
+
+def _interpolated(nodes: list[tuple[float, dict[int, float]]], s: float) -> tuple[tuple[int, float], ...]:
+    """The springs' weights of M(s), linear between the neighbouring nodes (beyond the last: the last two)."""
+    if len(nodes) == 1:
+        return tuple(nodes[0][1].items())
+    b = next((k for k in range(1, len(nodes)) if s <= nodes[k][0]), len(nodes) - 1)
+    (sa, ma), (sb, mb) = nodes[b - 1], nodes[b]
+    t = (s - sa) / (sb - sa)
+    weights: dict[int, float] = {}
+    for m, f in ((ma, 1.0 - t), (mb, t)):
+        for j, w in m.items():
+            weights[j] = weights.get(j, 0.0) + f * w
+    return tuple(weights.items())
+
+
+def mount(arm: ArmModel, links, instruments: tuple[Instrument, ...]) -> tuple[Mounted, ...]:
+    """The instruments on the bodies of ``arm`` (built by ``urdf.arm_to_urdf`` from ``links``)."""
+    import pinocchio as pin  # not needed to read an arm file
+
+    check_instruments(instruments, links)
+    model = arm.model
+    out: list[Mounted] = []
+    for s in instruments:
+        if isinstance(s, Encoder):
+            out.append(MountedEncoder(s.name, int(arm.motor_v[s.motor - 1]), s.counts_per_rev))
+            continue
+        link = links[s.link - 1]
+        position = link.length if s.position is None else s.position
+        if isinstance(s, StrainGauge):
+            springs = _interpolated(_moment_nodes(arm, s.link, link), position)
+            out.append(MountedStrainGauge(s.name, springs, s.half_thickness / link.EI))
+            continue
+        eta = link.length if link.rigid else link.rod_length
+        n_rods = 1 if link.rigid else link.segments
+        k = min(n_rods, int(position // eta) + 1)
+        frame = model.frames[model.getFrameId(f"link{s.link}_rod{k}", pin.FrameType.BODY)]
+        point = pin.SE3(np.eye(3), np.array([position - (k - 1) * eta, s.offset, 0.0]))
+        out.append(MountedAccelerometer(s.name, frame.parentJoint, frame.placement * point, tuple(AXES.index(a) for a in s.axes)))
+    return tuple(out)

@@ -31,7 +31,10 @@ import numpy as np
 import pinocchio as pin
 import scipy.linalg
 
+from flexarm_pin.errors import ConfigError, ModelError
 from flexarm_pin.model.arm import ArmModel
+from flexarm_pin.model.dynamics import holding_torques, state_jacobian
+from flexarm_pin.model.torques import Disturbances
 
 MOTORS = ("locked", "free")
 
@@ -39,7 +42,7 @@ MOTORS = ("locked", "free")
 def check_motors(motors: str) -> None:
     """Raise a ValueError unless ``motors`` is one of ``MOTORS``."""
     if motors not in MOTORS:
-        raise ValueError(f"motors must be one of {MOTORS}, got {motors!r}")
+        raise ConfigError(f"motors must be one of {MOTORS}, got {motors!r}")
 
 
 def moving_dofs(arm: ArmModel, *, motors: str | tuple[str, ...]) -> np.ndarray:
@@ -60,7 +63,7 @@ def moving_dofs(arm: ArmModel, *, motors: str | tuple[str, ...]) -> np.ndarray:
         motors = (motors,) * arm.n_motors
     motors = tuple(motors)
     if len(motors) != arm.n_motors:
-        raise ValueError(f"motors needs one choice per motor ({arm.n_motors}), got {len(motors)}")
+        raise ConfigError(f"motors needs one choice per motor ({arm.n_motors}), got {len(motors)}")
     for m in motors:
         check_motors(m)
     locked = [v for v, m in zip(arm.motor_v, motors, strict=True) if m == "locked"]
@@ -98,7 +101,8 @@ class NaturalModes:
             array.setflags(write=False)
 
 
-EQUILIBRIUM_TOL = 1e-8  # torque imbalance allowed at the linearization point, relative to the largest load torque
+EQUILIBRIUM_RTOL = 1e-8  # relative: torque imbalance allowed at the linearization point over the largest joint torque there
+# (design.linear.EQUILIBRIUM_ATOL is the absolute one of linearize, in N m)
 
 
 def natural_modes(arm: ArmModel, *, count: int | None = None, motors: str = "locked", q=None) -> NaturalModes:
@@ -131,14 +135,14 @@ def natural_modes(arm: ArmModel, *, count: int | None = None, motors: str = "loc
     dofs = moving_dofs(arm, motors=motors)
     q = arm.neutral() if q is None else np.array(q, dtype=float)
     if q.shape != (arm.nv,) or not np.all(np.isfinite(q)):
-        raise ValueError(f"q must be finite with shape ({arm.nv},)")
+        raise ConfigError(f"q must be finite with shape ({arm.nv},)")
     spring = arm.stiffness * np.sin(q)
     data = arm.create_data()
     gravity = np.array(pin.computeGeneralizedGravity(arm.model, data, q))
     imbalance = float(np.max(np.abs((spring + gravity)[dofs]), initial=0.0))
     scale = max(float(np.max(np.abs(gravity))), float(np.max(np.abs(spring))), arm.gravity_torque_scale)
-    if imbalance > EQUILIBRIUM_TOL * scale:
-        raise ValueError(
+    if imbalance > EQUILIBRIUM_RTOL * scale:
+        raise ConfigError(
             f"the arm is not in static equilibrium{' under gravity' if arm.has_gravity else ''} at this "
             f"configuration (torque imbalance {imbalance:.3g} N m): linearize about its equilibrium, "
             f"q = statics.static_equilibrium(arm, motors=..., q0=...).q in Python, or flexarm modes --equilibrium "
@@ -154,16 +158,16 @@ def natural_modes(arm: ArmModel, *, count: int | None = None, motors: str = "loc
     rigid = 0 if arm.has_gravity else int(np.count_nonzero(arm.stiffness[dofs] == 0.0))
     available = len(dofs) - rigid
     if available < 1:
-        raise ValueError(f"the arm has no flexible mode with the motors {motors}")
+        raise ConfigError(f"the arm has no flexible mode with the motors {motors}")
     count = available if count is None else count
     if isinstance(count, bool) or not isinstance(count, (int, np.integer)) or not 1 <= count <= available:
-        raise ValueError(f"count must be an integer from 1 to {available} (the flexible modes), got {count!r}")
+        raise ConfigError(f"count must be an integer from 1 to {available} (the flexible modes), got {count!r}")
     M = pin.crba(arm.model, data, q)[np.ix_(dofs, dofs)]
     # K is positive semi-definite with one zero eigenvalue per stiffness-free joint
     # (M is positive definite): skipping exactly that many drops the rigid modes.
     omega2, vectors = scipy.linalg.eigh(K, M, lower=False, subset_by_index=(rigid, rigid + count - 1))
     if omega2[0] < 0:
-        raise ValueError("the equilibrium is unstable (a negative stiffness eigenvalue): no natural modes about it")
+        raise ModelError("the equilibrium is unstable (a negative stiffness eigenvalue): no natural modes about it")
     signs = np.sign(vectors[np.argmax(np.abs(vectors), axis=0), np.arange(count)])
     shapes = np.zeros((arm.nv, count))
     shapes[dofs] = vectors * signs
@@ -193,7 +197,7 @@ def mode_deflections(arm: ArmModel, shapes: np.ndarray) -> tuple[np.ndarray, np.
         Transverse deflections y at those points, m per unit of ``shapes``.
     """
     if not arm.end_frames:
-        raise ValueError("the arm has no link{i}_end frames: no tip to place")
+        raise ConfigError("the arm has no link{i}_end frames: no tip to place")
     model, data = arm.model, arm.create_data()
     q = arm.neutral()
     pin.computeJointJacobians(model, data, q)
@@ -207,8 +211,9 @@ def mode_deflections(arm: ArmModel, shapes: np.ndarray) -> tuple[np.ndarray, np.
 def damping_ratios(arm: ArmModel, modes: NaturalModes) -> np.ndarray:
     """Damping ratio of each of ``modes`` from the damped eigenproblem about their equilibrium ``modes.q``.
 
-    The second-order form M dv/dt + C_d v + K q = 0 is read off the linear model
-    (``linearize``: K = -M dA_v/dq, C_d = -M dA_v/dv), restricted to the moving joints
+    The second-order form M dv/dt + C_d v + K q = 0 is read off the plant's state Jacobian A at rest
+    under the holding torques (``dynamics.state_jacobian``, as ``linearize``: K = -M dA_v/dq,
+    C_d = -M dA_v/dv), restricted to the moving joints
     of ``modes.motors``; its eigenvalues lambda = -zeta omega_n +- j omega_n sqrt(1 - zeta^2)
     give zeta = -Re(lambda) / |lambda|.  Each undamped mode takes the underdamped
     eigenvalue whose eigenvector projects most on its shape (M-weighted).  With the
@@ -220,13 +225,12 @@ def damping_ratios(arm: ArmModel, modes: NaturalModes) -> np.ndarray:
     ndarray, (K,)
         Dimensionless; 0 without damping, 1 for a mode whose damping makes it aperiodic.
     """
-    from flexarm_pin.design.linear import linearize
-
     nv = arm.nv
     dofs = moving_dofs(arm, motors=modes.motors)
     data = arm.create_data()
     q = arm.neutral() if modes.q is None else modes.q
-    A = linearize(arm, q=q, data=data).A
+    u0, _ = holding_torques(arm, q, data=data)
+    A, _ = state_jacobian(arm, q, np.zeros(nv), u0, np.zeros(arm.n_motors), Disturbances(), data)
     M = pin.crba(arm.model, data, q)
     M = np.triu(M) + np.triu(M, 1).T
     K = -(M @ A[nv:, :nv])[np.ix_(dofs, dofs)]

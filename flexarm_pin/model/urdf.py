@@ -11,13 +11,14 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import cache
-from importlib import resources
 from pathlib import Path
 from string import Template
 
 import numpy as np
 
-from flexarm_pin import __version__
+from flexarm_pin.core.templates import template_dir
+from flexarm_pin.core.version import __version__
+from flexarm_pin.errors import ConfigError
 from flexarm_pin.model.chain import Body, Element, EndFrame, Joint, Shape, arm_chain
 from flexarm_pin.model.params import ArmParams
 
@@ -30,16 +31,6 @@ VELOCITY_LIMIT = 1.0e3  # rad/s, informational
 @cache
 def _template(name: str) -> Template:
     return Template(template_dir().joinpath(f"{name}.xml").read_text())
-
-
-def template_dir():
-    """The templates beside the imported package: in a source checkout the top-level
-    folder itself (even when another checkout is installed editable), else the installed
-    ``flexarm_pin.urdf_templates`` (the wheel maps the top-level folder there)."""
-    checkout = Path(__file__).resolve().parents[2] / "urdf_templates"
-    if (checkout / "robot.xml").is_file():
-        return checkout
-    return resources.files("flexarm_pin.urdf_templates")
 
 
 def _num(x: float) -> str:
@@ -154,4 +145,4 @@ class UrdfText:
 
     def __post_init__(self) -> None:
         if not isinstance(self.text, str) or not self.text.strip():
-            raise ValueError(f"UrdfText.text must be a non-empty string (URDF {self.path or 'text'})")
+            raise ConfigError(f"UrdfText.text must be a non-empty string (URDF {self.path or 'text'})")

@@ -33,10 +33,11 @@ import numpy as np
 import pinocchio as pin
 
 from flexarm_pin.core.fileio import write_bytes_atomic
+from flexarm_pin.core.jsonio import json_default
 from flexarm_pin.core.provenance import provenance
+from flexarm_pin.errors import ConfigError
 from flexarm_pin.model.arm import ArmModel
-from flexarm_pin.model.instruments import axes_labels, instrument_signals, units
-from flexarm_pin.model.sensors import kinematic_signals, root_moment
+from flexarm_pin.model.sensors import axes_labels, instrument_signals, kinematic_signals, root_moment, units
 
 SIGNALS = ("drive_torque", "root_moment", "deflection", "tip_acceleration", "drive_deflection")  # sensors' signals
 # What a run file keeps (``RunResult.save``): every mode keeps t, tau, ends, ends_desired, the
@@ -53,7 +54,9 @@ RECORD_FIELDS = (
     "reach",
     "save_mode",
 )  # scalar fields kept in the npz's meta
-INTEGRATOR_KEYS = ("method", "stepping", "tol", "max_dt", "dt", "order", "rtol", "atol")  # meta keys: how a run was stepped
+# a run's meta keys that say how it was stepped (``integrate.resolved_stepping``, the reference's rtol and atol);
+# not the [simulation] TOML keys that choose the stepping (``config.STEPPING_KEYS``)
+STEPPING_META_KEYS = ("method", "stepping", "tol", "max_dt", "dt", "order", "rtol", "atol")
 
 
 @dataclass(frozen=True, eq=False)
@@ -112,15 +115,13 @@ class RunResult:
 
         ``a`` (K, nv) are the joint accelerations (without them, or with ``signals`` False:
         no deflection and tip acceleration, which ``with_signals`` adds later from ``a``);
-        ``desired`` is a ``trajectories.TipPath`` (its ``ends_desired`` at
+        ``desired`` is a ``trajectories.TipPath`` (its ``ends_desired(t)`` at
         ``t``), or None; ``data`` is scratch space (``ArmModel.create_data``); further
         keyword arguments are fields (``status``, ``n_steps``, ``meta``, ...).  ``meta``
         gets the run's ``provenance``, with the integrator settings it holds.
         """
-        from flexarm_pin.control.trajectories import ends_desired
-
         meta = dict(fields.pop("meta", {}))
-        meta["provenance"] = provenance(integrator={k: meta[k] for k in INTEGRATOR_KEYS if k in meta})
+        meta["provenance"] = provenance(integrator={k: meta[k] for k in STEPPING_META_KEYS if k in meta})
         data = arm.create_data() if data is None else data
         deflection, tip_acceleration = (None, None) if a is None or not signals else kinematic_signals(arm, q, v, a, data)
         sensors = {} if a is None or not signals else instrument_signals(arm, q, v, a, data)
@@ -137,7 +138,7 @@ class RunResult:
             ends=arm.ends_trajectory(q, data),
             urdf=arm.urdf,
             reach=arm.reach,
-            ends_desired=None if desired is None else ends_desired(desired, t),
+            ends_desired=None if desired is None else desired.ends_desired(t),
             meta=meta,
             a=a,
             drive_torque=u,
@@ -156,7 +157,7 @@ class RunResult:
         if self.a is None or (self.deflection is not None and self.tip_acceleration is not None and not instruments):
             return self
         if arm.urdf != self.urdf:
-            raise ValueError("arm is not the run's arm (their URDFs differ)")
+            raise ConfigError("arm is not the run's arm (their URDFs differ)")
         q, v = self.joint_states("the deflection and tip acceleration")
         deflection, tip_acceleration = kinematic_signals(arm, q, v, self.a, data)
         sensors = instrument_signals(arm, q, v, self.a, data)
@@ -174,7 +175,7 @@ class RunResult:
     def tip_error(self) -> np.ndarray:
         """|tip - tip_desired|, (K,), m."""
         if self.ends_desired is None:
-            raise ValueError("this run has no desired path")
+            raise ConfigError("this run has no desired path")
         return np.linalg.norm(self.ends[:, -1] - self.ends_desired[:, -1], axis=-1)
 
     def relative_tip_error(self) -> np.ndarray:
@@ -189,7 +190,7 @@ class RunResult:
         """(q, v) (K, nv) of every joint, or a ValueError saying that ``what`` (e.g. "the replay")
         needs them and how to get a run that has them."""
         if self.q is None or self.v is None:
-            raise ValueError(
+            raise ConfigError(
                 f'{what} needs every joint\'s angle, and this run was saved with save = "{self.save_mode}": '
                 'simulate it again with [simulation] save = "all" (the default)'
             )
@@ -206,12 +207,12 @@ class RunResult:
     def reduced(self, mode: str) -> RunResult:
         """The run as a file of save mode ``mode`` keeps it (``SAVE_MODES``); the modes only drop arrays."""
         if mode not in SAVE_MODES:
-            raise ValueError(f"save mode must be one of {', '.join(repr(m) for m in SAVE_MODES)}, got {mode!r}")
+            raise ConfigError(f"save mode must be one of {', '.join(repr(m) for m in SAVE_MODES)}, got {mode!r}")
         if mode == self.save_mode:
             return self
         if SAVE_MODES.index(mode) < SAVE_MODES.index(self.save_mode):
             lacks = f'a run saved with save = "{self.save_mode}" cannot be saved with "{mode}": it lacks what that keeps'
-            raise ValueError(lacks)
+            raise ConfigError(lacks)
         kept = dict.fromkeys(JOINT_FIELDS)
         if mode == "ends":
             states = self.motor_states(ArmModel.from_urdf(self.urdf))
@@ -236,15 +237,15 @@ class RunResult:
                 # a signal a link does not have (the root moment of a rigid link) is NaN throughout
                 absent = np.all(np.isnan(x), axis=0) if f.name in SIGNALS else False
                 if not np.all(np.isfinite(x) | absent):
-                    raise ValueError(f"refusing to save non-finite {f.name}")
+                    raise ConfigError(f"refusing to save non-finite {f.name}")
                 arrays[NPZ_KEYS.get(f.name, f.name)] = x
         for name, x in self.sensors.items():  # a strain gauge reads NaN nowhere; every reading must be finite
             if not np.all(np.isfinite(x)):
-                raise ValueError(f"refusing to save non-finite sensor_{name}")
+                raise ConfigError(f"refusing to save non-finite sensor_{name}")
             arrays[f"sensor_{name}"] = x
         arrays["urdf"] = np.array(self.urdf)
         record = {name: getattr(self, name) for name in RECORD_FIELDS}
-        arrays["meta"] = np.array(json.dumps({**self.meta, **record}, sort_keys=True, default=_json_default))
+        arrays["meta"] = np.array(json.dumps({**self.meta, **record}, sort_keys=True, default=json_default))
         buf = io.BytesIO()
         np.savez_compressed(buf, **arrays)
         write_bytes_atomic(Path(path), buf.getvalue())
@@ -256,15 +257,15 @@ class RunResult:
             with np.load(path, allow_pickle=False) as f:
                 d = {k: f[k] for k in f.files}
         except (OSError, ValueError) as e:
-            raise ValueError(f"cannot read run file {path}: {e}") from e
+            raise ConfigError(f"cannot read run file {path}: {e}") from e
         meta = json.loads(str(d.pop("meta"))) if "meta" in d else {}
         mode = meta.get("save_mode", "all")  # files written before save modes hold every joint
         if mode not in SAVE_MODES:
-            raise ValueError(f"run file {path} has an unknown save_mode {mode!r} (known: {', '.join(SAVE_MODES)})")
+            raise ConfigError(f"run file {path} has an unknown save_mode {mode!r} (known: {', '.join(SAVE_MODES)})")
         optional = {"z"} if mode == "all" else set()  # files written before z was saved hold every joint
         missing = ({"t", "tau", "ends", "urdf"} | set(KEPT[mode])) - optional - d.keys()
         if missing:
-            raise ValueError(f"run file {path} (save_mode {mode}) lacks {', '.join(sorted(missing))}")
+            raise ConfigError(f"run file {path} (save_mode {mode}) lacks {', '.join(sorted(missing))}")
         record = {name: meta.pop(name) for name in RECORD_FIELDS if name in meta}
         if "steps" in meta and "n_steps" not in record:  # files written before n_steps had its name
             record["n_steps"] = meta.pop("steps")
@@ -278,11 +279,3 @@ class RunResult:
             arrays["z"] = np.zeros((len(d["t"]), d["tau"].shape[1]))
         sensors = {k.removeprefix("sensor_"): d[k] for k in d if k.startswith("sensor_")}
         return cls(**arrays, urdf=urdf, **record, meta=meta, sensors=sensors)
-
-
-def _json_default(x):
-    if isinstance(x, np.ndarray):
-        return x.tolist()
-    if isinstance(x, (np.floating, np.integer)):
-        return x.item()
-    raise TypeError(f"cannot record {type(x).__name__} in run metadata")

@@ -71,7 +71,7 @@ The package, by concern:
 * ``signal_metrics``: the metric strings of ``study.metrics`` and their values on a run;
 * ``execute``: running a study on Dask (``run_study``);
 * ``storage``: the point records and the study's description in the output directory;
-* ``table``: the results table; its figures are drawn by ``flexarm_pin.report.sweep``.
+* ``table``: the results table; its figures are drawn by ``flexarm_pin.studies.sweep.plots``.
 """
 
 from flexarm_pin.studies.sweep.execute import StudyReport, default_workers, estimate_worker_bytes, run_study

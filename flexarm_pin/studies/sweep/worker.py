@@ -36,7 +36,7 @@ def run_point(spec: PointSpec, *, runs_dir: str | None = None) -> dict:
         any other exception, retried by the next run), ``error`` (one line or None),
         ``metrics`` (figures of merit), ``integrator`` (resolved settings), ``wall_time_s``, ``cpu_time_s``, ``host``, ``pid``.
     """
-    from flexarm_pin.simulation.integrate import SimulationDiverged
+    from flexarm_pin.errors import SimulationDiverged
 
     start, cpu = time.perf_counter(), time.process_time()
     metrics: dict[str, Any] = {}
@@ -47,6 +47,8 @@ def run_point(spec: PointSpec, *, runs_dir: str | None = None) -> dict:
             metrics, integrator = _run_simulate(spec, runs_dir)
         else:
             metrics, integrator = _run_paper(spec, runs_dir)
+    except KeyboardInterrupt:  # Ctrl-C (SimulationInterrupted is an Exception too): stops the sweep, no record
+        raise
     except (SimulationDiverged, ValueError) as e:  # the point's own inputs: final
         status, error = "failed", f"{type(e).__name__}: {one_line(e)}"
     except Exception as e:  # anything else (a bug, memory): recorded, and retried by the next run
@@ -85,7 +87,7 @@ def _run_simulate(spec: PointSpec, runs_dir: str | None) -> tuple[dict, dict]:
     )
     arm, data = arm_and_data(spec.urdf)
     if spec.arm is not None and spec.arm.sensors:  # the URDF holds the arm only: mount its instruments
-        from flexarm_pin.model.instruments import mount
+        from flexarm_pin.model.arm import mount
 
         arm = dataclasses.replace(arm, instruments=mount(arm, spec.arm.links, spec.arm.sensors))
     result = run_scenario(
@@ -116,13 +118,14 @@ def _run_paper(spec: PointSpec, runs_dir: str | None) -> tuple[dict, dict]:
     """(figures of merit, resolved integrator settings) of a paper point."""
     from flexarm_pin.config.files import stepping_from_options
     from flexarm_pin.simulation.results import RunResult
+    from flexarm_pin.studies.case_result import SWEPT_RUNS, error_key
     from flexarm_pin.studies.paper import run_case
 
     assert spec.trajectory is not None  # every paper point has one
     os.environ.setdefault("MPLBACKEND", "Agg")
     with tempfile.TemporaryDirectory(prefix="flexarm-sweep-") as tmp:
         out = Path(runs_dir) / spec.key if runs_dir is not None else Path(tmp)
-        summary = run_case(
+        result = run_case(
             spec.trajectory.kind,
             arm=spec.arm,
             t_f=spec.trajectory.t_f,
@@ -145,27 +148,26 @@ def _run_paper(spec: PointSpec, runs_dir: str | None) -> tuple[dict, dict]:
             if (out / f"{run}.npz").exists():  # not written for a task infeasible under its torque bound
                 peaks.update(_peaks(f"peak_tau_{run}_", RunResult.load(out / f"{run}.npz").u))
     gc.collect()  # run_case built its own ArmModel: free its Data (34 nv^3 bytes) before the next point
-    opt = summary.get("optimization", {})
-    errors = {
-        f"max_rel_tip_error_{run}": None
-        if summary[f"max_rel_tip_error_{run}"] is None
-        else float(summary[f"max_rel_tip_error_{run}"])
-        for run in ("preshaped_pd", "pd", "open_loop", "rigid_open_loop")
-    }
+    opt = result.optimization
+    errors = {error_key(run): _float(result.max_rel_tip_error(run)) for run in SWEPT_RUNS}
     return {
         **errors,
-        "cost": None if summary["cost"] is None else float(summary["cost"]),
+        "cost": _float(result.cost),
         **peaks,
-        "converged": bool(summary["converged"]),
-        "effective": bool(summary["effective"]),
-        "feasible": bool(summary["feasible"]),
-        "warnings": "; ".join(summary["warnings"]),
+        "converged": bool(result.converged),
+        "effective": bool(result.effective),
+        "feasible": bool(result.feasible),
+        "warnings": "; ".join(result.warnings),
         "optimizer_status": opt.get("status"),
         "optimizer_iterations": opt.get("iterations"),
         "optimizer_simulations": opt.get("simulations"),
-        "continuation_rungs": len(summary.get("continuation", [])),
-        "case_wall_time_s": float(summary["wall_time_s"]),
-    }, summary["provenance"]["integrator"]
+        "continuation_rungs": len(result.continuation),
+        "case_wall_time_s": float(result.wall_time_s),
+    }, result.provenance["integrator"]
+
+
+def _float(x: float | None) -> float | None:
+    return None if x is None else float(x)
 
 
 def warm_worker() -> int:
