@@ -8,6 +8,11 @@ warnings.warn(
     stacklevel=2,
 )
 
+from flexarm_pin.identify.arm_keys import (  # noqa: E402
+    FITTABLE_GRAVITY_KEYS,
+    STANDARD_GRAVITY,
+    gravity_from,
+)
 from flexarm_pin.identify.config import (  # noqa: E402
     FIT_DT,
     FIT_EVALUATIONS,
@@ -29,14 +34,11 @@ from flexarm_pin.identify.config import (  # noqa: E402
 )
 from flexarm_pin.identify.parameters import (  # noqa: E402
     FITTABLE_END_BODY_KEYS,
-    FITTABLE_GRAVITY_KEYS,
     FITTABLE_LINK_KEYS,
     FITTABLE_PAYLOAD_KEYS,
     PARAMETER_KEYS,
-    STANDARD_GRAVITY,
     FitParameter,
     arm_with,
-    gravity_from,
     tied_links,
 )
 

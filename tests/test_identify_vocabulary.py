@@ -13,9 +13,10 @@ import pytest
 from identify_rigs import STRAIN_FILTER, rigid_flexible, write_rig
 
 from flexarm_pin.config.arm_file import arm_to_toml
+from flexarm_pin.identify.arm_keys import STANDARD_GRAVITY, gravity_from
 from flexarm_pin.identify.config import load_identify
 from flexarm_pin.identify.fitting import fit
-from flexarm_pin.identify.parameters import STANDARD_GRAVITY, arm_with, gravity_from
+from flexarm_pin.identify.parameters import arm_with
 from flexarm_pin.identify.problem import IdentifyProblem
 from flexarm_pin.identify.sensor_model import SensorModel
 from flexarm_pin.identify.statistics import statistics

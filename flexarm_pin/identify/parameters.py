@@ -8,9 +8,10 @@ The keys are those of sweeps (``sweep.study.parse_key`` / ``check_key``): ``arm.
 the drive's stiffness and damping by the compliant drives only), ``arm.links[i].end_body.mass`` /
 ``inertia``, ``arm.links[i].viscous_modulus`` (the material damping C_v, c = C_v J / eta, J the arm
 file's second_moment), ``arm.payload.mass`` / ``inertia`` / ``offset`` (two coordinates, along and
-across) and ``arm.gravity.magnitude`` or ``.tilt`` with ``.angle`` (a tilted base's in-plane gravity,
-``gravity_from``).  ``bounded`` reads a fitted value's {start, bounds, log}; positive ones (lower
-bound above zero) are fitted in log scale.  A bad key or value is a ``ConfigError`` naming it.
+across) and ``arm.gravity.magnitude`` or ``.tilt`` with ``.angle`` (a tilted base's in-plane gravity:
+these and ``viscous_modulus`` in ``identify.arm_keys``).  ``bounded`` reads a fitted value's
+{start, bounds, log}; positive ones (lower bound above zero) are fitted in log scale.  A bad key or
+value is a ``ConfigError`` naming it.
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ from typing import Any
 from flexarm_pin.config.arm_file import DAMPING_KEYS, DRIVE_KEYS, RIGID_EXCLUDED, arm_from_dict, arm_to_dict
 from flexarm_pin.core.checks import check_keys, read_number, read_pair
 from flexarm_pin.errors import ConfigError
+from flexarm_pin.identify.arm_keys import check_gravity, gravity_from, gravity_start, second_moment, viscous_start
 from flexarm_pin.model.params import ArmParams
 from flexarm_pin.studies.sweep.study import apply_values, check_key, parse_key
 
@@ -41,8 +43,6 @@ FITTABLE_LINK_KEYS = (
 )
 FITTABLE_PAYLOAD_KEYS = ("mass", "inertia", "offset")
 FITTABLE_END_BODY_KEYS = ("mass", "inertia")  # arm.links[i].end_body.<key>
-FITTABLE_GRAVITY_KEYS = ("magnitude", "tilt", "angle")  # arm.gravity.<key>: m/s^2, rad, rad
-STANDARD_GRAVITY = 9.80665  # m/s^2: a tilt t of the base leaves STANDARD_GRAVITY sin(t) in the plane
 
 
 @dataclass(frozen=True)
@@ -107,7 +107,7 @@ def arm_parameters(d: dict, start: ArmParams, arm_tables: list[dict] | None = No
             out.append(FitParameter(key, s, lower, upper, log))
             continue
         if key == "arm.gravity" or key.startswith("arm.gravity."):
-            s, lower, upper, log = bounded(rest, where, _gravity_start(key, start, where))
+            s, lower, upper, log = bounded(rest, where, gravity_start(key, start, where))
             out.append(FitParameter(key, s, lower, upper, log))
             continue
         try:
@@ -127,63 +127,8 @@ def arm_parameters(d: dict, start: ArmParams, arm_tables: list[dict] | None = No
             continue
         s, lower, upper, log = bounded(rest, where, value)
         out.append(FitParameter(key, s, lower, upper, log))
-    _check_gravity(out, start)
+    check_gravity([(p.key, p.lower, p.upper) for p in out], start)
     return out
-
-
-def _gravity_start(key: str, start: ArmParams, where: str) -> float | None:
-    """The start value of an ``arm.gravity.<magnitude|tilt|angle>`` key from the start arm's gravity (None: none)."""
-    leaf = key.removeprefix("arm.gravity").removeprefix(".")
-    if leaf not in FITTABLE_GRAVITY_KEYS:
-        raise ConfigError(
-            f"{where}: the gravity is fitted as arm.gravity.magnitude (m/s^2) or arm.gravity.tilt (rad), "
-            "and arm.gravity.angle (rad, its direction in the plane from +x)"
-        )
-    g = (0.0, 0.0) if start.gravity is None else start.gravity
-    magnitude = math.hypot(*g)
-    if leaf == "magnitude":
-        return magnitude
-    if leaf == "tilt":
-        if magnitude > STANDARD_GRAVITY:
-            raise ConfigError(f"{where}: the start arm's gravity {magnitude:g} m/s^2 exceeds {STANDARD_GRAVITY} m/s^2 (no tilt)")
-        return math.asin(magnitude / STANDARD_GRAVITY)
-    return math.atan2(g[1], g[0]) if magnitude > 0 else None  # no direction to start from: give start = ...
-
-
-def _check_gravity(parameters: list[FitParameter], start: ArmParams) -> None:
-    """One of magnitude and tilt; a direction from the start arm or fitted; a tilt within [-pi/2, pi/2]."""
-    keys = {p.key for p in parameters}
-    if {"arm.gravity.magnitude", "arm.gravity.tilt"} <= keys:
-        raise ConfigError("parameter arm.gravity.tilt: give arm.gravity.magnitude or arm.gravity.tilt, not both")
-    for p in parameters:
-        if p.key == "arm.gravity.tilt" and not (-math.pi / 2 <= p.lower and p.upper <= math.pi / 2):
-            raise ConfigError(f"parameter arm.gravity.tilt: bounds must lie within [-pi/2, pi/2] rad, got [{p.lower}, {p.upper}]")
-    fitted = keys & {"arm.gravity.magnitude", "arm.gravity.tilt"}
-    if fitted and "arm.gravity.angle" not in keys and (start.gravity is None or math.hypot(*start.gravity) == 0):
-        raise ConfigError(
-            f"parameter {fitted.pop()}: the start arm has no gravity to give its direction "
-            "(give the arm file gravity = [g_x, g_y], or fit arm.gravity.angle as well)"
-        )
-
-
-def gravity_from(start: tuple[float, float] | None, values: Mapping[str, float]) -> tuple[float, float] | None:
-    """The in-plane gravity (g_x, g_y), m/s^2, of fitted ``arm.gravity.*`` values over the start arm's.
-
-    ``magnitude`` g (m/s^2) or ``tilt`` t (rad, g = STANDARD_GRAVITY sin t) and ``angle`` a (rad, from +x):
-    (g cos a, g sin a); what is not fitted keeps the start arm's, which is returned as it is
-    (None: a horizontal plane) when nothing is fitted.
-    """
-    given = {k.removeprefix("arm.gravity."): float(v) for k, v in values.items() if k.startswith("arm.gravity.")}
-    if not given:
-        return start
-    g0 = (0.0, 0.0) if start is None else start
-    magnitude = math.hypot(*g0)
-    if "magnitude" in given:
-        magnitude = given["magnitude"]
-    elif "tilt" in given:
-        magnitude = STANDARD_GRAVITY * math.sin(given["tilt"])
-    angle = given.get("angle", math.atan2(g0[1], g0[0]))
-    return (magnitude * math.cos(angle), magnitude * math.sin(angle))
 
 
 def _end_body_key(key: str, start: ArmParams, where: str) -> float | None:
@@ -239,31 +184,12 @@ def _start_value(arm: ArmParams, parts, where: str, arm_tables: list[dict]):
         values = {arm.links[j - 1].clamped_free_damping_ratio for j in links}
     elif leaf == "viscous_modulus":
         # the arm file's C_v, else C_v = c eta / J: the material damping that gives its coefficient at its rod count
-        values = {_viscous_start(arm, arm_tables, j, where) for j in links}
+        values = {viscous_start(arm, arm_tables, j, where) for j in links}
     else:
         values = {getattr(arm.links[j - 1], leaf) for j in links}
     if len(values) > 1:
         raise ConfigError(f"{where}: the links differ in {leaf} ({sorted(values)}): fit them one by one (arm.links[i].{leaf})")
     return values.pop()
-
-
-def _viscous_start(arm: ArmParams, arm_tables: list[dict], link: int, where: str) -> float:
-    table = arm_tables[link - 1] if link <= len(arm_tables) else {}
-    j = _second_moment(tuple(float(t["second_moment"]) if "second_moment" in t else None for t in arm_tables), link, where)
-    if "viscous_modulus" in table:
-        return float(table["viscous_modulus"])
-    # the start arm's own segments (the file's, or [simulation] segments): its coefficient c at them
-    return arm.links[link - 1].damping * arm.links[link - 1].rod_length / j
-
-
-def _second_moment(second_moments: tuple[float | None, ...], link: int, where: str) -> float:
-    """Link ``link``'s (1-based) second moment J, m^4, or a ConfigError: viscous_modulus needs it."""
-    j = second_moments[link - 1] if link <= len(second_moments) else None
-    if j is None:
-        raise ConfigError(
-            f"{where}: viscous_modulus needs the link's second_moment in the arm file (c = C_v J / eta); link {link} gives none"
-        )
-    return j
 
 
 def _offset_coordinates(rest: dict, value: tuple[float, float], where: str) -> list[FitParameter]:
@@ -298,7 +224,7 @@ def arm_with(start: ArmParams, values: Mapping[str, float], *, second_moments: t
         if parts[1][0] == "links" and parts[2][0] == "viscous_modulus":
             for link in tied_links(start, key):
                 eta = start.links[link - 1].rod_length
-                c = float(value) * _second_moment(second_moments, link, f"parameter {key}") / eta
+                c = float(value) * second_moment(second_moments, link, f"parameter {key}") / eta
                 scenario_values[f"arm.links[{link}].damping"] = c
         elif len(parts) == 4 and parts[2][0] == "end_body":
             end_bodies[(int(parts[1][1] or 0), parts[3][0])] = float(value)

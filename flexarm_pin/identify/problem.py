@@ -7,7 +7,6 @@ all read them.
 
 from __future__ import annotations
 
-import hashlib
 import json
 from dataclasses import dataclass, replace
 from functools import cached_property
@@ -17,6 +16,7 @@ import numpy as np
 
 from flexarm_pin.config.run_inputs import initial_state
 from flexarm_pin.control.controllers import TorqueTable
+from flexarm_pin.core.jsonio import sha256
 from flexarm_pin.errors import ConfigError
 from flexarm_pin.identify.config import IdentifySpec, RecordInput
 from flexarm_pin.identify.parameters import arm_with
@@ -216,13 +216,12 @@ class IdentifyProblem:
         return np.full(len(self.spec.parameters), FD_STEP)
 
     def fingerprint(self) -> str:
-        h = hashlib.sha256(self.spec.source.encode())
-        h.update(json.dumps([self.keys, repr(self.spec.start), repr(self.spec.stepping)]).encode())
+        parts: list[str | bytes] = [self.spec.source, json.dumps([self.keys, repr(self.spec.start), repr(self.spec.stepping)])]
         for rec in self.spec.records:
-            h.update(rec.record.t.tobytes())
+            parts.append(rec.record.t.tobytes())
             for name in sorted(rec.record.signals):
-                h.update(name.encode() + np.ascontiguousarray(rec.record.signals[name]).tobytes())
-        return h.hexdigest()
+                parts.append(name.encode() + np.ascontiguousarray(rec.record.signals[name]).tobytes())
+        return sha256(*parts)
 
 
 MIN_NOISE_SAMPLES = 10  # a bias window with fewer valid samples of a signal gives no noise level
