@@ -1,6 +1,7 @@
 """The fitted arm keys that ArmParams does not hold as such: a tilted base's gravity, the material damping.
 
-identify config (``identify.config``) -> (this module) start values, checks, and the arm they give -> ``arm_with``
+identify config (``identify.config``) -> ``identify.parameters`` -> (this module) start values, checks, and the
+arm they give -> ``parameters.arm_with``
 
 * ``arm.gravity.magnitude`` (m/s^2) or ``arm.gravity.tilt`` (rad), and ``arm.gravity.angle`` (rad):
   the in-plane gravity (g cos a, g sin a) of a base tilted by t, g = STANDARD_GRAVITY sin t.
@@ -85,7 +86,7 @@ def viscous_start(arm: ArmParams, arm_tables: list[dict], link: int, where: str)
 
 
 def second_moment(second_moments: tuple[float | None, ...], link: int, where: str) -> float:
-    """Link ``link``'s (1-based) second moment J, m^4, or a ValueError: viscous_modulus needs it."""
+    """Link ``link``'s (1-based) second moment J, m^4, or a ConfigError: viscous_modulus needs it."""
     j = second_moments[link - 1] if link <= len(second_moments) else None
     if j is None:
         raise ConfigError(
