@@ -172,8 +172,9 @@ def test_identify_fits_the_damping_ratio_and_it_holds_at_another_rod_count(tmp_p
     from identify_rigs import rigid_flexible, write_rig
 
     from flexarm_pin.config.files import with_segments
-    from flexarm_pin.identify.config import arm_with, load_identify
+    from flexarm_pin.identify.config import load_identify
     from flexarm_pin.identify.fitting import fit
+    from flexarm_pin.identify.parameters import arm_with
     from flexarm_pin.identify.problem import IdentifyProblem
     from flexarm_pin.identify.sensor_model import SensorModel
 

@@ -28,13 +28,19 @@ def run(args: argparse.Namespace) -> int:
     check_output_dir(args.output)
     spec = load_identify(args.config)
     add_note(spec.arm_note)
+    for note in spec.notes:
+        add_note(note)
     with resume_hint("identify", args.output / CHECKPOINT):
         summary = identify_to_dir(spec, args.output, progress=progress_lines(args.quiet))
+    prefit = summary["prefit"]
+    if not prefit["applied"] and prefit["reason"] != "off":
+        print(f"note: the modal pre-fit was skipped: {prefit['reason']}", file=sys.stderr)
     for line in summary["warnings"]:
         print(f"warning: {line}", file=sys.stderr)
     values = ", ".join(
         f"{p['key']} = {p['value']:.5g} ({100 * p['relative_standard_error']:.2g} %)" for p in summary["parameters"]
     )
     fit = summary["fit"]
-    print(f"{fit['status']}: {values}; {fit['evaluations']} evaluations, {fit['wall_time_s']:.0f} s; wrote {args.output}")
+    counts = f"{fit['simulations']} simulations, {fit['iterations']} iterations, {fit['wall_time_s']:.0f} s"
+    print(f"{fit['status']}: {values}; {counts}; wrote {args.output}")
     return 0

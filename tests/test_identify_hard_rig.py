@@ -1,0 +1,87 @@
+"""The package fitted to the hard rig (tests/rigs/hard_rig.py, a generator that shares no code with it).
+
+The record: 60 s of closed-loop motion of a 2 x 8-rod arm with a 2 kg body on link 1's end, compliant
+drives at both motors and a 0.4 degree tilt; root moments behind a 2 Hz second-order low-pass, AR(1)
+noise (phi 0.9).  It is cached in tests/data/hard_rig (the generator takes minutes at its tolerances);
+the first test checks that the cache is what the generator makes.  The fit (tests/rigs/hard_rig_fit.py)
+takes the first half; benchmarks/identify_hard_rig.py prints every figure of it.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from rigs.hard_rig import Rig, generate
+from rigs.hard_rig_fit import VALIDATION_WINDOW, figures, report, write_config
+
+pytestmark = pytest.mark.slow
+
+DATA = Path(__file__).parent / "data" / "hard_rig"
+CHECKED_S = 3.0  # s of the cached record regenerated
+
+
+@pytest.fixture(scope="module")
+def truth():
+    return json.loads((DATA / "truth.json").read_text())
+
+
+@pytest.fixture(scope="module")
+def fitted(truth, tmp_path_factory):
+    config = write_config(tmp_path_factory.mktemp("hard_rig"), truth, DATA / "record.csv")
+    fig = figures(config, truth)
+    print(report(fig))
+    return fig
+
+
+def test_the_cached_record_is_the_generators():
+    """Motor angles and torques of the first 3 s regenerated (the gauges' noise level depends on the
+    whole record's RMS): equal to the integrators' tolerance."""
+    cached = np.loadtxt(DATA / "record.csv", delimiter=",", skiprows=1)
+    header, rows, truth = generate(Rig(), duration=CHECKED_S, seed=json.loads((DATA / "truth.json").read_text())["seed"])
+    assert header == (DATA / "record.csv").read_text().splitlines()[0].split(",")
+    k = rows.shape[0]
+    assert np.max(np.abs(rows[:, :5] - cached[:k, :5])) < 1e-7
+    assert truth["values"] == json.loads((DATA / "truth.json").read_text())["values"]
+
+
+def test_the_fit_converges_and_the_validation_half_is_at_the_noise_level(fitted):
+    """Measured: the validation half's RMS error 1.078 and 1.026 of the noise level (root moments 1, 2)."""
+    assert fitted["status"] == "converged"
+    assert fitted["cost"] < fitted["cost_start"]
+    for name, ratio in fitted["validation_rms_over_noise"].items():
+        assert abs(ratio - 1.0) < 0.2, (name, ratio, VALIDATION_WINDOW)
+
+
+def test_the_white_standard_errors_are_too_small_on_coloured_residuals(fitted):
+    """The residuals carry the AR(1) noise: lag-1 autocorrelation near 0.9 (measured 0.906, 0.898), where
+    the white formula understates the standard errors by about sqrt((1 + phi) / (1 - phi)) = 4.4.  The
+    HAC estimate is 3.2 to 4.6 times the white one for every parameter (measured), and the truth lies
+    up to 10.2 white standard errors away (arm.links[2].drive_stiffness)."""
+    assert all(r > 0.5 for r in fitted["lag1_autocorrelation"])
+    assert all(r["hac_se"] > 2.0 * r["white_se"] for r in fitted["parameters"])
+    assert max(abs(r["error_over_white_se"]) for r in fitted["parameters"]) > 3.0
+
+
+# The drive stiffnesses: the gauges' 2 Hz filter attenuates the drive modes (about 20 Hz) some hundred
+# times, and the motor angles are prescribed, so the record barely sees the drives.  Measured: link 1
+# 6091 N m/rad (truth 1500, 0.73 HAC standard errors), link 2 178 N m/rad (truth 800, -3.12 HAC standard
+# errors: outside three, so not asserted); the package flags both unidentifiable (relative white
+# standard errors above 0.25).
+DRIVES = ("arm.links[1].drive_stiffness", "arm.links[2].drive_stiffness")
+
+
+def test_the_other_parameters_lie_within_three_hac_standard_errors(fitted):
+    """EI of both links, the damping, the elbow body's mass and inertia, the tilt and its direction:
+    within 3 HAC standard errors (measured: at most 1.86, the elbow body's inertia)."""
+    for r in fitted["parameters"]:
+        if r["key"] not in DRIVES:
+            assert abs(r["error_over_hac_se"]) < 3.0, r
+
+
+def test_the_drive_stiffnesses_are_reported_unidentifiable(fitted):
+    rows = {r["key"]: r for r in fitted["parameters"]}
+    for key in DRIVES:
+        assert not rows[key]["identifiable"], rows[key]
