@@ -47,6 +47,7 @@ def test_the_cached_record_is_the_generators():
     assert truth["values"] == json.loads((DATA / "truth.json").read_text())["values"]
 
 
+@pytest.mark.heavy  # the fit takes tens of minutes
 def test_the_fit_converges_and_the_validation_half_is_at_the_noise_level(fitted):
     """Measured: the validation half's RMS error 1.078 and 1.026 of the noise level (root moments 1, 2)."""
     assert fitted["status"] == "converged"
@@ -55,6 +56,7 @@ def test_the_fit_converges_and_the_validation_half_is_at_the_noise_level(fitted)
         assert abs(ratio - 1.0) < 0.2, (name, ratio, VALIDATION_WINDOW)
 
 
+@pytest.mark.heavy  # the fit takes tens of minutes
 def test_the_white_standard_errors_are_too_small_on_coloured_residuals(fitted):
     """The residuals carry the AR(1) noise: lag-1 autocorrelation near 0.9 (measured 0.906, 0.898), where
     the white formula understates the standard errors by about sqrt((1 + phi) / (1 - phi)) = 4.4.  The
@@ -73,6 +75,7 @@ def test_the_white_standard_errors_are_too_small_on_coloured_residuals(fitted):
 DRIVES = ("arm.links[1].drive_stiffness", "arm.links[2].drive_stiffness")
 
 
+@pytest.mark.heavy  # the fit takes tens of minutes
 def test_the_other_parameters_lie_within_three_hac_standard_errors(fitted):
     """EI of both links, the damping, the elbow body's mass and inertia, the tilt and its direction:
     within 3 HAC standard errors (measured: at most 1.86, the elbow body's inertia)."""
@@ -81,6 +84,7 @@ def test_the_other_parameters_lie_within_three_hac_standard_errors(fitted):
             assert abs(r["error_over_hac_se"]) < 3.0, r
 
 
+@pytest.mark.heavy  # the fit takes tens of minutes
 def test_the_drive_stiffnesses_are_reported_unidentifiable(fitted):
     rows = {r["key"]: r for r in fitted["parameters"]}
     for key in DRIVES:
