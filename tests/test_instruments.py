@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from flexarm_pin.config.files import arm_from_dict, arm_to_toml
+from flexarm_pin.config.files import arm_from_dict, arm_to_toml, with_segments
 from flexarm_pin.model.arm import ArmModel
 from flexarm_pin.model.params import ArmParams, LinkParams, PayloadParams
 from flexarm_pin.model.sensors import instrument_signals
@@ -178,6 +178,21 @@ def test_sensors_round_trip_through_the_arm_file():
 
     arm = arm_from_dict(d)
     assert arm_from_dict(tomllib.loads(arm_to_toml(arm))) == arm
+
+
+def test_a_rod_count_override_keeps_the_instruments():
+    arm = arm_from_dict(
+        {
+            "links": [{"segments": 3}, {"segments": 2}],
+            "gravity": [0.0, -9.81],
+            "sensors": {"a": {"kind": "accelerometer", "link": 2, "at": "tip"}, "e": {"kind": "encoder", "motor": 1}},
+        }
+    )
+    finer = with_segments(arm, segments=[6])
+    assert [link.segments for link in finer.links] == [6, 6]
+    assert finer.sensors == arm.sensors and finer.gravity == arm.gravity and finer.payload == arm.payload
+    with pytest.raises(ValueError, match=r"sensors\.a\.link"):  # the accelerometer's link is gone
+        with_segments(arm, links=1)
 
 
 @pytest.mark.parametrize(

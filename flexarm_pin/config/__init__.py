@@ -6,8 +6,7 @@ importable from here, with a DeprecationWarning, for one release.
 
 from __future__ import annotations
 
-import importlib
-import warnings
+import flexarm_pin.core.former as former_paths
 
 _MESSAGE = "flexarm_pin.config moved to flexarm_pin.config.files; the old path goes in the next release"
 _MOVED = {  # the former module's public names -> where each lives now
@@ -63,8 +62,4 @@ _MOVED = {  # the former module's public names -> where each lives now
 }
 
 
-def __getattr__(name: str):
-    if name in _MOVED:
-        warnings.warn(_MESSAGE, DeprecationWarning, stacklevel=2)
-        return getattr(importlib.import_module(_MOVED[name]), name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+__getattr__ = former_paths.moved_names(__name__, _MESSAGE, _MOVED)

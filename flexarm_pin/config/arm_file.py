@@ -322,4 +322,4 @@ def with_segments(arm: ArmParams, *, links: int | None = None, segments: list[in
         if len(segments) != len(ls):
             raise ConfigError(f"segments gives {len(segments)} values for {len(ls)} links")
         ls = [replace(link, segments=n) for link, n in zip(ls, segments, strict=True)]
-    return ArmParams(links=tuple(ls), payload=arm.payload, gravity=arm.gravity)
+    return replace(arm, links=tuple(ls))  # the payload, gravity and instruments kept
