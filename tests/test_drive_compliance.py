@@ -24,16 +24,13 @@ below the tolerances.
 from __future__ import annotations
 
 import math
-import shutil
-import subprocess
-import sys
-import tarfile
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 import pytest
+from former_code import former_urdf, unpack_commit
 from scipy.integrate import solve_ivp
 
 from flexarm_pin.cli import main
@@ -50,7 +47,6 @@ from flexarm_pin.simulation.prescribed import PrescribedMotion
 from flexarm_pin.simulation.reference import simulate_reference
 from flexarm_pin.simulation.stepping import Adaptive
 
-ROOT = Path(__file__).resolve().parent.parent
 BEFORE_DRIVES = "76a2e730f21eb6245c21a9eb04a49c8cf298cdf2"  # the last commit without compliant drives
 
 # The two-inertia rig: a rigid link (uniform rod, tip payload) behind a drive spring
@@ -406,37 +402,14 @@ damping_ratio = 0.02
 @pytest.fixture(scope="module")
 def package_before_drives(tmp_path_factory) -> Path:
     """``flexarm_pin`` and ``urdf_templates`` as they were before compliant drives, unpacked from git."""
-    if shutil.which("git") is None or not (ROOT / ".git").exists():
-        pytest.skip("needs the git history of a source checkout")
-    known = subprocess.run(["git", "-C", str(ROOT), "cat-file", "-e", f"{BEFORE_DRIVES}^{{commit}}"], check=False)
-    if known.returncode != 0:
-        pytest.skip("the commit before compliant drives is not in this checkout's history")
-    out = tmp_path_factory.mktemp("before_drives")
-    archive = out / "old.tar"
-    subprocess.run(
-        ["git", "-C", str(ROOT), "archive", "-o", str(archive), BEFORE_DRIVES, "flexarm_pin", "urdf_templates"], check=True
-    )
-    with tarfile.open(archive) as tar:
-        tar.extractall(out, filter="data")
-    return out
+    return unpack_commit(BEFORE_DRIVES, tmp_path_factory.mktemp("before_drives"), "compliant drives")
 
 
 @pytest.mark.parametrize("name", sorted(OLD_ARM_FILES))
 def test_arm_files_without_drives_give_the_same_urdf_byte_for_byte(package_before_drives, tmp_path, name):
     path = tmp_path / "arm.toml"
     path.write_text(OLD_ARM_FILES[name])
-    script = (
-        "import sys; from flexarm_pin.config import load_arm; from flexarm_pin.urdf import arm_to_urdf; "  # the flat layout
-        "sys.stdout.write(arm_to_urdf(load_arm(sys.argv[1])))"
-    )
-    old = subprocess.run(
-        [sys.executable, "-c", script, str(path)],
-        cwd=package_before_drives,
-        env={"PYTHONPATH": str(package_before_drives), "PATH": ""},
-        capture_output=True,
-        text=True,
-        check=True,
-    ).stdout
+    old = former_urdf(package_before_drives, path)
     assert old.startswith("<?xml")
     new = arm_to_urdf(load_arm(path))
     assert new == old

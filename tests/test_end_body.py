@@ -15,10 +15,6 @@ from __future__ import annotations
 
 import json
 import re
-import shutil
-import subprocess
-import sys
-import tarfile
 import tomllib
 from dataclasses import replace
 from pathlib import Path
@@ -26,6 +22,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import pytest
+from former_code import former_urdf, unpack_commit
 
 from flexarm_pin.cli import main
 from flexarm_pin.config.files import arm_from_dict, arm_to_toml, load_arm
@@ -33,9 +30,6 @@ from flexarm_pin.model.arm import ArmModel
 from flexarm_pin.model.modes import natural_modes
 from flexarm_pin.model.params import ArmParams, EndBodyParams, LinkParams, PayloadParams
 from flexarm_pin.model.urdf import arm_to_urdf
-
-ROOT = Path(__file__).resolve().parent.parent
-
 
 # --------------------------------------------------------------------------------------
 # A rigid two-link arm: the two-body Lagrangian by hand
@@ -296,37 +290,14 @@ offset = [0.01, 0.02]
 @pytest.fixture(scope="module")
 def package_before_end_bodies(tmp_path_factory) -> Path:
     """``flexarm_pin`` and ``urdf_templates`` as they were before end bodies, unpacked from git."""
-    if shutil.which("git") is None or not (ROOT / ".git").exists():
-        pytest.skip("needs the git history of a source checkout")
-    known = subprocess.run(["git", "-C", str(ROOT), "cat-file", "-e", f"{BEFORE_END_BODIES}^{{commit}}"], check=False)
-    if known.returncode != 0:
-        pytest.skip("the commit before end bodies is not in this checkout's history")
-    out = tmp_path_factory.mktemp("before_end_bodies")
-    archive = out / "old.tar"
-    subprocess.run(
-        ["git", "-C", str(ROOT), "archive", "-o", str(archive), BEFORE_END_BODIES, "flexarm_pin", "urdf_templates"], check=True
-    )
-    with tarfile.open(archive) as tar:
-        tar.extractall(out, filter="data")
-    return out
+    return unpack_commit(BEFORE_END_BODIES, tmp_path_factory.mktemp("before_end_bodies"), "end bodies")
 
 
 @pytest.mark.parametrize("name", sorted(OLD_ARM_FILES))
 def test_old_arm_files_give_the_same_urdf_byte_for_byte(package_before_end_bodies, tmp_path, name):
     path = tmp_path / "arm.toml"
     path.write_text(OLD_ARM_FILES[name])
-    script = (
-        "import sys; from flexarm_pin.config import load_arm; from flexarm_pin.urdf import arm_to_urdf; "  # the flat layout
-        "sys.stdout.write(arm_to_urdf(load_arm(sys.argv[1])))"
-    )
-    old = subprocess.run(
-        [sys.executable, "-c", script, str(path)],
-        cwd=package_before_end_bodies,
-        env={"PYTHONPATH": str(package_before_end_bodies), "PATH": ""},
-        capture_output=True,
-        text=True,
-        check=True,
-    ).stdout
+    old = former_urdf(package_before_end_bodies, path)
     assert old.startswith("<?xml")
     assert arm_to_urdf(load_arm(path)) == old
 
