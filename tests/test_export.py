@@ -60,6 +60,36 @@ def test_csv_reads_back_with_units_in_its_header(run_file, tmp_path):
         np.testing.assert_allclose(col["end_desired_2_y_m"], npz["ends_desired"][:, 1, 1], rtol=0, atol=1e-12)
 
 
+def test_a_checked_runs_csv_ends_with_its_accuracy_estimate_and_still_reads_as_a_plain_table(run_file, tmp_path):
+    """``flexarm simulate --check`` then ``flexarm export``: the CSV's first line stays the column names, the
+    last column is ``accuracy_estimate_m``, the run meta's estimate on every row (17 digits: exactly), and
+    the columns before it are the unchecked run's; numpy, the csv module and the record reader take it
+    as it is (the record reader leaves the estimate out and says so)."""
+    import csv
+    import json
+
+    from flexarm_pin.identify.records import load_record
+
+    scenario = run_file.parent / "sc.toml"
+    assert main(["simulate", str(scenario), "-o", str(tmp_path / "checked.npz"), "--quiet", "--check"]) == 0
+    assert main(["export", str(tmp_path / "checked.npz"), "-o", str(tmp_path / "checked.csv")]) == 0
+    assert main(["export", str(run_file), "-o", str(tmp_path / "plain.csv")]) == 0
+    with np.load(tmp_path / "checked.npz") as npz:
+        estimate = json.loads(str(npz["meta"]))["accuracy_estimate_m"]
+    assert estimate > 0.0
+    plain_header = (tmp_path / "plain.csv").read_text().splitlines()[0].split(",")
+    with open(tmp_path / "checked.csv", newline="") as f:
+        rows = list(csv.reader(f))
+    assert rows[0] == [*plain_header, "accuracy_estimate_m"] and "accuracy_estimate_m" not in plain_header
+    assert all(len(row) == len(rows[0]) for row in rows) and len(rows) == 42  # 0.4 s at 10 ms, after the names
+    named = np.genfromtxt(tmp_path / "checked.csv", delimiter=",", names=True)
+    assert named.dtype.names[-1] == "accuracy_estimate_m" and np.all(named["accuracy_estimate_m"] == estimate)
+    checked = np.loadtxt(tmp_path / "checked.csv", delimiter=",", skiprows=1)
+    np.testing.assert_array_equal(checked[:, :-1], np.loadtxt(tmp_path / "plain.csv", delimiter=",", skiprows=1))
+    record = load_record(tmp_path / "checked.csv", n_motors=2)
+    assert any("columns left out" in note and "accuracy_estimate_m" in note for note in record.notes)
+
+
 def test_csv_carries_further_signals_with_their_units(run_file):
     arrays = read_arrays(run_file)
     k = len(arrays["t"])

@@ -240,6 +240,39 @@ def test_cli_warns_of_an_unconverged_optimization_and_reports_an_infeasible_torq
     assert len(err) == 1 and "--max-torque must be two positive torques" in err[0] and not (tmp_path / "bad").exists()
 
 
+def test_check_records_each_closed_loops_accuracy_estimate_as_simulate_check_gives_it(case_dir, tmp_path, capsys):
+    """``flexarm paper --check``: summary.json's ``accuracy_estimate_m`` holds each closed loop's estimate, the one
+    its run file's meta holds; the plain-PD baseline's is the one ``simulate(check=True)`` gives for that run
+    (built here from the case's path and gains); report.md and the closing line say them.  Unchecked, none."""
+    from flexarm_pin.control.controllers import JointPD
+    from flexarm_pin.model.torques import Disturbances
+    from flexarm_pin.simulation.integrate import simulate
+
+    out = tmp_path / "checked"
+    assert main(["paper", "linear", "-o", str(out), *SMALL_CLI, "--check"]) == 0
+    assert "accuracy estimate up to" in capsys.readouterr().out
+    summary = json.loads((out / "summary.json").read_text())
+    estimates = summary["accuracy_estimate_m"]
+    assert list(estimates) == ["preshaped_pd", "pd", "zvd_pd"]
+    for name, estimate in estimates.items():
+        assert estimate == RunResult.load(out / f"{name}.npz").meta["accuracy_estimate_m"] > 0.0
+    params = paper_arm(segments=4)
+    model = ArmModel.from_params(params)
+    path = case_path("linear", params, t_f=summary["t_f"], extension=summary["extension"])
+    baseline = JointPD.tracking(model, path, kp=summary["kp"], kd=summary["kd_pd"], sample_dt=summary["output_dt"])
+    run = simulate(
+        model, baseline, duration=path.duration, disturbances=Disturbances.paper(), output_dt=summary["output_dt"],
+        desired=path, check=True,
+    )  # fmt: skip
+    np.testing.assert_array_equal(run.ends, RunResult.load(out / "pd.npz").ends)  # the same run
+    assert run.meta["accuracy_estimate_m"] == estimates["pd"]
+    report = (out / "report.md").read_text()
+    assert "## Accuracy check" in report and f"| plain PD | {estimates['pd']:.3g} m |" in report
+    unchecked, _ = case_dir
+    assert "accuracy_estimate_m" not in json.loads((unchecked / "summary.json").read_text())
+    assert "Accuracy check" not in (unchecked / "report.md").read_text()
+
+
 def test_user_errors_are_one_line_and_write_nothing(tmp_path, capsys):
     out = tmp_path / "out"
     assert main(["paper", "linear", "-o", str(out), "--degree", "-1", "--quiet"]) == 2

@@ -115,6 +115,7 @@ def test_bad_study_table_and_random_settings(tmp_path):
             "unknown key simulation.duration (allowed: dt, order, tol)",
         ),
         ('[study]\ncolour = 1\n[parameters]\n"arm.payload.mass" = [0.1]\n', "unknown key study.colour"),
+        ('[study]\ncheck = "yes"\n[parameters]\n"arm.payload.mass" = [0.1]\n', "study.check must be true or false"),
         (
             '[base.input]\nmotor_angles = "a.csv"\n[parameters]\n"arm.payload.mass" = [0.1]\n',
             "base.input.motor_angles: not supported in studies",
@@ -253,7 +254,7 @@ def test_simulate_point_figures_of_merit_and_a_diverging_point(tmp_path):
 def test_paper_point_on_a_small_arm(tmp_path):
     s = study_of(
         tmp_path,
-        '[study]\nrun = "paper"\ncase = "linear"\n[base]\narm = { links = [{ segments = 4 }, { segments = 4 }] }\n'
+        '[study]\nrun = "paper"\ncase = "linear"\ncheck = true\n[base]\narm = { links = [{ segments = 4 }, { segments = 4 }] }\n'
         "trajectory = { t_f = 0.6, extension = 0.1 }\npaper = { max_evaluations = 1, degree = 2, max_torque = [60.0, 20.0] }\n"
         '[parameters]\n"control.kp[1]" = [25.0]\n',
     )
@@ -276,6 +277,57 @@ def test_paper_point_on_a_small_arm(tmp_path):
     assert m["optimizer_simulations"] == summary["optimization"]["simulations"] >= 1
     assert point.spec.paper["max_torque"] == [60.0, 20.0] and m["peak_tau_open_loop_1"] <= 60.0 + 1e-9
     assert m["converged"] is False and "did not converge" in m["warnings"] and m["max_rel_tip_error_rigid_open_loop"] > 0
+    for run in ("preshaped_pd", "pd", "zvd_pd"):  # check = true: each closed loop's estimate, as its run file holds it
+        estimate = RunResult.load(case / f"{run}.npz").meta["accuracy_estimate_m"]
+        assert m[f"accuracy_estimate_m_{run}"] == summary["accuracy_estimate_m"][run] == estimate > 0.0
+
+
+def _back_and_forth(tmp_path: Path) -> str:
+    """Scenario tables of 0.1 s on 2 x 10 rods, friction and cogging on, motor 2 driven back and forth at 60 Hz
+    with 0.3 N m against its 0.2 N m static friction: its rate changes sign about every 8 ms, 12 of them
+    counted as repeated (7 or more within 50 ms)."""
+    from flexarm_pin.control.controllers import TorqueTable
+
+    t = np.linspace(0.0, 0.1, 1001)
+    TorqueTable(t, np.column_stack([0.0 * t, 0.3 * np.sin(2 * np.pi * 60.0 * t)])).to_csv(tmp_path / "tau.csv")
+    return (
+        "[arm]\n[[arm.links]]\nsegments = 10\n[[arm.links]]\nsegments = 10\n"
+        '[simulation]\nduration = 0.1\noutput_dt = 0.01\n[input]\ntorque_table = "tau.csv"\n'
+        "[disturbances]\nfriction = true\ncogging = true\n"
+    )
+
+
+def test_a_checked_stick_slip_point_has_the_estimate_counts_and_warning_of_flexarm_simulate(tmp_path):
+    """``check = true``: a point's row has ``accuracy_estimate_m``, ``stick_slip_<i>`` and ``warnings``, each
+    what ``flexarm simulate --check`` gives for the same scenario; at ``simulation.dt = 1e-4`` the breakaways
+    are still counted but not warned of; the check is part of the key and changes no other figure."""
+    (tmp_path / "base.toml").write_text(_back_and_forth(tmp_path))
+    text = '[study]\nscenario = "base.toml"\ncheck = true\n[parameters]\n"simulation.dt" = [1e-3, 1e-4]\n'
+    study = study_of(tmp_path, text)
+    points = study.points()
+    records = {p.key: sweep.run_point(p.spec) for p in points}
+    default, fine = (records[p.key]["metrics"] for p in points)
+    assert all(r["status"] == "ok" for r in records.values())
+
+    assert main(["simulate", str(tmp_path / "base.toml"), "-o", str(tmp_path / "run.npz"), "--quiet", "--check"]) == 0
+    alone = RunResult.load(tmp_path / "run.npz")
+    motors = {m["motor"]: m["count"] for m in alone.meta["stick_slip"]["motors"]}
+    assert default["accuracy_estimate_m"] == alone.meta["accuracy_estimate_m"] > 0.0
+    assert (default["stick_slip_1"], default["stick_slip_2"]) == (motors[1], motors[2]) and motors[2] >= 7
+    assert default["steps"] == alone.n_steps
+    assert default["warnings"].startswith(f"stick-slip: motor 2 {motors[2]} times between") and "dt = 1e-4" in default["warnings"]
+    assert fine["stick_slip_2"] >= 7 and fine["warnings"] == "" and fine["accuracy_estimate_m"] > 0.0
+
+    unchecked = study_of(tmp_path, text.replace("check = true\n", "")).points()
+    assert {p.key for p in unchecked}.isdisjoint(records)
+    plain = sweep.run_point(unchecked[0].spec)["metrics"]
+    assert "accuracy_estimate_m" not in plain
+    same = [k for k in default if k not in ("accuracy_estimate_m", "simulation_wall_time_s")]
+    assert {k: plain[k] for k in same} == {k: default[k] for k in same}
+
+    columns, rows = sweep.table_rows(study, points, records)
+    assert {"accuracy_estimate_m", "stick_slip_1", "stick_slip_2", "warnings"} <= set(columns)
+    assert rows[0]["warnings"] == default["warnings"] and rows[1]["accuracy_estimate_m"] == fine["accuracy_estimate_m"]
 
 
 # --- a study on Dask: killed midway, resumed ------------------------------------------------

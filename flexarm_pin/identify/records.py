@@ -12,7 +12,7 @@ motor's), ``tip_angle_<i>`` (rad, link i's end slope relative to its hub), motor
 (``flexarm export`` writes them with a unit suffix, dropped here).  The unit-suffixed names of ``flexarm export`` (``t_s``,
 ``root_moment_1_Nm``, ...) are read as the bare ones, ``end_<N>_x_m`` / ``end_<N>_y_m`` of the
 last link as ``tip_x`` / ``tip_y``; the export's other columns (rates, friction torques, inner
-link ends, desired ends) are left out, and said so.  Any other column is an error.
+link ends, desired ends, a checked run's accuracy estimate) are left out, and said so.  Any other column is an error.
 
 Cleaning, in this order, each step said in ``Record.notes``: rows without a time dropped; NaN
 runs in the inputs filled by linear interpolation up to ``max_input_gap_s`` (longer: an error);
@@ -62,7 +62,7 @@ _SUFFIXES = (
     ("_s", ("t",)),
 )
 _STEM = re.compile(r"(.+?)(?:_\d+)?(?:_[xy])?$")
-_LEFT_OUT = ("dtheta", "tau_f", "end_desired")  # export columns that are no record column
+_LEFT_OUT = ("dtheta", "tau_f", "end_desired", "accuracy_estimate_m")  # export columns that are no record column
 _GAP_FACTOR = 2.5  # a time step longer than this many median intervals is a gap, not jitter
 _UNIFORM = 1e-6  # relative jitter of the time steps below which a grid is uniform
 

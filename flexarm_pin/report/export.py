@@ -6,7 +6,9 @@
   with save = "ends"), 1-D arrays as columns (K x 1), ``urdf`` and ``meta`` (JSON)
   as strings.
 * ``.csv``: one row per sample, the columns of ``csv_columns``, a header of names
-  carrying their units (``t_s,theta_1_rad,...``), full double precision.
+  carrying their units (``t_s,theta_1_rad,...``), full double precision.  A run checked for
+  its accuracy (``simulate(check=True)``) ends with ``accuracy_estimate_m``, the same on every
+  row: the first line stays the names, and every reader takes the file with no options.
 """
 
 from __future__ import annotations
@@ -60,7 +62,9 @@ def csv_columns(arrays: dict[str, np.ndarray]) -> tuple[list[str], np.ndarray]:
     ``end_desired_i_y_m``; then ``drive_torque_i_Nm``, ``root_moment_i_Nm``,
     ``deflection_i_m`` and ``tip_acceleration_x_m_s2``, ``tip_acceleration_y_m_s2`` where
     the run holds them; then every named instrument, ``sensor_<name>_<unit>`` (a strain gauge's
-    ``m_m``, an encoder's ``rad``) or, per axis of an accelerometer, ``sensor_<name>_<axis>_m_s2``.
+    ``m_m``, an encoder's ``rad``) or, per axis of an accelerometer, ``sensor_<name>_<axis>_m_s2``;
+    last, for a checked run (``meta["accuracy_estimate_m"]``), ``accuracy_estimate_m``, the run's one
+    estimate (m) on every row, as a tidy table repeats a run's attributes.
     """
     arm = ArmModel.from_urdf(str(arrays["urdf"]))
     n = arm.n_motors
@@ -101,6 +105,9 @@ def csv_columns(arrays: dict[str, np.ndarray]) -> tuple[list[str], np.ndarray]:
             axes = meta.get("sensor_axes", {}).get(key) or [str(c) for c in range(x.shape[1])]
             names.extend(f"{key}_{axis}_{unit}" for axis in axes)
         cols.append(x)
+    if "accuracy_estimate_m" in meta:  # last: the columns before it keep their places
+        names.append("accuracy_estimate_m")
+        cols.append(np.full((len(arrays["t"]), 1), float(meta["accuracy_estimate_m"])))
     return names, np.hstack([np.asarray(c, dtype=float) for c in cols])
 
 

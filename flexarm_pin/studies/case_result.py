@@ -23,6 +23,7 @@ if TYPE_CHECKING:  # for the annotations only: reading a result (sweep.plots) ne
 
 RUNS = ("preshaped_pd", "pd", "open_loop", "zvd_pd", "rigid_open_loop")  # the runs of a case, as their files are named
 SWEPT_RUNS = ("preshaped_pd", "pd", "open_loop", "rigid_open_loop")  # whose errors a paper sweep point reports
+CLOSED_LOOPS = ("preshaped_pd", "pd", "zvd_pd")  # the final closed-loop runs, which ``run_case(check=True)`` checks
 RUN_LABELS = {
     "preshaped_pd": "pre-shaped + PD",
     "pd": "plain PD",
@@ -62,6 +63,8 @@ class CaseResult:
     max_rel_tip_error_open_loop: float | None  # the pre-shaped torques alone, no disturbances
     max_rel_tip_error_zvd_pd: float | None  # ZVD-shaped rigid reference + PD
     max_rel_tip_error_rigid_open_loop: float  # tau_0 alone
+    # with run_case(check=True): per closed loop (CLOSED_LOOPS), its meta["accuracy_estimate_m"], m
+    accuracy_estimate_m: dict | None = None
     coefficients: list | None  # per motor, lowest first: of t^h (polynomial bases) or of the basis
     coefficients_form: str | None = None
     basis_coefficients: list | None = None  # in the optimizer's basis
@@ -114,7 +117,7 @@ class CaseResult:
 
 
 OMITTED_WHEN_NONE = frozenset(
-    {"coefficients_form", "basis_coefficients", "zvd", "peak_torque_preshaped", "peak_torque_rigid"}
+    {"accuracy_estimate_m", "coefficients_form", "basis_coefficients", "zvd", "peak_torque_preshaped", "peak_torque_rigid"}
     | {"kp", "kd", "kd_pd", "disturbances", "paper"}
 )
 
@@ -135,6 +138,7 @@ def case_result(
         max_rel_tip_error_open_loop=errors[error_key("open_loop")],
         max_rel_tip_error_zvd_pd=errors[error_key("zvd_pd")],
         max_rel_tip_error_rigid_open_loop=errors[error_key("rigid_open_loop")],
+        accuracy_estimate_m=_estimates(runs),
         coefficients=coefficients.tolist(),
         coefficients_form="monomial t^h, t in s" if basis.polynomial else f"{basis.name} basis",
         basis_coefficients=result.coefficients.tolist(),
@@ -177,6 +181,14 @@ def infeasible_result(
         **_settings(path, problem, result, params),
         continuation=rungs,
     )
+
+
+def _estimates(runs: dict[str, RunResult]) -> dict[str, float] | None:
+    """Each checked closed loop's ``meta["accuracy_estimate_m"]`` (m), by run; None if none was checked."""
+    found = {
+        name: float(runs[name].meta["accuracy_estimate_m"]) for name in CLOSED_LOOPS if "accuracy_estimate_m" in runs[name].meta
+    }
+    return found or None
 
 
 def _with_stick_slip(verdict: dict, runs: dict[str, RunResult]) -> dict:

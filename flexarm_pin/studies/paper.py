@@ -166,6 +166,7 @@ def run_case(
     out_dir: str | Path | None = None,
     progress: MessageProgress | None = None,
     report: CaseReport | None = None,
+    check: bool = False,
 ) -> CaseResult:
     """Run one paper case end to end and return its result (with single-threaded BLAS, see ``cli.main``).
 
@@ -186,12 +187,12 @@ def run_case(
     out_dir, progress : path, callable (str) -> None, optional
         Where to write the summary and the runs (nothing if omitted; a checkpoint left there
         resumes), and what receives one line per optimizer iteration and per stage.
-    report : callable, optional
-        With ``out_dir``: writes the figures, report.md and replay.html (``studies.paper_report.write_case_report``).
+    report, check : callable, optional; bool
+        With ``out_dir``: writes the figures, report.md and replay.html (``studies.paper_report.write_case_report``);
+        ``check`` runs the closed loops with ``simulate(check=True)`` (``CaseResult.accuracy_estimate_m``).
 
-    Returns ``CaseResult``; without a correction within the torque bound its errors are None and no
-    runs are written.  Raises ``SimulationInterrupted`` on Ctrl-C (a KeyboardInterrupt); an
-    interrupted optimization keeps its checkpoint in ``out_dir``.
+    Returns ``CaseResult`` (errors None and no runs written without a correction within the torque bound); raises
+    ``SimulationInterrupted`` on Ctrl-C (a KeyboardInterrupt), an interrupted optimization keeping its checkpoint in ``out_dir``.
     """
     start, say = time.perf_counter(), progress or (lambda line: None)
     params = ArmParams() if arm is None else arm
@@ -213,8 +214,8 @@ def run_case(
         wall = time.perf_counter() - start
         done = infeasible_result(case, path, problem, result, runs["rigid_open_loop"], params=params, rungs=rungs, wall=wall)
     else:
-        say("simulating: open loop, pre-shaped + PD, plain PD")
-        runs = {**_simulate_runs(model, problem, result, path, gains, disturbances, data=data), **runs}
+        say("simulating: open loop, pre-shaped + PD, plain PD" + (", each closed loop checked" if check else ""))
+        runs = {**_simulate_runs(model, problem, result, path, gains, disturbances, data=data, check=check), **runs}
         done = case_result(
             case, path, problem, result, runs, gains=gains, disturbances=disturbances, params=params,
             paper=_paper_numbers(case), rungs=rungs, wall=time.perf_counter() - start,
@@ -242,10 +243,11 @@ def _paper_numbers(case: str) -> dict:
 
 
 def _simulate_runs(
-    model, problem: ShapingProblem, result: ShapingResult, path: TipPath, gains, disturbances, *, data=None
+    model, problem: ShapingProblem, result: ShapingResult, path: TipPath, gains, disturbances, *, data=None, check=False
 ) -> dict[str, RunResult]:
     """The runs of a case: open loop, eq. 19 on the open loop's joint path, plain PD on the rigid one,
-    and the ZVD-shaped rigid reference under the PD of eq. 19 (``shaped_pd``).
+    and the ZVD-shaped rigid reference under the PD of eq. 19 (``shaped_pd``); with ``check``, the closed
+    loops checked for their accuracy (``simulate(check=True)``).
 
     The open loop is the optimizer's run at ``result.x`` if it kept one (Gauss-Newton).
     """
@@ -273,12 +275,13 @@ def _simulate_runs(
             output_dt=problem.output_dt,
             desired=path,
             data=data,
+            check=check,
         )
         extra = {"run": name, "kp": gains["kp"], "kd": kd, "disturbances": asdict(disturbances)}
         runs[name] = run.replace(meta={**run.meta, **meta, **extra})
     runs["zvd_pd"] = shaped_pd_run(
         model, path, kp=gains["kp"], kd=gains["kd"], disturbances=disturbances, stepping=problem.stepping,
-        output_dt=problem.output_dt, data=data,
+        output_dt=problem.output_dt, data=data, check=check,
     )  # fmt: skip
     return runs
 

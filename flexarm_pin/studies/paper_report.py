@@ -11,7 +11,7 @@ from flexarm_pin.core.fileio import write_text_atomic
 from flexarm_pin.model.arm import ArmModel
 from flexarm_pin.report.runs import write_case_figures
 from flexarm_pin.simulation.results import RunResult
-from flexarm_pin.studies.case_result import CaseResult
+from flexarm_pin.studies.case_result import RUN_LABELS, CaseResult
 from flexarm_pin.studies.paper import RUN_FILES, MessageProgress
 
 STROBE = 8  # ghost shapes in the replay
@@ -89,6 +89,22 @@ def _coefficient_table(title: str, rows, *, digits: int) -> list[str]:
     return lines + [f"| link {i} | " + " | ".join(f"{a:.{digits}g}" for a in row) + " |" for i, row in enumerate(rows, start=1)]
 
 
+def _accuracy_lines(estimates: dict | None) -> list[str]:
+    """The section on the closed loops' accuracy estimates (``run_case(check=True)``); none without them."""
+    if estimates is None:
+        return []
+    lines = [
+        "## Accuracy check",
+        "",
+        "Each closed loop repeated at settings 100 times tighter (`--check`); the largest link-end distance",
+        "between the two, `accuracy_estimate_m`:",
+        "",
+        "| run | accuracy estimate |",
+        "|---|---|",
+    ]
+    return [*lines, *(f"| {RUN_LABELS[name]} | {x:.3g} m |" for name, x in estimates.items()), ""]
+
+
 def report_markdown(result: CaseResult, *, figures: dict[str, str], replay: bool) -> str:
     """``report.md``: our numbers beside the paper's (its 4.5 %, about 30 %, Tables 1 and 2)."""
     s = result
@@ -119,6 +135,7 @@ def report_markdown(result: CaseResult, *, figures: dict[str, str], replay: bool
         "",
         f"Cost J (eq. 16, R = diag{tuple(s.weights)}, over [0, t_f + {s.extension:g} s]) of the open-loop run: {s.cost:.6g}.",
         "",
+        *_accuracy_lines(s.accuracy_estimate_m),
         f"## Coefficients a_h^(i) ({s.coefficients_form}), and the paper's Table {table}",
         "",
         *_coefficient_table(f"ours, n_d = {s.degree}", s.coefficients, digits=6),

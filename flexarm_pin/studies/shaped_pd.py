@@ -48,8 +48,10 @@ def shaped_pd_run(
     output_dt: float,
     stepping: Stepping | None = None,
     data: pin.Data | None = None,
+    check: bool = False,
 ) -> RunResult:
-    """Simulate the shaped rigid reference under PD (gains kp, kd, (N,)) and return the run."""
+    """Simulate the shaped rigid reference under PD (gains kp, kd, (N,)) and return the run
+    (``check``: with its accuracy estimate, ``simulate(check=True)``)."""
     shaper, f, zeta = zvd_design(arm, path, kp=kp, kd=kd, data=data)
     duration = path.t_f + shaper.duration + path.extension
     t = sample_times(duration, output_dt)
@@ -59,7 +61,7 @@ def shaped_pd_run(
     controller = TorqueTable(t, shaper.apply(t, tau0)) + JointPD(reference, arm.motor_v, kp=kp, kd=kd)
     run = simulate(
         arm, controller, duration=t[-1], disturbances=disturbances, stepping=stepping, output_dt=output_dt,
-        desired=path, data=data,
+        desired=path, data=data, check=check,
     )  # fmt: skip
     meta = {
         "case": path.kind,

@@ -38,6 +38,12 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--max-evaluations", type=int, metavar="K", help="simulation budget of the optimizer (per rung of t_f)")
     p.add_argument("--max-torque", metavar="T1,T2", help="bound on the peak of each pre-shaped motor torque, N m (gauss_newton)")
     p.add_argument("--workers", type=int, default=2, help="processes for the Jacobian, 0 to 2 (default 2)")
+    p.add_argument(
+        "--check",
+        action="store_true",
+        help="repeat each closed-loop run at settings 100 times tighter and record the largest link-end distance "
+        "(accuracy_estimate_m in summary.json and report.md)",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress lines")
 
 
@@ -66,6 +72,7 @@ def run(args: argparse.Namespace) -> int:
             out_dir=args.output,
             progress=progress_lines(args.quiet),
             report=write_case_report,
+            check=args.check,
         )
     for line in result.warnings:
         print(f"warning: {line}", file=sys.stderr)
@@ -81,9 +88,16 @@ def run(args: argparse.Namespace) -> int:
         f"open loop {100 * result.max_rel_tip_error_open_loop:.2f} % "
         f"(tau_0 alone {100 * result.max_rel_tip_error_rigid_open_loop:.2f} %), "
         f"ZVD + PD {100 * result.max_rel_tip_error_zvd_pd:.2f} %; {result.optimization['status']}; "
-        f"J = {result.cost:.4g}; {result.wall_time_s:.0f} s; wrote {args.output}"
+        f"J = {result.cost:.4g}; {_estimates(result.accuracy_estimate_m)}{result.wall_time_s:.0f} s; wrote {args.output}"
     )
     return 0
+
+
+def _estimates(estimates: dict | None) -> str:
+    """The closing line's part on the closed loops' accuracy estimates (``--check``), "" without them."""
+    if estimates is None:
+        return ""
+    return f"accuracy estimate up to {max(estimates.values()):.2g} m (against runs 100 times tighter); "
 
 
 def parse_torques(text: str) -> tuple[float, float]:

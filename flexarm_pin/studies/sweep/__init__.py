@@ -38,8 +38,10 @@ What a point runs:
   implicit in the integrator), summed with the torque table if any.  With a
   ``[trajectory]`` and no ``simulation.duration`` the run lasts t_f + extension.
   Figures: ``max_rel_tip_error`` (with a trajectory), ``final_rel_tip_error``,
-  ``peak_tau_<i>`` (max |commanded torque|, N m), ``steps``, and one per string of
-  ``study.metrics`` (``signal_metrics``: e.g. ``"rms(root_moment_1)"``, a column of that name).
+  ``peak_tau_<i>`` (max |commanded torque|, N m), ``steps``, one per string of
+  ``study.metrics`` (``signal_metrics``: e.g. ``"rms(root_moment_1)"``, a column of that name),
+  ``stick_slip_<i>`` (motor i's repeated rate sign changes) and ``warnings`` (the stick-slip
+  warning, or "").
 * ``paper``: ``paper.run_case`` on the scenario's two-link arm; its base is the
   paper's case (``study.case``, linear by default), friction and cogging on and
   the paper's gains (``control.kp``, ``kd``, ``kd_pd``); ``[paper]`` holds
@@ -47,6 +49,10 @@ What a point runs:
   the four ``max_rel_tip_error_*`` (None where the torque bound leaves no correction),
   ``cost``, ``peak_tau_<run>_<i>``, ``converged``, ``effective``, ``feasible``,
   ``warnings``, the optimizer's status.
+
+With ``check = true`` in ``[study]`` each point is checked for its accuracy as ``flexarm simulate
+--check`` (paper: ``--check``, the closed loops) checks it: ``accuracy_estimate_m`` (paper:
+``accuracy_estimate_m_<run>``); the check is part of a checked point's key.
 
 In both, ``simulation.dt``, ``tol`` (0: fixed steps) and ``order`` go to the
 integrator when given (its defaults otherwise).

@@ -61,13 +61,14 @@ class PointSpec:
     key: str = ""
     metrics: tuple[str, ...] = ()  # simulate: the study's metric strings over the run's signals (signal_metrics)
     nv: int = 0  # joints of the arm (memory sizing: a Pinocchio Data takes about 34 nv^3 bytes)
+    check: bool = False  # check the run(s) for their accuracy (``simulate(check=True)``; paper: the closed loops)
 
 
-def resolve(run: str, scenario: dict, *, metrics: tuple[str, ...] = ()) -> PointSpec:
+def resolve(run: str, scenario: dict, *, metrics: tuple[str, ...] = (), check: bool = False) -> PointSpec:
     """A scenario dict (paths absolute) -> PointSpec; ValueError naming the bad value.
 
     ``metrics`` (the study's metric strings) are part of the key when given: a point
-    with other metrics is another point.
+    with other metrics is another point; so is ``check`` (the study's ``check = true``) when true.
     """
     from flexarm_pin.model.urdf import arm_to_urdf
 
@@ -95,9 +96,12 @@ def resolve(run: str, scenario: dict, *, metrics: tuple[str, ...] = ()) -> Point
     hashed: dict[str, Any] = {"format": FORMAT, "code": code_fingerprint(), "inputs": inputs}
     if metrics:  # without them, the key of a point is the same as before metrics existed
         hashed["metrics"] = list(metrics)
+    if check:  # likewise: a point checked for its accuracy has one more figure
+        hashed["check"] = True
     object.__setattr__(spec, "key", digest(hashed))
     object.__setattr__(spec, "metrics", tuple(metrics))
     object.__setattr__(spec, "nv", int(model.nv))
+    object.__setattr__(spec, "check", bool(check))
     return spec
 
 

@@ -58,6 +58,7 @@ def study_json(study: Study, points: list[Point]) -> dict:
         "seed": study.seed,
         "parameters": [asdict(p) for p in study.parameters],
         "metrics": list(study.metrics),
+        "check": study.check,
         "base": study.base,
         "points": [{"index": p.index, "key": p.key, "values": p.values, "error": p.error} for p in points],
     }

@@ -45,7 +45,7 @@ DISTRIBUTIONS = {
     "lognormal": ("median", "sigma"),
     "choice": ("values",),
 }
-STUDY_KEYS = {"name", "run", "scenario", "case", "sample", "samples", "seed", "save_runs", "metrics"}
+STUDY_KEYS = {"name", "run", "scenario", "case", "sample", "samples", "seed", "save_runs", "metrics", "check"}
 INTEGER_KEYS = {"segments", "cogging_poles", "elbow", "degree", "max_evaluations", "order"}
 PATH_KEYS = {("arm", "urdf"), ("input", "torque_table")}
 UNSUPPORTED = (("initial", None), ("input", "motor_angles"))  # scenario keys of flexarm simulate only, for now
@@ -107,6 +107,7 @@ class Study:
     save_runs: bool = False  # keep every point's run(s) under DIR/runs/<hash>
     source: str = ""  # the study file's text, copied into the output
     metrics: tuple[str, ...] = ()  # metric strings over the run's signals (signal_metrics), simulate only
+    check: bool = False  # check each point's run(s) for their accuracy (``simulate(check=True)``)
 
     def values(self) -> list[dict]:
         """Swept values of every point, in study order (grid: the last key varies fastest)."""
@@ -127,7 +128,7 @@ class Study:
         for i, values in enumerate(self.values()):
             scenario = apply_values(self.base, values)
             try:
-                spec = resolve(self.run, scenario, metrics=self.metrics)
+                spec = resolve(self.run, scenario, metrics=self.metrics, check=self.check)
             except ValueError as e:
                 points.append(Point(i, values, unresolved_key(self.run, scenario), None, one_line(e)))
             else:
@@ -153,9 +154,10 @@ def study_from_dict(d: dict, base_dir: Path, *, name: str = "study", source: str
     name = s.get("name", name)
     if not isinstance(name, str) or not name:
         raise ConfigError("study.name must be a non-empty string")
-    save_runs = s.get("save_runs", False)
-    if not isinstance(save_runs, bool):
-        raise ConfigError("study.save_runs must be true or false")
+    save_runs, check = s.get("save_runs", False), s.get("check", False)
+    for key, flag in (("save_runs", save_runs), ("check", check)):
+        if not isinstance(flag, bool):
+            raise ConfigError(f"study.{key} must be true or false, got {flag!r}")
     samples = seed = None
     if sample == "random":
         for key in ("samples", "seed"):
@@ -203,7 +205,7 @@ def study_from_dict(d: dict, base_dir: Path, *, name: str = "study", source: str
         raise ConfigError("parameters: give at least one key to vary")
     parameters = tuple(_parameter(key, spec, sample, run, base, base_dir) for key, spec in ptable.items())
     _check_effective(parameters, base)
-    return Study(name, run, base, parameters, sample, samples, seed, save_runs, source, metrics)
+    return Study(name, run, base, parameters, sample, samples, seed, save_runs, source, metrics, check)
 
 
 def paper_base() -> dict:

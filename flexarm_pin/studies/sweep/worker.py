@@ -97,6 +97,7 @@ def _run_simulate(spec: PointSpec, runs_dir: str | None) -> tuple[dict, dict]:
         control=spec.control,
         meta={"sweep_inputs": spec.inputs},
         data=data,
+        check=spec.check,
     )
     if result.status != "ok":
         raise RuntimeError(f"simulation {result.status} at t = {result.t[-1]:.3f} s")
@@ -108,10 +109,25 @@ def _run_simulate(spec: PointSpec, runs_dir: str | None) -> tuple[dict, dict]:
     metrics.update(_peaks("peak_tau_", result.u))
     metrics["steps"] = int(result.n_steps)
     metrics.update(metric_values(spec.metrics, result))
+    metrics.update(_accuracy(result, arm.n_motors))
     metrics["simulation_wall_time_s"] = float(result.wall_time_s)
     if runs_dir is not None:
         result.save(Path(runs_dir) / f"{spec.key}.npz")
     return metrics, result.meta["provenance"]["integrator"]
+
+
+def _accuracy(result, n_motors: int) -> dict:
+    """A simulate point's figures on its accuracy: ``accuracy_estimate_m`` (a checked point), ``stick_slip_<i>``
+    (motor i's repeated rate sign changes, ``meta["stick_slip"]``) and ``warnings`` (the stick-slip warning, or "")."""
+    from flexarm_pin.simulation.accuracy import stick_slip_warning
+
+    out: dict[str, Any] = {}
+    if "accuracy_estimate_m" in result.meta:
+        out["accuracy_estimate_m"] = float(result.meta["accuracy_estimate_m"])
+    counted = {m["motor"]: m["count"] for m in result.meta.get("stick_slip", {}).get("motors", [])}
+    out.update({f"stick_slip_{i}": int(counted.get(i, 0)) for i in range(1, n_motors + 1)})
+    out["warnings"] = stick_slip_warning(result) or ""
+    return out
 
 
 def _run_paper(spec: PointSpec, runs_dir: str | None) -> tuple[dict, dict]:
@@ -142,6 +158,7 @@ def _run_paper(spec: PointSpec, runs_dir: str | None) -> tuple[dict, dict]:
             workers=0,  # the sweep's parallelism is across points (and Dask workers cannot fork)
             stepping=stepping_from_options(spec.integrator),
             out_dir=out,
+            check=spec.check,
         )
         peaks = {}
         for run in ("preshaped_pd", "pd", "open_loop"):
@@ -157,6 +174,7 @@ def _run_paper(spec: PointSpec, runs_dir: str | None) -> tuple[dict, dict]:
         "converged": bool(result.converged),
         "effective": bool(result.effective),
         "feasible": bool(result.feasible),
+        **{f"accuracy_estimate_m_{run}": x for run, x in (result.accuracy_estimate_m or {}).items()},
         "warnings": "; ".join(result.warnings),
         "optimizer_status": opt.get("status"),
         "optimizer_iterations": opt.get("iterations"),
