@@ -187,12 +187,10 @@ def test_study_metrics_errors_name_the_metric_or_the_key(tmp_path):
         study('metrics = "rms(tip_x)"')
     with pytest.raises(ValueError, match=r"^study.metrics needs run = 'simulate'"):
         sweep.study_from_dict({"study": {"run": "paper", "metrics": []}, "parameters": {"control.kp[1]": [1.0]}}, tmp_path)
-    with pytest.raises(ValueError, match=r"^base.initial: not supported in studies$"):
+    with pytest.raises(ValueError, match=r"^unknown key initial.q \(allowed: equilibrium, rates, theta\)$"):
         study("[base.initial]\nq = 0.1")
-    with pytest.raises(ValueError, match=r"^base.input.motor_angles: not supported in studies$"):
-        study('[base.input]\nmotor_angles = "m.csv"')
-    with pytest.raises(ValueError, match=r"^parameters.input.motor_angles: not supported in studies$"):
-        sweep.study_from_dict({"parameters": {"input.motor_angles": ["a.csv"]}}, tmp_path)
+    with pytest.raises(ValueError, match=r"^parameters.initial.theta: not supported in studies with run = 'paper'"):
+        sweep.study_from_dict({"study": {"run": "paper"}, "parameters": {"initial.theta": [0.1]}}, tmp_path)
     # with metrics a point is another point (its record holds other figures); without, the same as before
     plain, with_metrics = study(""), study('metrics = ["peak(tip_x)"]')
     assert plain.points()[0].key != with_metrics.points()[0].key

@@ -107,7 +107,10 @@ def test_bad_study_table_and_random_settings(tmp_path):
         ('[study]\nrun = "simulat"\n[parameters]\n"arm.payload.mass" = [0.1]\n', "study.run must be one of"),
         ('[study]\nsample = "random"\nseed = 1\n[parameters]\n"arm.payload.mass" = [0.1]\n', "study.samples is needed"),
         ('[study]\nsamples = 3\n[parameters]\n"arm.payload.mass" = [0.1]\n', "study.samples needs sample = 'random'"),
-        ('[study]\nrun = "paper"\n[parameters]\n"input.torque_table" = ["a.csv"]\n', "unknown section 'input' for run = 'paper'"),
+        (
+            '[study]\nrun = "paper"\n[parameters]\n"input.torque_table" = ["a.csv"]\n',
+            "input.torque_table: not supported in studies",
+        ),
         ('[study]\nrun = "paper"\n[parameters]\n"simulation.duration" = [2.0]\n', "unknown key 'duration' in [simulation]"),
         ("[parameters]\n", "give at least one key to vary"),
         (
@@ -116,13 +119,19 @@ def test_bad_study_table_and_random_settings(tmp_path):
         ),
         ('[study]\ncolour = 1\n[parameters]\n"arm.payload.mass" = [0.1]\n', "unknown key study.colour"),
         (
-            '[base.input]\nmotor_angles = "a.csv"\n[parameters]\n"arm.payload.mass" = [0.1]\n',
-            "base.input.motor_angles: not supported in studies",
+            '[study]\nrun = "paper"\n[base.input]\ntorque_table = "a.csv"\n[parameters]\n"arm.payload.mass" = [0.1]\n',
+            "base.input: not supported in studies with run = 'paper' (the paper's pipeline computes its own torques)",
         ),
         (
-            '[base.initial]\ntheta = [0.1, 0.0]\n[parameters]\n"arm.payload.mass" = [0.1]\n',
-            "base.initial: not supported in studies",
+            '[study]\nrun = "paper"\n[base.initial]\ntheta = [0.1, 0.0]\n[parameters]\n"arm.payload.mass" = [0.1]\n',
+            "base.initial: not supported in studies with run = 'paper'",
         ),
+        (
+            '[study]\nrun = "paper"\ncontroller = "c.py:make"\n[parameters]\n"arm.payload.mass" = [0.1]\n',
+            "study.controller needs run = 'simulate'",
+        ),
+        ('[study]\ncontroller = "c.py"\n[parameters]\n"arm.payload.mass" = [0.1]\n', "study.controller must be FILE.py:FUNCTION"),
+        ('[study]\ncontroller = "c.py:make"\n[parameters]\n"arm.payload.mass" = [0.1]\n', "study.controller file not found"),
     ]:
         with pytest.raises(ValueError) as e:
             study_of(tmp_path, text)

@@ -27,6 +27,7 @@ from flexarm_pin.simulation.integrate import (
     sample_bytes,
     simulate,
 )
+from flexarm_pin.simulation.prescribed import PrescribedMotion
 from flexarm_pin.simulation.results import RunResult
 from flexarm_pin.simulation.stepping import GRID_ROUNDING, check_times
 
@@ -121,6 +122,7 @@ def run_scenario(
     *,
     arm: ArmModel | None = None,
     torque_table: TorqueTable | None = None,
+    prescribed: PrescribedMotion | None = None,
     control: Mapping | None = None,
     controller: Controller | None = None,
     meta: Mapping | None = None,
@@ -141,6 +143,8 @@ def run_scenario(
         the scenario if omitted.
     torque_table : TorqueTable, optional
         Used instead of the scenario's torque table file.
+    prescribed : PrescribedMotion, optional
+        Used instead of the scenario's motor angle file (a sweep point reads it when it is resolved).
     control : mapping, optional
         Feedforward and PD gains, see ``scenario_controller``; the scenario's
         [control] table by default.
@@ -176,7 +180,8 @@ def run_scenario(
     check_times(sim.duration, sim.output_dt, sim.stepping, keys=SIMULATION_KEYS, reach=arm.reach, sample_bytes=sample_bytes(arm))
     if control is None:
         control = control_from_dict(scenario.control, arm.n_motors)
-    prescribed = scenario_prescribed(scenario, arm)
+    if prescribed is None:
+        prescribed = scenario_prescribed(scenario, arm)
     if torque_table is None:
         torque_table = scenario_torque_table(scenario, arm, prescribed)
     path = desired_path(scenario.trajectory, arm) if scenario.trajectory is not None else None

@@ -11,7 +11,7 @@ import argparse
 import json
 from pathlib import Path
 
-from flexarm_pin.cli.commands.common import check_output_dir, progress_lines
+from flexarm_pin.cli.commands.common import add_note, check_output_dir, progress_lines
 from flexarm_pin.errors import ConfigError
 
 HELP = "run a parameter sweep or Monte Carlo study (simulate or the paper's pipeline at every point) on Dask"
@@ -35,6 +35,7 @@ def run(args: argparse.Namespace) -> int:
     from flexarm_pin.studies.sweep import load_study, run_study
 
     study = load_study(args.study)
+    add_note(study.arm_note)
     if args.scheduler is not None and args.workers is not None:
         raise ConfigError("give --scheduler or --workers, not both (an existing cluster has its own workers)")
     if args.workers is not None and args.workers < 1:

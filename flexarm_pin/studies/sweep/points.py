@@ -6,9 +6,9 @@ table as digests of their contents) and the code (``code_fingerprint``).
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -16,11 +16,14 @@ from flexarm_pin.config.files import (
     COGGING_KEYS,
     FRICTION_KEYS,
     STEPPING_KEYS,
+    InitialSettings,
+    Scenario,
     SimulationSettings,
     TrajectorySettings,
     control_from_dict,
     scenario_from_dict,
 )
+from flexarm_pin.config.run_inputs import scenario_prescribed, scenario_torque_table
 from flexarm_pin.config.scenario import check_control_path
 from flexarm_pin.control.trajectories import DEFAULT_T_F, two_link_lengths
 from flexarm_pin.core.jsonio import sha256
@@ -31,6 +34,9 @@ from flexarm_pin.model.torques import Disturbances
 from flexarm_pin.studies.sweep.common import check_table, choice, digest
 from flexarm_pin.studies.sweep.keys import CONTROL_KEYS, PAPER_KEYS
 from flexarm_pin.studies.sweep.models import arm_model
+
+if TYPE_CHECKING:
+    from flexarm_pin.simulation.prescribed import PrescribedMotion
 
 FORMAT = "flexarm-sweep/1"  # part of every point's hash: bump when a point's meaning changes
 
@@ -61,13 +67,18 @@ class PointSpec:
     key: str = ""
     metrics: tuple[str, ...] = ()  # simulate: the study's metric strings over the run's signals (signal_metrics)
     nv: int = 0  # joints of the arm (memory sizing: a Pinocchio Data takes about 34 nv^3 bytes)
+    scenario: Scenario | None = None  # simulate: the point's scenario as flexarm simulate reads it (paths absolute)
+    prescribed: PrescribedMotion | None = None  # simulate: the motion of [input] motor_angles, read at resolution
+    controller: str | None = None  # simulate: the study's "FILE.py:FUNCTION" (path absolute), loaded by the worker
 
 
-def resolve(run: str, scenario: dict, *, metrics: tuple[str, ...] = ()) -> PointSpec:
+def resolve(run: str, scenario: dict, *, metrics: tuple[str, ...] = (), controller: str | None = None) -> PointSpec:
     """A scenario dict (paths absolute) -> PointSpec; ValueError naming the bad value.
 
     ``metrics`` (the study's metric strings) are part of the key when given: a point
-    with other metrics is another point.
+    with other metrics is another point.  ``controller`` ("FILE.py:FUNCTION", simulate
+    only) is the user's controller, as ``flexarm simulate --controller`` takes it: the
+    key holds its file's SHA-256 (not that of the files it reads).
     """
     from flexarm_pin.model.urdf import arm_to_urdf
 
@@ -88,7 +99,13 @@ def resolve(run: str, scenario: dict, *, metrics: tuple[str, ...] = ()) -> Point
     if run == "paper":
         spec = _resolve_paper(sc, scenario, control, inputs, urdf)
     else:
-        spec = _resolve_simulate(sc, scenario, control, inputs, urdf)
+        spec = _resolve_simulate(sc, scenario, control, inputs, urdf, model)
+        if controller is not None:
+            from flexarm_pin.control.user_code import file_sha256, parse_spec
+
+            path, function = parse_spec(controller)
+            inputs["controller"] = {"function": function, "sha256": file_sha256(path)}
+            object.__setattr__(spec, "controller", controller)
     # the inputs hold the parameters, or the digests of a given URDF and torque table; a
     # URDF generated from parameters is left out: its generator (urdf.py and the
     # templates) is part of the code fingerprint, as is everything else that runs a point
@@ -114,7 +131,7 @@ def _resolve_trajectory(sc) -> TrajectorySettings | None:
     return TrajectorySettings(kind=t.kind, t_f=float(t_f), extension=float(t.extension), elbow=t.elbow)
 
 
-def _resolve_simulate(sc, scenario: dict, control: dict, inputs: dict, urdf: str) -> PointSpec:
+def _resolve_simulate(sc, scenario: dict, control: dict, inputs: dict, urdf: str, model) -> PointSpec:
     traj = _resolve_trajectory(sc)
     check_control_path(control, has_path=traj is not None)
     sim = sc.simulation
@@ -122,19 +139,27 @@ def _resolve_simulate(sc, scenario: dict, control: dict, inputs: dict, urdf: str
         # a task-time sweep must simulate the whole task: the duration follows the path
         assert traj.t_f is not None  # filled in by _resolve_trajectory
         sim = SimulationSettings(**{**asdict(sim), "duration": traj.t_f + traj.extension})
-    table = None
+    sc = replace(sc, simulation=sim, trajectory=traj)
+    # as run_scenario reads them: the angles checked to cover the run, the torque table beside them
+    prescribed = scenario_prescribed(sc, model)
+    tt = scenario_torque_table(sc, model, prescribed)
+    table = None if tt is None else (tt.t, tt.tau, tt.after_end)
     if sc.torque_table is not None:
-        from flexarm_pin.control.controllers import TorqueTable
-
-        tt = TorqueTable.from_csv(sc.torque_table, after_end=sc.after_end)
-        table = (tt.t, tt.tau, tt.after_end)
         inputs["input"] = {"torque_table_sha256": sha256(sc.torque_table.read_bytes()), "after_end": sc.after_end}
+    if sc.motor_angles is not None:
+        given = inputs.setdefault("input", {"after_end": sc.after_end})
+        given["motor_angles_sha256"] = sha256(sc.motor_angles.read_bytes())
+    if sc.initial != InitialSettings():
+        inputs["initial"] = asdict(sc.initial)
     inputs["simulation"] = {"duration": sim.duration, "output_dt": sim.output_dt}
     inputs["integrator"] = integrator = _integrator(sc, scenario)
     inputs["trajectory"] = None if traj is None else asdict(traj)
     inputs["control"] = control
     params = sc.arm if isinstance(sc.arm, ArmParams) else None
-    return PointSpec("simulate", inputs, params, urdf, sc.disturbances, traj, sim, integrator, table, control)
+    return PointSpec(
+        "simulate", inputs, params, urdf, sc.disturbances, traj, sim, integrator, table, control,
+        scenario=sc, prescribed=prescribed,
+    )  # fmt: skip
 
 
 def _integrator(sc, scenario: dict) -> dict:

@@ -20,8 +20,6 @@ from flexarm_pin.config.files import (
     COGGING_KEYS,
     FRICTION_KEYS,
     INPUT_KEYS,
-    LINK_KEYS,
-    PAYLOAD_KEYS,
     STEPPING_KEYS,
     SimulationSettings,
     read_scenario,
@@ -29,7 +27,7 @@ from flexarm_pin.config.files import (
     with_arm_file,
 )
 from flexarm_pin.errors import ConfigError
-from flexarm_pin.model.params import ArmParams
+from flexarm_pin.studies.sweep.arm_keys import check_arm_key, set_arm_value
 from flexarm_pin.studies.sweep.common import check_table, choice, one_line
 from flexarm_pin.studies.sweep.keys import CONTROL_KEYS, PAPER_KEYS
 from flexarm_pin.studies.sweep.signal_metrics import parse_metrics
@@ -45,10 +43,18 @@ DISTRIBUTIONS = {
     "lognormal": ("median", "sigma"),
     "choice": ("values",),
 }
-STUDY_KEYS = {"name", "run", "scenario", "case", "sample", "samples", "seed", "save_runs", "metrics"}
-INTEGER_KEYS = {"segments", "cogging_poles", "elbow", "degree", "max_evaluations", "order"}
-PATH_KEYS = {("arm", "urdf"), ("input", "torque_table")}
-UNSUPPORTED = (("initial", None), ("input", "motor_angles"))  # scenario keys of flexarm simulate only, for now
+STUDY_KEYS = {"name", "run", "scenario", "case", "sample", "samples", "seed", "save_runs", "metrics", "controller"}
+INTEGER_KEYS = {"segments", "cogging_poles", "elbow", "degree", "max_evaluations", "order", "counts_per_rev", "link", "motor"}
+PATH_KEYS = {("arm", "urdf"), ("input", "torque_table"), ("input", "motor_angles")}
+LIST_KEYS = ("kp", "kd", "kd_pd", "theta_ref", "cogging_coefficients", "theta", "rates")  # varied one item at a time
+# scenario sections a run of the study does not read, with why: a ValueError "not supported in studies"
+UNSUPPORTED = {
+    "simulate": {},
+    "paper": {
+        "input": "the paper's pipeline computes its own torques",
+        "initial": "the paper's pipeline starts straight along +x, at rest",
+    },
+}
 _KEY_PART = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)(?:\[(\d+)\])?$")
 
 
@@ -107,6 +113,8 @@ class Study:
     save_runs: bool = False  # keep every point's run(s) under DIR/runs/<hash>
     source: str = ""  # the study file's text, copied into the output
     metrics: tuple[str, ...] = ()  # metric strings over the run's signals (signal_metrics), simulate only
+    controller: str | None = None  # "FILE.py:FUNCTION", the file's path absolute (user_code), simulate only
+    arm_note: str | None = None  # the note line naming the rig keys of the arm that fell back to the paper's values
 
     def values(self) -> list[dict]:
         """Swept values of every point, in study order (grid: the last key varies fastest)."""
@@ -127,7 +135,7 @@ class Study:
         for i, values in enumerate(self.values()):
             scenario = apply_values(self.base, values)
             try:
-                spec = resolve(self.run, scenario, metrics=self.metrics)
+                spec = resolve(self.run, scenario, metrics=self.metrics, controller=self.controller)
             except ValueError as e:
                 points.append(Point(i, values, unresolved_key(self.run, scenario), None, one_line(e)))
             else:
@@ -175,6 +183,7 @@ def study_from_dict(d: dict, base_dir: Path, *, name: str = "study", source: str
             raise ConfigError("study.metrics needs run = 'simulate'")
         metrics = tuple(m.text for m in parse_metrics(s["metrics"]))
 
+    controller = _controller(s, run, base_dir)
     base: dict = paper_base() if run == "paper" else {}
     if "scenario" in s:
         if not isinstance(s["scenario"], str):
@@ -188,8 +197,8 @@ def study_from_dict(d: dict, base_dir: Path, *, name: str = "study", source: str
             raise ConfigError(f"study.case must be 'linear' or 'parabolic', got {s['case']!r}")
         base["trajectory"]["kind"] = s["case"]
     if isinstance(d.get("base"), dict):
-        _check_supported(d["base"], "base")
-    _check_supported(base, "scenario")
+        _check_supported(d["base"], "base", run)
+    _check_supported(base, "scenario", run)
     if "base" in d:
         _merge(base, _absolute_paths(with_arm_file(check_table(d["base"], set(_sections(run)), "base"), base_dir), base_dir))
     sections = _sections(run)
@@ -203,7 +212,42 @@ def study_from_dict(d: dict, base_dir: Path, *, name: str = "study", source: str
         raise ConfigError("parameters: give at least one key to vary")
     parameters = tuple(_parameter(key, spec, sample, run, base, base_dir) for key, spec in ptable.items())
     _check_effective(parameters, base)
-    return Study(name, run, base, parameters, sample, samples, seed, save_runs, source, metrics)
+    note = _arm_note(base, parameters, name)
+    return Study(name, run, base, parameters, sample, samples, seed, save_runs, source, metrics, controller, note)
+
+
+def _controller(s: dict, run: str, base_dir: Path) -> str | None:
+    """``study.controller`` ("FILE.py:FUNCTION", the file relative to the study) with the file's path made absolute."""
+    if "controller" not in s:
+        return None
+    from flexarm_pin.control.user_code import parse_spec
+
+    text = s["controller"]
+    if run != "simulate":
+        raise ConfigError("study.controller needs run = 'simulate'")
+    if not isinstance(text, str):
+        raise ConfigError(f"study.controller must be FILE.py:FUNCTION, got {text!r}")
+    file, sep, function = text.rpartition(":")
+    try:
+        path, function = parse_spec(f"{(base_dir / file).resolve()}{sep}{function}" if sep and file else text)
+    except ValueError as e:
+        raise ConfigError(str(e).replace("--controller", "study.controller", 1)) from e
+    return f"{path}:{function}"
+
+
+def _arm_note(base: dict, parameters: tuple[Parameter, ...], name: str) -> str | None:
+    """The note line naming the rig keys that the study's arm (any point's: its swept keys given) leaves to the
+    paper's values, as ``config.ArmFile.note``; None for the paper's arm (no arm keys) or a URDF."""
+    from flexarm_pin.config.files import defaulted_keys
+
+    arm = base.get("arm")
+    if not isinstance(arm, dict) or not arm or "urdf" in arm or any(p.key == "arm.urdf" for p in parameters):
+        return None
+    swept = apply_values({"arm": arm}, {p.key: 0 for p in parameters if p.key.startswith("arm.")})["arm"]
+    keys = defaulted_keys(swept)
+    if not keys:
+        return None
+    return f"note: study {name}: the arm's {', '.join(keys)} fell back to the paper's values (flexarm show lists an arm file's)"
 
 
 def paper_base() -> dict:
@@ -233,21 +277,19 @@ def _sections(run: str) -> dict[str, set[str] | None]:
     return {
         "arm": None,
         "simulation": sim_keys,
-        "input": set(INPUT_KEYS) - {"motor_angles"},  # prescribed motion: flexarm simulate only, for now
+        "input": set(INPUT_KEYS),
         "disturbances": dist_keys,
         "trajectory": {"kind", "t_f", "extension", "elbow"},
         "control": CONTROL_KEYS["simulate"],
+        "initial": {"theta", "rates", "equilibrium"},
     }
 
 
-def _check_supported(scenario: dict, where: str) -> None:
-    """A scenario key that ``flexarm simulate`` reads and a study does not: a ValueError naming it."""
-    for section, key in UNSUPPORTED:
-        table = scenario.get(section)
-        if key is None and table is not None:
-            raise ConfigError(f"{where}.{section}: not supported in studies")
-        if key is not None and isinstance(table, dict) and key in table:
-            raise ConfigError(f"{where}.{section}.{key}: not supported in studies")
+def _check_supported(scenario: dict, where: str, run: str) -> None:
+    """A scenario section that ``flexarm simulate`` reads and a study of ``run`` does not: a ValueError naming it."""
+    for section, why in UNSUPPORTED[run].items():
+        if section in scenario:
+            raise ConfigError(f"{where}.{section}: not supported in studies with run = {run!r} ({why})")
 
 
 def _parameter(key: str, spec: Any, sample: str, run: str, base: dict, base_dir: Path) -> Parameter:
@@ -344,35 +386,15 @@ def check_key(key: str, run: str, base: dict) -> None:
     parts = parse_key(key)
     sections = _sections(run)
     (section, idx), rest = parts[0], parts[1:]
-    for unsupported, name in UNSUPPORTED:
-        if section == unsupported and (name is None or (rest and rest[0][0] == name)):
-            raise ConfigError(f"{where}: not supported in studies")
+    if section in UNSUPPORTED[run]:
+        raise ConfigError(f"{where}: not supported in studies with run = {run!r} ({UNSUPPORTED[run][section]})")
     if section not in sections:
         raise ConfigError(f"{where}: unknown section {section!r} for run = {run!r} (allowed: {', '.join(sections)})")
     if idx is not None or not rest:
         raise ConfigError(f"{where}: name a key inside [{section}], e.g. {section}.<key>")
     if section == "arm":
-        arm = base.get("arm", {})
-        name, i = rest[0]
-        if name == "urdf" and len(rest) == 1 and i is None:
-            if run == "paper":
-                raise ConfigError(f"{where}: run = 'paper' needs arm parameters, not a URDF")
-            return
-        if "urdf" in arm:
-            raise ConfigError(f"{where}: the base arm is a URDF; only arm.urdf can vary")
-        if name == "links" and len(rest) == 2:
-            leaf, j = rest[1]
-            if j is not None or leaf not in LINK_KEYS:
-                raise ConfigError(f"{where}: unknown link key {leaf!r} (allowed: {', '.join(sorted(LINK_KEYS))})")
-            n_links = len(arm.get("links", ArmParams().links))
-            if i is not None and not 1 <= i <= n_links:
-                raise ConfigError(f"{where}: the base arm has links [1] to [{n_links}]")
-            return
-        if name == "payload" and len(rest) == 2 and i is None and rest[1][1] is None:
-            if rest[1][0] not in PAYLOAD_KEYS:
-                raise ConfigError(f"{where}: unknown payload key {rest[1][0]!r} (allowed: mass, inertia)")
-            return
-        raise ConfigError(f"{where}: arm keys are arm.links.<key>, arm.links[i].<key>, arm.payload.<key> or arm.urdf")
+        check_arm_key(where, rest, run, base.get("arm", {}))
+        return
     if len(rest) != 1:
         raise ConfigError(f"{where}: [{section}] has no sub-tables")
     name, i = rest[0]
@@ -380,7 +402,7 @@ def check_key(key: str, run: str, base: dict) -> None:
     if name not in allowed:
         raise ConfigError(f"{where}: unknown key {name!r} in [{section}] (allowed: {', '.join(sorted(allowed))})")
     if i is not None:
-        if name not in ("kp", "kd", "kd_pd", "cogging_coefficients"):
+        if name not in LIST_KEYS:
             raise ConfigError(f"{where}: {section}.{name} is not a list")
         if not isinstance(_list_default(base, section, name), list):
             raise ConfigError(f"{where}: the base scenario has no {section}.{name} list to index")
@@ -418,19 +440,10 @@ def apply_values(base: dict, values: dict) -> dict:
     d = copy.deepcopy(base)
     for key, value in values.items():
         parts = parse_key(key)
-        section = d.setdefault(parts[0][0], {})
         if parts[0][0] == "arm":
-            name, i = parts[1]
-            if name == "urdf":
-                d["arm"] = {"urdf": value}
-                continue
-            if name == "links":
-                links = section.setdefault("links", [{} for _ in ArmParams().links])
-                for link in links if i is None else [links[i - 1]]:
-                    link[parts[2][0]] = value
-            else:
-                section.setdefault("payload", {})[parts[2][0]] = value
+            set_arm_value(d, parts[1:], value)
             continue
+        section = d.setdefault(parts[0][0], {})
         name, i = parts[1]
         if i is None:
             section[name] = value

@@ -71,31 +71,34 @@ def _peaks(prefix: str, tau: np.ndarray) -> dict:
 
 
 def _run_simulate(spec: PointSpec, runs_dir: str | None) -> tuple[dict, dict]:
-    """(figures of merit, resolved integrator settings) of a simulate point."""
-    from flexarm_pin.config.files import Scenario
+    """(figures of merit, resolved integrator settings) of a simulate point: ``run_scenario`` as ``flexarm simulate``
+    runs it, the user's controller (``study.controller``) loaded here, in the worker, from its file."""
     from flexarm_pin.config.scenario import run_scenario
     from flexarm_pin.control.controllers import TorqueTable
-    from flexarm_pin.model.urdf import UrdfText
     from flexarm_pin.studies.sweep.signal_metrics import metric_values
 
-    assert spec.simulation is not None  # resolve fills it in for every simulate point
-    scenario = Scenario(
-        arm=UrdfText(spec.urdf) if spec.arm is None else spec.arm,
-        simulation=spec.simulation,
-        disturbances=spec.disturbances,
-        trajectory=spec.trajectory,
-    )
+    scenario = spec.scenario
+    assert scenario is not None  # resolve fills it in for every simulate point
     arm, data = arm_and_data(spec.urdf)
     if spec.arm is not None and spec.arm.sensors:  # the URDF holds the arm only: mount its instruments
         from flexarm_pin.model.arm import mount
 
         arm = dataclasses.replace(arm, instruments=mount(arm, spec.arm.links, spec.arm.sensors))
+    meta: dict[str, Any] = {"sweep_inputs": spec.inputs}
+    controller = None
+    if spec.controller is not None:
+        from flexarm_pin.control.user_code import file_sha256, parse_spec, user_controller
+
+        controller = user_controller(spec.controller, arm, scenario)
+        meta["controller"] = {"spec": spec.controller, "sha256": file_sha256(parse_spec(spec.controller)[0])}
     result = run_scenario(
         scenario,
         arm=arm,
         torque_table=None if spec.torque_table is None else TorqueTable(*spec.torque_table),
+        prescribed=spec.prescribed,
         control=spec.control,
-        meta={"sweep_inputs": spec.inputs},
+        controller=controller,
+        meta=meta,
         data=data,
     )
     if result.status != "ok":
@@ -110,7 +113,7 @@ def _run_simulate(spec: PointSpec, runs_dir: str | None) -> tuple[dict, dict]:
     metrics.update(metric_values(spec.metrics, result))
     metrics["simulation_wall_time_s"] = float(result.wall_time_s)
     if runs_dir is not None:
-        result.save(Path(runs_dir) / f"{spec.key}.npz")
+        result.save(Path(runs_dir) / f"{spec.key}.npz", mode=scenario.simulation.save)
     return metrics, result.meta["provenance"]["integrator"]
 
 
