@@ -135,16 +135,13 @@ def run_scenario(
     Parameters
     ----------
     scenario : Scenario
-        Arm, [simulation] settings (integrator defaults where unset; tol = 0:
-        fixed steps), [input] torque table and motor angle files, [disturbances],
-        [trajectory], [initial] state (``run_inputs``).
+        Arm, [simulation] (tol = 0: fixed steps), [input] torque table and motor angle files,
+        [disturbances], [trajectory], [initial] state (``run_inputs``).
     arm : ArmModel, optional
-        The scenario's arm, already built (a sweep worker reuses one); built from
-        the scenario if omitted.
+        The scenario's arm, already built (a sweep worker reuses one).
     torque_table : TorqueTable, optional
-        Used instead of the scenario's torque table file.
     prescribed : PrescribedMotion, optional
-        Used instead of the scenario's motor angle file (a sweep point reads it when it is resolved).
+        Used instead of the scenario's torque table and motor angle files (a sweep point reads them once).
     control : mapping, optional
         Feedforward and PD gains, see ``scenario_controller``; the scenario's
         [control] table by default.
@@ -153,7 +150,7 @@ def run_scenario(
     meta : mapping, optional
         Recorded in the run's metadata besides the scenario's settings.
     data : pinocchio.Data, optional
-        Scratch space of ``arm`` (``ArmModel.create_data``); a new one if omitted.
+        Scratch space of ``arm`` (``ArmModel.create_data``).
     progress : callable (t, duration), optional
     check : bool
         Repeat the run 100 times tighter for ``meta["accuracy_estimate_m"]`` (``integrate.simulate``).
@@ -178,10 +175,8 @@ def run_scenario(
     sim = scenario.simulation
     # before any table is built on the sampling: the checks that need the arm
     check_times(sim.duration, sim.output_dt, sim.stepping, keys=SIMULATION_KEYS, reach=arm.reach, sample_bytes=sample_bytes(arm))
-    if control is None:
-        control = control_from_dict(scenario.control, arm.n_motors)
-    if prescribed is None:
-        prescribed = scenario_prescribed(scenario, arm)
+    control = control_from_dict(scenario.control, arm.n_motors) if control is None else control
+    prescribed = scenario_prescribed(scenario, arm) if prescribed is None else prescribed
     if torque_table is None:
         torque_table = scenario_torque_table(scenario, arm, prescribed)
     path = desired_path(scenario.trajectory, arm) if scenario.trajectory is not None else None
