@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -368,3 +369,103 @@ def _has_pyarrow() -> bool:
     except ImportError:
         return False
     return True
+
+
+# --- the rig's keys: instruments, end bodies, pairs, prescribed motion, [initial], a controller file ----
+
+RIG_BASE = """
+[[base.arm.links]]
+segments = 4
+end_body = { mass = 0.05, inertia = 1e-5 }
+[base.arm.payload]
+mass = 0.0
+inertia = 0.0
+[base.arm.sensors.acc]
+kind = "accelerometer"
+link = 1
+at = "tip"
+[base.initial]
+theta = [0.1]
+"""
+
+
+def test_rig_keys_vary_end_bodies_pairs_gravity_instruments_and_initial_items(tmp_path):
+    s = study_of(
+        tmp_path,
+        "[base.arm]\ngravity = [0.0, -9.81]\n"
+        + RIG_BASE
+        + '[parameters]\n"arm.links[1].end_body.mass" = [0.04]\n"arm.links[1].end_body.offset[2]" = [0.01]\n'
+        '"arm.payload.offset[1]" = [0.02]\n"arm.gravity[1]" = [0.5]\n"arm.sensors.acc.offset" = [0.003]\n'
+        '"initial.theta[1]" = [-0.2]\n"arm.links.EI" = [2.0]\n',
+    )
+    (point,) = s.points()
+    assert point.spec is not None, point.error
+    arm = point.spec.arm
+    assert arm.links[0].end_body.mass == 0.04 and arm.links[0].end_body.offset == (0.0, 0.01) and arm.links[0].EI == 2.0
+    assert arm.payload.offset == (0.02, 0.0) and arm.gravity == (0.5, -9.81) and arm.sensors[0].offset == 0.003
+    assert point.spec.scenario.initial.theta == (-0.2,)
+    assert point.spec.inputs["initial"]["theta"] == (-0.2,)
+
+
+@pytest.mark.parametrize(
+    "parameters, message",
+    [
+        ('"arm.links[1].end_body.colour" = [1.0]', "parameters.arm.links[1].end_body.colour: unknown end_body key 'colour'"),
+        ('"arm.links[1].end_body.offset" = [0.1]', "parameters.arm.links[1].end_body.offset: offset is a pair; vary one item"),
+        ('"arm.gravity[2]" = [-9.0]', "parameters.arm.gravity[2]: the base arm gives no gravity to vary"),
+        ('"arm.sensors.gauge.position" = [0.1]', "parameters.arm.sensors.gauge.position: the base arm has no instrument 'gauge'"),
+        ('"arm.sensors.acc.half_thickness" = [0.1]', "unknown key 'half_thickness' of a accelerometer"),
+        ('"arm.sensors.acc.axes" = ["x"]', "parameters.arm.sensors.acc.axes: not supported in studies"),
+        ('"initial.theta[2]" = [0.1]', "parameters.initial.theta[2]: initial.theta has items [1] to [1]"),
+        ('"initial.speed" = [0.1]', "parameters.initial.speed: unknown key 'speed' in [initial]"),
+    ],
+)
+def test_a_bad_rig_key_is_a_one_line_error_naming_it(tmp_path, parameters, message):
+    with pytest.raises(ValueError) as e:
+        study_of(tmp_path, f"{RIG_BASE}[parameters]\n{parameters}\n")
+    assert message in str(e.value) and "\n" not in str(e.value)
+
+
+def test_an_end_body_key_needs_the_base_end_body(tmp_path):
+    with pytest.raises(ValueError, match=r"arm.links.end_body.mass: the base arm's link has no end_body"):
+        study_of(tmp_path, '[[base.arm.links]]\nsegments = 4\n[parameters]\n"arm.links.end_body.mass" = [0.1]\n')
+
+
+def test_point_keys_follow_the_motor_angles_and_the_controller_file(tmp_path):
+    (tmp_path / "a.csv").write_text("t,theta_1\n0,0\n1,0.1\n")
+    (tmp_path / "c.py").write_text("def make(arm, scenario):\n    return lambda t, q, v: [0.0]\n")
+    text = (
+        '[study]\ncontroller = "c.py:make"\n[[base.arm.links]]\nsegments = 4\n'
+        '[base.input]\nmotor_angles = "a.csv"\n[base.simulation]\nduration = 1.0\n[parameters]\n"arm.links.EI" = [2.0]\n'
+    )
+    s = study_of(tmp_path, text)
+    (point,) = s.points()
+    assert point.spec is not None, point.error
+    assert s.controller == f"{(tmp_path / 'c.py').resolve()}:make" and point.spec.controller == s.controller
+    assert point.spec.prescribed is not None and point.spec.prescribed.motors == (0,)
+    assert set(point.spec.inputs["input"]) == {"motor_angles_sha256", "after_end"}
+    keys = [point.key]
+    (tmp_path / "a.csv").write_text("t,theta_1\n0,0\n1,0.2\n")
+    keys.append(study_of(tmp_path, text).points()[0].key)
+    (tmp_path / "c.py").write_text("def make(arm, scenario):\n    return lambda t, q, v: [0.1]\n")
+    keys.append(study_of(tmp_path, text).points()[0].key)
+    assert len(set(keys)) == 3
+    # a table that ends before the run makes the point invalid, named as flexarm simulate names it
+    (tmp_path / "a.csv").write_text("t,theta_1\n0,0\n0.5,0.1\n")
+    with pytest.raises(ValueError, match=re.escape("motor angle table covers t = 0 .. 0.5 s, the run needs 0 .. 1 s")):
+        study_of(tmp_path, text).points()
+
+
+def test_sweep_notes_the_rig_keys_that_fell_back_to_the_paper_values(tmp_path, capsys):
+    text = '[[base.arm.links]]\nsegments = 4\nlength = 0.3\n[parameters]\n"arm.links.EI" = [2.0]\n"arm.payload.mass" = [0.0]\n'
+    path = write_study(tmp_path, text)
+    assert main(["sweep", str(path), "-o", str(tmp_path / "out"), "--dry-run"]) == 0
+    notes = [line for line in capsys.readouterr().err.splitlines() if line.startswith("note:")]
+    # EI and the payload's mass are swept: they do not fall back
+    assert notes == [
+        "note: study study: the arm's links[1].mass, links[1].damping, links[1].hub_mass, links[1].hub_inertia, "
+        "payload.inertia fell back to the paper's values (flexarm show lists an arm file's)"
+    ]
+    path.write_text('[parameters]\n"arm.links.EI" = [2.0]\n')  # no arm keys in the base: the paper's arm, asked for
+    assert main(["sweep", str(path), "-o", str(tmp_path / "out"), "--dry-run"]) == 0
+    assert "note:" not in capsys.readouterr().err

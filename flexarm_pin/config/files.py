@@ -362,6 +362,10 @@ def scenario_from_dict(d: dict, base: Path, *, extra_sections: frozenset[str] = 
     elif not isinstance(arm_d, dict):
         raise ConfigError(f"arm must be an arm file name (a string) or a table, got {arm_d!r}")
     elif "urdf" in arm_d:
+        if "sensors" in arm_d:  # mounted on the bodies of arm parameters (model.instruments): a URDF has none
+            raise ConfigError(
+                'arm.sensors: instruments need the arm\'s parameters ([arm] tables or arm = "ARM.toml"), not a URDF'
+            )
         check_keys(arm_d, {"urdf"}, "arm")
         upath = base / str(arm_d["urdf"])
         try:
