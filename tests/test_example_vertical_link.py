@@ -91,11 +91,12 @@ def test_the_walk_through_runs_as_written_and_gives_what_it_says(tmp_path):
     check_modes(tmp_path)
     check_move(tmp_path)
     check_lqr(tmp_path)
+    check_sweeps(tmp_path)
 
 
 def check_steps(commands: list[str]) -> None:
     assert commands[0] == "flexarm show arm.toml"
-    for word in ("show", "generate", "modes", "linearize", "simulate", "plot", "export"):
+    for word in ("show", "generate", "modes", "linearize", "simulate", "plot", "export", "sweep"):
         assert any(c.startswith(f"flexarm {word} ") for c in commands), word
     assert "python lqr.py lin.npz" in commands
     assert any("--controller lqr.py:make" in c for c in commands)
@@ -156,3 +157,17 @@ def check_lqr(work: Path) -> None:
     error = np.linalg.norm(tip - tip_eq, axis=1)
     assert error[0] > 0.1  # released 0.3 rad off: 0.18 m at the tip
     assert np.max(error[t > 1.0]) < 2e-3, np.max(error[t > 1.0])
+
+
+def check_sweeps(work: Path) -> None:
+    """Both studies ran every point (each point against its own simulate: tests/test_rig_study.py)."""
+    import csv
+
+    for study in ("move_study", "hold_study"):
+        with open(work / study / "results.csv") as f:
+            rows = list(csv.DictReader(f))
+        assert len(rows) == 6 and all(r["status"] == "ok" for r in rows), study
+        assert all(
+            float(r["residual_peak_to_peak(sensor_tip_acc_y, after=" + ("1.2" if study == "move_study" else "1.0") + ")"]) > 0
+            for r in rows
+        )

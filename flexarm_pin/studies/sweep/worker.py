@@ -113,7 +113,7 @@ def _run_simulate(spec: PointSpec, runs_dir: str | None) -> tuple[dict, dict]:
     metrics.update(metric_values(spec.metrics, result))
     metrics["simulation_wall_time_s"] = float(result.wall_time_s)
     if runs_dir is not None:
-        result.save(Path(runs_dir) / f"{spec.key}.npz", mode=scenario.simulation.save)
+        result.save(Path(runs_dir) / f"{spec.key}.npz")
     return metrics, result.meta["provenance"]["integrator"]
 
 
