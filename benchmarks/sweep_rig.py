@@ -48,8 +48,10 @@ def main(argv: list[str] | None = None) -> int:
         for name in ("move_study", "hold_study"):
             study = sweep.load_study(work / f"{name}.toml")
             points = study.points()
-            start = time.perf_counter()
-            records = [sweep.run_point(pt.spec) for pt in points if pt.spec is not None]
+            runs = work / f"{name}_sequence"
+            runs.mkdir()
+            start = time.perf_counter()  # saving each run, as the study does (save_runs = true)
+            records = [sweep.run_point(pt.spec, runs_dir=str(runs)) for pt in points if pt.spec is not None]
             sequential = time.perf_counter() - start
             if any(r["status"] != "ok" for r in records):
                 print(f"{name}: a point failed in sequence: {[r['error'] for r in records]}", file=sys.stderr)
@@ -58,10 +60,12 @@ def main(argv: list[str] | None = None) -> int:
             if report.failed or report.errors:
                 print(f"{name}: {report.failed} failed, {report.errors} errors", file=sys.stderr)
                 return 1
+            cpu = sum(r["cpu_time_s"] for r in sweep.read_points(work / f"{name}_out").values())
             print(
-                f"{name}: {len(points)} points; in sequence {sequential:.1f} s; {report.workers} workers: compute "
-                f"{report.compute_time_s:.1f} s (ratio {sequential / report.compute_time_s:.2f}), whole run "
-                f"{report.wall_time_s:.1f} s with the cluster's start (ratio {sequential / report.wall_time_s:.2f}); {load()}",
+                f"{name}: {len(points)} points; in sequence {sequential:.1f} s ({sum(r['cpu_time_s'] for r in records):.1f} "
+                f"CPU s); {report.workers} workers: compute {report.compute_time_s:.1f} s ({cpu:.1f} CPU s in the workers, "
+                f"ratio {sequential / report.compute_time_s:.2f}), whole run {report.wall_time_s:.1f} s with the "
+                f"cluster's start (ratio {sequential / report.wall_time_s:.2f}); {load()}",
                 flush=True,
             )
     return 0
