@@ -91,12 +91,13 @@ def test_the_walk_through_runs_as_written_and_gives_what_it_says(tmp_path):
     check_modes(tmp_path)
     check_move(tmp_path)
     check_lqr(tmp_path)
+    check_identify(tmp_path)
     check_sweeps(tmp_path)
 
 
 def check_steps(commands: list[str]) -> None:
     assert commands[0] == "flexarm show arm.toml"
-    for word in ("show", "generate", "modes", "linearize", "simulate", "plot", "export", "sweep"):
+    for word in ("show", "generate", "modes", "linearize", "simulate", "plot", "export", "identify", "sweep"):
         assert any(c.startswith(f"flexarm {word} ") for c in commands), word
     assert "python lqr.py lin.npz" in commands
     assert any("--controller lqr.py:make" in c for c in commands)
@@ -171,3 +172,12 @@ def check_sweeps(work: Path) -> None:
             float(r["residual_peak_to_peak(sensor_tip_acc_y, after=" + ("1.2" if study == "move_study" else "1.0") + ")"]) > 0
             for r in rows
         )
+
+
+def check_identify(work: Path) -> None:
+    """The fit finds the EI the record was made with, to the digits quoted, from 14 % off."""
+    fit = json.loads((work / "fit" / "fit.json").read_text())
+    (parameter,) = fit["parameters"]
+    assert fit["fit"]["status"] == "converged" and parameter["start"] == 1.2
+    assert f"{parameter['value']:.6g}" == "1.40005" and parameter["standard_error"] < 2e-6
+    assert fa.load_arm(work / "fit" / "identified.toml").links[0].EI == parameter["value"]
