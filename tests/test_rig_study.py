@@ -9,7 +9,9 @@ With one motor these are two studies: a prescribed motor's torque is an output, 
 has nothing to drive during a prescribed move.  Each reports ``residual_peak_to_peak`` of the
 tip accelerometer.  The reference of each point is its own arm file, written here by editing the
 text of ``arm.toml``, and its own ``flexarm simulate`` (with ``--controller lqr.py:make`` for the
-closed loop); its metrics are recomputed here with numpy from that run's sensor columns.
+closed loop); its metrics are recomputed here with numpy from that run's sensor columns.  Measured:
+the runs' arrays agree exactly (largest difference 0).  A third check runs a ``[control]`` PD with
+``[initial] equilibrium = true`` through a study's points, in this process.
 """
 
 from __future__ import annotations
@@ -70,6 +72,19 @@ def run_separately(work: Path, scenario: str, index: int, ei: float, mass: float
     return RunResult.load(work / f"point_{index}.npz")
 
 
+def by_numpy(run, y: int, after: float) -> dict[str, float]:
+    """The studies' metrics of a run file's arrays, computed here."""
+    t, acc_y, gauge, tip_x = run["t"], run["sensor_tip_acc"][:, y], run["sensor_root_gauge"], run["ends"][:, -1, 0]
+    outside = np.flatnonzero(np.abs(tip_x - tip_x[-1]) > 0.002)
+    return {
+        f"residual_peak_to_peak(sensor_tip_acc_y, after={after!r})": float(np.ptp(acc_y[t >= after])),
+        "peak(sensor_root_gauge)": float(np.max(np.abs(gauge))),
+        "rms(sensor_tip_acc_y)": float(np.sqrt(np.mean(acc_y**2))),
+        "settling_time(tip_x, band=0.002)": float(t[outside[-1] + 1]) if outside.size else float(t[0]),
+        "final(sensor_encoder)": float(run["sensor_encoder"][-1]),
+    }
+
+
 @pytest.mark.parametrize(
     "study, scenario, controller, after",
     [("move_study.toml", "move.toml", None, 1.2), ("hold_study.toml", "hold.toml", "lqr.py:make", 1.0)],
@@ -94,10 +109,12 @@ def test_each_point_of_the_rig_study_equals_its_own_simulate(rig, capsys, study,
                 assert a[name].shape == b[name].shape, name
                 worst = max(worst, float(np.max(np.abs(a[name] - b[name]), initial=0.0)))
                 np.testing.assert_allclose(a[name], b[name], rtol=0, atol=SAME, err_msg=name)
-            tail = b["sensor_tip_acc"][b["t"] >= after, alone.meta["sensor_axes"]["sensor_tip_acc"].index("y")]
-        expected = float(np.max(tail) - np.min(tail))  # the metric, by numpy on the separate run
-        assert float(row[metric]) == pytest.approx(expected, rel=SAME, abs=0), row["key"]
-        residuals.append(expected)
+            expected = by_numpy(b, alone.meta["sensor_axes"]["sensor_tip_acc"].index("y"), after)
+        given = [m for m in expected if m in row]  # the study's metrics, over the sensors and the tip
+        assert metric in given and len(given) == 3, given
+        for m in given:
+            assert float(row[m]) == pytest.approx(expected[m], rel=SAME, abs=0), (row["key"], m)
+        residuals.append(expected[metric])
         assert point.meta["initial"] == alone.meta["initial"]
         if controller is not None:
             assert point.meta["controller"]["sha256"] == alone.meta["controller"]["sha256"]
@@ -106,3 +123,56 @@ def test_each_point_of_the_rig_study_equals_its_own_simulate(rig, capsys, study,
     print(f"{study}: {len(rows)} points, largest difference to the separate runs {worst:.3g}")
     record = json.loads((out / "study.json").read_text())
     assert record["metrics"][0] == metric
+
+
+PD_STUDY = """
+[study]
+scenario = "pd.toml"
+save_runs = true
+metrics = ["final(sensor_encoder)", "peak(sensor_root_gauge)"]
+
+[parameters]
+"control.theta_ref[1]" = [-1.7, -1.4]
+"arm.links[1].end_body.mass" = [0.04, 0.06]
+"""
+
+PD_SCENARIO = """
+arm = "arm.toml"
+[simulation]
+duration = 0.3
+[control]
+kp = 8.0
+kd = 0.4
+theta_ref = [{theta_ref}]
+[initial]
+equilibrium = true                # the closed loop's equilibrium under the PD, found from theta_ref
+"""
+
+
+def test_a_control_table_and_the_closed_loop_equilibrium_in_a_study_are_those_of_simulate(rig, tmp_path):
+    """A [control] PD and [initial] equilibrium = true: each point (run here, in this process) starts at
+    rest in its own closed-loop equilibrium, as its own ``flexarm simulate`` does."""
+    from flexarm_pin.studies import sweep
+
+    shutil.copy(rig / "arm.toml", tmp_path / "arm.toml")
+    (tmp_path / "pd.toml").write_text(PD_SCENARIO.format(theta_ref=-1.5707963))
+    (tmp_path / "study.toml").write_text(PD_STUDY)
+    points = sweep.load_study(tmp_path / "study.toml").points()
+    assert len(points) == 4
+    for i, p in enumerate(points):
+        record = sweep.run_point(p.spec, runs_dir=str(tmp_path))
+        assert record["status"] == "ok", record["error"]
+        (tmp_path / f"arm_{i}.toml").write_text(point_arm(rig, 1.4, p.values[MASS_KEY]))
+        (tmp_path / f"pd_{i}.toml").write_text(
+            PD_SCENARIO.format(theta_ref=repr(p.values["control.theta_ref[1]"])).replace("arm.toml", f"arm_{i}.toml")
+        )
+        assert main(["simulate", str(tmp_path / f"pd_{i}.toml"), "-o", str(tmp_path / f"pd_{i}.npz"), "--quiet"]) == 0
+        with np.load(tmp_path / f"{p.key}.npz") as a, np.load(tmp_path / f"pd_{i}.npz") as b:
+            for name in COLUMNS:
+                np.testing.assert_allclose(a[name], b[name], rtol=0, atol=SAME, err_msg=name)
+            meta = json.loads(str(b["meta"]))
+            assert meta["initial_equilibrium"]["closed_loop"] is True
+            # at rest in its equilibrium: the motor stays at the angle the equilibrium found
+            assert np.ptp(b["q"][:, 0]) < 1e-9
+            assert record["metrics"]["final(sensor_encoder)"] == float(b["sensor_encoder"][-1])
+            assert record["metrics"]["peak(sensor_root_gauge)"] == float(np.max(np.abs(b["sensor_root_gauge"])))
