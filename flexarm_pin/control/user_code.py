@@ -1,6 +1,7 @@
 """A controller from the user's own Python file (``flexarm simulate --controller FILE.py:make``).
 
-The file is imported only when the command line names it (never from a scenario);
+The file is imported only when the command line or a study file (``study.controller``, in each
+sweep worker) names it, never from a scenario;
 ``make(arm, scenario)`` returns a controller ``u = c(t, q, v)`` (N motor torques, N m),
 optionally with ``feedback_gains()`` (see ``stepper.Controller``).  Whatever the
 user's code raises, at import, in ``make`` or during the run, comes back as a

@@ -25,14 +25,16 @@ A study file::
     # "lognormal" (median, sigma of ln x), "choice" (values = [...])
 
 Keys are dotted scenario keys: ``arm.links.X`` (all links), ``arm.links[i].X``
-(1-based), ``arm.payload.X``, ``arm.urdf``, ``simulation.X``, ``input.torque_table``,
-``disturbances.X``, ``trajectory.X``, ``control.X`` / ``control.kp[i]`` and, for
-``run = "paper"``, ``paper.X``.  A key that does not exist is an error naming it; a
+(1-based), ``arm.links[i].end_body.X``, ``arm.payload.X``, ``arm.gravity[j]``,
+``arm.sensors.<name>.X``, ``arm.urdf`` (``arm_keys``), ``simulation.X``, ``input.torque_table``,
+``input.motor_angles``, ``disturbances.X``, ``trajectory.X``, ``control.X`` / ``control.kp[i]``,
+``initial.X`` / ``initial.theta[i]`` and, for ``run = "paper"``, ``paper.X``.  A key that does not exist is an error naming it; a
 value that makes a point invalid (a negative mass) fails that point only.
 
 What a point runs:
 
-* ``simulate``: the scenario as ``flexarm simulate`` reads it, plus a ``[control]``
+* ``simulate``: the scenario as ``flexarm simulate`` reads it (prescribed motors, ``[initial]``
+  and ``study.controller = "FILE.py:FUNCTION"``, imported in the worker, included), plus a ``[control]``
   table: ``feedforward = "rigid"`` (the rigid torques tau_0 of the desired path) and
   ``kp``, ``kd`` (collocated PD on the path's rigid joint angles, its feedback
   implicit in the integrator), summed with the torque table if any.  With a
@@ -66,6 +68,7 @@ keeps the last ``ArmModel`` (and its ``Data``) it built and reuses it.
 The package, by concern:
 
 * ``study``: the study file, its parsing and the swept values of every point;
+* ``arm_keys``: the arm keys a study varies (links, end bodies, payload, gravity, instruments);
 * ``points``: resolution of a point's scenario (``PointSpec``) and its key;
 * ``worker``: one point on a worker (``run_point``);
 * ``signal_metrics``: the metric strings of ``study.metrics`` and their values on a run;
