@@ -469,3 +469,19 @@ def test_sweep_notes_the_rig_keys_that_fell_back_to_the_paper_values(tmp_path, c
     path.write_text('[parameters]\n"arm.links.EI" = [2.0]\n')  # no arm keys in the base: the paper's arm, asked for
     assert main(["sweep", str(path), "-o", str(tmp_path / "out"), "--dry-run"]) == 0
     assert "note:" not in capsys.readouterr().err
+
+
+def test_motor_angle_files_vary_relative_to_the_study(tmp_path):
+    (tmp_path / "tables").mkdir()
+    for name, end in (("slow.csv", 0.1), ("fast.csv", 0.3)):
+        (tmp_path / "tables" / name).write_text(f"t,theta_1\n0,0\n1,{end}\n")
+    s = study_of(
+        tmp_path,
+        "[[base.arm.links]]\nsegments = 4\n[base.simulation]\nduration = 1.0\n"
+        '[parameters]\n"input.motor_angles" = ["tables/slow.csv", "tables/fast.csv"]\n',
+    )
+    slow, fast = s.points()
+    assert slow.spec is not None and fast.spec is not None
+    assert slow.spec.scenario.motor_angles == tmp_path / "tables" / "slow.csv"
+    assert slow.spec.prescribed(1.0)[0] == pytest.approx([0.1]) and fast.spec.prescribed(1.0)[0] == pytest.approx([0.3])
+    assert slow.key != fast.key
