@@ -5,17 +5,22 @@ rest-to-rest moves; the root moments behind a 2 Hz second-order filter, the tip 
 unfiltered, white noise of 1 % of each signal's RMS.  Fit window 0-40 s, validation 40-50 s.  The
 fit (``identify.fit``, quiet: no progress callback) starts from EI 30 % high, damping twice, the
 payload 20 % light and the gauge gain 10 % high.  Prints, from one run: the fit's wall time, its
-simulations (``IdentifyResult.nfev``, Jacobian columns included), its iterations, the wall of one
-simulation of the fit window alone (the fit's fixed steps, best of three), their ratio (the aim:
-at most 40), and the parameters' errors against their standard errors.
+simulations (``IdentifyResult.nfev``: of the record, Jacobian columns included; a sensor
+parameter's column needs none), its iterations, the wall of one simulation of the fit window alone
+(the fit's fixed steps, best of three), their ratio (the aim: at most 40), the iteration log, the
+discretization check (how far the fit's fixed steps move each parameter, in standard errors) and the
+parameters' errors against their standard errors.  ``--dt`` sets the fit's fixed step
+(``[simulation] dt``; the default: identify's own); ``--cache DIR`` keeps the record (made with
+tight adaptive steps: about 70 s for 50 s) for the next run.
 
-    python benchmarks/identify_speed.py [--segments 20] [--duration 50] [--workers 2]
+    python benchmarks/identify_speed.py [--segments 20] [--duration 50] [--workers 2] [--dt 5e-4] [--cache DIR]
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import shutil
 import tempfile
 import time
 from dataclasses import replace
@@ -25,7 +30,7 @@ import numpy as np
 
 from flexarm_pin.config.arm_file import arm_to_toml
 from flexarm_pin.identify.config import load_identify
-from flexarm_pin.identify.fitting import fit
+from flexarm_pin.identify.fitting import discretization_check, fit
 from flexarm_pin.identify.problem import IdentifyProblem
 from flexarm_pin.identify.sensor_model import SensorModel
 from flexarm_pin.identify.statistics import statistics
@@ -67,6 +72,8 @@ def main() -> None:
     ap.add_argument("--segments", type=int, default=20)
     ap.add_argument("--duration", type=float, default=50.0)
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--dt", type=float, default=None, help="the fit's fixed step, s (default: identify's)")
+    ap.add_argument("--cache", type=Path, default=None, help="folder that keeps the record between runs")
     args = ap.parse_args()
     n, T = args.segments, args.duration
     fit_end = 0.8 * T
@@ -90,12 +97,22 @@ def main() -> None:
     print(f"load average before: {os.getloadavg()[0]:.1f} (2 cores)")
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
-        t0 = time.perf_counter()
-        header, rows, _ = synthetic_record(true, motion(T), duration=T, sensors=sensors, noise=0.01, seed=3, rate_hz=RATE_HZ)
-        print(f"record: {T:g} s at {RATE_HZ:g} Hz, {len(sensors)} signals, made in {time.perf_counter() - t0:.1f} s")
-        write_record(folder / "record.csv", header, rows)
+        cached = None if args.cache is None else args.cache / f"identify_speed_{n}x{T:g}s.csv"
+        if cached is not None and cached.exists():
+            shutil.copy(cached, folder / "record.csv")
+            print(f"record: {T:g} s at {RATE_HZ:g} Hz, {len(sensors)} signals, from {cached}")
+        else:
+            t0 = time.perf_counter()
+            header, rows, _ = synthetic_record(true, motion(T), duration=T, sensors=sensors, noise=0.01, seed=3, rate_hz=RATE_HZ)
+            print(f"record: {T:g} s at {RATE_HZ:g} Hz, {len(sensors)} signals, made in {time.perf_counter() - t0:.1f} s")
+            write_record(folder / "record.csv", header, rows)
+            if cached is not None:
+                cached.parent.mkdir(parents=True, exist_ok=True)
+                shutil.copy(folder / "record.csv", cached)
         (folder / "arm.toml").write_text(arm_to_toml(start))
         lines = ['arm = "arm.toml"', f"fit_window = [0.0, {fit_end}]", f"validation_window = [{fit_end}, {T}]"]
+        if args.dt is not None:
+            lines.append(f"[simulation]\ndt = {args.dt!r}")
         lines += [f"[fit]\nworkers = {args.workers}", '[[record]]\nfile = "record.csv"']
         for s in sensors:
             lines.append(f"[sensors.{s}]" + ("\nfilter_order = 2\ncutoff_hz = 2.0" if s.startswith("root") else ""))
@@ -118,17 +135,25 @@ def main() -> None:
         t0 = time.perf_counter()
         result = fit(problem)
         wall = time.perf_counter() - t0
+        load_after = os.getloadavg()[0]
         stats = statistics(problem, result)
-    print(f"arm 2 x {n} rods, nv = {2 * n}, {len(TRUE)} parameters; fit: {result.status}, {result.n_iterations} iterations")
+        check = discretization_check(problem, result, problem.runs(result.values))
+    dt = problem.spec.stepping.dt
+    print(f"arm 2 x {n} rods, nv = {2 * n}, {len(TRUE)} parameters (one a sensor gain); fixed steps of {dt:g} s")
+    print(f"fit: {result.status}, {result.n_iterations} iterations; pre-fit: {result.prefit.get('reason') or 'applied'}")
     print(f"fit wall {wall:.1f} s (target 120 s); {result.nfev} simulations of the record (Jacobian columns included)")
     print(f"one simulation of the fit window 0-{fit_end:g} s (the fit's fixed steps, best of 3): {sim_wall:.2f} s wall")
     print(f"fit wall / one simulation of the fit window = {wall / sim_wall:.1f} (aim: at most 40)")
-    print(f"load average after: {os.getloadavg()[0]:.1f}")
+    print(f"load average after: {load_after:.1f}")
+    log = "; ".join(f"{e.cost:.8g}, {e.nfev}, {e.elapsed_s:.0f}" for e in result.log)
+    print(f"iterations (cost, simulations so far, elapsed s): {log}")
+    shifts = ", ".join(f"{d['shift_over_se']:+.2f}" for d in check["parameters"])
+    print(f"the fixed steps move the parameters (against tight adaptive steps) by, in standard errors: {shifts}")
     for p in stats["parameters"]:
         err = p["value"] - TRUE[p["key"]]
         print(
             f"  {p['key']:28s} true {TRUE[p['key']]:.4g}  fitted {p['value']:.5g}  "
-            f"error {err / p['standard_error']:+.2f} standard errors"
+            f"error {err / p['standard_error']:+.2f} standard errors ({p['value']!r})"
         )
 
 

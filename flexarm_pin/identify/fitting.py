@@ -2,7 +2,8 @@
 
 identify config (``identify.config``) -> IdentifyProblem (``identify.problem``): coordinates z -> arm, sensors -> one run per
 record (its measured motor angles prescribed, or its torques applied) -> sensor models -> residuals
--> scipy ``least_squares`` (``optimize``'s evaluator: parallel Jacobian, checkpoint) -> ``IdentifyResult``
+-> scipy ``least_squares`` (``evaluation.IdentifyEvaluator``: a sensor parameter's Jacobian column from the same runs,
+the arm's columns on the workers; checkpoint) -> ``IdentifyResult``
 
 Residuals: r = (measured - sensor(simulated)) / sigma per sample, over every record's fit window,
 samples where the measurement is NaN left out.  sigma, per record and signal, is the noise level
@@ -18,11 +19,13 @@ The start: the modal pre-fit (``prefit``).  Statistics (``statistics``):
 Cov(z) = s^2 (J^T J)^-1 with J the Jacobian of r at the optimum and s^2 = |r|^2 / (m - p) the
 residual variance, and the HAC sandwich for correlated residuals; log coordinates give relative
 standard errors directly; an identifiability verdict per parameter.  ``fit_starts``: the
-multi-start ([fit] starts) over a Latin hypercube within the bounds.
+multi-start ([fit] starts) over a Latin hypercube within the bounds, the starts on the workers.
 """
 
 from __future__ import annotations
 
+import multiprocessing
+import signal
 import time
 from collections.abc import Callable
 from dataclasses import replace
@@ -30,10 +33,12 @@ from dataclasses import replace
 import numpy as np
 
 from flexarm_pin.errors import ConfigError
+from flexarm_pin.identify.evaluation import IdentifyEvaluator
 from flexarm_pin.identify.prefit import modal_prefit, prefit_start
 from flexarm_pin.identify.problem import IdentifyProblem, IdentifyResult
 from flexarm_pin.identify.records import window_slice
-from flexarm_pin.preshape.optimize import Evaluator, IterationLog, Tracker, resume, trust_region
+from flexarm_pin.preshape.common import START_METHOD
+from flexarm_pin.preshape.optimize import IterationLog, Tracker, resume, trust_region
 from flexarm_pin.simulation.integrate import SimulationDiverged
 from flexarm_pin.simulation.results import RunResult
 from flexarm_pin.simulation.stepping import Adaptive
@@ -49,11 +54,13 @@ def fit(
     checkpoint=None,
     progress: Callable[[IterationLog], None] | None = None,
     z0: np.ndarray | None = None,
+    workers: int | None = None,
 ) -> IdentifyResult:
     """Least squares of r(z) from the pre-fit start (or z0), within the bounds; resumes from ``checkpoint``.
 
-    Ctrl-C (a ``KeyboardInterrupt``, ``SimulationInterrupted`` from a run among them) propagates,
-    the best point so far kept in ``checkpoint``.
+    ``workers``: processes for the Jacobian's columns (``[fit] workers`` if omitted; the result does
+    not depend on it).  Ctrl-C (a ``KeyboardInterrupt``, ``SimulationInterrupted`` from a run among
+    them) propagates, the best point so far kept in ``checkpoint``.
     """
     spec = problem.spec
     prefit = modal_prefit(problem) if spec.prefit == "modal" and z0 is None else {"applied": False, "reason": "off"}
@@ -62,7 +69,7 @@ def fit(
     tracker = Tracker(problem, "identify", checkpoint, progress, start)
     resume(tracker)
     tracker.start = time.perf_counter()
-    evaluator = Evaluator(problem, spec.workers)
+    evaluator = IdentifyEvaluator(problem, spec.workers if workers is None else workers)
     try:
         try:
             evaluator.residuals(np.clip(tracker.x_best, lower, upper))
@@ -120,9 +127,18 @@ def distinct_minima(z: np.ndarray, costs: np.ndarray, se_z: np.ndarray) -> list[
 
 
 def fit_starts(
-    problem: IdentifyProblem, *, checkpoint=None, progress: Callable[[IterationLog], None] | None = None
+    problem: IdentifyProblem,
+    *,
+    checkpoint=None,
+    progress: Callable[[IterationLog], None] | None = None,
+    on_start: Callable[[int, IdentifyResult | None], None] | None = None,
 ) -> tuple[IdentifyResult, dict | None]:
     """``fit`` from the pre-fit start and, with ``[fit] starts = N``, from N - 1 Latin-hypercube points.
+
+    The first start runs here (its Jacobian's columns on ``[fit] workers`` processes, with
+    ``progress`` and ``checkpoint``), the others on ``[fit] workers`` processes, one start each, each
+    fit serial (``start_fits``): the same fits, to the last bit, whatever the number of workers.
+    ``on_start(k, result)`` is called as start k (2 .. N, in order) ends (None: its run diverged).
 
     Returns the best fit (with its own counts) and, for N > 1, ``multistart``: each start's values,
     fitted values, cost, status and simulations (of each record; ``simulations``: of every start and
@@ -130,7 +146,7 @@ def fit_starts(
     first, with their costs and parameters; and whether the best two are statistically
     indistinguishable: their cost difference, in residual variances, below the 95 % quantile of
     chi^2 with p degrees of freedom (a likelihood-ratio test).  The checkpoint serves the first start only;
-    Ctrl-C propagates from any start, as from ``fit``.
+    Ctrl-C propagates from any start, as from ``fit`` (the workers stopped).
     """
     from scipy.stats import chi2
 
@@ -140,33 +156,82 @@ def fit_starts(
     first = fit(problem, checkpoint=checkpoint, progress=progress)
     if spec.starts == 1:
         return first, None
-    results = [first]
-    for z0 in latin_hypercube(problem, spec.starts - 1, spec.seed):
-        try:
-            results.append(fit(problem, progress=progress, z0=z0))
-        except ValueError:  # a start whose run diverges: no fit from it
-            continue
+    fits = [first, *start_fits(problem, latin_hypercube(problem, spec.starts - 1, spec.seed), spec.workers, on_start)]
+    numbered = [(k + 1, r) for k, r in enumerate(fits) if r is not None]  # a start whose run diverges: no fit from it
+    results = [r for _, r in numbered]
     best = min(results, key=lambda r: r.cost)
     cov_z, s2 = covariance(best.jacobian, best.cost)
     groups = distinct_minima(np.array([r.z for r in results]), np.array([r.cost for r in results]), np.sqrt(np.diag(cov_z)))
-    minima = [{"cost": results[g[0]].cost, "values": results[g[0]].values.tolist(), "starts": [k + 1 for k in g]} for g in groups]
+    minima = [
+        {"cost": results[g[0]].cost, "values": results[g[0]].values.tolist(), "starts": [numbered[k][0] for k in g]}
+        for g in groups
+    ]
     p = len(problem.keys)
     threshold = float(chi2.ppf(0.95, p))
     gap = (minima[1]["cost"] - minima[0]["cost"]) / s2 if len(minima) > 1 and s2 > 0 else None
     runs = [
         {
-            "start": k + 1, "start_values": r.start.tolist(), "values": r.values.tolist(), "cost": r.cost,
+            "start": k, "start_values": r.start.tolist(), "values": r.values.tolist(), "cost": r.cost,
             "status": r.status, "simulations": r.nfev,
         }
-        for k, r in enumerate(results)
+        for k, r in numbered
     ]  # fmt: skip
     summary = {
-        "starts": spec.starts, "seed": spec.seed, "keys": list(problem.keys), "runs": runs, "minima": minima,
-        "simulations": sum(r.nfev for r in results) * sum(rec.role == "fit" for rec in spec.records),
+        "starts": spec.starts, "seed": spec.seed, "workers": spec.workers, "keys": list(problem.keys), "runs": runs,
+        "minima": minima, "simulations": sum(r.nfev for r in results) * sum(rec.role == "fit" for rec in spec.records),
         "cost_gap_over_variance": gap, "chi2_95": threshold,
         "best_two_indistinguishable": gap is not None and gap < threshold,
     }  # fmt: skip
     return replace(best, prefit=first.prefit), summary  # the pre-fit served the first start
+
+
+def start_fits(
+    problem: IdentifyProblem,
+    points: np.ndarray,
+    workers: int,
+    on_start: Callable[[int, IdentifyResult | None], None] | None = None,
+) -> list[IdentifyResult | None]:
+    """A serial ``fit`` from each row of ``points`` (z, (n, p)), in order; None where its start's run diverges.
+
+    With ``workers`` > 1 the fits run on that many processes (forked where the platform can), one
+    fit each at a time; ``on_start(k, result)`` as fit k (from 2: the first start is ``fit_starts``'s own) ends.
+    """
+    if workers <= 1 or len(points) <= 1:
+        out = []
+        for k, z0 in enumerate(points, start=2):
+            out.append(_fit_or_none(problem, z0))
+            if on_start is not None:
+                on_start(k, out[-1])
+        return out
+    context = multiprocessing.get_context(START_METHOD)
+    with context.Pool(min(workers, len(points)), initializer=_init_start_worker, initargs=(problem,)) as pool:
+        out = []
+        for k, r in enumerate(pool.imap(_start_worker_fit, list(points)), start=2):  # in order: deterministic
+            out.append(r)
+            if on_start is not None:
+                on_start(k, r)
+        return out  # leaving the block terminates the workers: at once after Ctrl-C
+
+
+def _fit_or_none(problem: IdentifyProblem, z0: np.ndarray) -> IdentifyResult | None:
+    try:
+        return fit(problem, z0=z0, workers=0)
+    except ValueError:  # a start whose run diverges (ConfigError): no fit from it
+        return None
+
+
+_START_PROBLEM: IdentifyProblem | None = None  # a start worker's problem, set once by its initializer
+
+
+def _init_start_worker(problem: IdentifyProblem) -> None:
+    global _START_PROBLEM
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C and stops the workers
+    _START_PROBLEM = problem
+
+
+def _start_worker_fit(z0: np.ndarray) -> IdentifyResult | None:
+    assert _START_PROBLEM is not None, "_init_start_worker runs first in every worker"
+    return _fit_or_none(_START_PROBLEM, z0)
 
 
 def discretization_check(problem: IdentifyProblem, result: IdentifyResult, runs: list[RunResult | None]) -> dict:

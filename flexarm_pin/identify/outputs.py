@@ -46,7 +46,13 @@ def identify_to_dir(spec: IdentifySpec, out_dir: Path, *, progress: Callable[[st
         simulations = entry.nfev * n_records
         say(f"  iteration {entry.iteration:3d}: |r|^2 = {entry.cost:.6g}, {simulations} simulations, {entry.elapsed_s:.1f} s")
 
-    result, starts = fit_starts(problem, checkpoint=out_dir / CHECKPOINT, progress=report_iteration)  # Ctrl-C propagates
+    def report_start(k: int, r) -> None:
+        done = "its run diverges: no fit" if r is None else (
+            f"|r|^2 = {r.cost:.6g}, {r.n_iterations} iterations, {r.nfev * n_records} simulations, {r.wall_time_s:.1f} s"
+        )  # fmt: skip
+        say(f"  start {k}/{spec.starts}: {done}")
+
+    result, starts = fit_starts(problem, checkpoint=out_dir / CHECKPOINT, progress=report_iteration, on_start=report_start)
     if not result.prefit["applied"]:
         say(f"  modal pre-fit skipped: {result.prefit['reason']}")
     # the runs through the validation windows and the held-out records: once, after the fit

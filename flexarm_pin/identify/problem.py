@@ -192,7 +192,11 @@ class IdentifyProblem:
         return out
 
     def residuals_at(self, values) -> np.ndarray:
-        parts = self.residual_parts(self.predicted(values, self.runs(values)))
+        return self.residuals_of(values, self.runs(values))
+
+    def residuals_of(self, values, runs: list[RunResult | None]) -> np.ndarray:
+        """r, (n_residuals,): the sensor models at ``values`` applied to ``runs`` (the fit's, ``runs(values)``), flat."""
+        parts = self.residual_parts(self.predicted(values, runs))
         return np.concatenate([r for rec in parts for r in rec.values()])
 
     @property

@@ -127,7 +127,7 @@ def resume(tracker: Tracker) -> None:
 
 # fork: no re-import of the caller's main module (scripts need no __main__ guard) and a fast start;
 # the workers build their own Data and never touch the parent's.
-_START_METHOD = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
+START_METHOD = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
 _WORKER: tuple[ResidualProblem, object] | None = None
 
 
@@ -157,11 +157,12 @@ class Evaluator:
         if workers > 1:
             self.pool = ProcessPoolExecutor(
                 max_workers=workers,
-                mp_context=multiprocessing.get_context(_START_METHOD),
+                mp_context=multiprocessing.get_context(START_METHOD),
                 initializer=_init_worker,
                 initargs=(problem,),
             )
         self._last: tuple[bytes, np.ndarray] | None = None
+        self.jacobian_simulations = 0  # simulations the last ``jacobian`` ran (one per column here)
 
     def close(self) -> None:
         if self.pool is not None:
@@ -179,11 +180,15 @@ class Evaluator:
         if not np.all(np.isfinite(r0)):
             raise SimulationDiverged(float("nan"), "the Jacobian's base point diverges")
         points = [x + h * e for h, e in zip(self.steps, np.eye(len(x)), strict=True)]
-        if self.pool is None:
-            columns = [self.problem.evaluate(self.workspace, p) for p in points]
-        else:
-            columns = list(self.pool.map(_worker_residuals, points))
+        columns = self.evaluate_points(points)
+        self.jacobian_simulations = len(points)
         return np.stack([(c - r0) / h for c, h in zip(columns, self.steps, strict=True)], axis=1)
+
+    def evaluate_points(self, points: list[np.ndarray]) -> list[np.ndarray]:
+        """r at each of ``points``, in order: in the worker processes if any, else here."""
+        if self.pool is None:
+            return [self.problem.evaluate(self.workspace, p) for p in points]
+        return list(self.pool.map(_worker_residuals, points))
 
 
 @dataclass(frozen=True, eq=False)

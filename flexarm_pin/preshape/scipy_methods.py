@@ -84,7 +84,7 @@ def trust_region(
 
     def jac(x):
         J = evaluator.jacobian(x)
-        tracker.nfev += J.shape[1]
+        tracker.nfev += evaluator.jacobian_simulations  # a column that needs no simulation counts none
         return J
 
     return least_squares(
