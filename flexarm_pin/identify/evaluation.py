@@ -28,6 +28,7 @@ class IdentifyEvaluator(Evaluator):
         self.identify = problem
         self.sensor_only = np.array([k.startswith("sensors.") for k in problem.keys], dtype=bool)
         self._runs: tuple[bytes, list[RunResult | None]] | None = None
+        self.jacobians = 0  # Jacobians computed
 
     def residuals(self, x: np.ndarray) -> np.ndarray:
         x = np.asarray(x, dtype=float)
@@ -53,6 +54,7 @@ class IdentifyEvaluator(Evaluator):
         for j, r in zip(arm, self.evaluate_points([points[j] for j in arm]), strict=True):
             columns[j] = r
         self.jacobian_simulations = len(arm)
+        self.jacobians += 1
         for j in (int(k) for k in np.flatnonzero(self.sensor_only)):
             columns[j] = self.identify.residuals_of(self.identify.values(points[j]), runs)
         return np.stack([(c - r0) / h for c, h in zip(columns, self.steps, strict=True)], axis=1)

@@ -99,6 +99,7 @@ def fit(
         wall_time_s=time.perf_counter() - tracker.start,
         prefit=prefit,
         log=tuple(tracker.log),
+        n_jacobians=evaluator.jacobians,
     )
 
 

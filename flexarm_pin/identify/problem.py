@@ -317,3 +317,4 @@ class IdentifyResult:
     wall_time_s: float
     prefit: dict
     log: tuple[IterationLog, ...]
+    n_jacobians: int = 0  # Jacobians computed in this run (each: one simulation per arm parameter and fitted record)
