@@ -195,12 +195,13 @@ def start_fits(
     """A serial ``fit`` from each row of ``points`` (z, (n, p)), in order; None where its start's run diverges.
 
     With ``workers`` > 1 the fits run on that many processes (forked where the platform can), one
-    fit each at a time; ``on_start(k, result)`` as fit k (from 2: the first start is ``fit_starts``'s own) ends.
+    fit each at a time (a single fit: here, its Jacobian's columns on the workers); ``on_start(k, result)``
+    as fit k (from 2: the first start is ``fit_starts``'s own) ends.
     """
     if workers <= 1 or len(points) <= 1:
         out = []
         for k, z0 in enumerate(points, start=2):
-            out.append(_fit_or_none(problem, z0))
+            out.append(_fit_or_none(problem, z0, workers))
             if on_start is not None:
                 on_start(k, out[-1])
         return out
@@ -214,9 +215,9 @@ def start_fits(
         return out  # leaving the block terminates the workers: at once after Ctrl-C
 
 
-def _fit_or_none(problem: IdentifyProblem, z0: np.ndarray) -> IdentifyResult | None:
+def _fit_or_none(problem: IdentifyProblem, z0: np.ndarray, workers: int = 0) -> IdentifyResult | None:
     try:
-        return fit(problem, z0=z0, workers=0)
+        return fit(problem, z0=z0, workers=workers)
     except ValueError:  # a start whose run diverges (ConfigError): no fit from it
         return None
 
