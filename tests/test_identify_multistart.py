@@ -68,4 +68,7 @@ def test_multistart_finds_the_true_minimum_that_the_first_start_misses(tmp_path)
     assert starts["cost_gap_over_variance"] > starts["chi2_95"]
     assert [p["value"] for p in summary["parameters"]] == best["values"]  # the result is the best minimum
     assert summary["prefit"]["applied"] is False and summary["prefit"]["reason"] != "off"  # the first start's
-    assert "## Multi-start" in (out / "report.md").read_text()
+    report = (out / "report.md").read_text()
+    assert "## Multi-start" in report
+    stops = "; ".join(f"{r['start']}: {r['status']}, cost {r['cost']:.6g}" for r in starts["runs"])
+    assert f"How each start stopped: {stops}." in report and all(r["status"] in report for r in starts["runs"])

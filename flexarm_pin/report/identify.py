@@ -178,6 +178,8 @@ def _multistart_lines(starts: dict | None) -> list[str]:
             f"{starts['starts']} starts (the pre-fit start and a Latin hypercube within the bounds, seed {starts['seed']}): "
             f"{len(starts['minima'])} distinct minima."
         )
+        stops = "; ".join(f"{r['start']}: {r['status']}, cost {r['cost']:.6g}" for r in starts["runs"])
+        lines += ["", f"How each start stopped: {stops}."]
         lines += ["", "| minimum | cost | starts | " + " | ".join(f"`{k}`" for k in starts["keys"]) + " |"]
         lines.append("|---" * (3 + len(starts["keys"])) + "|")
         for i, m in enumerate(starts["minima"], start=1):
