@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from rigs.hard_rig import Chain, Rig, arm_table, equilibrium, integrate, pd_torque
+from rigs.hard_rig import PHI, Chain, Rig, ar1_noise, arm_table, equilibrium, integrate, lowpass, pd_torque
 
 from flexarm_pin.config.files import arm_from_dict
 from flexarm_pin.config.run_inputs import initial_state
@@ -67,3 +67,37 @@ def test_the_package_follows_the_rigs_motor_angles_and_root_moments(crossed):
     moment_error = np.max(np.abs(m_pkg - m_rig)) / np.max(np.abs(m_rig))
     print(f"max root moment difference: {moment_error:.3g} of the peak")
     assert moment_error < MOMENT_TOL
+
+
+def test_the_gauges_filter_is_a_2_hz_second_order_butterworth():
+    """The rig's analogue low-pass against the closed form of w^2 / (s^2 + 2 zeta w s + w^2), zeta = 1 / sqrt(2),
+    w = 2 pi 2 Hz, for the input lsim sees: a unit step reached by a linear ramp over the first sample,
+    (R(t) - R(t - h)) / h with the ramp response
+    R(t) = t - 2 zeta / w + exp(-zeta w t) (2 zeta / w cos(w_d t) + (2 zeta^2 - 1) / w_d sin(w_d t))."""
+    rig = Rig()
+    assert rig.filter_hz == 2.0
+    h = 1e-3
+    t = np.arange(0.0, 3.0, h)
+    y = lowpass(rig, t, np.where(t > 0, 1.0, 0.0))
+    w, zeta = 2 * np.pi * 2.0, 1 / np.sqrt(2.0)
+    wd = w * np.sqrt(1 - zeta**2)
+
+    def ramp(x):
+        x = np.maximum(x, 0.0)
+        return (
+            x - 2 * zeta / w + np.exp(-zeta * w * x) * (2 * zeta / w * np.cos(wd * x) + (2 * zeta**2 - 1) / wd * np.sin(wd * x))
+        )
+
+    exact = (ramp(t) - ramp(t - h)) / h
+    assert np.max(np.abs(y - exact)) < 1e-6
+    assert abs(exact[-1] - 1) < 1e-6  # unit gain at rest
+
+
+def test_the_gauges_noise_is_ar1_with_phi_0_9():
+    """200 000 seeded samples: lag-1 autocorrelation 0.9 (its sampling spread sqrt((1 - phi^2) / n) = 1e-3),
+    standard deviation as asked (spread about sqrt((1 + phi^2) / (1 - phi^2) / (2 n)) = 1e-2 relative)."""
+    assert PHI == 0.9
+    e = ar1_noise(np.random.default_rng(3), 0.5, 200_000)
+    rho = float(np.corrcoef(e[1:], e[:-1])[0, 1])
+    assert abs(rho - 0.9) < 5e-3
+    assert abs(np.std(e) / 0.5 - 1) < 0.05
