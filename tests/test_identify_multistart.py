@@ -72,3 +72,25 @@ def test_multistart_finds_the_true_minimum_that_the_first_start_misses(tmp_path)
     assert "## Multi-start" in report
     stops = "; ".join(f"{r['start']}: {r['status']}, cost {r['cost']:.6g}" for r in starts["runs"])
     assert f"How each start stopped: {stops}." in report and all(r["status"] in report for r in starts["runs"])
+
+
+def test_starts_that_stop_at_max_iterations_are_named_in_the_warning_and_the_report(tmp_path):
+    """One iteration per start: a start that stops there is not at a minimum, and the distinct-minima
+    warning and report.md say so, start by start."""
+    true = rigid_flexible(segments=3)
+    config, _ = write_rig(
+        tmp_path, true, off(true, ei=1.6, mass=0.7), sensors=SENSORS, parameters=PARAMETERS, duration=1.0,
+        fit_window=(0.0, 1.0), validation_window=(0.5, 1.0), extra="[fit]\nstarts = 3\nseed = 2\nmax_iterations = 1",
+    )  # fmt: skip
+    out = tmp_path / "out"
+    done = subprocess.run(
+        [sys.executable, "-m", "flexarm_pin.cli", "identify", str(config), "-o", str(out), "--quiet"],
+        capture_output=True, text=True,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    runs = json.loads((out / "fit.json").read_text())["multistart"]["runs"]
+    stopped = [r["start"] for r in runs if r["status"] == "max_iterations"]
+    assert stopped, runs  # one iteration from these starts reaches no minimum
+    assert f"starts {stopped} stopped at max_iterations, not at a minimum" in done.stderr, done.stderr
+    report = (out / "report.md").read_text()
+    assert all(f"{k}: max_iterations" in report for k in stopped)

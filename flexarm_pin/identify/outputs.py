@@ -141,7 +141,11 @@ def _warnings(stats: dict, check: dict, result, starts: dict | None) -> list[str
             else "the best is clearly lower"
         )
         costs = ", ".join(f"{m['cost']:.6g}" for m in starts["minima"])
-        warnings.append(f"{len(starts['minima'])} distinct minima from {len(starts['runs'])} starts (costs {costs}): {verdict}")
+        stopped = [r["start"] for r in starts["runs"] if r["status"] != "converged"]
+        unfinished = f"; starts {stopped} stopped at max_iterations, not at a minimum" if stopped else ""
+        warnings.append(
+            f"{len(starts['minima'])} distinct minima from {len(starts['runs'])} starts (costs {costs}): {verdict}{unfinished}"
+        )
     if result.status != "converged":
         warnings.append(f"the fit did not converge ({result.message}): raise fit.max_iterations")
     return warnings
