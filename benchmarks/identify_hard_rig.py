@@ -12,7 +12,17 @@ What it is measured against: every parameter within 3 robust standard errors, th
 RMS within 20 % of the noise level.
 
     python benchmarks/identify_hard_rig.py [--record DIR] [--workers 2]
+    python benchmarks/identify_hard_rig.py --structure without-drive-compliance [--starts 3] [--seed 1]
 
+``--structure without-drive-compliance``: the same record fitted with the wrong structure, the drives
+taken rigid (no drive_stiffness or drive_damping on either link, seven parameters), from the same starts
+and with ``[fit] starts = N`` (seeded), through ``flexarm identify``'s library call; then the right
+structure the same way (one start, 40 iterations at most; ``--max-iterations`` caps each of the wrong
+structure's starts).  Prints what fit.json and the report say of each: how the fit
+stopped, the residual variance and each signal's lag-1 autocorrelation and variance in noise units,
+the whiteness warning, the RMS error over the noise level on both halves, the multi-start's distinct
+minima.  Each fit's outputs are kept in benchmarks/.cache/hard_rig_<structure>/ and reused by a later
+run (``--refit`` fits again).
 ``--record DIR`` takes DIR/record.csv and DIR/truth.json (written by ``python tests/rigs/hard_rig.py -o DIR``);
 without it the cached record tests/data/hard_rig/ is used.
 """
@@ -30,9 +40,47 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))
 
-from rigs.hard_rig_fit import figures, report, write_config  # noqa: E402
+from rigs.hard_rig_fit import (  # noqa: E402
+    STRUCTURES,
+    figures,
+    identify_summary,
+    report,
+    structure_figures,
+    structure_report,
+    write_config,
+)
 
 CACHED = ROOT / "tests" / "data" / "hard_rig"
+OUTPUTS = ROOT / "benchmarks" / ".cache"
+RIGHT_ITERATIONS = 40  # the right structure's fit beside the wrong one: as in the default mode
+
+
+def structures(args: argparse.Namespace, truth: dict) -> None:
+    """The wrong structure's fit beside the right one's, both through flexarm identify (module docstring)."""
+    figs = {}
+    for structure in (args.structure, "right"):
+        out = OUTPUTS / f"hard_rig_{structure}"
+        starts, iterations = (args.starts, args.max_iterations) if structure != "right" else (1, RIGHT_ITERATIONS)
+        if args.refit or not (out / "fit.json").exists():
+            config = write_config(
+                out / "config", truth, args.record / "record.csv", max_iterations=iterations,
+                workers=args.workers, structure=structure, starts=starts, seed=args.seed,
+            )  # fmt: skip
+            t0 = time.perf_counter()
+            identify_summary(config, out, progress=lambda line: print(line, file=sys.stderr, flush=True))
+            print(f"{structure}: fitted in {time.perf_counter() - t0:.0f} s wall (load average {os.getloadavg()[0]:.1f})")
+        else:
+            print(f"{structure}: read from {out / 'fit.json'} (--refit to fit again)")
+        figs[structure] = structure_figures(json.loads((out / "fit.json").read_text()), truth)
+        print(structure_report(structure, figs[structure]), flush=True)
+    wrong, right = figs[args.structure], figs["right"]
+    variances = f"{args.structure} {wrong['residual_variance']:.4g}, right {right['residual_variance']:.4g}"
+    print(f"residual variance in noise units: {variances}")
+    for name in right["validation_rms_over_noise"]:
+        print(
+            f"{name} validation RMS / noise: {args.structure} {wrong['validation_rms_over_noise'][name]:.3f}, "
+            f"right {right['validation_rms_over_noise'][name]:.3f}"
+        )
 
 
 def main() -> None:
@@ -40,9 +88,16 @@ def main() -> None:
     ap.add_argument("--record", type=Path, default=CACHED, help="folder with record.csv and truth.json")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--max-iterations", type=int, default=40)
+    ap.add_argument("--structure", choices=STRUCTURES[1:], help="fit this wrong structure beside the right one")
+    ap.add_argument("--starts", type=int, default=3, help="[fit] starts of the wrong structure's fit")
+    ap.add_argument("--seed", type=int, default=1, help="[fit] seed of its Latin hypercube")
+    ap.add_argument("--refit", action="store_true", help="fit again, not reading benchmarks/.cache")
     args = ap.parse_args()
     truth = json.loads((args.record / "truth.json").read_text())
     print(f"load average before: {os.getloadavg()[0]:.1f} (2 cores)")
+    if args.structure:
+        structures(args, truth)
+        return
     with tempfile.TemporaryDirectory() as tmp:
         config = write_config(
             Path(tmp), truth, args.record / "record.csv", max_iterations=args.max_iterations, workers=args.workers

@@ -15,7 +15,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 from rigs.hard_rig import Rig, generate
-from rigs.hard_rig_fit import VALIDATION_WINDOW, figures, report, write_config
+from rigs.hard_rig_fit import (
+    VALIDATION_WINDOW,
+    figures,
+    identify_summary,
+    report,
+    structure_figures,
+    structure_report,
+    write_config,
+)
 
 pytestmark = pytest.mark.slow
 
@@ -63,6 +71,7 @@ def test_the_white_standard_errors_are_too_small_on_coloured_residuals(fitted):
     HAC estimate is 3.2 to 4.6 times the white one for every parameter (measured), and the truth lies
     up to 10.2 white standard errors away (arm.links[2].drive_stiffness)."""
     assert all(r > 0.5 for r in fitted["lag1_autocorrelation"])
+    assert not fitted["white"]  # the package's verdict, on which flexarm identify prints its warning
     assert all(r["hac_se"] > 2.0 * r["white_se"] for r in fitted["parameters"])
     assert max(abs(r["error_over_white_se"]) for r in fitted["parameters"]) > 3.0
 
@@ -89,3 +98,71 @@ def test_the_drive_stiffnesses_are_reported_unidentifiable(fitted):
     rows = {r["key"]: r for r in fitted["parameters"]}
     for key in DRIVES:
         assert not rows[key]["identifiable"], rows[key]
+
+
+# --------------------------------------------------------------------------------------
+# The same record fitted with the wrong structure: the drives taken rigid
+# --------------------------------------------------------------------------------------
+WRONG_STARTS = 3  # [fit] starts: the given start and two Latin-hypercube points, seed WRONG_SEED
+WRONG_SEED = 1
+WRONG_ITERATIONS = 25  # per start (the report says how each stopped)
+
+
+@pytest.fixture(scope="module")
+def without_drives(truth, tmp_path_factory):
+    """flexarm identify on the record with no drive_stiffness or drive_damping on either link (seven parameters)."""
+    folder = tmp_path_factory.mktemp("hard_rig_without_drive_compliance")
+    config = write_config(
+        folder / "config", truth, DATA / "record.csv", structure="without-drive-compliance",
+        starts=WRONG_STARTS, seed=WRONG_SEED, max_iterations=WRONG_ITERATIONS,
+    )  # fmt: skip
+    fig = structure_figures(identify_summary(config, folder / "out"))
+    print(structure_report("without drive compliance", fig))
+    return fig, (folder / "out" / "report.md").read_text()
+
+
+@pytest.mark.heavy  # three fits of tens of minutes
+def test_without_drive_compliance_the_whiteness_warning_fires(without_drives):
+    """Measured: lag-1 autocorrelation 0.906 and 0.898, variance 1.047 and 0.940 in noise units: the AR(1)
+    noise (phi 0.9) colours the residuals of the right structure alike (0.906, 0.898)."""
+    fig, report_md = without_drives
+    assert not fig["white"]
+    assert all(rho > 0.5 for rho, _ in fig["whiteness"].values())
+    assert len(fig["whiteness_warnings"]) == 1 and "the residuals are not white" in report_md
+
+
+@pytest.mark.heavy  # three fits of tens of minutes
+def test_without_drive_compliance_the_multistart_finds_one_minimum_or_says_it_did_not(without_drives):
+    """Measured (25 iterations per start): the given start converged (cost 5961 for 6002 residuals); the two
+    Latin-hypercube starts, 0.3 and 2.4 times link 1's EI and the tilt's direction turned by up to pi, stopped
+    at max_iterations at costs 1.1e7 and 1.2e8: three distinct minima, listed with their costs, and the
+    starts that stopped short named."""
+    fig, report_md = without_drives
+    starts = fig["multistart"]
+    assert len(starts["runs"]) == WRONG_STARTS
+    if len(starts["minima"]) > 1:
+        (warning,) = fig["minima_warnings"]
+        assert all(f"{m['cost']:.6g}" in warning and f"{m['cost']:.6g}" in report_md for m in starts["minima"])
+        stopped = [r["start"] for r in starts["runs"] if r["status"] != "converged"]
+        if stopped:
+            assert f"starts {stopped} stopped at max_iterations" in warning
+    else:
+        assert not fig["minima_warnings"]
+
+
+@pytest.mark.heavy  # four fits of tens of minutes
+def test_this_record_cannot_tell_the_drives_compliance_and_the_reports_say_so(fitted, without_drives):
+    """Through 2 Hz gauges with the rotor angles prescribed the record barely sees the drives (their modes
+    lie above 49 Hz with the rotor held): the rigid-drive fit is as good as the right one.  Measured:
+    residual variance 0.9944 against 0.9925 in noise units (|r|^2 5961.4 against 5948.1: 13 residual
+    variances, above the white chi-square bound of 6 for the two extra parameters but far below it once
+    the AR(1) noise's 19-fold loss of independent samples is counted), validation RMS 1.092 and 1.035
+    against 1.078 and 1.026 of the noise.  What the reports say instead: the right structure's drive
+    stiffnesses are unidentifiable (test_the_drive_stiffnesses_are_reported_unidentifiable)."""
+    wrong, _ = without_drives
+    assert wrong["status"] == "converged"
+    assert fitted["cost"] <= wrong["multistart"]["minima"][0]["cost"]  # the right structure nests the rigid drives
+    assert abs(wrong["residual_variance"] - fitted["residual_variance"]) < 0.01
+    for name, ratio in wrong["validation_rms_over_noise"].items():
+        assert abs(ratio - 1.0) < 0.2, (name, ratio)
+        assert abs(ratio - fitted["validation_rms_over_noise"][name]) < 0.05, name

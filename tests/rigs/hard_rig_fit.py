@@ -42,18 +42,33 @@ PARAMETERS = {
     "arm.gravity.angle": (None, (-math.pi, math.pi)),
 }
 START_ANGLE = -0.5  # rad, the start's direction of the in-plane gravity (the truth's: -1.2)
+DRIVE_KEYS = ("arm.links[1].drive_stiffness", "arm.links[2].drive_stiffness")
+# the fitted model's structure: the rig's ("right"), or with the drives taken rigid ("without-drive-compliance": no
+# drive_stiffness or drive_damping on either link, the drive stiffnesses not fitted, everything else as "right")
+STRUCTURES = ("right", "without-drive-compliance")
 HAC_LAGS = 100  # samples (1 s at 100 Hz): the residuals' correlation (the AR(1) noise, 0.9^100 ~ 3e-5, and the model error)
 
 
-def start_arm(truth: dict) -> dict:
-    """The truth's arm-file dict with the fitted values moved to their starts."""
+def fitted_parameters(structure: str) -> dict:
+    """PARAMETERS of the structure: without drive compliance, no drive stiffness."""
+    if structure not in STRUCTURES:
+        raise ValueError(f"structure must be one of {', '.join(STRUCTURES)}, not {structure!r}")
+    return {k: v for k, v in PARAMETERS.items() if structure == "right" or k not in DRIVE_KEYS}
+
+
+def start_arm(truth: dict, structure: str = "right") -> dict:
+    """The truth's arm-file dict with the fitted values moved to their starts (the drives rigid without drive compliance)."""
     d = json.loads(json.dumps(truth["arm"]))
     values = truth["values"]
+    fitted_parameters(structure)  # the structure checked
     for i in (1, 2):
         link = d["links"][i - 1]
         link["EI"] = values[f"arm.links[{i}].EI"] * PARAMETERS[f"arm.links[{i}].EI"][0]
         link["damping"] = values[f"arm.links[{i}].damping"] * PARAMETERS["arm.links.damping"][0]
-        link["drive_stiffness"] = values[f"arm.links[{i}].drive_stiffness"] * PARAMETERS[f"arm.links[{i}].drive_stiffness"][0]
+        if structure == "right":
+            link["drive_stiffness"] = values[f"arm.links[{i}].drive_stiffness"] * PARAMETERS[f"arm.links[{i}].drive_stiffness"][0]
+        else:
+            del link["drive_stiffness"], link["drive_damping"]
     body = d["links"][0]["end_body"]
     body["mass"] *= PARAMETERS["arm.links[1].end_body.mass"][0]
     body["inertia"] *= PARAMETERS["arm.links[1].end_body.inertia"][0]
@@ -71,16 +86,26 @@ def truth_of(key: str, truth: dict) -> float:
     return values[key]
 
 
-def write_config(folder: Path, truth: dict, record: Path, *, max_iterations: int = 40, workers: int = 2) -> Path:
+def write_config(
+    folder: Path,
+    truth: dict,
+    record: Path,
+    *,
+    max_iterations: int = 40,
+    workers: int = 2,
+    structure: str = "right",
+    starts: int = 1,
+    seed: int = 0,
+) -> Path:
     """arm.toml (the start) and identify.toml in ``folder`` for the record ``record``; the config's path."""
     folder.mkdir(parents=True, exist_ok=True)
-    (folder / "arm.toml").write_text(arm_to_toml(arm_from_dict(start_arm(truth))))
+    (folder / "arm.toml").write_text(arm_to_toml(arm_from_dict(start_arm(truth, structure))))
     f = truth["filter"]
     lines = [
         'arm = "arm.toml"',
         f"fit_window = [{FIT_WINDOW[0]}, {FIT_WINDOW[1]}]",
         f"validation_window = [{VALIDATION_WINDOW[0]}, {VALIDATION_WINDOW[1]}]",
-        f'[fit]\nprefit = "none"\nmax_iterations = {max_iterations}\nworkers = {workers}',
+        f'[fit]\nprefit = "none"\nmax_iterations = {max_iterations}\nworkers = {workers}\nstarts = {starts}\nseed = {seed}',
         f'[[record]]\nfile = "{record.resolve()}"\ninputs = "motor_angles"',
     ]
     for name in SIGNALS:
@@ -89,7 +114,7 @@ def write_config(folder: Path, truth: dict, record: Path, *, max_iterations: int
             f"filter_order = {f['order']}\ncutoff_hz = {f['cutoff_hz']}\ndamping_ratio = {f['damping_ratio']}",
             f"noise = {truth['noise'][name]}",
         ]
-    for key, (factor, bounds) in PARAMETERS.items():
+    for key, (factor, bounds) in fitted_parameters(structure).items():
         value = truth_of(key, truth)
         if factor is None:
             lines += ["[[parameter]]", f'key = "{key}"', f"start = {START_ANGLE}", f"bounds = [{bounds[0]}, {bounds[1]}]"]
@@ -147,6 +172,7 @@ def figures(config: Path, truth: dict) -> dict:
         "cost_start": result.cost_start,
         "cost": result.cost,
         "residual_variance": stats["residual_variance"],
+        "white": stats["white"],  # False: flexarm identify prints its warning that the residuals are not white
         "lag1_autocorrelation": lag1,
         "parameters": rows,
         "fit_rms_over_noise": {d["signal"]: d["rms_over_noise"] for d in fit_rms},
@@ -170,4 +196,71 @@ def report(fig: dict) -> str:
     for window in ("fit", "validation"):
         rms = fig[f"{window}_rms_over_noise"]
         lines.append(f"{window} RMS error / noise level: " + ", ".join(f"{k} {v:.3f}" for k, v in rms.items()))
+    return "\n".join(lines)
+
+
+def identify_summary(config: Path, out_dir: Path, *, progress=None) -> dict:
+    """``flexarm identify`` on the config as a library call: out_dir's fit.json, report.md and figures; fit.json's contents."""
+    from flexarm_pin.identify.outputs import identify_to_dir
+
+    return identify_to_dir(load_identify(config), out_dir, progress=progress)
+
+
+def structure_figures(summary: dict, truth: dict | None = None) -> dict:
+    """What a lab reads off fit.json to judge the fitted structure: how the fit stopped, the residual variance
+    and each signal's lag-1 autocorrelation and variance in noise units, the whiteness warning, the
+    validation RMS error over the noise level, and the multi-start's distinct minima.  With ``truth``:
+    each parameter's error over its white and its HAC standard error (the package's)."""
+    stats = summary["statistics"]
+    errors = {}
+    for p in summary["parameters"] if truth else ():
+        error = p["value"] - truth_of(p["key"], truth)
+        errors[p["key"]] = (error / p["standard_error"], error / p["standard_error_hac"])
+    starts = summary["multistart"]
+    return {
+        "status": summary["fit"]["status"],
+        "message": summary["fit"]["message"],
+        "iterations": summary["fit"]["iterations"],
+        "simulations": starts["simulations"] if starts else summary["fit"]["simulations"],
+        "wall_time_s": summary["fit"]["wall_time_s"],
+        "residual_variance": stats["residual_variance"],
+        "white": stats["white"],
+        "whiteness": {w["signal"]: (w["lag1_autocorrelation"], w["variance_over_noise"]) for w in stats["whiteness"]},
+        "whiteness_warnings": [w for w in summary["warnings"] if w.startswith("the residuals are not white")],
+        "minima_warnings": [w for w in summary["warnings"] if "distinct minima" in w],
+        "fit_rms_over_noise": {d["signal"]: d["rms_over_noise"] for d in summary["residual_rms"]["fit"]},
+        "validation_rms_over_noise": {d["signal"]: d["rms_over_noise"] for d in summary["residual_rms"]["validation"]},
+        "parameters": {p["key"]: (p["value"], p["standard_error"], p["standard_error_hac"]) for p in summary["parameters"]},
+        "multistart": starts,
+        "errors_over_se": errors,
+    }
+
+
+def structure_report(name: str, fig: dict) -> str:
+    lines = [
+        f"{name}: {fig['status']} ({fig['message']}), {fig['iterations']} iterations of the best start, "
+        f"{fig['simulations']} simulations in all; residual variance {fig['residual_variance']:.4g} in noise units"
+    ]
+    for signal, (rho, var) in fig["whiteness"].items():
+        lines.append(f"  {signal}: lag-1 autocorrelation {rho:.3f}, variance {var:.4g} in noise units")
+    lines.append(
+        "  RMS error / noise: fit " + ", ".join(f"{v:.3f}" for v in fig["fit_rms_over_noise"].values())
+        + "; validation " + ", ".join(f"{v:.3f}" for v in fig["validation_rms_over_noise"].values())
+    )  # fmt: skip
+    for key, (value, se, se_hac) in fig["parameters"].items():
+        line = f"  {key:32s} {value:11.6g} +- {se:.3g} (white), {se_hac:.3g} (HAC)"
+        if key in fig["errors_over_se"]:
+            white, hac = fig["errors_over_se"][key]
+            line += f"; error {white:+.2f} white SE, {hac:+.2f} HAC SE"
+        lines.append(line)
+    starts = fig["multistart"]
+    if starts:
+        for run in starts["runs"]:
+            lines.append(f"  start {run['start']}: {run['status']}, cost {run['cost']:.6g}, {run['simulations']} simulations")
+        lines.append(
+            f"  {len(starts['minima'])} distinct minima, costs "
+            + ", ".join(f"{m['cost']:.6g} (starts {m['starts']})" for m in starts["minima"])
+            + f"; best two indistinguishable: {starts['best_two_indistinguishable']}"
+        )
+    lines += [f"  warning: {w}" for w in fig["whiteness_warnings"] + fig["minima_warnings"]]
     return "\n".join(lines)
