@@ -152,8 +152,9 @@ def test_without_drive_compliance_the_multistart_finds_one_minimum_or_says_it_di
 
 @pytest.mark.heavy  # four fits of tens of minutes
 def test_this_record_cannot_tell_the_drives_compliance_and_the_reports_say_so(fitted, without_drives):
-    """Through 2 Hz gauges with the rotor angles prescribed the record barely sees the drives (their modes
-    lie above 49 Hz with the rotor held): the rigid-drive fit is as good as the right one.  Measured:
+    """Through 2 Hz gauges with the rotor angles prescribed the record barely sees the drives (with the rotor
+    held, the modes that are mostly the drives' lie at 405 and 538 Hz): the rigid-drive fit is as good as the
+    right one.  Measured:
     residual variance 0.9944 against 0.9925 in noise units (|r|^2 5961.4 against 5948.1: 13 residual
     variances, above the white chi-square bound of 6 for the two extra parameters but far below it once
     the AR(1) noise's 19-fold loss of independent samples is counted), validation RMS 1.092 and 1.035
