@@ -94,6 +94,15 @@ def test_the_other_parameters_lie_within_three_hac_standard_errors(fitted):
 
 
 @pytest.mark.heavy  # the fit takes tens of minutes
+def test_every_parameter_lies_within_three_of_the_packages_hac_standard_errors(fitted):
+    """The package's own HAC standard errors (fit.json's: Andrews' bandwidth, prewhitened), all nine parameters,
+    the drive stiffnesses included.  Measured: at most 0.78 (the tilt's direction); link 2's EI, both drive
+    stiffnesses and the elbow body's inertia have relative HAC standard errors above 0.25 (unidentifiable)."""
+    for r in fitted["parameters"]:
+        assert abs(r["error_over_package_hac_se"]) < 3.0, r
+
+
+@pytest.mark.heavy  # the fit takes tens of minutes
 def test_the_drive_stiffnesses_are_reported_unidentifiable(fitted):
     rows = {r["key"]: r for r in fitted["parameters"]}
     for key in DRIVES:

@@ -159,6 +159,7 @@ def figures(config: Path, truth: dict) -> dict:
             "key": p["key"], "true": true, "value": p["value"], "error": error,
             "white_se": p["standard_error"], "hac_se": float(se_hac),
             "error_over_white_se": error / p["standard_error"], "error_over_hac_se": error / se_hac,
+            "package_hac_se": p["standard_error_hac"], "error_over_package_hac_se": error / p["standard_error_hac"],
             "identifiable": p["identifiable"], "relative_white_se": p["relative_standard_error"],
         })  # fmt: skip
     lag1 = [float(np.corrcoef(r[1:], r[:-1])[0, 1]) for r in blocks]
