@@ -4,7 +4,9 @@ The record: 60 s of closed-loop motion of a 2 x 8-rod arm with a 2 kg body on li
 drives at both motors and a 0.4 degree tilt; root moments behind a 2 Hz second-order low-pass, AR(1)
 noise (phi 0.9).  It is cached in tests/data/hard_rig (the generator takes minutes at its tolerances);
 the first test checks that the cache is what the generator makes.  The fit (tests/rigs/hard_rig_fit.py)
-takes the first half; benchmarks/identify_hard_rig.py prints every figure of it.
+takes the first half; benchmarks/identify_hard_rig.py prints every figure of it.  The same record fitted
+with the drives taken rigid (the wrong structure, three seeded starts) is set beside it:
+``benchmarks/identify_hard_rig.py --structure without-drive-compliance``.
 """
 
 from __future__ import annotations

@@ -9,7 +9,9 @@ the noise level given (the rig's AR(1) standard deviation: the fourth-difference
 behind a low-pass), nine parameters from a start away from the truth.  Figures: every parameter's
 error in its white standard errors and in HAC (Newey-West) standard errors computed here from the
 fit's Jacobian and residuals, the residuals' lag-1 autocorrelation, and the validation half's RMS
-error over the noise level.
+error over the noise level.  ``structure = "without-drive-compliance"`` fits the same record with the drives
+taken rigid; ``identify_summary`` and ``structure_figures`` run it through ``flexarm identify``'s library
+call and read what its fit.json says.
 """
 
 from __future__ import annotations
