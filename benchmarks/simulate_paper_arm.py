@@ -19,20 +19,25 @@ Prints, in one run (ratios within the run are what counts on a shared machine):
    and where the default's steps go (per 0.1 s, with and without friction and cogging),
    beside the largest step a fixed-step BDF3 is stable at on the arm's linearized modes;
 3. the stick-slip family: low-torque motions (sines near the friction level, one motor at
-   rest, a PD regulating to a point) on which the motors stick and slip again and again;
-   for each, the largest link-end error at every 10 ms sample against scipy's Radau
-   (``--stick-rtol``, cached under ``--cache``; with ``--stick-fast-reference``, where none is
-   cached, the fast path at tol 3e-11 m, its distance to tol 1e-10 m and to any cached Radau
-   printed) at the default, at tighter tolerances and at steps of at most 0.1 ms, the cost
-   in ABA-equivalents per simulated second, and its ratio to the large-deflection case on the
-   same arm in the same run (also in ABA calls, which do not depend on the machine's load);
+   rest, a PD regulating to a point, and marginal ones just above breakaway, within 25 % of the
+   static friction torque, on one motor and on both, switched off at different times) on which
+   the motors stick and slip again and again, and the large-deflection case beside them; for
+   each, the largest link-end error at every 10 ms sample against scipy's Radau (at rtol = atol
+   1e-7 and 1e-8, ``STICK_RTOLS``, cached under ``--cache``; the tighter cached is the reference,
+   and the two's distance is the motion's conditioning: over 1e-6 m, "sensitive"; with
+   ``--stick-fast-reference``, where none is cached, the fast path at tol 3e-11 m) and the ABA
+   calls (steps + rejected) at the default, at tol 1e-9 with steps of at most 0.1 ms and at
+   steps of at most 0.1 ms; the default run's ``accuracy_estimate_m`` (``simulate(check=True)``)
+   beside its error, and their ratio; then the first motion's convergence table (tolerances
+   5e-6 to 1e-10 m, largest step 1 ms and 0.1 ms) and whether each row falls monotonically.
+   A motion whose reference is not cached (``--quick``) says so;
 4. the scaling of wall time and memory with rods per link (default settings), with the
    fitted exponent of wall time against rods.
 
 MuJoCo, side by side, is ``benchmarks/mujoco_compare.py``.
 
     python benchmarks/simulate_paper_arm.py [--against COMMIT] [--repeats 5] [--all] [--cache DIR]
-        [--no-reference] [--rods 10,25,...] [--stick-rods 99] [--stick-rtol 1e-7] [--stick-fast-reference]
+        [--no-reference] [--rods 10,25,...] [--stick-rods 99] [--stick-fast-reference]
         [--stick-only] [--quick]
 
 Without flags, part 0 alone; ``--all`` adds parts 1-4 (the Radau reference takes about 20 min
@@ -187,17 +192,25 @@ STICK_SLIP = (  # label, motion; friction and cogging on, 1.5 s from rest, strai
     ("faster: 1 sin 5 pi t, 0.4 sin 7 pi t", SineTorque((1.0, 0.4), (2.5, 3.5))),
     ("motor 2 at rest: 1 sin 2 pi t, 0", SineTorque((1.0, 0.0), (1.0, 1.0))),
     ("PD to (0.2, 0.3) rad", PointPD((0.2, 0.3))),
+    # marginal: amplitudes within 25 % of the static friction torque tau_S = 0.2 N m, just above breakaway
+    ("marginal: 0.22 sin 2 pi t, 0.22 sin(2 pi t + 0.5), off at 1.2 s", SineTorque((0.22, 0.22), (1.0, 1.0), (0.0, 0.5), 1.2)),
+    ("marginal: 0.24 sin 3 pi t, 0.21 sin(2 pi t + 0.5), off at 1 s", SineTorque((0.24, 0.21), (1.5, 1.0), (0.0, 0.5), 1.0)),
+    ("marginal, motor 1: 0.23 sin 2 pi t, 0, off at 1.3 s", SineTorque((0.23, 0.0), (1.0, 1.0), (0.0, 0.0), 1.3)),
+    ("marginal, motor 2: 0, 0.22 sin 2 pi t, off at 0.8 s", SineTorque((0.0, 0.22), (1.0, 1.0), (0.0, 0.0), 0.8)),
 )
-STICK_SETTINGS = (  # label, stepping of simulate; the first is the default, whose cost the table gives
-    ("err m", Adaptive()),
-    ("err @1e-7", Adaptive(tol=1e-7)),
-    ("err @1e-9", Adaptive(tol=1e-9)),
-    ("err <=0.1ms", Adaptive(max_dt=1e-4)),  # the default tol, steps of at most 0.1 ms (docs/integrator.md)
+STICK_SETTINGS = (  # label, stepping of simulate; the first is the default, run with check=True for its estimate
+    ("default", Adaptive()),
+    ("1e-9, <=0.1ms", Adaptive(tol=1e-9, max_dt=1e-4)),  # where Radau converges, within 1e-5 m
+    ("<=0.1ms", Adaptive(max_dt=1e-4)),  # the stick-slip setting, [simulation] dt = 1e-4 (docs/integrator.md)
 )
+STICK_RTOLS = (1e-7, 1e-8)  # Radau's two tolerances (rtol = atol): their distance is a motion's conditioning
+SENSITIVE = 1e-6  # m: Radau at the two tolerances farther apart than this makes a motion "sensitive"
+CONVERGENCE_TOLS = (5e-6, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10)  # m, the first motion's convergence table
+CONVERGENCE_MAX_DT = (1e-3, 1e-4)  # s, its rows: the default largest step and the stick-slip setting's
 # the fast path as a tight reference (--stick-fast-reference): steps of at most 0.1 ms, chosen when the smallest step
 # was 1e-6 of the largest (the PD motion's start, whose steps go down to 1.9e-10 s, stalled at 1 ms below tol 1e-9)
 FAST_REFERENCE = Adaptive(tol=3e-11, max_dt=1e-4)
-FAST_CHECK = Adaptive(tol=1e-10, max_dt=1e-4)  # its distance to FAST_REFERENCE is printed: the reference's level
+FAST_CHECK = Adaptive(tol=1e-10, max_dt=1e-4)  # its distance to FAST_REFERENCE is the fast reference's level
 
 
 def _distance(a: np.ndarray, b: np.ndarray) -> float:
@@ -205,76 +218,112 @@ def _distance(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.max(np.linalg.norm(a - b, axis=-1)))
 
 
-def stick_slip_table(rods: int, rtol: float, cache: Path, *, quick: bool, fast: bool = False) -> dict:
-    """Error and cost of ``simulate`` on the stick-slip family, cost also relative to the large-deflection case.
+def _references(arm: ArmModel, control, dist: Disturbances, cache: Path, key: str | None, *, compute: bool) -> dict:
+    """Link ends (K, N, 2) of Radau at each of STICK_RTOLS (None where not cached and not ``compute``); the
+    reference is the tightest there is, its ``source`` named; ``self_m`` the two Radau runs' distance (or None)."""
+    ends = {}
+    for rtol in STICK_RTOLS:
+        radau = radau_reference(arm, control, dist, duration=DURATION, output_dt=OUTPUT_DT, rtol=rtol, atol=rtol,
+                                cache=cache, key=key, compute=compute)  # fmt: skip
+        ends[rtol] = None if radau is None else arm.ends_trajectory(radau["q"])
+    have = [r for r in STICK_RTOLS if ends[r] is not None]
+    loose, tight = STICK_RTOLS[0], STICK_RTOLS[-1]
+    both = ends[loose] is not None and ends[tight] is not None
+    return {
+        "ends": ends[have[-1]] if have else None,
+        "source": f"radau {have[-1]:g}" if have else "none",
+        "self_m": _distance(ends[loose], ends[tight]) if both else None,
+    }
 
-    The reference of a motion is Radau at ``rtol``; with ``fast``, where no Radau reference is cached,
-    the fast path at FAST_REFERENCE instead (and, for every motion, its distance to FAST_CHECK and to Radau).
+
+def _case_row(arm: ArmModel, control, dist: Disturbances, ref: dict, data) -> dict:
+    """One motion: error against ``ref`` and ABA calls (steps + rejected) at each of STICK_SETTINGS, the default
+    run's ``accuracy_estimate_m`` (``simulate(check=True)``) and its stick-slip count."""
+    row: dict = {"reference": ref["source"], "radau_self_m": ref["self_m"], "settings": {}}
+    kw = dict(duration=DURATION, disturbances=dist, output_dt=OUTPUT_DT, data=data, signals=False)
+    for i, (label, stepping) in enumerate(STICK_SETTINGS):
+        run = simulate(arm, control, stepping=stepping, check=i == 0, **kw)
+        error = None if ref["ends"] is None else _distance(run.ends, ref["ends"])
+        row["settings"][label] = {"error_m": error, "calls": run.n_steps + run.meta["rejected"]}
+        if i == 0:
+            stick = run.meta.get("stick_slip")
+            row["repeated_sign_changes"] = [0, 0] if stick is None else [m["count"] for m in stick["motors"]]
+            row["estimate_m"] = run.meta["accuracy_estimate_m"]
+            check = run.meta["accuracy_check"]
+            row["check_calls"] = check["n_steps"] + check["rejected"]
+            row["estimate_ratio"] = None if not error else row["estimate_m"] / error
+    row["sensitive"] = ref["self_m"] is not None and ref["self_m"] > SENSITIVE
+    return row
+
+
+def _print_row(label: str, row: dict) -> None:
+    def num(x: float | None, width: int = 9, fmt: str = ".2e") -> str:
+        return f"{'-':>{width}s}" if x is None else f"{x:{width}{fmt}}"
+
+    cells = "".join(f" {num(s['error_m'], 16)} {s['calls']:6d}" for s in row["settings"].values())
+    self_m = "not cached" if row["radau_self_m"] is None else f"{row['radau_self_m']:.1e}"
+    print(
+        f"{label:64s} {row['reference']:>11s} {self_m:>10s} {'sensitive' if row['sensitive'] else '':9s} "
+        f"{row['repeated_sign_changes']!s:>10s}{cells} {num(row['estimate_m'])} {num(row['estimate_ratio'], 6, '.2f')}",
+        flush=True,
+    )
+
+
+def convergence_table(arm: ArmModel, dist: Disturbances, ends: np.ndarray | None, data) -> dict:
+    """The first motion's error against ``ends`` (its reference) at each of CONVERGENCE_TOLS, for each largest
+    step of CONVERGENCE_MAX_DT; a row falls monotonically or says where it does not."""
+    label, motion = STICK_SLIP[0]
+    control = motion.controller(arm)
+    print(f"\nconvergence of the first motion ({label}), link-end error against the reference, m (ABA calls)")
+    print(f"{'largest step':>12s}" + "".join(f" {'tol ' + format(t, 'g'):>18s}" for t in CONVERGENCE_TOLS) + "  monotone")
+    out = {}
+    for max_dt in CONVERGENCE_MAX_DT:
+        errors, cells = [], ""
+        for tol in CONVERGENCE_TOLS:
+            run = simulate(arm, control, duration=DURATION, disturbances=dist, stepping=Adaptive(tol=tol, max_dt=max_dt),
+                           output_dt=OUTPUT_DT, data=data, signals=False)  # fmt: skip
+            error = float("nan") if ends is None else _distance(run.ends, ends)
+            errors.append(error)
+            cells += f" {error:9.2e} ({run.n_steps + run.meta['rejected']:6d})"
+        monotone = bool(np.all(np.diff(errors) < 0))
+        print(f"{max_dt * 1e3:10.1f}ms{cells}  {'yes' if monotone else 'no'}", flush=True)
+        out[max_dt] = {"errors_m": errors, "monotone": monotone}
+    return out
+
+
+def stick_slip_table(rods: int, cache: Path, *, quick: bool, fast: bool = False) -> dict:
+    """Error, cost and the a posteriori estimate of ``simulate`` on the stick-slip family and the large case.
+
+    A motion's reference is Radau at the tightest of STICK_RTOLS cached (computed unless ``quick`` or ``fast``);
+    with ``fast``, where none is, the fast path at FAST_REFERENCE instead.  Radau's distance between
+    STICK_RTOLS is the motion's conditioning: over SENSITIVE, the motion is sensitive.
     """
     arm = ArmModel.from_params(paper_arm(segments=rods))
     dist = Disturbances.paper()
-    aba = aba_seconds(arm, 1000)
     table, _ = paper_motion(arm, table_dt=TABLE_DT)
     data = arm.create_data()
     simulate(arm, table, duration=0.05, disturbances=dist, data=data)  # compile the kernels
-    large = simulate(arm, table, duration=DURATION, disturbances=dist, output_dt=OUTPUT_DT, data=data)
-    base = large.wall_time_s / (aba * DURATION)
-    calls = large.n_steps + large.meta["rejected"]
-    print(f"\nstick-slip family on the 2 x {rods} arm (one pin.aba {aba * 1e6:.1f} us; Radau at rtol = atol = {rtol:g})")
-    print(
-        f"large-deflection case, default settings: {base:.0f} ABA-equivalents per simulated second, "
-        f"{large.n_steps} steps + {large.meta['rejected']} rejected"
-    )
-    head = "".join(f" {label:>11s}" for label, _ in STICK_SETTINGS)
-    print(
-        f"{'motion':52s} {'ref':>5s} {'sign changes':>12s}{head} {'ABA/sim s':>10s} {'x large':>8s} {'steps':>6s} "
-        f"{'rej':>4s} {'calls x large':>13s}"
-    )
-    rows, checks = [], []
-    for label, motion in STICK_SLIP:
-        control = motion.controller(arm)
-        key = f"stick-slip {motion!r}"
-        radau = radau_reference(arm, control, dist, duration=DURATION, output_dt=OUTPUT_DT, rtol=rtol, atol=rtol,
-                                cache=cache, key=key, compute=not (quick or fast))  # fmt: skip
-        ends, source = (None, "none") if radau is None else (arm.ends_trajectory(radau["q"]), "radau")
-        if fast:
+    rtols = " and ".join(f"{r:g}" for r in STICK_RTOLS)
+    print(f"\nstick-slip family and the large-deflection case on the 2 x {rods} arm, {DURATION} s, friction and cogging")
+    print(f"reference: Radau at rtol = atol = {rtols} (the tighter where cached); errors are link-end distances, m")
+    head = "".join(f" {'err ' + label:>16s} {'calls':>6s}" for label, _ in STICK_SETTINGS)
+    print(f"{'motion':64s} {'reference':>11s} {'Radau self':>10s} {'':9s} {'repeated':>10s}{head} {'estimate':>9s} {'ratio':>6s}")
+    cases = [("large deflection (tau_0 table)", table, None)]
+    cases += [(label, motion.controller(arm), f"stick-slip {motion!r}") for label, motion in STICK_SLIP]
+    rows, first_ends = [], None
+    for label, control, key in cases:
+        ref = _references(arm, control, dist, cache, key, compute=not (quick or fast))
+        if ref["ends"] is None and fast:
             tight = fast_reference(arm, control, dist, duration=DURATION, output_dt=OUTPUT_DT, stepping=FAST_REFERENCE,
                                    cache=cache, key=key)  # fmt: skip
-            tight_ends = arm.ends_trajectory(tight["q"])
-            check = simulate(arm, control, duration=DURATION, disturbances=dist, stepping=FAST_CHECK, output_dt=OUTPUT_DT,
-                             data=data)  # fmt: skip
-            checks.append({"motion": label, "fast_check_m": _distance(check.ends, tight_ends),
-                           "fast_vs_radau_m": None if ends is None else _distance(tight_ends, ends)})  # fmt: skip
-            if ends is None:
-                ends, source = tight_ends, "fast"
-        errors, run0 = [], None
-        for _, stepping in STICK_SETTINGS:
-            run = simulate(arm, control, duration=DURATION, disturbances=dist, stepping=stepping, output_dt=OUTPUT_DT, data=data)
-            run0 = run if run0 is None else run0
-            errors.append(float("nan") if ends is None else _distance(run.ends, ends))
-        fine = simulate(
-            arm, control, duration=DURATION, disturbances=dist, stepping=Adaptive(tol=1e-9), output_dt=1e-4, data=data
-        )
-        w = fine.v[:, arm.motor_v]
-        changes = [int(np.sum(np.diff(np.sign(w[:, i])) != 0)) for i in range(w.shape[1])]
-        cost = run0.wall_time_s / (aba * DURATION)
-        rej = run0.meta["rejected"]
-        by_setting = dict(zip((label for label, _ in STICK_SETTINGS), errors, strict=True))
-        rows.append({"motion": label, "reference": source, "sign_changes": changes, "max_end_error_m": by_setting,
-                     "aba_per_sim_s": cost, "ratio_to_large": cost / base, "steps": run0.n_steps, "rejected": rej,
-                     "calls_ratio_to_large": (run0.n_steps + rej) / calls})  # fmt: skip
-        errs = "".join(f" {e:11.2e}" for e in errors) if ends is not None else f" {'(no cached reference)':>47s}"
-        print(
-            f"{label:52s} {source:>5s} {changes!s:>12s}{errs} {cost:10.0f} {cost / base:8.2f} {run0.n_steps:6d} {rej:4d} "
-            f"{(run0.n_steps + rej) / calls:13.2f}",
-            flush=True,
-        )
-    for c in checks:
-        radau_text = "" if c["fast_vs_radau_m"] is None else f", to Radau {c['fast_vs_radau_m']:.1e} m"
-        print(f"fast reference (tol {FAST_REFERENCE.tol:g}) of {c['motion']}: to tol {FAST_CHECK.tol:g} "
-              f"{c['fast_check_m']:.1e} m{radau_text}")  # fmt: skip
-    return {"rods": rods, "rtol": rtol, "large_aba_per_sim_s": base, "large_steps": large.n_steps,
-            "large_rejected": large.meta["rejected"], "cases": rows, "fast_reference_checks": checks}  # fmt: skip
+            ref["ends"], ref["source"] = arm.ends_trajectory(tight["q"]), "fast 3e-11"
+        if label == STICK_SLIP[0][0]:
+            first_ends = ref["ends"]
+        row = _case_row(arm, control, dist, ref, data)
+        _print_row(label, row)
+        rows.append({"motion": label, **row})
+    convergence = convergence_table(arm, dist, first_ends, data)
+    return {"rods": rods, "rtols": list(STICK_RTOLS), "cases": rows, "convergence": convergence}
 
 
 _CHILD = """
@@ -534,7 +583,6 @@ def main() -> None:
     p.add_argument("--no-reference", action="store_true", help="skip the accuracy column (no Radau run)")
     p.add_argument("--rods", default="10,25,50,99,150,200,250", help="rods per link for the scaling study")
     p.add_argument("--stick-rods", type=int, default=99, help="rods per link of the arm for the stick-slip family")
-    p.add_argument("--stick-rtol", type=float, default=1e-7, help="Radau rtol = atol of the stick-slip references")
     p.add_argument("--quick", action="store_true", help="cached stick-slip references only, no scaling study")
     p.add_argument(
         "--stick-fast-reference",
@@ -552,9 +600,7 @@ def main() -> None:
     if (args.all or args.quick) and not args.stick_only:
         figures.update(accuracy_table(args.cache, not args.no_reference))
     if args.all or args.quick or args.stick_only:
-        figures["stick_slip"] = stick_slip_table(
-            args.stick_rods, args.stick_rtol, args.cache, quick=args.quick, fast=args.stick_fast_reference
-        )
+        figures["stick_slip"] = stick_slip_table(args.stick_rods, args.cache, quick=args.quick, fast=args.stick_fast_reference)
     if args.all and not (args.quick or args.stick_only):
         figures["scaling"] = scaling([int(x) for x in args.rods.split(",") if x])
     print(json.dumps(figures))
