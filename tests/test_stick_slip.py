@@ -121,3 +121,37 @@ def test_simulate_check_records_the_estimate(stick_scenario):
         estimate = json.loads(str(run["meta"]))["accuracy_estimate_m"]
     assert 0.0 < estimate < 1e-3
     assert f"accuracy estimate {estimate:.2g} m" in res.stdout
+
+
+def test_the_fast_path_converges_to_radau_on_a_marginal_stick_slip_motion():
+    """Torques just above breakaway on both motors (0.22 N m against tau_S = 0.2 N m), switched off at 1.2 s,
+    friction and cogging on, 1.5 s on 2 x 10 rods: Radau at rtol 1e-7 and 1e-8 agree within 1e-6 m (the
+    motion is well-conditioned), and the fast path converges to it: its error falls from the default to
+    steps of at most 0.1 ms to tol 1e-9 with them, the last within 1e-5 m; the default's a posteriori
+    estimate is within a factor of 3 of its error against Radau."""
+    from flexarm_pin.model.arm import ArmModel
+    from flexarm_pin.model.params import paper_arm
+    from flexarm_pin.model.torques import Disturbances
+    from flexarm_pin.simulation.integrate import simulate
+    from flexarm_pin.simulation.reference import simulate_reference
+    from flexarm_pin.simulation.stepping import Adaptive
+
+    arm = ArmModel.from_params(paper_arm(segments=10))
+    a, w, phase = np.array([0.22, 0.22]), 2 * np.pi * np.array([1.0, 1.0]), np.array([0.0, 0.5])
+    off = np.zeros(2)
+
+    def u(t, q, v):
+        return off if t >= 1.2 else a * np.sin(w * t + phase)
+
+    kw = dict(duration=1.5, disturbances=Disturbances.paper(), output_dt=0.01)
+    loose = simulate_reference(arm, u, rtol=1e-7, atol=1e-7, **kw)
+    radau = simulate_reference(arm, u, rtol=1e-8, atol=1e-8, **kw)
+    assert _ends_distance(loose, radau) < 1e-6
+    run = simulate(arm, u, check=True, signals=False, **kw)
+    errors = [_ends_distance(run, radau)]
+    for stepping in (Adaptive(max_dt=1e-4), Adaptive(tol=1e-9, max_dt=1e-4)):
+        errors.append(_ends_distance(simulate(arm, u, stepping=stepping, signals=False, **kw), radau))
+    assert errors[0] > errors[1] > errors[2], errors
+    assert errors[2] < 1e-5, errors
+    estimate = run.meta["accuracy_estimate_m"]
+    assert errors[0] / 3 <= estimate <= 3 * errors[0], (estimate, errors[0])
