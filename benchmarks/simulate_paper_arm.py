@@ -205,7 +205,8 @@ STICK_SETTINGS = (  # label, stepping of simulate; the first is the default, run
 )
 STICK_RTOLS = (1e-7, 1e-8)  # Radau's two tolerances (rtol = atol): their distance is a motion's conditioning
 SENSITIVE = 1e-6  # m: Radau at the two tolerances farther apart than this makes a motion "sensitive"
-CONVERGENCE_TOLS = (5e-6, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10)  # m, the first motion's convergence table
+CONVERGENCE_TOLS = (5e-6, 1e-6, 3e-7, 1e-7, 1e-8, 1e-9, 1e-10)  # m, the first motion's convergence table
+FLAT = 0.01  # an error within 1 % of the last (looser) tolerance's is flat, not falling
 CONVERGENCE_MAX_DT = (1e-3, 1e-4)  # s, its rows: the default largest step and the stick-slip setting's
 # the fast path as a tight reference (--stick-fast-reference): steps of at most 0.1 ms, chosen when the smallest step
 # was 1e-6 of the largest (the PD motion's start, whose steps go down to 1.9e-10 s, stalled at 1 ms below tol 1e-9)
@@ -269,13 +270,23 @@ def _print_row(label: str, row: dict) -> None:
     )
 
 
+def _trend(errors: list[float]) -> str:
+    """How errors at ever tighter tolerances go: "falls" (each below the last), "flat at tol ..." (within
+    FLAT of the last, never above it), "rises at tol ..." (above the last by more than FLAT)."""
+    rises = [t for t, a, b in zip(CONVERGENCE_TOLS[1:], errors, errors[1:], strict=False) if b > a * (1 + FLAT)]
+    flat = [t for t, a, b in zip(CONVERGENCE_TOLS[1:], errors, errors[1:], strict=False) if a <= b <= a * (1 + FLAT)]
+    if rises:
+        return "rises at tol " + ", ".join(f"{t:g}" for t in rises)
+    return "falls" if not flat else "flat at tol " + ", ".join(f"{t:g}" for t in flat)
+
+
 def convergence_table(arm: ArmModel, dist: Disturbances, ends: np.ndarray | None, data) -> dict:
     """The first motion's error against ``ends`` (its reference) at each of CONVERGENCE_TOLS, for each largest
-    step of CONVERGENCE_MAX_DT; a row falls monotonically or says where it does not."""
+    step of CONVERGENCE_MAX_DT; each row says whether it falls monotonically (``_trend``)."""
     label, motion = STICK_SLIP[0]
     control = motion.controller(arm)
     print(f"\nconvergence of the first motion ({label}), link-end error against the reference, m (ABA calls)")
-    print(f"{'largest step':>12s}" + "".join(f" {'tol ' + format(t, 'g'):>18s}" for t in CONVERGENCE_TOLS) + "  monotone")
+    print(f"{'largest step':>12s}" + "".join(f" {'tol ' + format(t, 'g'):>18s}" for t in CONVERGENCE_TOLS) + "  trend")
     out = {}
     for max_dt in CONVERGENCE_MAX_DT:
         errors, cells = [], ""
@@ -284,10 +295,9 @@ def convergence_table(arm: ArmModel, dist: Disturbances, ends: np.ndarray | None
                            output_dt=OUTPUT_DT, data=data, signals=False)  # fmt: skip
             error = float("nan") if ends is None else _distance(run.ends, ends)
             errors.append(error)
-            cells += f" {error:9.2e} ({run.n_steps + run.meta['rejected']:6d})"
-        monotone = bool(np.all(np.diff(errors) < 0))
-        print(f"{max_dt * 1e3:10.1f}ms{cells}  {'yes' if monotone else 'no'}", flush=True)
-        out[max_dt] = {"errors_m": errors, "monotone": monotone}
+            cells += f" {error:9.3e} ({run.n_steps + run.meta['rejected']:6d})"
+        print(f"{max_dt * 1e3:10.1f}ms{cells}  {_trend(errors)}", flush=True)
+        out[max_dt] = {"errors_m": errors, "trend": _trend(errors)}
     return out
 
 
