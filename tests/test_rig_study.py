@@ -85,6 +85,7 @@ def by_numpy(run, y: int, after: float) -> dict[str, float]:
     }
 
 
+@pytest.mark.slow  # two 6-point studies, each on a 2-worker Dask cluster of its own
 @pytest.mark.parametrize(
     "study, scenario, controller, after",
     [("move_study.toml", "move.toml", None, 1.2), ("hold_study.toml", "hold.toml", "lqr.py:make", 1.0)],
