@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 from identify_rigs import STRAIN_FILTER, off, rigid_flexible, write_rig
@@ -39,15 +40,13 @@ def test_distinct_minima_groups_fits_within_a_standard_error_of_the_best_of_each
     assert distinct_minima(z, costs, np.array([0.01, 0.01])) == [[0], [3], [1], [4], [2]]
 
 
-def test_multistart_finds_the_true_minimum_that_the_first_start_misses(tmp_path):
-    """EI and the payload mass on a 1 s record (too little rest for the pre-fit) from EI 60 % high and the
-    mass 30 % low: that start ends in a local minimum (measured: EI 11.9, cost 4e6). Two Latin-hypercube
-    starts within the bounds (EI 0.5-50, mass 0.01-1) both reach the truth (cost 2022 for 2002 residuals):
-    two distinct minima listed, the best one the result, clearly lower, and a warning says so."""
+def three_starts(tmp_path, extra: str = "") -> tuple[subprocess.CompletedProcess, Path]:
+    """``flexarm identify`` of EI and the payload mass on a 1 s record (too little rest for the pre-fit), from EI
+    60 % high and the mass 30 % low, with three seeded starts; the finished process and the output folder."""
     true = rigid_flexible(segments=3)
     config, _ = write_rig(
         tmp_path, true, off(true, ei=1.6, mass=0.7), sensors=SENSORS, parameters=PARAMETERS, duration=1.0,
-        fit_window=(0.0, 1.0), validation_window=(0.5, 1.0), extra="[fit]\nstarts = 3\nseed = 2",
+        fit_window=(0.0, 1.0), validation_window=(0.5, 1.0), extra="[fit]\nstarts = 3\nseed = 2" + extra,
     )  # fmt: skip
     out = tmp_path / "out"
     done = subprocess.run(
@@ -55,6 +54,15 @@ def test_multistart_finds_the_true_minimum_that_the_first_start_misses(tmp_path)
         capture_output=True, text=True,
     )  # fmt: skip
     assert done.returncode == 0, done.stderr
+    return done, out
+
+
+def test_multistart_finds_the_true_minimum_that_the_first_start_misses(tmp_path):
+    """EI and the payload mass on a 1 s record (too little rest for the pre-fit) from EI 60 % high and the
+    mass 30 % low: that start ends in a local minimum (measured: EI 11.9, cost 4e6). Two Latin-hypercube
+    starts within the bounds (EI 0.5-50, mass 0.01-1) both reach the truth (cost 2022 for 2002 residuals):
+    two distinct minima listed, the best one the result, clearly lower, and a warning says so."""
+    done, out = three_starts(tmp_path)
     assert "warning: 2 distinct minima from 3 starts" in done.stderr and "the best is clearly lower" in done.stderr
     summary = json.loads((out / "fit.json").read_text())
     starts = summary["multistart"]
@@ -77,17 +85,7 @@ def test_multistart_finds_the_true_minimum_that_the_first_start_misses(tmp_path)
 def test_starts_that_stop_at_max_iterations_are_named_in_the_warning_and_the_report(tmp_path):
     """One iteration per start: a start that stops there is not at a minimum, and the distinct-minima
     warning and report.md say so, start by start."""
-    true = rigid_flexible(segments=3)
-    config, _ = write_rig(
-        tmp_path, true, off(true, ei=1.6, mass=0.7), sensors=SENSORS, parameters=PARAMETERS, duration=1.0,
-        fit_window=(0.0, 1.0), validation_window=(0.5, 1.0), extra="[fit]\nstarts = 3\nseed = 2\nmax_iterations = 1",
-    )  # fmt: skip
-    out = tmp_path / "out"
-    done = subprocess.run(
-        [sys.executable, "-m", "flexarm_pin.cli", "identify", str(config), "-o", str(out), "--quiet"],
-        capture_output=True, text=True,
-    )  # fmt: skip
-    assert done.returncode == 0, done.stderr
+    done, out = three_starts(tmp_path, "\nmax_iterations = 1")
     runs = json.loads((out / "fit.json").read_text())["multistart"]["runs"]
     stopped = [r["start"] for r in runs if r["status"] == "max_iterations"]
     assert stopped, runs  # one iteration from these starts reaches no minimum
