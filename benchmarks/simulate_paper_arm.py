@@ -54,7 +54,10 @@ import subprocess
 import sys
 import tempfile
 import time
+from concurrent.futures import Executor, ProcessPoolExecutor
 from dataclasses import dataclass
+from functools import lru_cache
+from multiprocessing import get_context
 from pathlib import Path
 
 import numpy as np
@@ -65,6 +68,7 @@ from flexarm_pin.control.controllers import JointPD, JointReference, TorqueTable
 from flexarm_pin.model.arm import ArmModel
 from flexarm_pin.model.params import paper_arm
 from flexarm_pin.model.torques import Disturbances
+from flexarm_pin.simulation.accuracy import stick_slip_warning
 from flexarm_pin.simulation.integrate import simulate
 from flexarm_pin.simulation.stepping import Adaptive, Fixed
 
@@ -239,7 +243,7 @@ def _references(arm: ArmModel, control, dist: Disturbances, cache: Path, key: st
 
 def _case_row(arm: ArmModel, control, dist: Disturbances, ref: dict, data) -> dict:
     """One motion: error against ``ref`` and ABA calls (steps + rejected) at each of STICK_SETTINGS, the default
-    run's ``accuracy_estimate_m`` (``simulate(check=True)``) and its stick-slip count."""
+    run's ``accuracy_estimate_m`` (``simulate(check=True)``), its stick-slip count and whether it warns."""
     row: dict = {"reference": ref["source"], "radau_self_m": ref["self_m"], "settings": {}}
     kw = dict(duration=DURATION, disturbances=dist, output_dt=OUTPUT_DT, data=data, signals=False)
     for i, (label, stepping) in enumerate(STICK_SETTINGS):
@@ -249,12 +253,49 @@ def _case_row(arm: ArmModel, control, dist: Disturbances, ref: dict, data) -> di
         if i == 0:
             stick = run.meta.get("stick_slip")
             row["repeated_sign_changes"] = [0, 0] if stick is None else [m["count"] for m in stick["motors"]]
+            row["warned"] = stick_slip_warning(run) is not None
             row["estimate_m"] = run.meta["accuracy_estimate_m"]
             check = run.meta["accuracy_check"]
             row["check_calls"] = check["n_steps"] + check["rejected"]
             row["estimate_ratio"] = None if not error else row["estimate_m"] / error
     row["sensitive"] = ref["self_m"] is not None and ref["self_m"] > SENSITIVE
     return row
+
+
+@lru_cache(maxsize=1)
+def _family(rods: int) -> tuple:
+    """The arm of ``rods`` per link, the paper's disturbances, a data, and the cases (label, controller, cache key):
+    the large-deflection case, then STICK_SLIP; built once per process (a job's worker builds its own)."""
+    arm = ArmModel.from_params(paper_arm(segments=rods))
+    dist = Disturbances.paper()
+    table, _ = paper_motion(arm, table_dt=TABLE_DT)
+    data = arm.create_data()
+    simulate(arm, table, duration=0.05, disturbances=dist, data=data)  # compile the kernels
+    cases = [("large deflection (tau_0 table)", table, None)]
+    cases += [(label, motion.controller(arm), f"stick-slip {motion!r}") for label, motion in STICK_SLIP]
+    return arm, dist, data, cases
+
+
+def _case_job(rods: int, index: int, cache: Path, compute: bool, fast: bool) -> tuple[dict, np.ndarray | None]:
+    """Case ``index`` of ``_family(rods)``: its row (``_case_row``) and its reference's link ends."""
+    arm, dist, data, cases = _family(rods)
+    label, control, key = cases[index]
+    ref = _references(arm, control, dist, cache, key, compute=compute)
+    if ref["ends"] is None and fast:
+        tight = fast_reference(arm, control, dist, duration=DURATION, output_dt=OUTPUT_DT, stepping=FAST_REFERENCE,
+                               cache=cache, key=key)  # fmt: skip
+        ref["ends"], ref["source"] = arm.ends_trajectory(tight["q"]), "fast 3e-11"
+    return {"motion": label, **_case_row(arm, control, dist, ref, data)}, ref["ends"]
+
+
+def _convergence_job(rods: int, max_dt: float, tol: float, ends: np.ndarray | None) -> tuple[float, int]:
+    """The first motion of STICK_SLIP at ``Adaptive(tol, max_dt)``: its error against ``ends`` and its ABA calls."""
+    arm, dist, data, _ = _family(rods)
+    control = STICK_SLIP[0][1].controller(arm)
+    run = simulate(arm, control, duration=DURATION, disturbances=dist, stepping=Adaptive(tol=tol, max_dt=max_dt),
+                   output_dt=OUTPUT_DT, data=data, signals=False)  # fmt: skip
+    error = float("nan") if ends is None else _distance(run.ends, ends)
+    return error, run.n_steps + run.meta["rejected"]
 
 
 def _print_row(label: str, row: dict) -> None:
@@ -265,7 +306,8 @@ def _print_row(label: str, row: dict) -> None:
     self_m = "not cached" if row["radau_self_m"] is None else f"{row['radau_self_m']:.1e}"
     print(
         f"{label:64s} {row['reference']:>11s} {self_m:>10s} {'sensitive' if row['sensitive'] else '':9s} "
-        f"{row['repeated_sign_changes']!s:>10s}{cells} {num(row['estimate_m'])} {num(row['estimate_ratio'], 6, '.2f')}",
+        f"{row['repeated_sign_changes']!s:>10s} {'yes' if row['warned'] else 'no':>6s}{cells} {num(row['estimate_m'])} "
+        f"{num(row['estimate_ratio'], 6, '.2f')}",
         flush=True,
     )
 
@@ -280,60 +322,59 @@ def _trend(errors: list[float]) -> str:
     return "falls" if not flat else "flat at tol " + ", ".join(f"{t:g}" for t in flat)
 
 
-def convergence_table(arm: ArmModel, dist: Disturbances, ends: np.ndarray | None, data) -> dict:
-    """The first motion's error against ``ends`` (its reference) at each of CONVERGENCE_TOLS, for each largest
-    step of CONVERGENCE_MAX_DT; each row says whether it falls monotonically (``_trend``)."""
-    label, motion = STICK_SLIP[0]
-    control = motion.controller(arm)
-    print(f"\nconvergence of the first motion ({label}), link-end error against the reference, m (ABA calls)")
+def convergence_jobs(rods: int, ends: np.ndarray | None, pool: Executor) -> dict:
+    """The first motion's runs at each of CONVERGENCE_TOLS, for each largest step of CONVERGENCE_MAX_DT, submitted
+    to ``pool``, its error against ``ends`` (its reference) to come: largest step -> futures."""
+    return {dt: [pool.submit(_convergence_job, rods, dt, tol, ends) for tol in CONVERGENCE_TOLS] for dt in CONVERGENCE_MAX_DT}
+
+
+def convergence_table(jobs: dict) -> dict:
+    """The first motion's convergence table from ``convergence_jobs``; each row says whether it falls
+    monotonically (``_trend``)."""
+    print(f"\nconvergence of the first motion ({STICK_SLIP[0][0]}), link-end error against the reference, m (ABA calls)")
     print(f"{'largest step':>12s}" + "".join(f" {'tol ' + format(t, 'g'):>18s}" for t in CONVERGENCE_TOLS) + "  trend")
     out = {}
-    for max_dt in CONVERGENCE_MAX_DT:
-        errors, cells = [], ""
-        for tol in CONVERGENCE_TOLS:
-            run = simulate(arm, control, duration=DURATION, disturbances=dist, stepping=Adaptive(tol=tol, max_dt=max_dt),
-                           output_dt=OUTPUT_DT, data=data, signals=False)  # fmt: skip
-            error = float("nan") if ends is None else _distance(run.ends, ends)
-            errors.append(error)
-            cells += f" {error:9.3e} ({run.n_steps + run.meta['rejected']:6d})"
-        print(f"{max_dt * 1e3:10.1f}ms{cells}  {_trend(errors)}", flush=True)
-        out[max_dt] = {"errors_m": errors, "trend": _trend(errors)}
+    for max_dt, row in jobs.items():
+        errors, calls = (list(x) for x in zip(*(job.result() for job in row), strict=True))
+        trend = "no reference" if np.isnan(errors).any() else _trend(errors)
+        cells = "".join(f" {e:9.3e} ({c:6d})" for e, c in zip(errors, calls, strict=True))
+        print(f"{max_dt * 1e3:10.1f}ms{cells}  {trend}", flush=True)
+        out[max_dt] = {"errors_m": errors, "calls": calls, "trend": trend}
     return out
 
 
-def stick_slip_table(rods: int, cache: Path, *, quick: bool, fast: bool = False) -> dict:
+def stick_slip_table(rods: int, cache: Path, *, quick: bool, fast: bool = False, jobs: int = 1) -> dict:
     """Error, cost and the a posteriori estimate of ``simulate`` on the stick-slip family and the large case.
 
     A motion's reference is Radau at the tightest of STICK_RTOLS cached (computed unless ``quick`` or ``fast``);
     with ``fast``, where none is, the fast path at FAST_REFERENCE instead.  Radau's distance between
-    STICK_RTOLS is the motion's conditioning: over SENSITIVE, the motion is sensitive.
+    STICK_RTOLS is the motion's conditioning: over SENSITIVE, the motion is sensitive.  The motions' runs
+    spread over ``jobs`` processes (counts and errors do not depend on it); rows print in order.
     """
-    arm = ArmModel.from_params(paper_arm(segments=rods))
-    dist = Disturbances.paper()
-    table, _ = paper_motion(arm, table_dt=TABLE_DT)
-    data = arm.create_data()
-    simulate(arm, table, duration=0.05, disturbances=dist, data=data)  # compile the kernels
+    cases = _family(rods)[3]
     rtols = " and ".join(f"{r:g}" for r in STICK_RTOLS)
     print(f"\nstick-slip family and the large-deflection case on the 2 x {rods} arm, {DURATION} s, friction and cogging")
     print(f"reference: Radau at rtol = atol = {rtols} (the tighter where cached); errors are link-end distances, m")
+    print(f"{jobs} process(es); warned: the default run's stick-slip warning line (accuracy.stick_slip_warning)")
     head = "".join(f" {'err ' + label:>16s} {'calls':>6s}" for label, _ in STICK_SETTINGS)
-    print(f"{'motion':64s} {'reference':>11s} {'Radau self':>10s} {'':9s} {'repeated':>10s}{head} {'estimate':>9s} {'ratio':>6s}")
-    cases = [("large deflection (tau_0 table)", table, None)]
-    cases += [(label, motion.controller(arm), f"stick-slip {motion!r}") for label, motion in STICK_SLIP]
-    rows, first_ends = [], None
-    for label, control, key in cases:
-        ref = _references(arm, control, dist, cache, key, compute=not (quick or fast))
-        if ref["ends"] is None and fast:
-            tight = fast_reference(arm, control, dist, duration=DURATION, output_dt=OUTPUT_DT, stepping=FAST_REFERENCE,
-                                   cache=cache, key=key)  # fmt: skip
-            ref["ends"], ref["source"] = arm.ends_trajectory(tight["q"]), "fast 3e-11"
-        if label == STICK_SLIP[0][0]:
-            first_ends = ref["ends"]
-        row = _case_row(arm, control, dist, ref, data)
-        _print_row(label, row)
-        rows.append({"motion": label, **row})
-    convergence = convergence_table(arm, dist, first_ends, data)
-    return {"rods": rods, "rtols": list(STICK_RTOLS), "cases": rows, "convergence": convergence}
+    print(
+        f"{'motion':64s} {'reference':>11s} {'Radau self':>10s} {'':9s} {'repeated':>10s} {'warned':>6s}{head} "
+        f"{'estimate':>9s} {'ratio':>6s}"
+    )
+    t0 = time.perf_counter()
+    with ProcessPoolExecutor(jobs, mp_context=get_context("fork")) as pool:
+        submitted = [pool.submit(_case_job, rods, i, cache, not (quick or fast), fast) for i in range(len(cases))]
+        rows, convergence = [], {}
+        for i, job in enumerate(submitted):
+            row, ends = job.result()
+            _print_row(row["motion"], row)
+            rows.append(row)
+            if i == 1:  # the first motion of STICK_SLIP: its reference is the convergence table's
+                convergence = convergence_jobs(rods, ends, pool)
+        convergence = convergence_table(convergence)
+    wall = time.perf_counter() - t0
+    print(f"stick-slip part: {wall:.0f} s of wall on {jobs} process(es)")
+    return {"rods": rods, "rtols": list(STICK_RTOLS), "jobs": jobs, "wall_s": wall, "cases": rows, "convergence": convergence}
 
 
 _CHILD = """
@@ -600,6 +641,7 @@ def main() -> None:
         help=f"stick-slip motions without a cached Radau reference: the fast path at tol {FAST_REFERENCE.tol:g} instead",
     )
     p.add_argument("--stick-only", action="store_true", help="the stick-slip family only")
+    p.add_argument("--jobs", type=int, default=1, help="processes the stick-slip family's runs spread over")
     p.add_argument("--against", default=AGAINST, help="the commit whose step loop part 0 measures beside this tree's")
     p.add_argument("--repeats", type=int, default=5, help="runs per tree and setting in part 0 (medians)")
     p.add_argument("--all", action="store_true", help="parts 1-4 too: settings, stick-slip family, scaling")
@@ -610,7 +652,9 @@ def main() -> None:
     if (args.all or args.quick) and not args.stick_only:
         figures.update(accuracy_table(args.cache, not args.no_reference))
     if args.all or args.quick or args.stick_only:
-        figures["stick_slip"] = stick_slip_table(args.stick_rods, args.cache, quick=args.quick, fast=args.stick_fast_reference)
+        figures["stick_slip"] = stick_slip_table(
+            args.stick_rods, args.cache, quick=args.quick, fast=args.stick_fast_reference, jobs=args.jobs
+        )
     if args.all and not (args.quick or args.stick_only):
         figures["scaling"] = scaling([int(x) for x in args.rods.split(",") if x])
     print(json.dumps(figures))

@@ -39,6 +39,45 @@ def test_a_burst_counts_from_its_seventh_change_in_fifty_ms():
     assert _count(sparse).count == [0]
 
 
+def test_without_friction_sign_changes_are_kept_and_none_is_counted():
+    """A motor without friction does not stick: the same burst of sign changes counts none and gives no meta,
+    but the run still knows its rates changed sign (the a posteriori check's step cap keys on it)."""
+    spacing = STICK_WINDOW / STICK_CHANGES
+    times = [0.1 + k * spacing for k in range(3 * STICK_CHANGES)]
+    count = StickSlipCount(np.array([0]), friction=False)
+    sign = 1.0
+    count.accepted(0.0, np.array([sign]))
+    for t in times:
+        sign = -sign
+        count.accepted(t, np.array([sign]))
+    assert count.count == [0] and count.meta(["1"]) == {} and count.changed
+    assert _count(times).count == [len(times)]  # with friction, all of them
+
+
+def test_a_frictionless_motor_driven_back_and_forth_is_not_called_stick_slip():
+    """Motor 2 of a 2 x 10 arm driven back and forth at 60 Hz for 0.1 s: with friction its breakaways are
+    counted; without friction the run's meta has no ``stick_slip`` and ``flexarm simulate`` warns of none,
+    while its check keeps steps of at most 0.1 ms (the rates changed sign)."""
+    from flexarm_pin.model.arm import ArmModel
+    from flexarm_pin.model.params import paper_arm
+    from flexarm_pin.model.torques import Disturbances
+    from flexarm_pin.simulation.accuracy import stick_slip_warning
+    from flexarm_pin.simulation.integrate import simulate
+
+    arm = ArmModel.from_params(paper_arm(segments=10))
+
+    def u(t, q, v):
+        return np.array([0.0, 0.3 * np.sin(2 * np.pi * 60.0 * t)])
+
+    kw = dict(duration=0.1, output_dt=0.01, signals=False)
+    with_friction = simulate(arm, u, disturbances=Disturbances.paper(), **kw)
+    assert with_friction.meta["stick_slip"]["motors"][1]["count"] >= STICK_CHANGES
+    assert stick_slip_warning(with_friction) is not None
+    without = simulate(arm, u, disturbances=Disturbances(), check=True, **kw)
+    assert "stick_slip" not in without.meta and stick_slip_warning(without) is None
+    assert without.meta["accuracy_check"]["max_dt"] == 1e-4
+
+
 def flexarm(*args, cwd):
     return subprocess.run([sys.executable, "-m", "flexarm_pin.cli", *args], cwd=cwd, capture_output=True, text=True)
 

@@ -228,7 +228,7 @@ class _Run:
         self.watch = StallWatch(self.control.max_dt)  # adaptive steps only: fixed ones cannot shrink
         self.on_rejected = self.watch.rejected if self.control.adaptive else None
         self.free = [j for j in range(arm.n_motors) if j not in set(stepper.driven.tolist())]  # motors not prescribed
-        self.stick = StickSlipCount(arm.nv + arm.motor_v[self.free])
+        self.stick = StickSlipCount(arm.nv + arm.motor_v[self.free], friction=disturbances.friction is not None)
 
     def integrate(self) -> RunResult:
         """Step until every sample is recorded: the run, or the error that stopped it with the run so far."""

@@ -187,11 +187,13 @@ class StickSlipCount:
     A sign change is counted when it and at least ``STICK_CHANGES - 1`` earlier ones of the same
     motor fall within ``STICK_WINDOW`` (the earlier ones of the burst counted with it, once); a
     rate of exactly zero keeps the last sign.  ``motors`` are the rates' indices in the state y
-    (nv + motor_v, prescribed motors left out: their rate is the motion's).
+    (nv + motor_v, prescribed motors left out: their rate is the motion's).  Without ``friction``
+    nothing sticks: the sign changes are kept (``changed``), none is counted.
     """
 
-    def __init__(self, motors: np.ndarray):
+    def __init__(self, motors: np.ndarray, *, friction: bool = True):
         self.motors = [int(i) for i in motors]
+        self.friction = friction
         self.sign = [0.0] * len(self.motors)  # last non-zero sign of each rate
         self.changes: list[list[float]] = [[] for _ in self.motors]  # times of each motor's sign changes, s
         self.counted = [0] * len(self.motors)  # how many of them are counted as repeated
@@ -218,7 +220,7 @@ class StickSlipCount:
         times = self.changes[j]
         times.append(t)
         start = len(times) - STICK_CHANGES
-        if start >= 0 and times[start] >= t - STICK_WINDOW:
+        if self.friction and start >= 0 and times[start] >= t - STICK_WINDOW:
             first = max(start, self.counted[j])
             self.count[j] += len(times) - first
             self.counted[j] = len(times)
