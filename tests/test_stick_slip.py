@@ -10,46 +10,60 @@ import numpy as np
 import pytest
 
 from flexarm_pin.control.controllers import TorqueTable
-from flexarm_pin.simulation.watch import STICK_CHANGES, STICK_WINDOW, StickSlipCount
+from flexarm_pin.simulation.accuracy import FAMILY_DEFAULT_ERROR
+from flexarm_pin.simulation.watch import STICK_CHANGES, STICK_GAP, STICK_WINDOW, StickSlipCount
 
 
-def _count(times: list[float]) -> StickSlipCount:
-    """A one-motor count fed a rate that changes sign at each of ``times``, with steps between them."""
-    count = StickSlipCount(np.array([0]))
-    sign = 1.0
-    count.accepted(0.0, np.array([sign]))
+def _count(times: list[float], *, kp: float = 0.0, friction: bool = True) -> StickSlipCount:
+    """A one-motor count fed a rate that changes sign at each of ``times``, with steps between them, under a
+    position gain ``kp`` (N m/rad)."""
+    count = StickSlipCount(np.array([0]), [0], friction=friction)
+    sign, gains = 1.0, np.array([kp])
+    count.accepted(0.0, np.array([sign]), gains)
     for t in times:
-        count.accepted(t - 1e-5, np.array([0.0]))  # a zero rate keeps the sign
+        count.accepted(t - 1e-5, np.array([0.0]), gains)  # a zero rate keeps the sign
         sign = -sign
-        count.accepted(t, np.array([sign]))
+        count.accepted(t, np.array([sign]), gains)
     return count
 
 
 def test_a_burst_counts_from_its_seventh_change_in_fifty_ms():
     """Six changes within the window count none; a seventh counts all seven; one more in the window counts
-    one more; changes spaced wider than the window never count."""
+    one more; changes spaced wider than the window never count, with position feedback or without."""
     spacing = STICK_WINDOW / STICK_CHANGES  # 7 changes span 6 spacings < the window
     six = [0.1 + k * spacing for k in range(STICK_CHANGES - 1)]
     assert _count(six).count == [0] and _count(six).meta(["1"]) == {}
     seven = [*six, six[-1] + spacing]
+    counted = _count(seven, kp=25.0)
+    assert counted.count == [STICK_CHANGES] and counted.span == [[seven[0], seven[-1]]]
+    assert _count([*seven, seven[-1] + spacing], kp=25.0).count == [STICK_CHANGES + 1]
+    sparse = [0.1 + k * 1.1 * STICK_GAP for k in range(40)]  # 7 changes span more than the window, and no train
+    assert _count(sparse).count == [0] and _count(sparse, kp=25.0).count == [0]
+
+
+def test_without_position_feedback_a_train_counts_from_its_seventh_change():
+    """Changes each within STICK_GAP of the last but too sparse for the window: on a motor without position
+    feedback a train of seven counts all seven and each further one; a wider gap starts a new train; under
+    position feedback (kp > 0) none counts."""
+    spacing = 0.9 * STICK_GAP
+    assert (STICK_CHANGES - 1) * spacing > STICK_WINDOW  # the window alone would count none
+    seven = [0.1 + k * spacing for k in range(STICK_CHANGES)]
     counted = _count(seven)
     assert counted.count == [STICK_CHANGES] and counted.span == [[seven[0], seven[-1]]]
     assert _count([*seven, seven[-1] + spacing]).count == [STICK_CHANGES + 1]
-    sparse = [0.1 + k * STICK_WINDOW / (STICK_CHANGES - 2) for k in range(40)]  # 7 changes span more than the window
-    assert _count(sparse).count == [0]
+    assert _count(seven, kp=25.0).count == [0]
+    gap = seven[-2] + 1.1 * STICK_GAP
+    broken = [*seven[:-1], *(gap + spacing * k for k in range(STICK_CHANGES - 1))]  # two trains of six
+    assert _count(broken).count == [0]
+    meta = counted.meta(["1"])["stick_slip"]
+    assert meta["open_loop_gap_s"] == STICK_GAP and meta["motors"] == [{"motor": "1", "count": 7, "span_s": counted.span[0]}]
 
 
 def test_without_friction_sign_changes_are_kept_and_none_is_counted():
     """A motor without friction does not stick: the same burst of sign changes counts none and gives no meta,
     but the run still knows its rates changed sign (the a posteriori check's step cap keys on it)."""
-    spacing = STICK_WINDOW / STICK_CHANGES
-    times = [0.1 + k * spacing for k in range(3 * STICK_CHANGES)]
-    count = StickSlipCount(np.array([0]), friction=False)
-    sign = 1.0
-    count.accepted(0.0, np.array([sign]))
-    for t in times:
-        sign = -sign
-        count.accepted(t, np.array([sign]))
+    times = [0.1 + k * STICK_WINDOW / STICK_CHANGES for k in range(3 * STICK_CHANGES)]
+    count = _count(times, friction=False)
     assert count.count == [0] and count.meta(["1"]) == {} and count.changed
     assert _count(times).count == [len(times)]  # with friction, all of them
 
@@ -76,6 +90,31 @@ def test_a_frictionless_motor_driven_back_and_forth_is_not_called_stick_slip():
     without = simulate(arm, u, disturbances=Disturbances(), check=True, **kw)
     assert "stick_slip" not in without.meta and stick_slip_warning(without) is None
     assert without.meta["accuracy_check"]["max_dt"] == 1e-4
+
+
+def test_a_slower_open_loop_stick_slip_cycle_on_a_smaller_arm_is_warned_of():
+    """The family's first motion (0.8 sin 3 pi t, 0.3 sin(2 pi t + 0.5) N m, off at 1.2 s) on 2 x 20 rods:
+    motor 2 sticks and slips in a cycle too slow for 7 sign changes within 50 ms, but it has no position
+    feedback and its changes come in trains within 25 ms, so the default run counts them and warns; its
+    a posteriori estimate confirms the run is more than 1e-4 m off (2.3e-3 m against Radau,
+    docs/integrator.md)."""
+    from flexarm_pin.model.arm import ArmModel
+    from flexarm_pin.model.params import paper_arm
+    from flexarm_pin.model.torques import Disturbances
+    from flexarm_pin.simulation.accuracy import stick_slip_warning
+    from flexarm_pin.simulation.integrate import simulate
+
+    arm = ArmModel.from_params(paper_arm(segments=20))
+    a, w, phase = np.array([0.8, 0.3]), 2 * np.pi * np.array([1.5, 1.0]), np.array([0.0, 0.5])
+
+    def u(t, q, v):
+        return a * np.sin(w * t + phase) if t < 1.2 else np.zeros(2)
+
+    run = simulate(arm, u, duration=1.5, disturbances=Disturbances.paper(), output_dt=0.01, signals=False, check=True)
+    motors = {m["motor"]: m for m in run.meta["stick_slip"]["motors"]}
+    assert motors[1]["count"] == 0 and motors[2]["count"] >= STICK_CHANGES
+    assert "motor 2" in stick_slip_warning(run)
+    assert run.meta["accuracy_estimate_m"] > 1e-4
 
 
 def flexarm(*args, cwd):
@@ -111,7 +150,8 @@ def test_simulate_warns_of_stick_slip_at_the_default_and_not_at_the_stick_slip_s
     t0, t1 = motors[2]["span_s"]
     assert 0.0 < t0 < t1 <= 0.1
     assert f"motor 2 {motors[2]['count']} times between {t0:.3g} and {t1:.3g} s" in warnings[0]
-    assert "[simulation] dt = 1e-4" in warnings[0] and "1.5e-03 m off" in warnings[0]
+    low, high = FAMILY_DEFAULT_ERROR
+    assert "[simulation] dt = 1e-4" in warnings[0] and f"{low:.1e} to {high:.1e} m off" in warnings[0]
     fine = flexarm("simulate", "fine.toml", "-o", "fine.npz", "--quiet", cwd=stick_scenario)
     assert fine.returncode == 0 and "warning:" not in fine.stderr, fine.stderr
     with np.load(stick_scenario / "fine.npz") as run:

@@ -325,7 +325,8 @@ def test_a_checked_stick_slip_point_has_the_estimate_counts_and_warning_of_flexa
     assert default["accuracy_estimate_m"] == alone.meta["accuracy_estimate_m"] > 0.0
     assert (default["stick_slip_1"], default["stick_slip_2"]) == (motors[1], motors[2]) and motors[2] >= 7
     assert default["steps"] == alone.n_steps
-    assert default["warnings"].startswith(f"stick-slip: motor 2 {motors[2]} times between") and "dt = 1e-4" in default["warnings"]
+    assert default["warnings"].startswith("stick-slip: motor ") and "dt = 1e-4" in default["warnings"]
+    assert f"motor 2 {motors[2]} times between" in default["warnings"]
     assert fine["stick_slip_2"] >= 7 and fine["warnings"] == "" and fine["accuracy_estimate_m"] > 0.0
 
     unchecked = study_of(tmp_path, text.replace("check = true\n", "")).points()

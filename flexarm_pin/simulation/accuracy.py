@@ -20,11 +20,11 @@ from flexarm_pin.simulation.stepping import DEFAULT_TOL, Adaptive, Fixed, Steppi
 STICK_DT = 1e-4  # s: the largest step for stick-slip studies, ``[simulation] dt = 1e-4``
 CHECK_TIGHTER = 100.0  # the a posteriori check repeats a run at a tolerance this many times smaller
 CHECK_FIXED_DT = 10.0  # ... or, on fixed steps, at steps this many times shorter (BDF2: an error 100 times smaller)
-# The stick-slip family on the paper's 2 x 99 arm (docs/integrator.md, "The elbow's stick-slip cycle on
-# 2 x 99"; 1.5 s each, friction and cogging on): at the default settings the six motions whose motor 2
-# breaks away repeatedly (30 to 193 counted) were 5.3e-5 to 1.5e-3 m off (five of them over 3.4e-4 m;
-# the seventh, a PD that counts none, 3.5e-6 m); with steps of at most 0.1 ms all seven were within 4.3e-5 m.
-FAMILY_DEFAULT_ERROR = (5.3e-5, 1.5e-3)  # m
+# The stick-slip family on the paper's arm (docs/integrator.md, "The stick-slip family in one run"; 1.5 s
+# each, friction and cogging on, against Radau): at the default settings the motions that count repeated
+# sign changes were 9.0e-6 to 1.5e-2 m off on 2 x 99 rods (ten of them) and 3.1e-6 to 3.8e-3 m on 2 x 20
+# (seven); with steps of at most 0.1 ms every motion of the family was within 4.3e-5 m on both.
+FAMILY_DEFAULT_ERROR = (3.1e-6, 1.5e-2)  # m
 FAMILY_STICK_DT_ERROR = 4.3e-5  # m
 
 
@@ -83,7 +83,8 @@ def stick_slip_warning(result: RunResult) -> str | None:
     low, high = FAMILY_DEFAULT_ERROR
     return (
         f"stick-slip: {'; '.join(parts)} (rate sign changes, {stick['changes']} or more within "
-        f"{1e3 * stick['window_s']:g} ms); at these settings such runs on the paper's 2 x 99 arm were "
+        f"{1e3 * stick['window_s']:g} ms, or without position feedback each within {1e3 * stick['open_loop_gap_s']:g} ms "
+        "of the last); at these settings such runs of the paper's arm (2 x 20 and 2 x 99 rods) were "
         f"{low:.1e} to {high:.1e} m off (docs/integrator.md, stick-slip); set [simulation] dt = 1e-4 for "
         f"{FAMILY_STICK_DT_ERROR:.1e} m or better, at about {stick_dt_cost(result):.1f} times the cost"
     )

@@ -228,7 +228,7 @@ class _Run:
         self.watch = StallWatch(self.control.max_dt)  # adaptive steps only: fixed ones cannot shrink
         self.on_rejected = self.watch.rejected if self.control.adaptive else None
         self.free = [j for j in range(arm.n_motors) if j not in set(stepper.driven.tolist())]  # motors not prescribed
-        self.stick = StickSlipCount(arm.nv + arm.motor_v[self.free], friction=disturbances.friction is not None)
+        self.stick = StickSlipCount(arm.nv + arm.motor_v[self.free], self.free, friction=disturbances.friction is not None)
 
     def integrate(self) -> RunResult:
         """Step until every sample is recorded: the run, or the error that stopped it with the run so far."""
@@ -251,7 +251,7 @@ class _Run:
         """After the stepper's accepted step of ``h`` (s): its end kept, the stick-slip count and the stall watch told."""
         t1 = self.stepper.time
         self.accepted.append(t1)
-        self.stick.accepted(t1, self.stepper.Y[0])
+        self.stick.accepted(t1, self.stepper.Y[0], self.stepper.position_gains)
         if self.control.adaptive:
             self.watch.accepted(t1, h)
 

@@ -230,6 +230,11 @@ class ImexBdf:
         return self._lock
 
     @property
+    def position_gains(self) -> np.ndarray:
+        """kp (N,) of the controller's motor feedback at the last step (declared or estimated), N m/rad."""
+        return self._kp
+
+    @property
     def time(self) -> float:
         """Time of the last accepted state, s."""
         return float(self.T[0])

@@ -32,11 +32,17 @@ JUMP_WINDOW = 1.0e-6  # s: an input that changes within it by a tenth of its cha
 SLOW_CALL_S = 1.0e-2  # s of wall per controller call beyond which a run that stops advancing is the controller's
 STALL_FIX = "smooth the input, or lower its gains or its size"  # when the state shows no likelier cause
 # Stick-slip (``StickSlipCount``): a motor's rate sign change is "repeated" when it is at least the
-# STICK_CHANGES-th within STICK_WINDOW.  On the paper's 2 x 99 arm the large-deflection case's densest
-# burst is 6 sign changes in 50 ms, the stick-slip motions' 9 to 17 (docs/integrator.md, "The elbow's
-# stick-slip cycle on 2 x 99"): 7 tells them apart.
+# STICK_CHANGES-th within STICK_WINDOW, or, on a motor without position feedback, when it is in a train
+# of at least STICK_CHANGES, each within STICK_GAP of the one before (three stick-slip cycles or more at
+# 20 Hz or faster; the family's inputs reverse 140 ms apart or more).  Measured on the family at the
+# default (docs/integrator.md, "Stick-slip studies"): on 2 x 99 the large-deflection case has 6 changes
+# in 50 ms and a train of 6, the stick-slip motions 9 to 22 and 14 to 187; on 2 x 20, where the cycle is
+# slower, the open-loop motions 2e-4 to 2.3e-3 m off have at most 6 in 50 ms but trains of 11 and 12,
+# the large case a train of 2.  Under position feedback the drift a flipped breakaway leaves is pulled
+# back: the paper's pre-shaped closed loop has a train of 31 on 2 x 99 and is 1.4e-5 m off.
 STICK_CHANGES = 7
 STICK_WINDOW = 0.05  # s
+STICK_GAP = 0.025  # s
 
 
 class StallWatch:
@@ -184,31 +190,35 @@ def stall_cause(arm: ArmModel, controller: Controller, t: float, y: np.ndarray, 
 class StickSlipCount:
     """Counts each motor's repeated rate sign changes (stick-slip breakaways) at the accepted steps' ends.
 
-    A sign change is counted when it and at least ``STICK_CHANGES - 1`` earlier ones of the same
-    motor fall within ``STICK_WINDOW`` (the earlier ones of the burst counted with it, once); a
-    rate of exactly zero keeps the last sign.  ``motors`` are the rates' indices in the state y
-    (nv + motor_v, prescribed motors left out: their rate is the motion's).  Without ``friction``
+    A sign change is counted when it and at least ``STICK_CHANGES - 1`` earlier ones of the same motor
+    fall within ``STICK_WINDOW``, or, where the motor has no position feedback (kp = 0), when its train
+    (changes each within ``STICK_GAP`` of the one before) reaches ``STICK_CHANGES``; the earlier ones of
+    the burst or train are counted with it, once.  A rate of exactly zero keeps the last sign.
+    ``rates`` are the motors' rates' indices in the state y (nv + motor_v), ``motors`` their motor
+    numbers (0-based; prescribed motors left out: their rate is the motion's).  Without ``friction``
     nothing sticks: the sign changes are kept (``changed``), none is counted.
     """
 
-    def __init__(self, motors: np.ndarray, *, friction: bool = True):
-        self.motors = [int(i) for i in motors]
+    def __init__(self, rates: np.ndarray, motors: list[int], *, friction: bool = True):
+        self.rates = [int(i) for i in rates]
+        self.motors = list(motors)
         self.friction = friction
-        self.sign = [0.0] * len(self.motors)  # last non-zero sign of each rate
-        self.changes: list[list[float]] = [[] for _ in self.motors]  # times of each motor's sign changes, s
-        self.counted = [0] * len(self.motors)  # how many of them are counted as repeated
-        self.count = [0] * len(self.motors)
-        self.span: list[list[float] | None] = [None] * len(self.motors)  # first and last repeated change, s
+        self.sign = [0.0] * len(self.rates)  # last non-zero sign of each rate
+        self.changes: list[list[float]] = [[] for _ in self.rates]  # times of each motor's sign changes, s
+        self.train = [0] * len(self.rates)  # changes in each motor's current train (each within STICK_GAP)
+        self.counted = [0] * len(self.rates)  # how many of them are counted as repeated
+        self.count = [0] * len(self.rates)
+        self.span: list[list[float] | None] = [None] * len(self.rates)  # first and last repeated change, s
 
-    def accepted(self, t1: float, y: np.ndarray) -> None:
-        """After an accepted step to ``t1`` (s), state ``y``."""
-        for j, i in enumerate(self.motors):
+    def accepted(self, t1: float, y: np.ndarray, kp: np.ndarray) -> None:
+        """After an accepted step to ``t1`` (s), state ``y``, the motors' position gains ``kp`` (N,), N m/rad."""
+        for j, i in enumerate(self.rates):
             w = y[i]
             if w == 0.0:
                 continue
             s = 1.0 if w > 0.0 else -1.0
             if s != self.sign[j] and self.sign[j] != 0.0:
-                self._changed(j, t1)
+                self._changed(j, t1, held=bool(kp[self.motors[j]] > 0.0))
             self.sign[j] = s
 
     @property
@@ -216,14 +226,20 @@ class StickSlipCount:
         """Some motor's rate changed sign (repeatedly or not)."""
         return any(self.changes)
 
-    def _changed(self, j: int, t: float) -> None:
+    def _changed(self, j: int, t: float, *, held: bool) -> None:
         times = self.changes[j]
+        self.train[j] = self.train[j] + 1 if times and t - times[-1] <= STICK_GAP else 1
         times.append(t)
-        start = len(times) - STICK_CHANGES
-        if self.friction and start >= 0 and times[start] >= t - STICK_WINDOW:
+        n = len(times)
+        if not self.friction:
+            return
+        burst = n >= STICK_CHANGES and times[n - STICK_CHANGES] >= t - STICK_WINDOW
+        train = not held and self.train[j] >= STICK_CHANGES
+        if burst or train:
+            start = min(n - STICK_CHANGES if burst else n, n - self.train[j] if train else n)
             first = max(start, self.counted[j])
-            self.count[j] += len(times) - first
-            self.counted[j] = len(times)
+            self.count[j] += n - first
+            self.counted[j] = n
             span = self.span[j]
             self.span[j] = [times[first], t] if span is None else [span[0], t]
 
@@ -233,4 +249,5 @@ class StickSlipCount:
         if not any(self.count):
             return {}
         motors = [{"motor": name, "count": c, "span_s": span} for name, c, span in zip(names, self.count, self.span, strict=True)]
-        return {"stick_slip": {"changes": STICK_CHANGES, "window_s": STICK_WINDOW, "motors": motors}}
+        rule = {"changes": STICK_CHANGES, "window_s": STICK_WINDOW, "open_loop_gap_s": STICK_GAP}
+        return {"stick_slip": {**rule, "motors": motors}}
