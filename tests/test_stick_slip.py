@@ -32,7 +32,7 @@ def test_a_burst_counts_from_its_seventh_change_in_fifty_ms():
     one more; changes spaced wider than the window never count, with position feedback or without."""
     spacing = STICK_WINDOW / STICK_CHANGES  # 7 changes span 6 spacings < the window
     six = [0.1 + k * spacing for k in range(STICK_CHANGES - 1)]
-    assert _count(six).count == [0] and _count(six).meta(["1"]) == {}
+    assert _count(six).count == [0] and _count(six).meta() == {}
     seven = [*six, six[-1] + spacing]
     counted = _count(seven, kp=25.0)
     assert counted.count == [STICK_CHANGES] and counted.span == [[seven[0], seven[-1]]]
@@ -55,8 +55,8 @@ def test_without_position_feedback_a_train_counts_from_its_seventh_change():
     gap = seven[-2] + 1.1 * STICK_GAP
     broken = [*seven[:-1], *(gap + spacing * k for k in range(STICK_CHANGES - 1))]  # two trains of six
     assert _count(broken).count == [0]
-    meta = counted.meta(["1"])["stick_slip"]
-    assert meta["open_loop_gap_s"] == STICK_GAP and meta["motors"] == [{"motor": "1", "count": 7, "span_s": counted.span[0]}]
+    meta = counted.meta()["stick_slip"]
+    assert meta["open_loop_gap_s"] == STICK_GAP and meta["motors"] == [{"motor": 1, "count": 7, "span_s": counted.span[0]}]
 
 
 def test_without_friction_sign_changes_are_kept_and_none_is_counted():
@@ -64,7 +64,7 @@ def test_without_friction_sign_changes_are_kept_and_none_is_counted():
     but the run still knows its rates changed sign (the a posteriori check's step cap keys on it)."""
     times = [0.1 + k * STICK_WINDOW / STICK_CHANGES for k in range(3 * STICK_CHANGES)]
     count = _count(times, friction=False)
-    assert count.count == [0] and count.meta(["1"]) == {} and count.changed
+    assert count.count == [0] and count.meta() == {} and count.changed
     assert _count(times).count == [len(times)]  # with friction, all of them
 
 

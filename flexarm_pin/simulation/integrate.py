@@ -258,7 +258,7 @@ class _Run:
     def result(self, status: str, **extra) -> RunResult:
         """The samples so far as a run of ``status``, ``extra`` in its metadata."""
         fields = {"status": status, "n_steps": len(self.accepted), "wall_time_s": time.perf_counter() - self.wall0}
-        stick = self.stick.meta([j + 1 for j in self.free])
+        stick = self.stick.meta()
         meta = {**self.meta, "rejected": self.control.rejected, **stick, **extra}
         step_times = np.array(self.accepted)
         return self.sampler.result(

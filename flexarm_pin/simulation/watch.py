@@ -243,11 +243,12 @@ class StickSlipCount:
             span = self.span[j]
             self.span[j] = [times[first], t] if span is None else [span[0], t]
 
-    def meta(self, names: list[int]) -> dict:
+    def meta(self) -> dict:
         """``{"stick_slip": ...}`` for the run's meta if any motor counted repeated sign changes, else {}:
-        per motor (``names``, 1-based) its ``count`` and ``span_s`` (first and last, s; None if none)."""
+        the rule, and per motor (``motor``, 1-based) its ``count`` and ``span_s`` (first and last, s; None if none)."""
         if not any(self.count):
             return {}
-        motors = [{"motor": name, "count": c, "span_s": span} for name, c, span in zip(names, self.count, self.span, strict=True)]
+        rows = zip(self.motors, self.count, self.span, strict=True)
+        motors = [{"motor": j + 1, "count": c, "span_s": span} for j, c, span in rows]
         rule = {"changes": STICK_CHANGES, "window_s": STICK_WINDOW, "open_loop_gap_s": STICK_GAP}
         return {"stick_slip": {**rule, "motors": motors}}
