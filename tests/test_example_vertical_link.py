@@ -83,6 +83,7 @@ def walk(work: Path) -> list[str]:
     return commands
 
 
+@pytest.mark.slow  # about 45 s of one core: the slow step of .ci/run keeps the quick suite within its bound
 def test_the_walk_through_runs_as_written_and_gives_what_it_says(tmp_path):
     """One test, so that the commands run once whichever worker takes it."""
     pytest.importorskip("control")  # step 3 designs the LQR with python-control

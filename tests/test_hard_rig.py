@@ -46,6 +46,7 @@ def crossed():
     return chain, arm, q0, q_start, q_rig, run
 
 
+@pytest.mark.slow  # the crossed runs take about 35 s of one core
 def test_the_joint_order_and_the_start_equilibrium_agree(crossed):
     chain, arm, q0, q_start, _, _ = crossed
     assert arm.nv == chain.nb
@@ -55,6 +56,7 @@ def test_the_joint_order_and_the_start_equilibrium_agree(crossed):
     assert np.max(np.abs(q_start - q0)) < 1e-9
 
 
+@pytest.mark.slow  # the crossed runs take about 35 s of one core
 def test_the_package_follows_the_rigs_motor_angles_and_root_moments(crossed):
     chain, arm, _, _, q_rig, run = crossed
     theta_rig, theta_pkg = q_rig[:, chain.motors], run.q[:, arm.motor_v]
