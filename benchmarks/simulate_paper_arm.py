@@ -38,7 +38,7 @@ MuJoCo, side by side, is ``benchmarks/mujoco_compare.py``.
 
     python benchmarks/simulate_paper_arm.py [--against COMMIT] [--repeats 5] [--all] [--cache DIR]
         [--no-reference] [--rods 10,25,...] [--stick-rods 99] [--stick-fast-reference]
-        [--stick-only] [--quick]
+        [--stick-only] [--quick] [--jobs N]
 
 Without flags, part 0 alone; ``--all`` adds parts 1-4 (the Radau reference takes about 20 min
 when not cached); ``--quick`` runs parts 0-3 but computes no stick-slip reference (motions
